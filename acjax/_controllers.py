@@ -1,0 +1,111 @@
+"""Controller laws (P, PI, PD, PID, FSF) as pure functions of (gains, state, measurement)."""
+
+from __future__ import annotations
+
+import abc
+from typing import final
+
+import equinox as eqx
+import jax.numpy as jnp
+from jax import Array
+
+CONTROLLER_KINDS = ("P", "PI", "PD", "PID", "FSF")
+_PID_PARAMS = {"P": ("Kp",), "PI": ("Kp", "Ki"), "PD": ("Kp", "Kd"), "PID": ("Kp", "Ki", "Kd")}
+
+
+class Controller(eqx.Module):
+    """A discrete-time control law evaluated once per simulation step.
+
+    ``gains`` is a 1-D array ordered as :attr:`param_names` (traced: new gains never
+    recompile); the controller's memory is a 1-D array created by :meth:`init_state`.
+    """
+
+    kind: eqx.AbstractVar[str]
+
+    @property
+    @abc.abstractmethod
+    def param_names(self) -> tuple[str, ...]: ...
+
+    @abc.abstractmethod
+    def init_state(self) -> Array: ...
+
+    @abc.abstractmethod
+    def __call__(
+        self, gains: Array, state: Array, error: Array, x_meas: Array, dt: Array
+    ) -> tuple[Array, Array]:
+        """Return (unsaturated command, new state) for one step."""
+
+
+@final
+class PIDController(Controller):
+    """Output-error PID family acting on e = target - measured output.
+
+    u = Kp e + Ki * integral(e) + D, with the integral by the rectangle rule (current error
+    included) and D a first-order filtered derivative
+    ``D_k = (tau D_{k-1} + Kd (e_k - e_{k-1})) / (tau + dt)`` (backward Euler of
+    Kd s / (tau s + 1)); ``tau = 0`` gives the paper's raw ``Kd (e_k - e_{k-1}) / dt``.
+    The first step has no derivative kick (e_{-1} = e_0). State: (integral, e_prev, D, started).
+    """
+
+    kind: str = eqx.field(static=True)
+    derivative_filter_tau: float = eqx.field(static=True, default=0.0)
+
+    def __check_init__(self) -> None:
+        if self.kind not in _PID_PARAMS:
+            raise ValueError(f"PIDController kind must be one of {tuple(_PID_PARAMS)}")
+        if self.derivative_filter_tau < 0:
+            raise ValueError("derivative_filter_tau must be >= 0")
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return _PID_PARAMS[self.kind]
+
+    def init_state(self) -> Array:
+        return jnp.zeros(4)
+
+    def __call__(self, gains, state, error, x_meas, dt):
+        names = self.param_names
+        kp = gains[0]
+        ki = gains[names.index("Ki")] if "Ki" in names else 0.0
+        kd = gains[names.index("Kd")] if "Kd" in names else 0.0
+        integral, e_prev, deriv, started = state[0], state[1], state[2], state[3]
+        e_prev = jnp.where(started > 0, e_prev, error)
+        integral = integral + error * dt
+        deriv = (self.derivative_filter_tau * deriv + kd * (error - e_prev)) / (
+            self.derivative_filter_tau + dt
+        )
+        u = kp * error + ki * integral + deriv
+        return u, jnp.stack([integral, error, deriv, jnp.ones_like(error)])
+
+
+@final
+class FSFController(Controller):
+    """Full-state feedback u = -sum_i s_i K_i (x_i - x_ref_i) on the measured state.
+
+    ``signs`` is the plant's convention that lets all gains be positive magnitudes (ball and
+    beam: u = K1 r + K2 r' - K3 alpha - K4 alpha'); the reference state is the origin.
+    """
+
+    signs: tuple[float, ...] = eqx.field(static=True)
+    kind: str = eqx.field(static=True, default="FSF", kw_only=True)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(f"K{i + 1}" for i in range(len(self.signs)))
+
+    def init_state(self) -> Array:
+        return jnp.zeros(1)
+
+    def __call__(self, gains, state, error, x_meas, dt):
+        u = -jnp.sum(jnp.asarray(self.signs, gains.dtype) * gains * x_meas)
+        return u, state
+
+
+def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0) -> Controller:
+    """Build the controller ``kind`` (P, PI, PD, PID or FSF) for ``plant``."""
+    kind = kind.upper()
+    if kind == "FSF":
+        return FSFController(signs=tuple(plant.fsf_signs))
+    if kind in _PID_PARAMS:
+        return PIDController(kind=kind, derivative_filter_tau=derivative_filter_tau)
+    raise ValueError(f"unknown controller {kind!r}; valid: {', '.join(CONTROLLER_KINDS)}")

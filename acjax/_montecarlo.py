@@ -1,0 +1,222 @@
+"""The public evaluation entry point: candidate gains x Monte Carlo samples in one compiled
+call, with per-candidate summaries (mean, std, p05/p50/p95, worst, stable fraction)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from acjax._controllers import CONTROLLER_KINDS, Controller, make_controller
+from acjax._errors import ConfigError, SolverError
+from acjax._metrics import HIGHER_IS_BETTER, METRIC_NAMES
+from acjax._scenario import SOLVERS, Scenario
+from acjax._simulate import ScenarioArrays, batch_simulator
+from plants import Plant, get_plant
+
+DEFAULT_SAMPLES = 100
+#: Gains beyond this magnitude are rejected as input errors (not a design range).
+MAX_ABS_GAIN = 1e6
+SUMMARY_STATS = ("mean", "std", "p05", "p50", "p95", "worst")
+DTYPES = {"float64": jnp.float64, "float32": jnp.float32}
+
+
+def _percentile(values: np.ndarray, q: float) -> float:
+    if np.all(np.isfinite(values)):
+        return float(np.percentile(values, q))
+    # Linear interpolation breaks on inf - inf; rank on the sorted values instead.
+    ordered = np.sort(values)
+    pos = q / 100.0 * (len(ordered) - 1)
+    lo, hi = ordered[math.floor(pos)], ordered[math.ceil(pos)]
+    if np.isinf(lo) or np.isinf(hi):
+        return float(hi if np.isinf(hi) else lo)
+    return float(lo + (hi - lo) * (pos - math.floor(pos)))
+
+
+def summarize(name: str, values: np.ndarray) -> dict[str, float]:
+    """Summary statistics of one metric over the Monte Carlo samples."""
+    values = np.asarray(values, dtype=np.float64)
+    any_inf = bool(np.any(np.isinf(values)))
+    mean = float(np.mean(values))
+    std = math.inf if any_inf else float(np.std(values))
+    worst = float(np.min(values) if name in HIGHER_IS_BETTER else np.max(values))
+    return {
+        "mean": mean,
+        "std": std,
+        "p05": _percentile(values, 5),
+        "p50": _percentile(values, 50),
+        "p95": _percentile(values, 95),
+        "worst": worst,
+    }
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """Per-sample metrics ``[P, N]`` of P candidates under N Monte Carlo samples."""
+
+    plant: str
+    controller: str
+    param_names: tuple[str, ...]
+    params: np.ndarray
+    scenario: Scenario
+    samples: int
+    seed: int
+    profile: str
+    solver: str
+    dt: float
+    per_sample: dict[str, np.ndarray]
+    y: np.ndarray | None = None
+    u: np.ndarray | None = None
+    _summaries: dict[int, dict[str, dict[str, float]]] = field(default_factory=dict, repr=False)
+
+    @property
+    def population(self) -> int:
+        return int(self.params.shape[0])
+
+    def params_dict(self, i: int = 0) -> dict[str, float]:
+        return {n: float(v) for n, v in zip(self.param_names, self.params[i], strict=True)}
+
+    def summary(self, i: int = 0) -> dict[str, dict[str, float]]:
+        if i not in self._summaries:
+            self._summaries[i] = {
+                name: summarize(name, self.per_sample[name][i]) for name in METRIC_NAMES
+            }
+        return self._summaries[i]
+
+    def means(self, i: int = 0) -> dict[str, float]:
+        return {name: stats["mean"] for name, stats in self.summary(i).items()}
+
+    def stable_fraction(self, i: int = 0) -> float:
+        return float(np.mean(self.per_sample["stable"][i]))
+
+    def to_json(self, i: int = 0) -> dict:
+        """The ``acjax simulate --json`` object; non-finite numbers (never settled) are null."""
+        return {
+            "plant": self.plant,
+            "controller": self.controller,
+            "params": self.params_dict(i),
+            "scenario": self.scenario.id,
+            "samples": self.samples,
+            "profile": self.profile,
+            "metrics": {
+                name: {k: json_number(v) for k, v in stats.items()}
+                for name, stats in self.summary(i).items()
+            },
+            "stable_fraction": self.stable_fraction(i),
+        }
+
+
+def json_number(value: float) -> float | None:
+    """JSON has no infinity: a time that never happens is written as null."""
+    return float(value) if math.isfinite(value) else None
+
+
+def gains_matrix(
+    controller: Controller, params: Mapping[str, float] | Sequence[Mapping[str, float]]
+) -> np.ndarray:
+    """Validate parameter dicts against the controller's names; returns ``[P, G]``."""
+    rows = [params] if isinstance(params, Mapping) else list(params)
+    if not rows:
+        raise ConfigError("no parameter sets given")
+    names = controller.param_names
+    out = np.empty((len(rows), len(names)))
+    for r, row in enumerate(rows):
+        unknown = set(row) - set(names)
+        missing = [n for n in names if n not in row]
+        if unknown or missing:
+            raise ConfigError(
+                f"{controller.kind} takes parameters {', '.join(names)}; "
+                + (f"unknown: {', '.join(sorted(unknown))}" if unknown else "")
+                + ("; " if unknown and missing else "")
+                + (f"missing: {', '.join(missing)}" if missing else "")
+            )
+        for c, n in enumerate(names):
+            v = float(row[n])
+            if not math.isfinite(v) or abs(v) > MAX_ABS_GAIN:
+                raise ConfigError(f"parameter {n}={row[n]!r} must be finite with |{n}| <= 1e6")
+            out[r, c] = v
+    return out
+
+
+def evaluate(
+    plant: Plant | str,
+    controller: str | Controller,
+    params: Mapping[str, float] | Sequence[Mapping[str, float]] | np.ndarray,
+    scenario: Scenario,
+    *,
+    samples: int = DEFAULT_SAMPLES,
+    seed: int = 0,
+    profile: str = "paper",
+    solver: str | None = None,
+    dtype: str = "float64",
+    record: bool = False,
+    target: float = 0.0,
+) -> MonteCarloResult:
+    """Simulate P candidate parameter sets under ``samples`` Monte Carlo draws of
+    ``scenario`` in one compiled call and return per-sample metrics."""
+    plant = get_plant(plant) if isinstance(plant, str) else plant
+    if isinstance(controller, str):
+        if controller.upper() not in CONTROLLER_KINDS:
+            raise ConfigError(
+                f"unknown controller {controller!r}; valid: {', '.join(CONTROLLER_KINDS)}"
+            )
+        controller = make_controller(controller, plant)
+    if isinstance(params, np.ndarray):
+        gains = np.atleast_2d(np.asarray(params, dtype=np.float64))
+        if gains.shape[1] != len(controller.param_names) or not np.all(np.isfinite(gains)):
+            raise ConfigError(f"gains must be finite with {len(controller.param_names)} columns")
+    else:
+        gains = gains_matrix(controller, params)
+    if samples < 1:
+        raise ConfigError("samples must be >= 1")
+    solver = solver or scenario.solver
+    if solver not in SOLVERS:
+        raise ConfigError(f"unknown solver {solver!r}; valid: {', '.join(SOLVERS)}")
+    if dtype not in DTYPES:
+        raise ConfigError(f"unknown dtype {dtype!r}; valid: {', '.join(DTYPES)}")
+    jdtype = DTYPES[dtype]
+    horizon = scenario.horizon or plant.horizon
+    dt = scenario.dt or plant.dt
+    n_steps = int(round(horizon / dt))
+    fn = batch_simulator(
+        plant,
+        controller,
+        solver=solver,
+        profile=profile,
+        n_steps=n_steps,
+        n_samples=samples,
+        record=record,
+    )
+    out = fn(
+        jnp.asarray(gains, jdtype),
+        ScenarioArrays.from_scenario(scenario, jdtype),
+        jax.random.key(seed),
+        jnp.asarray(dt, jdtype),
+        jnp.asarray(target, jdtype),
+    )
+    out = jax.device_get(out)
+    if not np.all(out["solver_ok"]):
+        bad = int(np.size(out["solver_ok"]) - np.count_nonzero(out["solver_ok"]))
+        raise SolverError(
+            f"{solver} failed on {bad} of {np.size(out['solver_ok'])} trajectories "
+            f"(step-size controller hit max_steps); try a smaller dt or --solver rk4"
+        )
+    return MonteCarloResult(
+        plant=plant.name,
+        controller=controller.kind,
+        param_names=controller.param_names,
+        params=gains,
+        scenario=scenario,
+        samples=samples,
+        seed=seed,
+        profile=profile,
+        solver=solver,
+        dt=dt,
+        per_sample={k: np.asarray(v, dtype=np.float64) for k, v in out["metrics"].items()},
+        y=np.asarray(out["y"]) if record else None,
+        u=np.asarray(out["u"]) if record else None,
+    )

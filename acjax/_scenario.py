@@ -1,0 +1,131 @@
+"""Scenarios (the Scenarist's JSON fields plus horizon, solver and targets), validated by
+pydantic and loaded from the YAML ladders shipped in ``scenarios/``."""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from acjax._errors import ScenarioError
+
+SOLVERS = ("euler", "rk4", "tsit5")
+DISTURBANCE_MODELS = ("sine", "gaussian", "sine+gaussian")
+
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+
+
+class Targets(BaseModel):
+    """Design targets; a metric meets its target when it is <= the target value."""
+
+    model_config = ConfigDict(extra="forbid")
+    mse: NonNegative
+    settling_time: NonNegative
+    overshoot: NonNegative
+
+
+class Scenario(BaseModel):
+    """One rung of a scenario ladder.
+
+    Disturbance model (added to the command before saturation):
+    ``d(t) = disturbance_level * (sin(2 pi f t) if 'sine' in model else 0
+                                   + N(0, 1) per step if 'gaussian' in model else 0)``.
+    Measurement noise: N(0, randomness_level) on every measured state, each step.
+    Parametric uncertainty: each of the plant's uncertain parameters scaled by
+    U(1 - p, 1 + p), drawn once per Monte Carlo sample.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    id: str = Field(min_length=1)
+    description: str = ""
+    initial_condition_range: tuple[float, float]
+    randomness_level: NonNegative = 0.0
+    disturbance_level: NonNegative = 0.0
+    disturbance_model: Literal["sine", "gaussian", "sine+gaussian"] = "sine"
+    disturbance_frequency_hz: NonNegative = 5.0
+    param_uncertainty: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    horizon: Annotated[float, Field(gt=0.0, le=3600.0)] | None = None
+    dt: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
+    solver: Literal["euler", "rk4", "tsit5"] = "euler"
+    targets: Targets | None = None
+    max_iterations: Annotated[int, Field(ge=1, le=10_000)] = 20
+    min_iterations: Annotated[int, Field(ge=0, le=10_000)] = 5
+
+    @field_validator("initial_condition_range")
+    @classmethod
+    def _ordered(cls, value: tuple[float, float]) -> tuple[float, float]:
+        lo, hi = value
+        if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+            raise ValueError("must be [lo, hi] with finite lo <= hi")
+        return value
+
+
+class Ladder(BaseModel):
+    """A plant's ordered list of scenarios (nominal first)."""
+
+    model_config = ConfigDict(extra="forbid")
+    plant: str
+    scenarios: list[Scenario] = Field(min_length=1)
+
+
+def _format_validation(error: ValidationError, source: str) -> str:
+    lines = [f"invalid scenario file {source}:"]
+    for item in error.errors():
+        loc = ".".join(str(p) for p in item["loc"])
+        msg = item["msg"]
+        ctx = item.get("ctx") or {}
+        if "expected" in ctx:
+            msg += f" (allowed: {ctx['expected']})"
+        lines.append(f"  field {loc}: {msg}")
+    return "\n".join(lines)
+
+
+def _parse_ladder(text: str, source: str) -> Ladder:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"scenario file {source} is not valid YAML: {exc}") from None
+    if isinstance(data, dict) and "scenarios" not in data and "id" in data:
+        data = {"plant": data.pop("plant", ""), "scenarios": [data]}
+    try:
+        return Ladder.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(_format_validation(exc, source)) from None
+
+
+def load_ladder(plant_name: str) -> list[Scenario]:
+    """The scenario ladder shipped for ``plant_name`` (``scenarios/<plant_name>.yaml``)."""
+    name = f"{plant_name}.yaml"
+    ref = resources.files("scenarios").joinpath(name)
+    if not ref.is_file():
+        raise ScenarioError(f"no scenario ladder shipped for plant {plant_name!r} ({name})")
+    return _parse_ladder(ref.read_text(), f"scenarios/{name}").scenarios
+
+
+def load_scenario_file(path: str | Path) -> list[Scenario]:
+    """Scenarios from a user YAML file: a ladder (``plant:``/``scenarios:``) or one scenario."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file {path}: {exc.strerror}") from None
+    return _parse_ladder(text, str(path)).scenarios
+
+
+def resolve_scenario(spec: str, plant_name: str) -> Scenario:
+    """``nominal`` (the ladder's first rung), a ladder id such as ``II``, or a YAML path."""
+    if spec.endswith((".yaml", ".yml")) or Path(spec).is_file():
+        return load_scenario_file(spec)[0]
+    ladder = load_ladder(plant_name)
+    if spec == "nominal":
+        return ladder[0]
+    for scenario in ladder:
+        if scenario.id == spec:
+            return scenario
+    valid = ", ".join(["nominal", *(s.id for s in ladder)])
+    raise ScenarioError(f"unknown scenario {spec!r} for {plant_name}; valid: {valid}, or a .yaml")

@@ -1,0 +1,107 @@
+"""The abstract plant: a pure vector field plus the static facts the simulator and agents need."""
+
+from __future__ import annotations
+
+import abc
+import math
+from collections.abc import Mapping
+
+import equinox as eqx
+import jax.numpy as jnp
+from jax import Array
+
+Range = tuple[float, float]
+FrozenRanges = tuple[tuple[str, tuple[tuple[str, Range], ...]], ...]
+
+
+def freeze_ranges(ranges: Mapping[str, Mapping[str, Range]] | FrozenRanges) -> FrozenRanges:
+    """Turn ``{controller: {param: (lo, hi)}}`` into nested tuples (hashable, immutable)."""
+    if isinstance(ranges, tuple):
+        return ranges
+    return tuple(
+        (ctrl, tuple((p, (float(lo), float(hi))) for p, (lo, hi) in params.items()))
+        for ctrl, params in ranges.items()
+    )
+
+
+class Plant(eqx.Module):
+    """A continuous-time plant ``dx/dt = f(t, x, u, params)`` with one scalar input.
+
+    Concrete plants are final classes that fill in the static fields below and implement
+    :meth:`vector_field`. Everything except ``params`` (a 1-D array ordered as
+    ``param_names``) is static configuration; the simulator keeps ``params`` traced so that
+    Monte Carlo draws over parametric uncertainty never recompile.
+    """
+
+    name: str = eqx.field(static=True)
+    title: str = eqx.field(static=True)
+    description: str = eqx.field(static=True)
+    state_names: tuple[str, ...] = eqx.field(static=True)
+    state_labels: tuple[str, ...] = eqx.field(static=True)
+    input_name: str = eqx.field(static=True)
+    param_names: tuple[str, ...] = eqx.field(static=True)
+    nominal_params: tuple[float, ...] = eqx.field(static=True)
+    uncertain_params: tuple[str, ...] = eqx.field(static=True)
+    u_max: float = eqx.field(static=True)
+    output_index: int = eqx.field(static=True)
+    x0: tuple[float, ...] = eqx.field(static=True)
+    fsf_signs: tuple[float, ...] = eqx.field(static=True)
+    failure_bounds: tuple[float, ...] = eqx.field(static=True)
+    controller_ranges: FrozenRanges = eqx.field(static=True, converter=freeze_ranges)
+    horizon: float = eqx.field(static=True)
+    dt: float = eqx.field(static=True)
+
+    @abc.abstractmethod
+    def vector_field(self, t: Array, x: Array, u: Array, params: Array) -> Array:
+        """Time derivative of the state ``x`` under input ``u`` (already saturated)."""
+
+    # ---- derived helpers (pure, no state) -------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def output_name(self) -> str:
+        return self.state_names[self.output_index]
+
+    def params_array(self) -> Array:
+        return jnp.asarray(self.nominal_params)
+
+    def uncertain_mask(self) -> Array:
+        return jnp.asarray([1.0 if n in self.uncertain_params else 0.0 for n in self.param_names])
+
+    def failed(self, x: Array) -> Array:
+        """True where the state left its failure bounds or is not finite."""
+        bounds = jnp.asarray(self.failure_bounds)
+        return jnp.any(~jnp.isfinite(x)) | jnp.any(jnp.abs(x) > bounds)
+
+    def controllers(self) -> tuple[str, ...]:
+        return tuple(ctrl for ctrl, _ in self.controller_ranges)
+
+    def default_ranges(self, controller: str) -> dict[str, Range]:
+        """Initial search ranges of ``controller``'s parameters (the paper's Selector prompt)."""
+        for ctrl, params in self.controller_ranges:
+            if ctrl == controller:
+                return dict(params)
+        valid = ", ".join(self.controllers())
+        raise KeyError(f"plant {self.name!r} has no controller {controller!r}; valid: {valid}")
+
+    def check(self) -> None:
+        """Validate the static description; raises ValueError naming the bad field."""
+        n = self.n_states
+        for field in ("state_labels", "x0", "fsf_signs", "failure_bounds"):
+            if len(getattr(self, field)) != n:
+                raise ValueError(f"plant {self.name!r}: {field} must have {n} entries")
+        if len(self.nominal_params) != len(self.param_names):
+            raise ValueError(f"plant {self.name!r}: nominal_params and param_names differ")
+        unknown = set(self.uncertain_params) - set(self.param_names)
+        if unknown:
+            raise ValueError(f"plant {self.name!r}: uncertain_params not in param_names: {unknown}")
+        if not 0 <= self.output_index < n:
+            raise ValueError(f"plant {self.name!r}: output_index out of range")
+        if not (self.u_max > 0 and math.isfinite(self.horizon) and self.dt > 0):
+            raise ValueError(f"plant {self.name!r}: u_max, horizon and dt must be positive")
+        for ctrl, ranges in self.controller_ranges:
+            for pname, (lo, hi) in ranges:
+                if not lo < hi:
+                    raise ValueError(f"plant {self.name!r}: range {ctrl}.{pname} must be lo < hi")

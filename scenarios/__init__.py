@@ -1,0 +1,1 @@
+"""Scenario ladders shipped as package data, one YAML file per plant (see acjax.load_ladder)."""
