@@ -11,6 +11,9 @@ import jax.numpy as jnp
 from jax import Array
 
 Range = tuple[float, float]
+#: Any state beyond this magnitude counts as diverged, whatever the plant's own bounds; it
+#: keeps the frozen state (and so every metric) finite.
+DIVERGENCE_LIMIT = 1e8
 FrozenRanges = tuple[tuple[str, tuple[tuple[str, Range], ...]], ...]
 
 
@@ -71,8 +74,8 @@ class Plant(eqx.Module):
         return jnp.asarray([1.0 if n in self.uncertain_params else 0.0 for n in self.param_names])
 
     def failed(self, x: Array) -> Array:
-        """True where the state left its failure bounds or is not finite."""
-        bounds = jnp.asarray(self.failure_bounds)
+        """True where the state left its failure bounds, diverged or is not finite."""
+        bounds = jnp.minimum(jnp.asarray(self.failure_bounds), DIVERGENCE_LIMIT)
         return jnp.any(~jnp.isfinite(x)) | jnp.any(jnp.abs(x) > bounds)
 
     def controllers(self) -> tuple[str, ...]:

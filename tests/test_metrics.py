@@ -1,0 +1,83 @@
+"""Metrics: the `standard` profile against python-control's step_info on a linear plant,
+the paper profile's conventions, and divergence handling."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+import acjax
+from tests._linear_plant import ESCAPE, MASS_SPRING
+
+
+@pytest.mark.parametrize("kp", [0.5, 3.0, 15.0])
+def test_standard_profile_matches_control_step_info(kp):
+    """Regulating x(0) = 1 to 0 is the step response z = 1 - x from 0 to 1.
+
+    The reference is python-control's exact zero-order-hold discretisation of the plant
+    (c2d) with the sampled P law u_k = -Kp x_k, i.e. the sampled-data loop we simulate.
+    """
+    m, k, c = MASS_SPRING.nominal_params
+    dt = MASS_SPRING.dt
+    plant = control.ss([[0.0, 1.0], [-k / m, -c / m]], [[0.0], [1.0 / m]], [[1.0, 0.0]], 0.0)
+    sampled = control.c2d(plant, dt, method="zoh")
+    closed = control.ss(
+        sampled.A - sampled.B @ (kp * sampled.C), np.zeros((2, 1)), sampled.C, 0.0, dt
+    )
+    n = int(round(MASS_SPRING.horizon / dt))
+    t = np.arange(n) * dt
+    x = control.initial_response(closed, T=t, X0=[1.0, 0.0]).outputs
+    info = control.step_info(1.0 - x, T=t, yfinal=1.0)
+
+    scenario = acjax.Scenario(id="step", initial_condition_range=(1.0, 1.0))
+    ours = acjax.evaluate(
+        MASS_SPRING, "P", {"Kp": kp}, scenario, samples=1, solver="rk4", profile="standard"
+    ).means()
+    assert ours["overshoot"] == pytest.approx(info["Overshoot"], abs=1e-4)
+    assert ours["rise_time"] == pytest.approx(info["RiseTime"], abs=dt + 1e-9)
+    if np.isnan(info["SettlingTime"]):
+        assert ours["settling_time"] == np.inf
+    else:
+        assert ours["settling_time"] == pytest.approx(info["SettlingTime"], abs=dt + 1e-9)
+    assert ours["control_effort"] == pytest.approx(np.sum(np.abs(kp * x)) * dt, rel=1e-6)
+
+
+def test_paper_and_standard_profiles_differ_where_documented():
+    scenario = acjax.load_ladder("dc_motor")[0]
+    paper = acjax.evaluate("dc_motor", "P", {"Kp": 12.75}, scenario, samples=1).means()
+    std = acjax.evaluate(
+        "dc_motor", "P", {"Kp": 12.75}, scenario, samples=1, profile="standard"
+    ).means()
+    assert std["control_effort"] == pytest.approx(paper["control_effort"] * 0.01)
+    assert std["settling_time"] > paper["settling_time"]  # 2 % band is tighter than 5 %
+    assert std["mse"] == paper["mse"]
+
+
+def test_diverging_sample_is_unstable_with_finite_metrics():
+    scenario = acjax.Scenario(id="escape", initial_condition_range=(1.0, 1.0))
+    result = acjax.evaluate(ESCAPE, "P", {"Kp": 0.0}, scenario, samples=1)
+    m = result.means()
+    assert m["stable"] == 0.0
+    for name in ("mse", "rmse", "overshoot", "control_effort", "steady_state_error"):
+        assert np.isfinite(m[name]), name
+    assert m["settling_time"] == np.inf
+
+
+def test_population_with_one_diverging_candidate_keeps_the_others():
+    scenario = acjax.load_ladder("ball_beam")[0]
+    gains = np.array([[1.0, 20.0, 10.0, 1.0], [5.0, 10.0, 50.0, 5.0]])
+    result = acjax.evaluate("ball_beam", "FSF", gains, scenario, samples=2)
+    assert result.stable_fraction(0) == 0.0
+    assert result.stable_fraction(1) == 1.0
+    assert all(np.isfinite(result.per_sample["mse"]).ravel())
+
+
+def test_summary_statistics():
+    values = np.array([1.0, 2.0, 3.0, 4.0, np.inf])
+    stats = acjax.summarize("settling_time", values)
+    assert stats["mean"] == np.inf and stats["worst"] == np.inf and stats["std"] == np.inf
+    assert stats["p50"] == 3.0
+    finite = acjax.summarize("mse", np.arange(101.0))
+    assert finite["p05"] == pytest.approx(5.0) and finite["p95"] == pytest.approx(95.0)
+    assert acjax.summarize("stable", np.array([1.0, 0.0]))["worst"] == 0.0
