@@ -97,7 +97,8 @@ class FSFController(Controller):
         return jnp.zeros(1)
 
     def __call__(self, gains, state, error, x_meas, dt):
-        u = -jnp.sum(jnp.asarray(self.signs, gains.dtype) * gains * x_meas)
+        # an explicit sum: XLA fuses it with its neighbours, a 4-element reduce it does not
+        u = -sum(sign * gains[i] * x_meas[i] for i, sign in enumerate(self.signs))
         return u, state
 
 

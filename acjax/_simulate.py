@@ -108,22 +108,31 @@ def draw_samples(
     """Per-sample initial states, plant parameters, measurement noise and disturbance noise.
 
     They depend only on ``key`` and the sample index, never on the candidate gains, so every
-    candidate of a population sees the same draws (common random numbers).
+    candidate of a population sees the same draws (common random numbers). Noise streams
+    whose level is zero are not drawn at all (``lax.cond``): on CPU the threefry bits cost
+    more than the simulation itself. Gaussian draws are made in float32 and widened, which
+    halves the random bits; measurement noise needs no more resolution than that.
     """
+    k_ic, k_par, k_noise, k_dist = jax.random.split(key, 4)
+    ic = jax.random.uniform(k_ic, (n_samples,), dtype, minval=scen.ic_lo, maxval=scen.ic_hi)
+    x0 = jnp.broadcast_to(jnp.asarray(plant.x0, dtype), (n_samples, plant.n_states))
+    x0 = x0.at[:, plant.output_index].set(ic)
+    spread = jax.random.uniform(k_par, (n_samples, len(plant.param_names)), dtype, -1.0, 1.0)
+    mask = plant.uncertain_mask().astype(dtype)
+    params = plant.params_array().astype(dtype) * (1.0 + scen.param_uncertainty * mask * spread)
 
-    def one(k: Array):
-        k_ic, k_par, k_noise, k_dist = jax.random.split(k, 4)
-        x0 = jnp.asarray(plant.x0, dtype)
-        ic = jax.random.uniform(k_ic, (), dtype, minval=scen.ic_lo, maxval=scen.ic_hi)
-        x0 = x0.at[plant.output_index].set(ic)
-        spread = jax.random.uniform(k_par, (len(plant.param_names),), dtype, -1.0, 1.0)
-        mask = plant.uncertain_mask().astype(dtype)
-        params = plant.params_array().astype(dtype) * (1.0 + scen.param_uncertainty * mask * spread)
-        noise = jax.random.normal(k_noise, (n_steps, plant.n_states), dtype)
-        dist = jax.random.normal(k_dist, (n_steps,), dtype)
-        return x0, params, noise, dist
+    def gaussian(k: Array, shape: tuple[int, ...], level: Array) -> Array:
+        return jax.lax.cond(
+            level > 0,
+            lambda: jax.random.normal(k, shape, jnp.float32).astype(dtype),
+            lambda: jnp.zeros(shape, dtype),
+        )
 
-    return jax.vmap(one)(jax.random.split(key, n_samples))
+    noise = gaussian(k_noise, (n_samples, n_steps, plant.n_states), scen.noise_sigma)
+    dist = gaussian(
+        k_dist, (n_samples, n_steps), scen.disturbance_level * scen.gaussian_weight
+    )
+    return x0, params, noise, dist
 
 
 def simulate_one(

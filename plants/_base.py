@@ -74,9 +74,15 @@ class Plant(eqx.Module):
         return jnp.asarray([1.0 if n in self.uncertain_params else 0.0 for n in self.param_names])
 
     def failed(self, x: Array) -> Array:
-        """True where the state left its failure bounds, diverged or is not finite."""
-        bounds = jnp.minimum(jnp.asarray(self.failure_bounds), DIVERGENCE_LIMIT)
-        return jnp.any(~jnp.isfinite(x)) | jnp.any(jnp.abs(x) > bounds)
+        """True where the state left its failure bounds, diverged or is not finite.
+
+        Written as a chain of scalar comparisons (``NaN <= b`` is False, so non-finite
+        states fail too): a reduction over so short an axis costs XLA a kernel of its own.
+        """
+        ok = jnp.asarray(True)
+        for i, bound in enumerate(self.failure_bounds):
+            ok = ok & (jnp.abs(x[i]) <= min(bound, DIVERGENCE_LIMIT))
+        return ~ok
 
     def controllers(self) -> tuple[str, ...]:
         return tuple(ctrl for ctrl, _ in self.controller_ranges)
