@@ -129,9 +129,7 @@ def draw_samples(
         )
 
     noise = gaussian(k_noise, (n_samples, n_steps, plant.n_states), scen.noise_sigma)
-    dist = gaussian(
-        k_dist, (n_samples, n_steps), scen.disturbance_level * scen.gaussian_weight
-    )
+    dist = gaussian(k_dist, (n_samples, n_steps), scen.disturbance_level * scen.gaussian_weight)
     return x0, params, noise, dist
 
 
@@ -232,8 +230,19 @@ def batch_simulator(
 
             def per_sample(g, x0_s, p_s, n_s, d_s):
                 return simulate_one(
-                    plant, controller, step, profile, record, g, x0_s, p_s, n_s, d_s, scen,
-                    dt, target,
+                    plant,
+                    controller,
+                    step,
+                    profile,
+                    record,
+                    g,
+                    x0_s,
+                    p_s,
+                    n_s,
+                    d_s,
+                    scen,
+                    dt,
+                    target,
                 )
 
             over_samples = jax.vmap(per_sample, in_axes=(None, 0, 0, 0, 0))

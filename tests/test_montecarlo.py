@@ -46,7 +46,13 @@ def test_json_summary_shape():
     )
     data = result.to_json()
     assert set(data) == {
-        "plant", "controller", "params", "scenario", "samples", "profile", "metrics",
+        "plant",
+        "controller",
+        "params",
+        "scenario",
+        "samples",
+        "profile",
+        "metrics",
         "stable_fraction",
     }
     assert set(data["metrics"]) == set(acjax.METRIC_NAMES)

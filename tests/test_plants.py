@@ -48,9 +48,7 @@ def test_paper_lqr_gains_in_plant_sign_convention(name, q, r, expected, decimals
 
 def test_double_pendulum_linearisation_has_real_unstable_poles():
     plant = plants.DOUBLE_PENDULUM
-    a = jax.jacfwd(lambda x: plant.vector_field(0.0, x, 0.0, plant.params_array()))(
-        jnp.zeros(4)
-    )
+    a = jax.jacfwd(lambda x: plant.vector_field(0.0, x, 0.0, plant.params_array()))(jnp.zeros(4))
     eig = np.linalg.eigvals(np.asarray(a))
     assert np.allclose(eig.imag, 0) and np.sum(eig.real > 0) == 2
 

@@ -33,7 +33,9 @@ def _reference_output(plant: plants.Plant, controller: str, params: dict, scenar
     x = np.asarray(plant.x0, dtype=float)
     x[plant.output_index] = scenario.initial_condition_range[0]
     n = int(round((scenario.horizon or plant.horizon) / plant.dt))
-    gains = np.array([params[f"K{i + 1}"] for i in range(len(params))]) if controller == "FSF" else None
+    gains = (
+        np.array([params[f"K{i + 1}"] for i in range(len(params))]) if controller == "FSF" else None
+    )
     ys = []
     for k in range(n):
         ys.append(x[plant.output_index])

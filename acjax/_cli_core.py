@@ -1,0 +1,245 @@
+"""Core sub-commands: ``simulate``, ``bench mc`` and ``plants``."""
+
+from __future__ import annotations
+
+import argparse
+import textwrap
+
+from acjax._errors import ConfigError
+from acjax._format import fmt, summary_table, table
+from acjax._metrics import PROFILES
+from acjax._montecarlo import DEFAULT_SAMPLES, MAX_ABS_GAIN, evaluate
+from acjax._scenario import SOLVERS, resolve_scenario
+from plants import get_plant, list_plants
+
+MAX_SAMPLES = 100_000
+
+
+def parse_params(items: list[str], valid: tuple[str, ...], controller: str) -> dict[str, float]:
+    """``["Kp=1.5", "Ki=2"]`` -> dict, with one-line errors listing the valid names."""
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise ConfigError(f"--param {item!r} must look like NAME=VALUE ({', '.join(valid)})")
+        if name not in valid:
+            raise ConfigError(f"{controller} has no parameter {name!r}; valid: {', '.join(valid)}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise ConfigError(f"--param {name}={value!r} is not a number") from None
+        if not abs(number) <= MAX_ABS_GAIN:
+            raise ConfigError(f"--param {name}={value} is out of range: |{name}| <= 1e6, finite")
+        out[name] = number
+    missing = [n for n in valid if n not in out]
+    if missing:
+        raise ConfigError(f"{controller} needs --param for {', '.join(missing)}")
+    return out
+
+
+def _samples(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(f"must be between 1 and {MAX_SAMPLES}")
+    return value
+
+
+def _plant_arg(text: str) -> str:
+    try:
+        get_plant(text)
+    except KeyError as exc:
+        raise argparse.ArgumentTypeError(exc.args[0]) from None
+    return text
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from acjax._controllers import CONTROLLER_KINDS, make_controller
+
+    plant = get_plant(args.plant)
+    kind = args.controller.upper()
+    if kind not in CONTROLLER_KINDS:
+        raise ConfigError(
+            f"unknown controller {args.controller!r}; valid: {', '.join(CONTROLLER_KINDS)}"
+        )
+    controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter)
+    params = parse_params(args.param, controller.param_names, kind)
+    scenario = resolve_scenario(args.scenario, plant.name)
+    result = evaluate(
+        plant,
+        controller,
+        params,
+        scenario,
+        samples=args.samples,
+        seed=args.seed,
+        profile=args.profile,
+        solver=args.solver,
+        record=bool(args.plot),
+    )
+    if args.plot:
+        from acjax._plot import plot_monte_carlo
+
+        plot_monte_carlo(result, args.plot, output_label=plant.output_name)
+    if args.json:
+        from acjax.cli import emit_json
+
+        emit_json(result.to_json())
+        return 0
+    head = ", ".join(f"{k}={v:g}" for k, v in params.items())
+    print(f"{plant.title}: {kind} ({head})")
+    print(
+        f"scenario {scenario.id}: IC {list(scenario.initial_condition_range)}, noise "
+        f"{scenario.randomness_level}, disturbance {scenario.disturbance_level} "
+        f"({scenario.disturbance_model}), uncertainty {scenario.param_uncertainty}; "
+        f"{args.samples} samples, seed {args.seed}, {result.solver}, profile {args.profile}"
+    )
+    print()
+    print(summary_table(result.summary()))
+    print(f"\nstable fraction: {result.stable_fraction():.3f}")
+    if scenario.targets:
+        m = result.means()
+        t = scenario.targets
+        checks = [
+            ("MSE", m["mse"], t.mse),
+            ("Ts", m["settling_time"], t.settling_time),
+            ("OS", m["overshoot"], t.overshoot),
+        ]
+        print(
+            "targets: "
+            + ", ".join(f"{n} {fmt(v)} {'<=' if v <= lim else '>'} {lim:g}" for n, v, lim in checks)
+        )
+    if args.plot:
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def cmd_bench_mc(args: argparse.Namespace) -> int:
+    from acjax._bench import bench_mc
+
+    row = bench_mc(
+        args.plant,
+        samples=args.samples,
+        population=args.population,
+        solver=args.solver,
+        dtype=args.dtype,
+        scenario_id=args.scenario,
+        repeats=args.repeats,
+    )
+    if args.json:
+        from acjax.cli import emit_json
+
+        emit_json(row)
+    else:
+        print(table(["measure", "value"], [[k, str(v)] for k, v in row.items()]))
+    return 0
+
+
+def cmd_plants(args: argparse.Namespace) -> int:
+    for name in list_plants():
+        plant = get_plant(name)
+        print(f"{name}: {plant.title}")
+        print(textwrap.indent(textwrap.fill(plant.description, 88), "    "))
+        print(
+            f"    states: {', '.join(plant.state_names)}; input: {plant.input_name} "
+            f"(|u| <= {plant.u_max:g}); output: {plant.output_name}"
+        )
+        for ctrl in plant.controllers():
+            ranges = ", ".join(
+                f"{p} [{lo:g}, {hi:g}]" for p, (lo, hi) in plant.default_ranges(ctrl).items()
+            )
+            print(f"    {ctrl}: {ranges}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    sim = sub.add_parser(
+        "simulate",
+        help="Monte Carlo evaluation of one parameter set",
+        description="Simulate a controller on a plant under a scenario with N Monte Carlo "
+        "samples (one compiled call) and print the metric summary.",
+        epilog=textwrap.dedent(
+            """\
+            examples:
+              acjax simulate --plant ball_beam --controller FSF \\
+                  --param K1=5 --param K2=10 --param K3=50 --param K4=5
+              acjax simulate --plant dc_motor --controller P --param Kp=12.75 --samples 1
+              acjax simulate --plant ball_beam --controller FSF --scenario II \\
+                  --param K1=7.8 --param K2=7.5 --param K3=35 --param K4=6.8 --plot bb.png
+            scenarios: 'nominal' (the ladder's first rung), a ladder id (I, II, III) or a
+            YAML file; 'acjax plants' lists plants, controllers and parameter ranges."""
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sim.add_argument(
+        "--plant",
+        required=True,
+        type=_plant_arg,
+        help=f"{', '.join(list_plants())} or module:ATTRIBUTE",
+    )
+    sim.add_argument("--controller", required=True, help="P, PI, PD, PID or FSF")
+    sim.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a controller parameter (repeat for each)",
+    )
+    sim.add_argument("--scenario", default="nominal", help="nominal | ladder id | path.yaml")
+    sim.add_argument(
+        "--samples",
+        type=_samples,
+        default=DEFAULT_SAMPLES,
+        help=f"Monte Carlo samples (default {DEFAULT_SAMPLES})",
+    )
+    sim.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    sim.add_argument(
+        "--profile",
+        choices=PROFILES,
+        default="paper",
+        help="metric definitions: paper (reproduces the logs) or standard",
+    )
+    sim.add_argument(
+        "--solver",
+        choices=SOLVERS,
+        default=None,
+        help="integrator (default: the scenario's, euler for the paper)",
+    )
+    sim.add_argument(
+        "--derivative-filter",
+        type=float,
+        default=0.0,
+        metavar="TAU",
+        help="PD/PID derivative filter time constant in s (default 0: raw)",
+    )
+    sim.add_argument("--json", action="store_true", help="print one JSON object")
+    sim.add_argument("--plot", metavar="OUT.png", help="write a PNG of the MC trajectories")
+    sim.set_defaults(handler=cmd_simulate)
+
+    bench = sub.add_parser("bench", help="benchmarks", description="Benchmarks.")
+    bench_sub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
+    mc = bench_sub.add_parser(
+        "mc",
+        help="Monte Carlo throughput vs a NumPy loop and solve_ivp",
+        description="Measure compile time, one MC call (P = 1), a population call, and the "
+        "same work as a per-sample NumPy loop and a solve_ivp loop, in one process.",
+    )
+    mc.add_argument("--plant", required=True, type=_plant_arg)
+    mc.add_argument("--samples", type=_samples, default=100)
+    mc.add_argument("--population", type=_samples, default=64)
+    mc.add_argument("--solver", choices=("euler", "rk4"), default="euler")
+    mc.add_argument("--dtype", choices=("float64", "float32"), default="float64")
+    mc.add_argument("--scenario", default="II", help="ladder id (default II: noise + disturbance)")
+    mc.add_argument("--repeats", type=int, default=7, help="timed calls per measure")
+    mc.add_argument("--json", action="store_true")
+    mc.set_defaults(handler=cmd_bench_mc)
+    bench.set_defaults(handler=lambda a: (bench.print_help(), 2)[1])
+
+    plants_cmd = sub.add_parser(
+        "plants",
+        help="list plants, controllers and default ranges",
+        description="List the registered plants.",
+    )
+    plants_cmd.set_defaults(handler=cmd_plants)

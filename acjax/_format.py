@@ -1,0 +1,52 @@
+"""Plain-text rendering shared by the CLI commands (tables and the paper's metric line)."""
+
+from __future__ import annotations
+
+import math
+
+from acjax._metrics import METRIC_NAMES
+
+METRIC_LABELS = {
+    "mse": "MSE",
+    "rmse": "RMSE",
+    "settling_time": "settling time [s]",
+    "overshoot": "overshoot [%]",
+    "rise_time": "rise time [s]",
+    "zero_crossings": "error zero crossings",
+    "control_zero_crossings": "control zero crossings",
+    "control_effort": "control effort",
+    "steady_state_error": "steady-state error",
+    "stable": "stable",
+}
+
+
+def fmt(value: float, digits: int = 4) -> str:
+    if value is None:
+        return "inf"
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    if math.isnan(value):
+        return "nan"
+    if value != 0 and (abs(value) >= 1e5 or abs(value) < 10.0**-digits):
+        return f"{value:.3e}"
+    return f"{value:.{digits}f}"
+
+
+def table(headers: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
+    line = "  ".join(h.ljust(w) for h, w in zip(headers, widths, strict=True))
+    out = [line, "  ".join("-" * w for w in widths)]
+    for r in rows:
+        out.append(
+            "  ".join(
+                c.rjust(w) if i else c.ljust(w)
+                for i, (c, w) in enumerate(zip(r, widths, strict=True))
+            )
+        )
+    return "\n".join(out)
+
+
+def summary_table(summary: dict[str, dict[str, float]]) -> str:
+    stats = ("mean", "std", "p05", "p50", "p95", "worst")
+    rows = [[METRIC_LABELS[n], *(fmt(summary[n][s]) for s in stats)] for n in METRIC_NAMES]
+    return table(["metric", *stats], rows)
