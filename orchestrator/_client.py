@@ -208,8 +208,7 @@ class LLMClient:
                 )
             except httpx.TransportError as exc:
                 error = APIConnectionError(
-                    f"model {self.name}: cannot reach {self.spec.base_url} "
-                    f"({type(exc).__name__})",
+                    f"model {self.name}: cannot reach {self.spec.base_url} ({type(exc).__name__})",
                     model=self.name,
                 )
             else:
@@ -219,17 +218,17 @@ class LLMClient:
                 if response.status_code in NEVER_RETRY_STATUS:
                     error.retries = attempt
                     raise error
-                if not (
-                    response.status_code in RETRYABLE_STATUS or response.status_code >= 500
-                ):
+                if not (response.status_code in RETRYABLE_STATUS or response.status_code >= 500):
                     error.retries = attempt
                     raise error
             faults.append(str(error))
             if attempt >= self.spec.max_retries:
                 error.retries = attempt
                 raise error
-            wait = delay if delay is not None else backoff_delay(
-                attempt, initial=self._initial_backoff
+            wait = (
+                delay
+                if delay is not None
+                else backoff_delay(attempt, initial=self._initial_backoff)
             )
             await asyncio.sleep(min(wait, MAX_RETRY_AFTER_S))
             attempt += 1
@@ -257,9 +256,7 @@ class LLMClient:
             else:
                 cls, hint = APIStatusError, ""
         message = what + (f" ({hint})" if hint else "")
-        return cls(message, status_code=code, model=self.name), parse_retry_after(
-            response.headers
-        )
+        return cls(message, status_code=code, model=self.name), parse_retry_after(response.headers)
 
     def _result(
         self, response: httpx.Response, started: float, retries: int, faults: list[str]
@@ -270,8 +267,7 @@ class LLMClient:
             raw = message.get("content") or ""
         except (ValueError, KeyError, IndexError, TypeError, AttributeError):
             raise ResponseFormatError(
-                f"model {self.name}: HTTP 200 but not a chat completion: "
-                f"{response.text[:200]!r}",
+                f"model {self.name}: HTTP 200 but not a chat completion: {response.text[:200]!r}",
                 model=self.name,
                 retries=retries,
             ) from None

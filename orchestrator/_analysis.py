@@ -1,0 +1,154 @@
+"""The numbers the paper computes for its agents: improvement and parameter-convergence
+analyses (Terminator), exploration statistics (Juror), the best-k list and the score."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+ANALYSIS_WINDOW = 5  #: "TREND FROM PREVIOUS 5 RESULTS"
+CONVERGED_PERCENT = 5.0
+BEST_K = 2  #: the logs list two best attempts
+BOUNDARY_FRACTION = 0.05  #: "best at a boundary": within 5 % of the range width
+
+
+@dataclass
+class Attempt:
+    """One evaluated proposal: its parameters and the Monte Carlo mean of each metric."""
+
+    iteration: int
+    params: dict[str, float]
+    metrics: dict[str, float]
+    stable_fraction: float
+    score: float
+    strategy: str = "UNKNOWN"
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def stable(self) -> bool:
+        return self.stable_fraction >= 1.0
+
+
+#: Added to the score of a candidate that misses a target or is unstable in any sample.
+INFEASIBLE_PENALTY = 10.0
+#: Weight of settling-time and overshoot excess over their targets (MSE has weight 1).
+SECONDARY_WEIGHT = 0.001
+NON_FINITE_TERM = 100.0
+MAX_ZERO_CROSSINGS = 5  #: the Terminator's "zero_crossings <= 5"
+
+
+def score(metrics: dict[str, float], stable_fraction: float, targets) -> float:
+    """Lower is better. The paper's priorities (stability, then MSE, then settling time,
+    then overshoot) with the targets as constraints:
+
+    ``mse / mse_target + 0.001 * (excess of Ts and OS over their targets, relative)
+    + 10 * unstable fraction + 10 if a target is missed or zero crossings > 5`` (the
+    Terminator's success criteria); non-finite terms count 100.
+    A candidate meeting every target thus beats every candidate that does not, and among
+    equals the lower MSE wins.
+    """
+
+    def ratio(value: float, target: float) -> float:
+        if not math.isfinite(value):
+            return NON_FINITE_TERM
+        return value / target if target > 0 else value
+
+    mse_term = ratio(metrics["mse"], targets.mse)
+    excess = sum(
+        max(0.0, ratio(metrics[name], getattr(targets, attr)) - 1.0)
+        for name, attr in (("settling_time", "settling_time"), ("overshoot", "overshoot"))
+    )
+    met = (
+        stable_fraction >= 1.0
+        and metrics["mse"] <= targets.mse
+        and metrics["settling_time"] <= targets.settling_time
+        and metrics["overshoot"] <= targets.overshoot
+        and metrics["zero_crossings"] <= MAX_ZERO_CROSSINGS
+    )
+    penalty = 0.0 if met else INFEASIBLE_PENALTY
+    return (
+        mse_term
+        + SECONDARY_WEIGHT * excess
+        + INFEASIBLE_PENALTY * (1.0 - stable_fraction)
+        + penalty
+    )
+
+
+def rank_key(attempt: Attempt) -> tuple:
+    """Best-k order: the score (which puts stable, target-meeting, low-MSE attempts first),
+    then the earlier iteration."""
+    return (attempt.score, attempt.iteration)
+
+
+def best_k(history: list[Attempt], k: int = BEST_K) -> list[Attempt]:
+    return sorted(history, key=rank_key)[:k]
+
+
+def _pct_change(first: float, last: float) -> float:
+    if not (math.isfinite(first) and math.isfinite(last)) or first == 0:
+        return 0.0
+    return (first - last) / abs(first) * 100.0
+
+
+def improvement_analysis(window: list[Attempt]) -> dict:
+    """% improvement (positive = better) from the first to the last attempt of the window."""
+    first, last = window[0].metrics, window[-1].metrics
+    return {
+        "mse_change": round(_pct_change(first["mse"], last["mse"]), 4),
+        "settling_time_change": round(
+            _pct_change(first["settling_time"], last["settling_time"]), 4
+        ),
+        "overshoot_change": round(_pct_change(first["overshoot"], last["overshoot"]), 4),
+        "iterations_analyzed": len(window),
+    }
+
+
+def parameter_convergence(window: list[Attempt]) -> dict:
+    """Mean |relative change| in % between consecutive attempts, per parameter."""
+    changes: dict[str, float] = {}
+    for name in window[-1].params:
+        values = [a.params[name] for a in window]
+        steps = [
+            abs(b - a) / max(abs(a), 1e-12) * 100.0
+            for a, b in zip(values, values[1:], strict=False)
+        ]
+        changes[name] = round(float(np.mean(steps)), 4) if steps else 0.0
+    max_change = max(changes.values()) if changes else 0.0
+    return {
+        "parameter_changes": changes,
+        "max_change_percent": max_change,
+        "converged": bool(len(window) > 1 and max_change <= CONVERGED_PERCENT),
+        "iterations_analyzed": len(window),
+    }
+
+
+def exploration_statistics(history: list[Attempt], ranges: dict[str, tuple[float, float]]) -> dict:
+    """Per parameter: min/max/mean/std, coverage of the range, whether the best attempt sits
+    at a boundary; plus the stable rate over the attempts."""
+    best = best_k(history, 1)[0] if history else None
+    stats: dict[str, dict] = {}
+    for name, (lo, hi) in ranges.items():
+        values = np.asarray([a.params[name] for a in history if name in a.params], float)
+        width = hi - lo
+        if values.size == 0:
+            continue
+        best_value = best.params.get(name) if best else None
+        at_boundary = None
+        if best_value is not None:
+            if best_value <= lo + BOUNDARY_FRACTION * width:
+                at_boundary = "lower"
+            elif best_value >= hi - BOUNDARY_FRACTION * width:
+                at_boundary = "upper"
+        stats[name] = {
+            "min": round(float(values.min()), 6),
+            "max": round(float(values.max()), 6),
+            "mean": round(float(values.mean()), 6),
+            "std": round(float(values.std()), 6),
+            "coverage": round(float((values.max() - values.min()) / width), 4) if width else 0.0,
+            "best": best_value,
+            "best_at_boundary": at_boundary,
+        }
+    stable_rate = float(np.mean([a.stable for a in history])) if history else 0.0
+    return {"parameters": stats, "stable_rate": round(stable_rate, 4), "attempts": len(history)}

@@ -1,0 +1,216 @@
+"""Orchestrator sub-commands: ``acjax run`` and ``acjax log show``."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+import textwrap
+
+from acjax._errors import ConfigError
+from plants import list_plants
+
+
+def _controllers(text: str) -> list[str]:
+    items = [c.strip().upper() for c in text.split(",") if c.strip()]
+    valid = ("P", "PI", "PD", "PID", "FSF")
+    bad = [c for c in items if c not in valid]
+    if bad or not items:
+        raise argparse.ArgumentTypeError(f"controllers must be a comma list of {', '.join(valid)}")
+    return items
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be >= 1")
+    return value
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from orchestrator._errors import LLMError
+    from orchestrator._workflow import RunConfig, run_design
+
+    config = RunConfig(
+        plant=args.plant,
+        model=args.model,
+        models_file=args.models_file,
+        controllers=args.controllers,
+        scenarios=args.scenarios.split(",") if args.scenarios else None,
+        max_iterations=args.max_iterations,
+        min_iterations=args.min_iterations,
+        samples=args.samples,
+        seed=args.seed,
+        out=args.out,
+        max_reconsiderations=args.max_reconsiderations,
+        profile=args.profile,
+        scenario_source=args.scenario_source,
+    )
+    quiet = args.json or args.quiet
+
+    def progress(line: str) -> None:
+        if not quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    try:
+        summary = asyncio.run(run_design(config, progress=progress))
+    except LLMError as exc:
+        print(f"acjax: error: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        from acjax.cli import emit_json
+
+        emit_json(summary)
+        return 0
+    print(
+        f"\n{summary['plant']} with {summary['model']}: "
+        f"{'all scenarios passed' if summary['success'] else 'not every scenario passed'}"
+    )
+    for s in summary["scenarios"]:
+        m = s["best_metrics"] or {}
+        params = ", ".join(f"{k}={v:.4g}" for k, v in (s["best_params"] or {}).items())
+        nan = float("nan")
+        print(
+            f"  scenario {s['id']} [{s['controller']}] {params} | MSE {m.get('mse', nan):.4f}"
+            f" Ts {m.get('settling_time', nan):.2f} OS {m.get('overshoot', nan):.2f}%"
+            f" | targets met: {s['targets_met']} | {s['iterations']} iterations"
+        )
+    print(
+        f"  agent calls {summary['agent_calls']} (LLM {summary['llm_calls']}), tokens "
+        f"{summary['prompt_tokens']}+{summary['completion_tokens']}, cost "
+        f"${summary['cost_usd']:.4f}, repairs {summary['repairs']}, retries "
+        f"{summary['retries']}, errors {summary['errors']}"
+    )
+    print(f"  log: {summary['mcap']}")
+    return 0
+
+
+def cmd_log_show(args: argparse.Namespace) -> int:
+    from orchestrator._mcaplog import read_log
+
+    try:
+        messages, complete = read_log(args.file)
+    except OSError as exc:
+        raise ConfigError(f"cannot read {args.file}: {exc.strerror}") from None
+    role = args.role.lower() if args.role else None
+    for m in messages:
+        d = m.data
+        if m.topic == "/run/config" and not role:
+            print(f"=== RUN {d.get('plant')} | model {d.get('model')} | seed {d.get('seed')} ===")
+        elif m.topic == "/workflow/event" and not role:
+            print(
+                f"=== {d['event'].upper()} === "
+                + json.dumps({k: v for k, v in d.items() if k != "event"})
+            )
+        elif m.topic == "/eval/proposal" and not role:
+            print(d["line"])
+        elif m.topic == "/agent/call" and (role is None or d["role"] == role):
+            print(
+                f"--- {d['role'].upper()} (iteration {d['iteration']}"
+                + (f", scenario {d.get('scenario')}" if d.get("scenario") else "")
+                + ")"
+            )
+            if args.prompts:
+                for msg in d["messages"]:
+                    print(f"[{msg['role']}]\n{msg['content']}\n")
+            print(json.dumps(d["parsed"], indent=4))
+            if d["repairs"] or d["fallback"]:
+                print(f"    repairs: {d['repairs']} fallback: {d['fallback']}")
+        elif m.topic == "/run/summary" and not role:
+            print(
+                "=== FINAL REPORT === "
+                + json.dumps({k: d[k] for k in ("success", "agent_calls", "repairs", "cost_usd")})
+            )
+    if not complete:
+        print(
+            f"(log {args.file} was not finished: recovered {len(messages)} messages)",
+            file=sys.stderr,
+        )
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    run = sub.add_parser(
+        "run",
+        help="design a controller with the six agents (builtin by default)",
+        description="Run the AgenticControl workflow (Algorithm 1): controllers in order, the "
+        "plant's scenario ladder, Actor -> Monte Carlo -> Critic -> Terminator, the Juror on "
+        "failure. Without --model the builtin offline agents run (no LLM, no key, no network).",
+        epilog=textwrap.dedent(
+            """\
+            examples:
+              acjax run --plant dc_motor --controllers P --scenarios I
+              acjax run --plant ball_beam --controllers FSF --max-iterations 20 --out bb.mcap
+              DEEPSEEK_API_KEY=... acjax run --plant ball_beam --model deepseek-v3
+              acjax log show bb.mcap --role actor"""
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    run.add_argument(
+        "--plant",
+        required=True,
+        choices=list_plants(),
+        metavar="PLANT",
+        help=", ".join(list_plants()),
+    )
+    run.add_argument("--model", default="builtin", help="builtin or a name from the models file")
+    run.add_argument("--models-file", help="YAML that adds or overrides model entries")
+    run.add_argument(
+        "--controllers",
+        type=_controllers,
+        default=None,
+        help="comma list in order (default P,PI,PD,PID,FSF)",
+    )
+    run.add_argument("--scenarios", default=None, help="ladder ids to run, e.g. I,II (default all)")
+    run.add_argument(
+        "--max-iterations",
+        type=_positive,
+        default=None,
+        help="per scenario round (default: the scenario file's)",
+    )
+    run.add_argument(
+        "--min-iterations",
+        type=int,
+        default=None,
+        help="before the Terminator may stop (default: the scenario file's)",
+    )
+    run.add_argument(
+        "--max-reconsiderations",
+        type=int,
+        default=10,
+        help="Juror rounds before switching controller (default 10)",
+    )
+    run.add_argument("--samples", type=_positive, default=100, help="Monte Carlo samples (100)")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--profile", choices=("paper", "standard"), default="paper")
+    run.add_argument(
+        "--scenario-source",
+        choices=("ladder", "agent"),
+        default="ladder",
+        help="ladder: the shipped scenarios (the paper's setup); agent: the Scenarist's",
+    )
+    run.add_argument(
+        "--out", help="MCAP log path (default runs/<plant>-<model>-seed<N>-<time>.mcap)"
+    )
+    run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.set_defaults(handler=cmd_run)
+
+    log = sub.add_parser("log", help="read run logs", description="Read MCAP run logs.")
+    log_sub = log.add_subparsers(dest="log_command", metavar="LOG")
+    show = log_sub.add_parser(
+        "show",
+        help="print a run like the paper's Supplementary C",
+        description="Print the metric lines, workflow events and each agent's JSON answer.",
+    )
+    show.add_argument("file", help="run.mcap (an unfinished file is recovered)")
+    show.add_argument(
+        "--role", choices=("selector", "scenarist", "actor", "critic", "terminator", "juror")
+    )
+    show.add_argument("--prompts", action="store_true", help="also print the prompts")
+    show.set_defaults(handler=cmd_log_show)
+    log.set_defaults(handler=lambda a: (log.print_help(), 2)[1])

@@ -1,0 +1,664 @@
+"""Algorithm 1 of the paper as an explicit async state machine: select a controller, walk the
+scenario ladder, run the Actor -> simulate -> Critic -> Terminator loop, ask the Juror on
+failure, switch controller after too many range reconsiderations."""
+
+from __future__ import annotations
+
+import asyncio
+import enum
+import functools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import acjax
+from acjax import Scenario, Targets, evaluate, load_ladder
+from orchestrator._agents import (
+    BUILTIN_NAME,
+    AgentBackend,
+    AgentRequest,
+    AgentRunner,
+    BuiltinBackend,
+    LLMBackend,
+    clip_params,
+)
+from orchestrator._analysis import Attempt, best_k, score
+from orchestrator._client import LLMClient
+from orchestrator._mcaplog import RunLog
+from orchestrator._models import get_model
+from orchestrator._prompts import (
+    PromptContext,
+    actor_messages,
+    critic_messages,
+    juror_messages,
+    recommended_strategy,
+    scenarist_messages,
+    selector_messages,
+    terminator_messages,
+)
+from orchestrator._schemas import (
+    AnswerError,
+    CriticAnswer,
+    JurorAnswer,
+    ScenaristAnswer,
+    SelectorAnswer,
+    TerminatorAnswer,
+    actor_schema,
+    actor_validate,
+    juror_schema,
+    model_schema,
+    validate_model,
+)
+from plants import get_plant
+
+DEFAULT_MAX_RECONSIDERATIONS = 10
+TRAJECTORY_STRIDE = 10  #: keep every 10th step of the best proposal's trajectories
+
+
+class Stage(enum.Enum):
+    SELECT_CONTROLLER = "select_controller"
+    DESIGN_SCENARIO = "design_scenario"
+    OPTIMIZE = "optimize"
+    JUROR = "juror"
+    DONE = "done"
+
+
+@dataclass
+class RunConfig:
+    plant: str
+    model: str = "builtin"
+    models_file: str | None = None
+    controllers: list[str] | None = None
+    scenarios: list[str] | None = None
+    max_iterations: int | None = None
+    min_iterations: int | None = None
+    samples: int = 100
+    seed: int = 0
+    out: str | None = None
+    max_reconsiderations: int = DEFAULT_MAX_RECONSIDERATIONS
+    profile: str = "paper"
+    scenario_source: str = "ladder"
+
+    def public(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class ScenarioResult:
+    id: str
+    controller: str
+    best: Attempt | None
+    targets_met: bool
+    iterations: int
+    success: bool
+
+    def to_json(self) -> dict:
+        return {
+            "id": self.id,
+            "controller": self.controller,
+            "best_params": self.best.params if self.best else None,
+            "best_metrics": self.best.metrics if self.best else None,
+            "stable_fraction": self.best.stable_fraction if self.best else None,
+            "targets_met": self.targets_met,
+            "iterations": self.iterations,
+            "success": self.success,
+        }
+
+
+def metric_line(attempt: Attempt, max_iterations: int, controller: str) -> str:
+    """The paper's ``#i/N | Type:P | Kp:... | MSE:... | Ts:...`` line."""
+    m = attempt.metrics
+
+    def f(v: float, d: int = 2) -> str:
+        return "inf" if not math.isfinite(v) else f"{v:.{d}f}"
+
+    params = " | ".join(f"{k}:{v:.3f}" for k, v in attempt.params.items())
+    return (
+        f"#{attempt.iteration}/{max_iterations} | Type:{controller} | {params} | "
+        f"MSE:{f(m['mse'], 4)} | Ts:{f(m['settling_time'])} | Tr:{f(m['rise_time'])} | "
+        f"%OS:{f(m['overshoot'])} | ZC:{m['zero_crossings']:.0f} | "
+        f"CZC:{m['control_zero_crossings']:.0f} | CE:{f(m['control_effort'])} | "
+        f"e_ss:{f(m['steady_state_error'])} | isStb:{attempt.stable}"
+    )
+
+
+def actor_fallback(history: list[Attempt], ranges, error: str, data) -> dict[str, float]:
+    """The Actor's documented fallback: the last answer clipped into the ranges if it was
+    numeric, else the last proposal that lies in the ranges, else the ranges' midpoints."""
+    clipped = clip_params(data, ranges)
+    if clipped is not None:
+        return clipped
+    for previous in reversed(history):
+        if all(lo <= previous.params[n] <= hi for n, (lo, hi) in ranges.items()):
+            return dict(previous.params)
+    return {n: (lo + hi) / 2 for n, (lo, hi) in ranges.items()}
+
+
+def targets_met(attempt: Attempt, targets: Targets) -> bool:
+    m = attempt.metrics
+    return (
+        attempt.stable
+        and m["mse"] <= targets.mse
+        and m["settling_time"] <= targets.settling_time
+        and m["overshoot"] <= targets.overshoot
+    )
+
+
+class DesignRun:
+    """One run of the workflow for one plant and one agent backend."""
+
+    def __init__(
+        self,
+        config: RunConfig,
+        backend: AgentBackend,
+        log: RunLog,
+        *,
+        progress: Callable[[str], None] | None = None,
+    ) -> None:
+        self.config = config
+        self.plant = get_plant(config.plant)
+        self.backend = backend
+        self.log = log
+        self.progress = progress or (lambda line: None)
+        self.runner = AgentRunner(backend, self._log_call)
+        self.ladder = self._ladder()
+        self.controllers = [c.upper() for c in (config.controllers or self.plant.controllers())]
+        for c in self.controllers:
+            self.plant.default_ranges(c)  # raises KeyError listing the valid ones
+        self.results: list[ScenarioResult] = []
+        self.evaluations = 0
+        self._stage_ctx: dict[str, Any] = {}
+
+    # ---- helpers -----------------------------------------------------------------------
+    def _ladder(self) -> list[Scenario]:
+        ladder = load_ladder(self.plant.name)
+        if self.config.scenarios:
+            by_id = {s.id: s for s in ladder}
+            unknown = [s for s in self.config.scenarios if s not in by_id]
+            if unknown:
+                raise acjax.ConfigError(
+                    f"unknown scenario {unknown[0]!r}; valid: {', '.join(by_id)}"
+                )
+            ladder = [by_id[s] for s in self.config.scenarios]
+        return ladder
+
+    def _log_call(self, record) -> None:
+        self.log.write("/agent/call", record.to_dict() | self._stage_ctx)
+
+    def event(self, kind: str, **data) -> None:
+        self.log.write("/workflow/event", {"event": kind, **data})
+
+    def _limits(self, scenario: Scenario) -> tuple[int, int, Targets]:
+        max_it = self.config.max_iterations or scenario.max_iterations
+        min_it = self.config.min_iterations
+        if min_it is None:
+            min_it = min(scenario.min_iterations, max_it)
+        targets = scenario.targets or Targets(
+            mse=math.inf, settling_time=math.inf, overshoot=math.inf
+        )
+        return max_it, min_it, targets
+
+    def _attempts(self, result, targets: Targets, iteration: int = 0) -> list[Attempt]:
+        out = []
+        for i in range(result.population):
+            means = result.means(i)
+            sf = result.stable_fraction(i)
+            out.append(
+                Attempt(iteration, result.params_dict(i), means, sf, score(means, sf, targets))
+            )
+        return out
+
+    def _evaluate(self, controller: str, params: list[dict], scenario: Scenario, targets: Targets):
+        result = evaluate(
+            self.plant,
+            controller,
+            params,
+            scenario,
+            samples=self.config.samples,
+            seed=self.config.seed,
+            profile=self.config.profile,
+        )
+        self.evaluations += len(params)
+        return self._attempts(result, targets)
+
+    # ---- agents ------------------------------------------------------------------------
+    async def select_controller(self, remaining: list[str], targets: Targets, max_it: int) -> str:
+        available = {c: self.plant.default_ranges(c) for c in remaining}
+        ctx = PromptContext(
+            self.plant,
+            remaining[0],
+            {},
+            targets,
+            max_iterations=max_it,
+            available_controllers=available,
+            seed=self.config.seed,
+        )
+        request = AgentRequest(
+            "selector", selector_messages(ctx), model_schema(SelectorAnswer), ctx
+        )
+
+        def validate(data):
+            answer = validate_model(SelectorAnswer, data)
+            if answer.controller_type not in available:
+                raise AnswerError(f"controller_type must be one of {', '.join(available)}")
+            return answer.model_dump()
+
+        answer, _ = await self.runner.ask(
+            request,
+            validate,
+            lambda err, data: {
+                "controller_type": remaining[0],
+                "parameters": {},
+                "reasoning": "fallback: next in order",
+            },
+        )
+        return answer["controller_type"]
+
+    async def design_scenario(
+        self, level: int, rung: Scenario, controller: str, ranges
+    ) -> Scenario:
+        if self.config.scenario_source != "agent":
+            return rung
+        ctx = PromptContext(
+            self.plant,
+            controller,
+            ranges,
+            rung.targets or Targets(mse=1, settling_time=1, overshoot=1),
+            scenario_level=level,
+            n_levels=len(self.ladder),
+            ladder_rung={
+                k: getattr(rung, k)
+                for k in (
+                    "id",
+                    "randomness_level",
+                    "param_uncertainty",
+                    "initial_condition_range",
+                    "disturbance_level",
+                )
+            },
+        )
+        midpoints = {p: (lo + hi) / 2 for p, (lo, hi) in ranges.items()}
+        request = AgentRequest(
+            "scenarist", scenarist_messages(ctx, midpoints), model_schema(ScenaristAnswer), ctx
+        )
+        answer, _ = await self.runner.ask(
+            request,
+            lambda data: validate_model(ScenaristAnswer, data).model_dump(),
+            lambda err, data: dict(ctx.ladder_rung),
+        )
+        lo, hi = sorted(answer["initial_condition_range"])
+        return rung.model_copy(
+            update={
+                "id": str(answer["id"]) or rung.id,
+                "randomness_level": answer["randomness_level"],
+                "param_uncertainty": answer["param_uncertainty"],
+                "initial_condition_range": (lo, hi),
+                "disturbance_level": answer["disturbance_level"],
+            }
+        )
+
+    async def optimize(self, ctx: PromptContext, scenario: Scenario) -> tuple[bool, str]:
+        """The inner loop; returns (success, how it ended)."""
+        for iteration in range(1, ctx.max_iterations + 1):
+            ctx.iteration = iteration
+            ctx.current = None
+            ranges = dict(ctx.ranges)
+
+            screen = functools.partial(
+                self._evaluate, ctx.controller, scenario=scenario, targets=ctx.targets
+            )
+            request = AgentRequest(
+                "actor", actor_messages(ctx), actor_schema(ranges), ctx, {"screen": screen}
+            )
+            params, _ = await self.runner.ask(
+                request,
+                functools.partial(actor_validate, ranges=ranges),
+                functools.partial(actor_fallback, ctx.history, ranges),
+            )
+            attempt = (
+                await asyncio.to_thread(
+                    self._evaluate, ctx.controller, [params], scenario, ctx.targets
+                )
+            )[0]
+            attempt.iteration = iteration
+            ctx.history.append(attempt)
+            ctx.current = attempt
+
+            request = AgentRequest("critic", critic_messages(ctx), model_schema(CriticAnswer), ctx)
+            critic, _ = await self.runner.ask(
+                request,
+                lambda d: validate_model(CriticAnswer, d).model_dump(),
+                lambda err, data: {
+                    "strategy": recommended_strategy(ctx),
+                    "result_analysis": "(fallback: critic answer unusable)",
+                    "suggested_improvements": [],
+                },
+            )
+            attempt.strategy = critic["strategy"]
+            ctx.feedback = critic
+            line = metric_line(attempt, ctx.max_iterations, ctx.controller)
+            self.progress(f"[{scenario.id} {ctx.controller}] {line}")
+            self.log.write(
+                "/eval/proposal",
+                {
+                    "scenario": scenario.id,
+                    "controller": ctx.controller,
+                    "iteration": iteration,
+                    "round": ctx.reconsiderations,
+                    "params": attempt.params,
+                    "metrics": attempt.metrics,
+                    "stable_fraction": attempt.stable_fraction,
+                    "score": attempt.score,
+                    "strategy": attempt.strategy,
+                    "ranges": {k: list(v) for k, v in ranges.items()},
+                    "line": line,
+                    "samples": self.config.samples,
+                },
+            )
+
+            request = AgentRequest(
+                "terminator",
+                terminator_messages(ctx, critic["strategy"]),
+                model_schema(TerminatorAnswer),
+                ctx,
+                {"critic_strategy": critic["strategy"]},
+            )
+            decision, _ = await self.runner.ask(
+                request,
+                lambda d: validate_model(TerminatorAnswer, d).model_dump(),
+                lambda err, data: {
+                    "decision": "CONTINUE",
+                    "reasoning": "fallback: terminator answer unusable",
+                    "recommendations": "",
+                },
+            )
+            verdict = decision["decision"]
+            if verdict != "CONTINUE" and iteration < ctx.min_iterations:
+                self.event(
+                    "terminator_overridden",
+                    scenario=scenario.id,
+                    iteration=iteration,
+                    decision=verdict,
+                    reason="below the minimum iterations",
+                )
+                verdict = "CONTINUE"
+            if verdict == "TERMINATE_SUCCESS":
+                self.event(
+                    "termination",
+                    scenario=scenario.id,
+                    decision=verdict,
+                    iteration=iteration,
+                    reasoning=decision["reasoning"],
+                )
+                return True, verdict
+            if verdict == "TERMINATE_REDESIGN":
+                self.event(
+                    "termination",
+                    scenario=scenario.id,
+                    decision=verdict,
+                    iteration=iteration,
+                    reasoning=decision["reasoning"],
+                )
+                return False, verdict
+        self.event(
+            "termination",
+            scenario=scenario.id,
+            decision="MAX_ITERATIONS",
+            iteration=ctx.max_iterations,
+        )
+        return False, "MAX_ITERATIONS"
+
+    async def consult_juror(self, ctx: PromptContext) -> None:
+        request = AgentRequest("juror", juror_messages(ctx), juror_schema(ctx.ranges), ctx)
+
+        def validate(data):
+            answer = validate_model(JurorAnswer, data)
+            unknown = set(answer.new_range or {}) - set(ctx.ranges)
+            if unknown:
+                raise AnswerError(
+                    f"new_range has unknown parameters {sorted(unknown)}; "
+                    f"valid: {', '.join(ctx.ranges)}"
+                )
+            if answer.decision == "RECONSIDER_RANGE" and not answer.new_range:
+                raise AnswerError("RECONSIDER_RANGE needs a new_range")
+            return answer.model_dump()
+
+        answer, _ = await self.runner.ask(
+            request,
+            validate,
+            lambda err, data: {
+                "decision": "EXPLORE_FURTHER",
+                "new_range": None,
+                "reasoning": "fallback: juror answer unusable",
+            },
+        )
+        old = dict(ctx.ranges)
+        if answer["decision"] == "RECONSIDER_RANGE":
+            ctx.ranges = {
+                **ctx.ranges,
+                **{k: (float(v[0]), float(v[1])) for k, v in answer["new_range"].items()},
+            }
+        self.event(
+            "juror_decision",
+            decision=answer["decision"],
+            old_range={k: list(v) for k, v in old.items()},
+            new_range={k: list(v) for k, v in ctx.ranges.items()},
+            reasoning=answer["reasoning"],
+            reconsiderations=ctx.reconsiderations + 1,
+        )
+        self.progress(
+            f"juror: {answer['decision']} -> "
+            + ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in ctx.ranges.items())
+        )
+
+    async def log_best_trajectory(self, controller: str, scenario: Scenario, best: Attempt) -> None:
+        result = await asyncio.to_thread(
+            evaluate,
+            self.plant,
+            controller,
+            best.params,
+            scenario,
+            samples=self.config.samples,
+            seed=self.config.seed,
+            profile=self.config.profile,
+            record=True,
+        )
+        y, u = result.y[0][:, ::TRAJECTORY_STRIDE], result.u[0][:, ::TRAJECTORY_STRIDE]
+        self.log.write(
+            "/eval/trajectory",
+            {
+                "scenario": scenario.id,
+                "controller": controller,
+                "params": best.params,
+                "dt": result.dt * TRAJECTORY_STRIDE,
+                "output": self.plant.output_name,
+                "y_mean": y.mean(0).tolist(),
+                "y_p05": np.percentile(y, 5, 0).tolist(),
+                "y_p95": np.percentile(y, 95, 0).tolist(),
+                "u_mean": u.mean(0).tolist(),
+                "u_p05": np.percentile(u, 5, 0).tolist(),
+                "u_p95": np.percentile(u, 95, 0).tolist(),
+            },
+        )
+
+    # ---- the state machine -------------------------------------------------------------
+    async def run(self) -> dict:
+        stage = Stage.SELECT_CONTROLLER
+        remaining = list(self.controllers)
+        controller = ""
+        level = 0
+        ctx: PromptContext | None = None
+        scenario: Scenario | None = None
+        iterations_used = 0
+        started = time.monotonic()
+        success_all = False
+        while stage is not Stage.DONE:
+            if stage is Stage.SELECT_CONTROLLER:
+                if not remaining:
+                    stage = Stage.DONE
+                    continue
+                max_it, _, targets = self._limits(self.ladder[0])
+                self._stage_ctx = {"scenario": None, "controller": None}
+                controller = await self.select_controller(remaining, targets, max_it)
+                remaining.remove(controller)
+                self.event("controller_selected", controller=controller, remaining=remaining)
+                self.progress(
+                    f"controller {controller} "
+                    f"({self.backend.name if self.backend.is_llm else BUILTIN_NAME})"
+                )
+                level = 0
+                stage = Stage.DESIGN_SCENARIO
+            elif stage is Stage.DESIGN_SCENARIO:
+                if level >= len(self.ladder):
+                    success_all = True
+                    stage = Stage.DONE
+                    continue
+                rung = self.ladder[level]
+                ranges = self.plant.default_ranges(controller)
+                self._stage_ctx = {"scenario": rung.id, "controller": controller}
+                scenario = await self.design_scenario(level + 1, rung, controller, ranges)
+                max_it, min_it, targets = self._limits(scenario)
+                ctx = PromptContext(
+                    self.plant,
+                    controller,
+                    ranges,
+                    targets,
+                    max_iterations=max_it,
+                    min_iterations=min_it,
+                    samples=self.config.samples,
+                    seed=self.config.seed,
+                    scenario_level=level + 1,
+                    n_levels=len(self.ladder),
+                )
+                iterations_used = 0
+                self.event(
+                    "scenario_start",
+                    scenario=scenario.model_dump(),
+                    controller=controller,
+                    level=level + 1,
+                )
+                self.progress(
+                    f"scenario {scenario.id} ({level + 1}/{len(self.ladder)}): "
+                    f"{scenario.description}"
+                )
+                stage = Stage.OPTIMIZE
+            elif stage is Stage.OPTIMIZE:
+                assert ctx is not None and scenario is not None
+                ctx.history = []
+                ctx.feedback = None
+                success, how = await self.optimize(ctx, scenario)
+                iterations_used += len(ctx.history)
+                best = best_k(ctx.history, 1)[0] if ctx.history else None
+                if success:
+                    await self.log_best_trajectory(controller, scenario, best)
+                    self._record(scenario, controller, best, iterations_used, True)
+                    self.event(
+                        "scenario_success",
+                        scenario=scenario.id,
+                        controller=controller,
+                        params=best.params,
+                    )
+                    level += 1
+                    stage = Stage.DESIGN_SCENARIO
+                else:
+                    self._last_best = best
+                    stage = Stage.JUROR
+            elif stage is Stage.JUROR:
+                assert ctx is not None and scenario is not None
+                if ctx.reconsiderations >= self.config.max_reconsiderations:
+                    best = self._last_best
+                    if best is not None:
+                        await self.log_best_trajectory(controller, scenario, best)
+                    self._record(scenario, controller, best, iterations_used, False)
+                    self.event(
+                        "controller_switch",
+                        controller=controller,
+                        scenario=scenario.id,
+                        reconsiderations=ctx.reconsiderations,
+                        next=remaining[0] if remaining else None,
+                    )
+                    self.progress(
+                        f"{controller} failed scenario {scenario.id} after "
+                        f"{ctx.reconsiderations} reconsiderations"
+                    )
+                    stage = Stage.SELECT_CONTROLLER
+                    continue
+                await self.consult_juror(ctx)
+                ctx.reconsiderations += 1
+                stage = Stage.OPTIMIZE
+        summary = self.summary(success_all, time.monotonic() - started)
+        self.log.write("/run/summary", summary)
+        return summary
+
+    def _record(self, scenario, controller, best, iterations, success) -> None:
+        met = bool(best is not None and targets_met(best, self._limits(scenario)[2]))
+        self.results = [r for r in self.results if r.id != scenario.id]
+        self.results.append(ScenarioResult(scenario.id, controller, best, met, iterations, success))
+
+    def summary(self, success: bool, wall_s: float) -> dict:
+        r = self.runner
+        return {
+            "plant": self.plant.name,
+            "model": self.config.model if self.backend.is_llm else f"builtin ({BUILTIN_NAME})",
+            "success": success,
+            "scenarios": [s.to_json() for s in self.results],
+            "llm_calls": r.calls if self.backend.is_llm else 0,
+            "agent_calls": r.calls,
+            "prompt_tokens": r.prompt_tokens,
+            "completion_tokens": r.completion_tokens,
+            "cost_usd": round(r.cost_usd, 6),
+            "repairs": r.repairs,
+            "retries": r.retries,
+            "errors": r.errors,
+            "evaluations": self.evaluations,
+            "wall_s": round(wall_s, 2),
+            "mcap": str(self.log.path),
+        }
+
+
+def default_out(config: RunConfig) -> str:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return str(Path("runs") / f"{config.plant}-{config.model}-seed{config.seed}-{stamp}.mcap")
+
+
+async def run_design(
+    config: RunConfig,
+    *,
+    backend: AgentBackend | None = None,
+    transport=None,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """Run the workflow; writes the MCAP log and returns the summary dict."""
+    secrets: list[str] = []
+    if backend is None:
+        if config.model == "builtin":
+            backend = BuiltinBackend()
+        else:
+            spec = get_model(config.model, config.models_file)
+            key = spec.api_key()
+            if spec.api_key_env and not key:
+                raise acjax.ConfigError(
+                    f"model {config.model} needs an API key: set ${spec.api_key_env}"
+                )
+            secrets.append(key or "")
+            backend = LLMBackend(
+                config.model,
+                LLMClient(spec, name=config.model, transport=transport, seed=config.seed),
+            )
+    out = config.out or default_out(config)
+    log = RunLog(out, secrets=secrets)
+    try:
+        public = config.public() | {"out": out, "backend": backend.name}
+        if backend.is_llm:
+            public["endpoint"] = backend.client.spec.public()
+        log.write("/run/config", public)
+        run = DesignRun(config, backend, log, progress=progress)
+        return await run.run()
+    finally:
+        await backend.aclose()
+        log.close()

@@ -1,0 +1,188 @@
+"""A scripted OpenAI-compatible chat-completions server on 127.0.0.1 for the tests.
+
+By default it answers every agent role with a valid JSON answer derived from the prompt
+(parameters spread over the ranges it is given). ``faults`` maps a request number (1-based)
+to a fault: ``429``, ``500``, ``401``, ``400``, ``stall``, ``drop``, ``text``, ``missing``,
+``out_of_range``, ``nan``. Every request body and header is recorded.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+
+def _role(messages: list[dict]) -> str:
+    system = messages[0]["content"]
+    for role in ("ACTOR", "CRITIC", "TERMINATOR", "SELECTOR", "SCENARIST"):
+        if f"You are the {role}" in system:
+            return role.lower()
+    return "juror"
+
+
+def _iteration(text: str) -> int:
+    m = re.search(r"iteration (\d+) (?:of|out of) (\d+)", text)
+    return int(m.group(1)) if m else 1
+
+
+def _ranges(body: dict, text: str) -> dict[str, tuple[float, float]]:
+    fmt = body.get("response_format") or {}
+    schema = (fmt.get("json_schema") or {}).get("schema") or fmt.get("schema")
+    if schema:
+        props = schema.get("properties", {})
+        return {k: (v["minimum"], v["maximum"]) for k, v in props.items() if "minimum" in v}
+    pairs = re.findall(r"- (\w+): \[([-\d.e]+), ([-\d.e]+)\]", text.split("ALL PARAMETERS")[0])
+    return {k: (float(lo), float(hi)) for k, lo, hi in pairs}
+
+
+def default_answer(body: dict) -> dict:
+    messages = body["messages"]
+    role = _role(messages)
+    text = messages[1]["content"]
+    it = _iteration(text)
+    if role == "actor":
+        ranges = _ranges(body, text)
+        frac = ((it * 0.37) % 1.0) * 0.8 + 0.1
+        out = {k: lo + frac * (hi - lo) for k, (lo, hi) in ranges.items()}
+        return out | {"reasoning": f"scripted proposal {it}"}
+    if role == "critic":
+        return {
+            "strategy": "EXPLORE" if it <= 1 else "EXPLOIT",
+            "result_analysis": "scripted",
+            "suggested_improvements": ["scripted suggestion"],
+        }
+    if role == "terminator":
+        return {"decision": "CONTINUE", "reasoning": "scripted", "recommendations": ""}
+    if role == "selector":
+        kind = re.search(r"AVAILABLE CONTROLLER TYPES:\n- (\w+):", text).group(1)
+        return {"controller_type": kind, "parameters": {}, "reasoning": "scripted"}
+    if role == "scenarist":
+        return {
+            "id": "S",
+            "randomness_level": 0.0,
+            "param_uncertainty": 0.0,
+            "initial_condition_range": [1.0, 1.0],
+            "disturbance_level": 0.0,
+            "reasoning": "x",
+        }
+    return {"decision": "EXPLORE_FURTHER", "new_range": None, "reasoning": "scripted"}
+
+
+class FakeOpenAI:
+    """Start with ``with FakeOpenAI(faults={...}) as server: server.base_url``."""
+
+    def __init__(
+        self,
+        faults: dict[int, str] | None = None,
+        *,
+        stall_s: float = 2.0,
+        latency_s: float = 0.0,
+        think: bool = False,
+    ) -> None:
+        self.faults = dict(faults or {})
+        self.stall_s = stall_s
+        self.latency_s = latency_s
+        self.think = think
+        self.requests: list[dict] = []
+        self.headers: list[dict] = []
+        self._lock = threading.Lock()
+        outer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def log_message(self, *args):  # quiet
+                pass
+
+            def do_POST(self):  # noqa: N802
+                length = int(self.headers.get("Content-Length", 0))
+                body = json.loads(self.rfile.read(length))
+                with outer._lock:
+                    outer.requests.append(body)
+                    outer.headers.append(dict(self.headers))
+                    n = len(outer.requests)
+                fault = outer.faults.get(n)
+                if outer.latency_s:
+                    time.sleep(outer.latency_s)
+                if fault == "drop":
+                    self.connection.shutdown(socket.SHUT_RDWR)
+                    self.connection.close()
+                    return
+                if fault == "stall":
+                    time.sleep(outer.stall_s)
+                if fault in ("429", "500", "401", "400"):
+                    code = int(fault)
+                    payload = json.dumps({"error": {"message": f"scripted {code}"}}).encode()
+                    self.send_response(code)
+                    if code == 429:
+                        self.send_header("Retry-After", "1")
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Content-Length", str(len(payload)))
+                    self.end_headers()
+                    self.wfile.write(payload)
+                    return
+                answer = default_answer(body)
+                if fault == "text":
+                    content = "I think the gain should be a bit higher, maybe twenty."
+                elif fault == "missing":
+                    content = json.dumps({"reasoning": "forgot the keys"})
+                elif fault == "out_of_range":
+                    content = json.dumps(
+                        {k: (1e4 if k != "reasoning" else v) for k, v in answer.items()}
+                    )
+                elif fault == "nan":
+                    content = (
+                        "{"
+                        + ", ".join(
+                            f'"{k}": NaN' if k != "reasoning" else f'"{k}": "nan"' for k in answer
+                        )
+                        + "}"
+                    )
+                else:
+                    content = json.dumps(answer)
+                if outer.think:
+                    content = "<think>private chain of thought</think>\n" + content
+                payload = json.dumps(
+                    {
+                        "id": f"cmpl-{n}",
+                        "object": "chat.completion",
+                        "model": body.get("model"),
+                        "choices": [
+                            {
+                                "index": 0,
+                                "message": {"role": "assistant", "content": content},
+                                "finish_reason": "stop",
+                            }
+                        ],
+                        "usage": {
+                            "prompt_tokens": 100,
+                            "completion_tokens": 20,
+                            "total_tokens": 120,
+                        },
+                    }
+                ).encode()
+                self.send_response(200)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(payload)))
+                self.end_headers()
+                self.wfile.write(payload)
+
+        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self._server.daemon_threads = True
+        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
+
+    @property
+    def base_url(self) -> str:
+        return f"http://127.0.0.1:{self._server.server_address[1]}/v1"
+
+    def __enter__(self) -> FakeOpenAI:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._server.shutdown()
+        self._server.server_close()

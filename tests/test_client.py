@@ -1,0 +1,156 @@
+"""The HTTP client against a real scripted server on 127.0.0.1: retries, Retry-After,
+timeouts, dropped connections, errors that must not be retried, usage and cost."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import httpx
+import pytest
+
+from orchestrator import (
+    AuthenticationError,
+    BadRequestError,
+    LLMClient,
+    ModelSpec,
+    ServerError,
+    backoff_delay,
+    parse_retry_after,
+    strip_think,
+)
+from orchestrator._client import MAX_BACKOFF_S
+from tests._fake_server import FakeOpenAI
+
+ACTOR_MESSAGES = [
+    {"role": "system", "content": "You are the ACTOR in a control system optimization framework."},
+    {
+        "role": "user",
+        "content": "You are currently at iteration 1 of 5.\n- Kp: [1.0000, 2.0000]\nALL PARAMETERS",
+    },
+]
+
+
+def spec(url: str, **kw) -> ModelSpec:
+    base = {
+        "base_url": url,
+        "model": "scripted",
+        "api_key_env": "ACJAX_TEST_KEY",
+        "timeout_s": 1.0,
+        "max_retries": 3,
+        "price_in_per_mtok": 1.0,
+        "price_out_per_mtok": 2.0,
+    }
+    return ModelSpec(**(base | kw))
+
+
+async def chat(server: FakeOpenAI, **kw):
+    async with LLMClient(spec(server.base_url, **kw), initial_backoff_s=0.05) as client:
+        return await client.chat(ACTOR_MESSAGES, schema={"type": "object"})
+
+
+@pytest.fixture(autouse=True)
+def _key(monkeypatch):
+    monkeypatch.setenv("ACJAX_TEST_KEY", "sk-test-SECRET-123")
+
+
+def test_success_usage_cost_and_auth_header():
+    with FakeOpenAI() as server:
+        result = asyncio.run(chat(server))
+    assert result.retries == 0 and result.usage.prompt_tokens == 100
+    assert result.cost_usd == pytest.approx((100 * 1.0 + 20 * 2.0) / 1e6)
+    assert server.headers[0]["Authorization"] == "Bearer sk-test-SECRET-123"
+    assert server.requests[0]["response_format"]["type"] == "json_schema"
+
+
+def test_429_honours_retry_after():
+    with FakeOpenAI(faults={1: "429"}) as server:
+        start = time.monotonic()
+        result = asyncio.run(chat(server))
+        elapsed = time.monotonic() - start
+    assert result.retries == 1 and len(server.requests) == 2
+    assert elapsed >= 0.95  # Retry-After: 1
+    assert "HTTP 429" in result.faults[0]
+
+
+def test_500_is_retried_with_backoff():
+    with FakeOpenAI(faults={1: "500", 2: "500"}) as server:
+        result = asyncio.run(chat(server))
+    assert result.retries == 2 and len(server.requests) == 3
+
+
+def test_500_every_time_raises_server_error_after_max_retries():
+    with FakeOpenAI(faults={i: "500" for i in range(1, 10)}) as server:
+        with pytest.raises(ServerError, match="model scripted: HTTP 500") as err:
+            asyncio.run(chat(server, max_retries=2))
+    assert err.value.retries == 2 and len(server.requests) == 3
+
+
+def test_stall_past_timeout_is_retried():
+    with FakeOpenAI(faults={1: "stall"}, stall_s=1.5) as server:
+        result = asyncio.run(chat(server, timeout_s=0.5))
+    assert result.retries == 1 and "no answer within 0.5 s" in result.faults[0]
+
+
+def test_dropped_connection_is_retried():
+    with FakeOpenAI(faults={1: "drop"}) as server:
+        result = asyncio.run(chat(server))
+    assert result.retries == 1 and "cannot reach" in result.faults[0]
+
+
+@pytest.mark.parametrize(
+    ("fault", "error"), [("401", AuthenticationError), ("400", BadRequestError)]
+)
+def test_client_errors_are_not_retried_and_hide_the_key(fault, error):
+    with FakeOpenAI(faults={1: fault}) as server:
+        with pytest.raises(error) as err:
+            asyncio.run(chat(server))
+    assert len(server.requests) == 1
+    assert "sk-test-SECRET" not in str(err.value)
+    if fault == "401":
+        assert "$ACJAX_TEST_KEY" in str(err.value)
+
+
+def test_connection_refused_names_the_endpoint():
+    with pytest.raises(Exception, match="cannot reach http://127.0.0.1:9/v1"):
+        asyncio.run(LLMClient(spec("http://127.0.0.1:9/v1", max_retries=0)).chat(ACTOR_MESSAGES))
+
+
+def test_concurrency_limit_is_respected():
+    async def many(server):
+        async with LLMClient(spec(server.base_url, max_concurrency=2)) as client:
+            await asyncio.gather(*(client.chat(ACTOR_MESSAGES) for _ in range(6)))
+
+    with FakeOpenAI(latency_s=0.2) as server:
+        start = time.monotonic()
+        asyncio.run(many(server))
+        elapsed = time.monotonic() - start
+    assert len(server.requests) == 6 and elapsed >= 0.55  # 3 waves of 2
+
+
+def test_response_format_translation():
+    client = LLMClient(spec("http://127.0.0.1:9/v1", response_format="json_object_schema"))
+    body = client.payload(ACTOR_MESSAGES, {"type": "object"}, "actor")
+    assert body["response_format"] == {"type": "json_object", "schema": {"type": "object"}}
+    client = LLMClient(spec("http://127.0.0.1:9/v1", response_format="none"))
+    assert "response_format" not in client.payload(ACTOR_MESSAGES, {"type": "object"}, "actor")
+
+
+def test_retry_after_parsing_and_backoff_bounds():
+    assert parse_retry_after(httpx.Headers({"retry-after-ms": "250"})) == 0.25
+    assert parse_retry_after(httpx.Headers({"retry-after": "3"})) == 3.0
+    date = "Wed, 21 Oct 2015 07:28:00 GMT"
+    assert parse_retry_after(httpx.Headers({"retry-after": date}), now=1445412480 - 10) == 10
+    assert parse_retry_after(httpx.Headers({})) is None
+    for attempt in range(8):
+        d = backoff_delay(attempt)
+        base = min(0.5 * 2**attempt, MAX_BACKOFF_S)
+        assert 0.75 * base <= d <= 1.25 * base
+
+
+def test_think_blocks_are_stripped_and_kept():
+    text, thoughts = strip_think('<think>step 1</think>\n{"a": 1}')
+    assert text == '{"a": 1}' and thoughts == "step 1"
+    with FakeOpenAI(think=True) as server:
+        result = asyncio.run(chat(server))
+    assert result.reasoning == "private chain of thought" and result.text.startswith("{")

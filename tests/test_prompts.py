@@ -1,0 +1,129 @@
+"""Prompts rendered from a known state equal the stored golden texts (edit deliberately:
+regenerate with ACJAX_UPDATE_GOLDEN=1), and the agents' analyses equal the paper's numbers."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+import plants
+from acjax import Targets
+from orchestrator import (
+    Attempt,
+    PromptContext,
+    exploration_statistics,
+    improvement_analysis,
+    parameter_convergence,
+)
+from orchestrator._prompts import (
+    actor_messages,
+    critic_messages,
+    juror_messages,
+    scenarist_messages,
+    selector_messages,
+    terminator_messages,
+)
+
+GOLDEN = Path(__file__).parent / "golden"
+
+# the first three DC motor iterations of the paper's log (Appendix C, Case I)
+ROWS = [
+    (50.0, 0.920269, 4.78, 18.2480, 8, 8, 9060.5072),
+    (30.0, 0.917260, 4.22, 17.7074, 6, 6, 6560.5487),
+    (60.0, 0.922464, 5.50, 18.2861, 9, 9, 10439.2154),
+]
+
+
+def _attempt(i, row) -> Attempt:
+    kp, mse, ts, os_, zc, czc, ce = row
+    metrics = {
+        "mse": mse,
+        "rmse": mse**0.5,
+        "settling_time": ts,
+        "overshoot": os_,
+        "rise_time": 1.89,
+        "zero_crossings": zc,
+        "control_zero_crossings": czc,
+        "control_effort": ce,
+        "steady_state_error": 0.0,
+        "stable": 1.0,
+    }
+    return Attempt(i, {"Kp": kp}, metrics, 1.0, mse / 0.9, strategy="EXPLORE")
+
+
+def _context() -> PromptContext:
+    history = [_attempt(i + 1, r) for i, r in enumerate(ROWS)]
+    return PromptContext(
+        plant=plants.DC_MOTOR,
+        controller="P",
+        ranges={"Kp": (10.0, 60.0)},
+        targets=Targets(mse=0.9, settling_time=3.0, overshoot=10.0),
+        iteration=3,
+        max_iterations=30,
+        min_iterations=6,
+        samples=100,
+        history=history,
+        current=history[-1],
+        feedback={
+            "strategy": "EXPLORE",
+            "result_analysis": "Early exploration is needed.",
+            "suggested_improvements": ["Test Kp=60.00"],
+        },
+        available_controllers={
+            "P": {"Kp": (10.0, 60.0)},
+            "PI": {"Kp": (10.0, 60.0), "Ki": (0.01, 15.0)},
+        },
+    )
+
+
+def _render(messages) -> str:
+    return "\n\n".join(f"### {m['role']}\n{m['content']}" for m in messages) + "\n"
+
+
+@pytest.mark.parametrize(
+    "role", ["actor", "critic", "terminator", "juror", "selector", "scenarist"]
+)
+def test_prompt_equals_golden(role):
+    ctx = _context()
+    render = {
+        "actor": lambda: actor_messages(ctx),
+        "critic": lambda: critic_messages(ctx),
+        "terminator": lambda: terminator_messages(ctx, "EXPLORE"),
+        "juror": lambda: juror_messages(ctx),
+        "selector": lambda: selector_messages(ctx),
+        "scenarist": lambda: scenarist_messages(ctx, {"Kp": 35.0}),
+    }[role]
+    text = _render(render())
+    path = GOLDEN / f"{role}.txt"
+    if os.environ.get("ACJAX_UPDATE_GOLDEN"):
+        path.write_text(text)
+    assert text == path.read_text(), f"prompt {role} changed; regenerate deliberately"
+
+
+def test_improvement_and_convergence_reproduce_the_papers_log():
+    history = [_attempt(i + 1, r) for i, r in enumerate(ROWS)]
+    imp = improvement_analysis(history)
+    assert imp == {
+        "mse_change": -0.2385,
+        "settling_time_change": -15.0628,
+        "overshoot_change": -0.2088,
+        "iterations_analyzed": 3,
+    }
+    conv = parameter_convergence(history)
+    assert conv["parameter_changes"] == {"Kp": 70.0} and conv["converged"] is False
+    late = [
+        _attempt(i, (kp, 0.91, 3.7, 10.0, 4, 4, 4300.0))
+        for i, kp in enumerate([13.0, 12.5, 13.0, 12.5, 12.25])
+    ]
+    conv = parameter_convergence(late)
+    assert conv["max_change_percent"] == pytest.approx(3.4231) and conv["converged"] is True
+
+
+def test_juror_statistics():
+    history = [_attempt(i + 1, r) for i, r in enumerate(ROWS)]
+    stats = exploration_statistics(history, {"Kp": (10.0, 60.0)})
+    kp = stats["parameters"]["Kp"]
+    assert (kp["min"], kp["max"], kp["mean"]) == (30.0, 60.0, pytest.approx(46.666667))
+    assert kp["coverage"] == 0.6 and kp["best_at_boundary"] is None and stats["stable_rate"] == 1.0

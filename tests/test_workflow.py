@@ -1,0 +1,240 @@
+"""Full runs of the workflow: builtin agents reach the paper's regions; an LLM run through a
+real scripted server survives every fault, counts it, and loses nothing in the MCAP log."""
+
+from __future__ import annotations
+
+import asyncio
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from orchestrator import RunConfig, read_log, run_design
+from tests._fake_server import FakeOpenAI
+
+SECRET = "sk-test-SECRET-456"
+
+
+def test_builtin_dc_motor_p_reaches_the_papers_region(tmp_path):
+    out = tmp_path / "dc.mcap"
+    config = RunConfig(
+        plant="dc_motor", controllers=["P"], scenarios=["I"], out=str(out), max_reconsiderations=2
+    )
+    summary = asyncio.run(run_design(config))
+    best = summary["scenarios"][0]
+    assert 12.0 <= best["best_params"]["Kp"] <= 13.5
+    assert best["best_metrics"]["mse"] == pytest.approx(0.910, abs=0.0015)
+    assert summary["model"].startswith("builtin") and summary["llm_calls"] == 0
+    messages, complete = read_log(out)
+    assert complete
+    proposals = [m.data for m in messages if m.topic == "/eval/proposal"]
+    assert len(proposals) == best["iterations"]  # every iteration is in the log
+    calls = [m.data for m in messages if m.topic == "/agent/call"]
+    assert {c["role"] for c in calls} == {"selector", "actor", "critic", "terminator", "juror"}
+    assert any(m.topic == "/eval/trajectory" for m in messages)
+
+
+def test_builtin_ball_beam_fsf_meets_nominal_targets(tmp_path):
+    config = RunConfig(
+        plant="ball_beam",
+        controllers=["FSF"],
+        scenarios=["I"],
+        out=str(tmp_path / "bb.mcap"),
+        max_reconsiderations=3,
+    )
+    summary = asyncio.run(run_design(config))
+    best = summary["scenarios"][0]
+    assert best["best_metrics"]["mse"] < 0.2 and best["best_metrics"]["settling_time"] < 6.0
+    assert best["targets_met"] and summary["success"]
+
+
+def _models_file(tmp_path, url: str, **extra) -> str:
+    lines = "".join(f"    {k}: {v}\n" for k, v in extra.items())
+    path = tmp_path / "models.yaml"
+    path.write_text(
+        textwrap.dedent(f"""\
+        models:
+          scripted:
+            base_url: {url}
+            model: scripted-model
+            api_key_env: ACJAX_TEST_KEY
+            response_format: json_schema
+            timeout_s: 0.5
+            max_retries: 3
+            price_in_per_mtok: 1.0
+            price_out_per_mtok: 1.0
+        """)
+        + lines
+    )
+    return str(path)
+
+
+def _llm_run(tmp_path, faults: dict[int, str], monkeypatch, **config_kw):
+    monkeypatch.setenv("ACJAX_TEST_KEY", SECRET)
+    out = tmp_path / "llm.mcap"
+    with FakeOpenAI(faults=faults, stall_s=1.0) as server:
+        config = RunConfig(
+            plant="dc_motor",
+            model="scripted",
+            models_file=_models_file(tmp_path, server.base_url),
+            controllers=["P"],
+            scenarios=["I"],
+            max_iterations=3,
+            min_iterations=1,
+            max_reconsiderations=0,
+            samples=8,
+            out=str(out),
+            **config_kw,
+        )
+        summary = asyncio.run(run_design(config))
+    messages, complete = read_log(out)
+    assert complete
+    assert SECRET.encode() not in out.read_bytes()
+    proposals = [m.data for m in messages if m.topic == "/eval/proposal"]
+    assert len(proposals) == 3  # every iteration was evaluated and logged
+    return summary, messages, server
+
+
+# request 1 is the Selector, 2 the first Actor, 3 the Critic, 4 the Terminator, 5 the next Actor
+@pytest.mark.parametrize(
+    ("faults", "retries", "repairs"),
+    [
+        ({2: "429"}, 1, 0),
+        ({2: "500"}, 1, 0),
+        ({2: "stall"}, 1, 0),
+        ({2: "drop"}, 1, 0),
+        ({2: "text"}, 0, 1),
+        ({2: "missing"}, 0, 1),
+        ({2: "nan"}, 0, 1),
+        ({3: "missing"}, 0, 1),
+    ],
+)
+def test_faults_are_survived_and_counted(tmp_path, monkeypatch, faults, retries, repairs):
+    summary, messages, _ = _llm_run(tmp_path, faults, monkeypatch)
+    assert summary["retries"] == retries
+    assert summary["repairs"] == repairs
+    assert summary["prompt_tokens"] > 0 and summary["cost_usd"] > 0
+    calls = [m.data for m in messages if m.topic == "/agent/call"]
+    if repairs:
+        repaired = [c for c in calls if c["repairs"]]
+        assert len(repaired) == 1 and repaired[0]["fallback"] is None
+        assert len(repaired[0]["attempts"]) == 2  # the bad answer and the re-asked one
+
+
+def test_out_of_range_every_time_is_clipped(tmp_path, monkeypatch):
+    # the first Actor call and both of its re-asks answer out of range -> clipped
+    summary, messages, _ = _llm_run(
+        tmp_path, {2: "out_of_range", 3: "out_of_range", 4: "out_of_range"}, monkeypatch
+    )
+    actor = next(m.data for m in messages if m.topic == "/agent/call" and m.data["role"] == "actor")
+    assert actor["fallback"] and actor["parsed"] == {"Kp": 60.0}  # clipped to the range top
+    assert summary["repairs"] == 3
+
+
+def test_bad_key_stops_the_run_with_a_clear_error(tmp_path, monkeypatch):
+    from orchestrator import AuthenticationError
+
+    with pytest.raises(AuthenticationError, match=r"\$ACJAX_TEST_KEY"):
+        _llm_run(tmp_path, {1: "401"}, monkeypatch)
+
+
+def test_cli_run_json_and_log_show(tmp_path):
+    out = tmp_path / "cli.mcap"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "acjax.cli",
+            "run",
+            "--plant",
+            "dc_motor",
+            "--controllers",
+            "P",
+            "--scenarios",
+            "I",
+            "--max-iterations",
+            "6",
+            "--max-reconsiderations",
+            "0",
+            "--samples",
+            "10",
+            "--out",
+            str(out),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    import json
+
+    summary = json.loads(proc.stdout)
+    assert set(summary) >= {
+        "plant",
+        "model",
+        "scenarios",
+        "llm_calls",
+        "prompt_tokens",
+        "completion_tokens",
+        "cost_usd",
+        "repairs",
+        "retries",
+        "mcap",
+    }
+    assert summary["scenarios"][0]["iterations"] == 6
+    show = subprocess.run(
+        [sys.executable, "-m", "acjax.cli", "log", "show", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert show.returncode == 0
+    assert show.stdout.count("| Type:P | Kp:") == 6 and "=== FINAL REPORT ===" in show.stdout
+    actor = subprocess.run(
+        [sys.executable, "-m", "acjax.cli", "log", "show", str(out), "--role", "actor"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert actor.stdout.count("--- ACTOR") == 6 and "--- CRITIC" not in actor.stdout
+
+
+def test_killed_run_leaves_a_readable_log(tmp_path):
+    """A real SIGKILL mid-run: the unfinished file is recovered up to the last message."""
+    out = tmp_path / "killed.mcap"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "acjax.cli",
+            "run",
+            "--plant",
+            "dc_motor",
+            "--controllers",
+            "P",
+            "--scenarios",
+            "I",
+            "--samples",
+            "10",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+    )
+    import time
+
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if out.exists():
+            messages, _ = read_log(out)
+            if sum(m.topic == "/eval/proposal" for m in messages) >= 3:
+                break
+        time.sleep(0.2)
+    proc.kill()
+    proc.wait()
+    messages, complete = read_log(out)
+    assert not complete
+    assert sum(m.topic == "/eval/proposal" for m in messages) >= 3
+    assert messages[0].topic == "/run/config"
