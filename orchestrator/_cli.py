@@ -49,6 +49,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         max_reconsiderations=args.max_reconsiderations,
         profile=args.profile,
         scenario_source=args.scenario_source,
+        targets={
+            k: v
+            for k, v in (
+                ("mse", args.target_mse),
+                ("settling_time", args.target_ts),
+                ("overshoot", args.target_os),
+            )
+            if v is not None
+        }
+        or None,
     )
     quiet = args.json or args.quiet
 
@@ -193,6 +203,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="ladder",
         help="ladder: the shipped scenarios (the paper's setup); agent: the Scenarist's",
     )
+    run.add_argument("--target-mse", type=float, help="override the scenarios' MSE target")
+    run.add_argument("--target-ts", type=float, help="override the settling-time target [s]")
+    run.add_argument("--target-os", type=float, help="override the overshoot target [%%]")
     run.add_argument(
         "--out", help="MCAP log path (default runs/<plant>-<model>-seed<N>-<time>.mcap)"
     )

@@ -83,6 +83,7 @@ class RunConfig:
     max_reconsiderations: int = DEFAULT_MAX_RECONSIDERATIONS
     profile: str = "paper"
     scenario_source: str = "ladder"
+    targets: dict[str, float] | None = None  #: overrides of mse / settling_time / overshoot
 
     def public(self) -> dict:
         return dict(self.__dict__)
@@ -201,6 +202,8 @@ class DesignRun:
         targets = scenario.targets or Targets(
             mse=math.inf, settling_time=math.inf, overshoot=math.inf
         )
+        if self.config.targets:
+            targets = targets.model_copy(update=self.config.targets)
         return max_it, min_it, targets
 
     def _attempts(self, result, targets: Targets, iteration: int = 0) -> list[Attempt]:

@@ -238,3 +238,40 @@ def test_killed_run_leaves_a_readable_log(tmp_path):
     assert not complete
     assert sum(m.topic == "/eval/proposal" for m in messages) >= 3
     assert messages[0].topic == "/run/config"
+
+
+def test_models_file_errors_name_file_and_key(tmp_path):
+    from orchestrator import ModelsFileError, get_model, load_models
+
+    assert {
+        "deepseek-v3",
+        "gpt-4o-mini",
+        "gemma2-27b",
+        "llama-4-17b",
+        "deepseek-r1-70b",
+        "ollama-llama3",
+        "llama-cpp-local",
+    } <= set(load_models())
+    bad = tmp_path / "m.yaml"
+    bad.write_text("models:\n  x:\n    base_url: http://h\n    model: m\n    api_key: sk-1\n")
+    with pytest.raises(ModelsFileError, match=r"m.yaml.*\n.*key models.x.api_key"):
+        load_models(bad)
+    bad.write_text(
+        "models:\n  x:\n    base_url: http://h\n    model: m\n    response_format: xml\n"
+    )
+    with pytest.raises(ModelsFileError, match="response_format"):
+        load_models(bad)
+    with pytest.raises(ModelsFileError, match="unknown model 'nope'; valid: builtin, deepseek"):
+        get_model("nope")
+
+
+def test_missing_api_key_is_a_clear_error(tmp_path, monkeypatch):
+    import acjax
+
+    monkeypatch.delenv("DEEPSEEK_API_KEY", raising=False)
+    with pytest.raises(acjax.ConfigError, match=r"set \$DEEPSEEK_API_KEY"):
+        asyncio.run(
+            run_design(
+                RunConfig(plant="dc_motor", model="deepseek-v3", out=str(tmp_path / "x.mcap"))
+            )
+        )
