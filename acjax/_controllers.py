@@ -108,5 +108,5 @@ def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0) -> 
     if kind == "FSF":
         return FSFController(signs=tuple(plant.fsf_signs))
     if kind in _PID_PARAMS:
-        return PIDController(kind=kind, derivative_filter_tau=derivative_filter_tau)
+        return PIDController(kind=kind, derivative_filter_tau=float(derivative_filter_tau))
     raise ValueError(f"unknown controller {kind!r}; valid: {', '.join(CONTROLLER_KINDS)}")

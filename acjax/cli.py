@@ -13,7 +13,7 @@ from acjax._errors import AcjaxError, ConfigError
 EXIT_USAGE = 2
 
 Handler = Callable[[argparse.Namespace], int]
-_COMMAND_MODULES = ("acjax._cli_core", "orchestrator._cli")
+_COMMAND_MODULES = ("acjax._cli_core", "acjax._cli_baselines", "orchestrator._cli")
 
 
 class _Parser(argparse.ArgumentParser):
