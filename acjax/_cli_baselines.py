@@ -242,3 +242,74 @@ def register(sub: argparse._SubParsersAction) -> None:
     gr.add_argument("--learning-rate", type=float, default=0.05)
     gr.set_defaults(handler=cmd_grad)
     base.set_defaults(handler=lambda a: (base.print_help(), 2)[1])
+    register_compare(sub)
+
+
+def _run_best(path: str) -> dict[str, tuple[str, dict[str, float]]]:
+    from orchestrator import read_log
+
+    messages, _ = read_log(path)
+    summaries = [m.data for m in messages if m.topic == "/run/summary"]
+    if summaries:
+        return {
+            s["id"]: (s["controller"], s["best_params"])
+            for s in summaries[-1]["scenarios"]
+            if s["best_params"]
+        }
+    best: dict[str, tuple[float, str, dict]] = {}  # unfinished run: best proposal per scenario
+    for m in messages:
+        if m.topic == "/eval/proposal":
+            d = m.data
+            if d["scenario"] not in best or d["score"] < best[d["scenario"]][0]:
+                best[d["scenario"]] = (d["score"], d["controller"], d["params"])
+    return {k: (c, p) for k, (_, c, p) in best.items()}
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    import sys
+
+    from acjax._compare import compare, markdown
+
+    plant = get_plant(args.plant)
+    scenarios = None if args.scenarios == "all" else args.scenarios.split(",")
+    run_best = _run_best(args.run) if args.run else None
+    report = compare(
+        plant,
+        samples=args.samples,
+        seed=args.seed,
+        scenarios=scenarios,
+        run_best=run_best,
+        grad_steps=args.grad_steps,
+        progress=None if args.json else (lambda s: print(s, file=sys.stderr, flush=True)),
+    )
+    text = markdown(report)
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(text)
+    if args.json:
+        from acjax.cli import emit_json
+
+        emit_json(report)
+    else:
+        print(text)
+    return 0
+
+
+def register_compare(sub: argparse._SubParsersAction) -> None:
+    cmp_ = sub.add_parser(
+        "compare",
+        help="the paper's tables: agents vs LQR vs PID tuner vs gradient tuner",
+        description="Evaluate, with the same seeds, the paper's AgenticControl parameters "
+        "(Tables 2-4), LQR, the PID tuner, the published PIDTuner gains, the gradient tuner "
+        "and (with --run) an agent run's best parameters; the paper's numbers beside ours.",
+        epilog="example: acjax compare --plant inverted_pendulum --markdown ip.md",
+    )
+    cmp_.add_argument("--plant", required=True, choices=list_plants(), metavar="PLANT")
+    cmp_.add_argument("--samples", type=int, default=100)
+    cmp_.add_argument("--seed", type=int, default=0)
+    cmp_.add_argument("--scenarios", default="all", help="all or a comma list of ladder ids")
+    cmp_.add_argument("--run", help="an agent run's .mcap: add its best parameters")
+    cmp_.add_argument("--grad-steps", type=int, default=100, help="gradient tuner steps (100)")
+    cmp_.add_argument("--markdown", help="also write the table to this Markdown file")
+    cmp_.add_argument("--json", action="store_true")
+    cmp_.set_defaults(handler=cmd_compare)

@@ -12,9 +12,9 @@ scenarios:
     max_iterations: 4
     min_iterations: 2
   - id: II
-    description: measurement noise 0.05 rad on both states
+    description: measurement noise 0.02 rad on both states
     initial_condition_range: [2.0943951023931953, 2.0943951023931953]
-    randomness_level: 0.05
+    randomness_level: 0.02
     horizon: 5.0
     dt: 0.01
     targets: {mse: 0.25, settling_time: 2.0, overshoot: 10.0}

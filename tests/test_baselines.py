@@ -154,3 +154,47 @@ def test_gradient_tuner_lowers_the_cost_and_stays_in_range():
     assert min(result.cost_curve) < result.cost_curve[0]
     for name, (lo, hi) in plant.default_ranges("FSF").items():
         assert lo <= result.params[name] <= hi
+
+
+def test_compare_json_rows(tmp_path):
+    md = tmp_path / "cmp.md"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "acjax.cli",
+            "compare",
+            "--plant",
+            "ball_beam",
+            "--samples",
+            "4",
+            "--scenarios",
+            "I",
+            "--grad-steps",
+            "3",
+            "--json",
+            "--markdown",
+            str(md),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["plant"] == "ball_beam" and data["samples"] == 4
+    sources = {r["source"] for r in data["rows"]}
+    assert {"AgenticControl (paper)", "LQR"} <= sources
+    for r in data["rows"]:
+        assert set(r) == {
+            "scenario",
+            "controller",
+            "source",
+            "params",
+            "metrics",
+            "stable_fraction",
+            "paper",
+        }
+    paper_row = next(r for r in data["rows"] if r["source"] == "AgenticControl (paper)")
+    assert paper_row["paper"]["mse"] == 0.0498 and round(paper_row["metrics"]["mse"], 4) == 0.0498
+    assert "| I | FSF | LQR |" in md.read_text()
