@@ -4,6 +4,8 @@ runner that asks, validates, re-asks with the validation error quoted, and falls
 from __future__ import annotations
 
 import abc
+import hashlib
+import json
 import math
 import time
 from collections.abc import Callable
@@ -12,9 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from acjax import AcjaxError
 from orchestrator._analysis import Attempt, best_k, exploration_statistics
-from orchestrator._client import ChatResult, LLMClient, Usage, dumps
+from orchestrator._client import ChatResult, LLMClient, Usage, dumps, strip_think
 from orchestrator._errors import (
+    APIConnectionError,
     AuthenticationError,
     BadRequestError,
     LLMError,
@@ -351,7 +355,7 @@ class AgentRunner:
                 self._consecutive_failures += 1
                 last_error = f"request failed: {exc}"
                 record.faults.append(last_error)
-                record.attempts.append({"error": last_error})
+                record.attempts.append(attempt_entry(messages, error=last_error))
                 if self._consecutive_failures >= MAX_CONSECUTIVE_FAILURES:
                     self.on_record(record)
                     raise
@@ -365,13 +369,7 @@ class AgentRunner:
                 last_error = str(exc)
                 self.repairs += 1
                 record.repairs.append(last_error)
-                record.attempts.append(
-                    {
-                        "raw_text": result.raw_text,
-                        "reasoning": result.reasoning,
-                        "error": last_error,
-                    }
-                )
+                record.attempts.append(attempt_entry(messages, result, last_error))
                 messages = [
                     *messages,
                     {"role": "assistant", "content": result.raw_text},
@@ -382,9 +380,7 @@ class AgentRunner:
                     },
                 ]
                 continue
-            record.attempts.append(
-                {"raw_text": result.raw_text, "reasoning": result.reasoning, "error": None}
-            )
+            record.attempts.append(attempt_entry(messages, result))
             record.parsed = _as_data(answer)
             self.on_record(record)
             return answer, record
@@ -407,6 +403,91 @@ class AgentRunner:
         self.completion_tokens += result.usage.completion_tokens
         self.cost_usd += result.cost_usd
         self.retries += result.retries
+
+
+def request_sha(messages: list[dict]) -> str:
+    """Hash of a request's messages: replay matches recorded answers by it."""
+    return hashlib.sha256(json.dumps(messages, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def attempt_entry(
+    messages: list[dict], result: ChatResult | None = None, error: str | None = None
+) -> dict:
+    """One try of an agent call as logged (enough to replay it)."""
+    entry: dict[str, Any] = {"request_sha": request_sha(messages), "error": error}
+    if result is not None:
+        entry |= {
+            "raw_text": result.raw_text,
+            "reasoning": result.reasoning,
+            "prompt_tokens": result.usage.prompt_tokens,
+            "completion_tokens": result.usage.completion_tokens,
+            "cost_usd": result.cost_usd,
+            "retries": result.retries,
+            "faults": result.faults,
+            "latency_s": result.latency_s,
+        }
+    return entry
+
+
+class ReplayError(AcjaxError):
+    """A request has no recorded answer (names the run, role and iteration)."""
+
+
+class ReplayBackend(AgentBackend):
+    """Answers every request from a recorded run, in order per role, checked by the
+    request's hash; with ``fallback`` (resume) it hands over to that backend once the
+    recording is used up or stops matching."""
+
+    def __init__(
+        self,
+        calls: list[dict],
+        *,
+        source: str,
+        name: str,
+        is_llm: bool,
+        fallback: AgentBackend | None = None,
+    ) -> None:
+        self.name = name
+        self.is_llm = is_llm
+        self.source = source
+        self.fallback = fallback
+        self.replayed = 0
+        self._queues: dict[str, list[dict]] = {}
+        for call in calls:
+            self._queues.setdefault(call["role"], []).extend(call["attempts"])
+        self._live = False
+
+    async def complete(self, request: AgentRequest) -> ChatResult:
+        queue = self._queues.get(request.role, [])
+        sha = request_sha(request.messages)
+        if not self._live and queue and queue[0]["request_sha"] == sha:
+            entry = queue.pop(0)
+            self.replayed += 1
+            if entry.get("raw_text") is None:
+                raise APIConnectionError(entry["error"] or "recorded failure", model=self.name)
+            text, thoughts = strip_think(entry["raw_text"])
+            usage = Usage(entry.get("prompt_tokens", 0), entry.get("completion_tokens", 0))
+            return ChatResult(
+                text,
+                entry.get("reasoning") or thoughts,
+                entry["raw_text"],
+                usage,
+                entry.get("latency_s", 0.0),
+                entry.get("retries", 0),
+                entry.get("cost_usd", 0.0),
+                list(entry.get("faults", [])),
+            )
+        if self.fallback is not None:
+            self._live = True
+            return await self.fallback.complete(request)
+        raise ReplayError(
+            f"replay of {self.source}: no recorded answer for the {request.role} at iteration "
+            f"{request.context.iteration} (the request differs from the recording or the "
+            "recording ends here)"
+        )
+
+    async def aclose(self) -> None:
+        return None  # the fallback belongs to whoever created it
 
 
 def _as_data(answer: Any) -> Any:

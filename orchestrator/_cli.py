@@ -67,7 +67,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(line, file=sys.stderr, flush=True)
 
     try:
-        summary = asyncio.run(run_design(config, progress=progress))
+        summary = asyncio.run(run_design(config, progress=progress, replay=args.replay))
     except LLMError as exc:
         print(f"acjax: error: {exc}", file=sys.stderr)
         return 1
@@ -143,6 +143,59 @@ def cmd_log_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from orchestrator._sweep import SweepConfig, run_sweep
+
+    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    if not models:
+        raise ConfigError("--models needs at least one name")
+    from orchestrator._models import load_models
+
+    known = {"builtin", *load_models(args.models_file)}
+    unknown = [m for m in models if m not in known]
+    if unknown:
+        raise ConfigError(f"unknown model {unknown[0]!r}; valid: {', '.join(sorted(known))}")
+    config = SweepConfig(
+        plant=args.plant,
+        models=models,
+        seeds=args.seeds,
+        controllers=args.controllers,
+        scenarios=args.scenarios.split(",") if args.scenarios else None,
+        models_file=args.models_file,
+        max_iterations=args.max_iterations,
+        min_iterations=args.min_iterations,
+        max_reconsiderations=args.max_reconsiderations,
+        samples=args.samples,
+        out=args.out,
+        concurrency_per_model=args.concurrency_per_model,
+        replay=args.replay,
+    )
+    data = asyncio.run(run_sweep(config, show_progress=not args.quiet))
+    runs = data["runs"].values()
+    done = sum(r["status"] == "done" for r in runs)
+    failed = [r for r in runs if r["status"] == "failed"]
+    print(
+        f"sweep {args.out}: {done} runs done, {len(failed)} failed, "
+        f"{data['last_sweep']['wall_s']:.1f} s"
+    )
+    for r in failed:
+        print(f"  {r['model']} seed {r['seed']}: {r['error']}")
+    print(f"manifest: {args.out}/manifest.json; report: acjax report {args.out}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from orchestrator._report import write_report
+
+    weights = tuple(float(w) for w in args.weights.split(","))
+    if len(weights) != 3:
+        raise ConfigError("--weights takes three numbers: MSE, overshoot, settling time")
+    paths = write_report(args.source, args.out, weights=weights)
+    print(open(paths["markdown"]).read())
+    print("written: " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser(
         "run",
@@ -209,9 +262,70 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument(
         "--out", help="MCAP log path (default runs/<plant>-<model>-seed<N>-<time>.mcap)"
     )
+    run.add_argument(
+        "--replay",
+        metavar="RUN.mcap",
+        help="answer every agent request from this recorded run (no network)",
+    )
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     run.add_argument("--quiet", action="store_true", help="no progress lines")
     run.set_defaults(handler=cmd_run)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="models x seeds, concurrently, with resume and replay",
+        description="Run every (model, seed) pair concurrently in one event loop, each limited "
+        "by its endpoint's limits; one MCAP per run and a manifest. Rerunning the same "
+        "command resumes: finished runs are skipped, unfinished ones continue from their last "
+        "recorded answer. --replay DIR re-executes a recorded sweep without network.",
+        epilog=textwrap.dedent(
+            """\
+            examples:
+              acjax sweep --plant double_pendulum --controllers FSF --models builtin --seeds 3
+              acjax sweep --plant double_pendulum --controllers FSF \\
+                  --models deepseek-v3,deepseek-r1-70b,llama-4-17b,gpt-4o-mini,gemma2-27b \\
+                  --seeds 10 --out sweeps/dip
+              acjax sweep ... --out sweeps/dip-replay --replay sweeps/dip
+              acjax report sweeps/dip"""
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sw.add_argument("--plant", required=True, choices=list_plants(), metavar="PLANT")
+    sw.add_argument("--models", required=True, help="comma list of model names (or builtin)")
+    sw.add_argument("--seeds", type=_positive, default=10)
+    sw.add_argument("--controllers", type=_controllers, default=None)
+    sw.add_argument("--scenarios", default=None)
+    sw.add_argument("--models-file")
+    sw.add_argument("--max-iterations", type=_positive, default=None)
+    sw.add_argument("--min-iterations", type=int, default=None)
+    sw.add_argument("--max-reconsiderations", type=int, default=10)
+    sw.add_argument("--samples", type=_positive, default=100)
+    sw.add_argument(
+        "--concurrency-per-model",
+        type=_positive,
+        default=8,
+        help="runs of one model at a time (default 8)",
+    )
+    sw.add_argument("--out", default="sweeps/run", help="directory (default sweeps/run)")
+    sw.add_argument("--replay", metavar="DIR", help="answer from this recorded sweep")
+    sw.add_argument("--quiet", action="store_true")
+    sw.set_defaults(handler=cmd_sweep)
+
+    rep = sub.add_parser(
+        "report",
+        help="paper-style tables and figures of a sweep or a run",
+        description="Table 4 layout (each model's best run by the weighted sum of MSE, "
+        "overshoot and settling time) plus the LQR row, per-model statistics over seeds, CSV, "
+        "Markdown and PNG figures like the paper's Fig. 6.",
+    )
+    rep.add_argument("source", help="a sweep directory or a run.mcap")
+    rep.add_argument("--out", default=None, help="directory (default SOURCE/report)")
+    rep.add_argument(
+        "--weights",
+        default="1,0.01,0.1",
+        help="weights of MSE, overshoot %%, settling time s (default 1,0.01,0.1)",
+    )
+    rep.set_defaults(handler=cmd_report)
 
     log = sub.add_parser("log", help="read run logs", description="Read MCAP run logs.")
     log_sub = log.add_subparsers(dest="log_command", metavar="LOG")

@@ -25,11 +25,12 @@ from orchestrator._agents import (
     AgentRunner,
     BuiltinBackend,
     LLMBackend,
+    ReplayBackend,
     clip_params,
 )
 from orchestrator._analysis import Attempt, best_k, score
 from orchestrator._client import LLMClient
-from orchestrator._mcaplog import RunLog
+from orchestrator._mcaplog import RunLog, read_log
 from orchestrator._models import get_model
 from orchestrator._prompts import (
     PromptContext,
@@ -629,39 +630,74 @@ def default_out(config: RunConfig) -> str:
     return str(Path("runs") / f"{config.plant}-{config.model}-seed{config.seed}-{stamp}.mcap")
 
 
+def recorded_calls(path: str | Path) -> list[dict]:
+    """The /agent/call records of a (possibly unfinished) run log."""
+    messages, _ = read_log(path)
+    return [m.data for m in messages if m.topic == "/agent/call"]
+
+
+def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, list[str]]:
+    """The live backend of ``config.model`` and the secrets its log must never contain."""
+    if config.model == "builtin":
+        return BuiltinBackend(), []
+    spec = get_model(config.model, config.models_file)
+    key = spec.api_key()
+    if spec.api_key_env and not key:
+        raise acjax.ConfigError(f"model {config.model} needs an API key: set ${spec.api_key_env}")
+    client = LLMClient(spec, name=config.model, transport=transport, seed=config.seed)
+    return LLMBackend(config.model, client), [key or ""]
+
+
 async def run_design(
     config: RunConfig,
     *,
     backend: AgentBackend | None = None,
     transport=None,
     progress: Callable[[str], None] | None = None,
+    replay: str | Path | None = None,
+    resume: bool = False,
 ) -> dict:
-    """Run the workflow; writes the MCAP log and returns the summary dict."""
+    """Run the workflow; writes the MCAP log and returns the summary dict.
+
+    ``backend``: share one (the caller closes it). ``replay``: answer every agent request
+    from that recorded run (no network; a request not in the recording is a ReplayError).
+    ``resume``: if ``config.out`` holds an unfinished run, replay its recorded answers and
+    continue live from where it stopped.
+    """
+    owned = backend is None
     secrets: list[str] = []
-    if backend is None:
-        if config.model == "builtin":
-            backend = BuiltinBackend()
-        else:
-            spec = get_model(config.model, config.models_file)
-            key = spec.api_key()
-            if spec.api_key_env and not key:
-                raise acjax.ConfigError(
-                    f"model {config.model} needs an API key: set ${spec.api_key_env}"
-                )
-            secrets.append(key or "")
-            backend = LLMBackend(
-                config.model,
-                LLMClient(spec, name=config.model, transport=transport, seed=config.seed),
-            )
+    is_llm = config.model != "builtin"
+    if replay is not None:
+        backend = ReplayBackend(
+            recorded_calls(replay), source=str(replay), name=config.model, is_llm=is_llm
+        )
+        owned = False
+    elif backend is None:
+        backend, secrets = make_backend(config, transport=transport)
+    live = backend
     out = config.out or default_out(config)
+    if resume and Path(out).exists():
+        calls = recorded_calls(out)
+        if calls:
+            backend = ReplayBackend(
+                calls, source=out, name=live.name, is_llm=live.is_llm, fallback=live
+            )
     log = RunLog(out, secrets=secrets)
     try:
-        public = config.public() | {"out": out, "backend": backend.name}
-        if backend.is_llm:
-            public["endpoint"] = backend.client.spec.public()
+        public = config.public() | {
+            "out": out,
+            "backend": backend.name,
+            "replay": str(replay) if replay else None,
+        }
+        if isinstance(live, LLMBackend):
+            public["endpoint"] = live.client.spec.public()
         log.write("/run/config", public)
         run = DesignRun(config, backend, log, progress=progress)
-        return await run.run()
+        summary = await run.run()
+        if isinstance(backend, ReplayBackend):
+            summary["replayed_answers"] = backend.replayed
+        return summary
     finally:
-        await backend.aclose()
+        if owned:
+            await live.aclose()
         log.close()

@@ -1,0 +1,198 @@
+"""Sweeps: concurrent (model, seed) runs, a failing model that does not stop the others,
+resume after a real kill -9, bit-for-bit replay without network, and the report."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+from orchestrator import read_log
+from orchestrator._sweep import SweepConfig, run_sweep
+from tests._fake_server import FakeOpenAI
+
+
+def _models_file(tmp_path, good_url: str, bad_url: str) -> str:
+    path = tmp_path / "models.yaml"
+    entry = textwrap.indent(textwrap.dedent("""\
+          {name}:
+            base_url: {url}
+            model: scripted
+            api_key_env: ACJAX_TEST_KEY
+            response_format: json_schema
+            timeout_s: 2
+            max_retries: 1
+            price_in_per_mtok: 1.0
+            price_out_per_mtok: 2.0
+        """), "  ")
+    path.write_text(
+        "models:\n"
+        + entry.format(name="good", url=good_url)
+        + entry.format(name="other", url=good_url)
+        + entry.format(name="bad", url=bad_url)
+    )
+    return str(path)
+
+
+def _sweep(tmp_path, out, models, models_file, replay=None):
+    config = SweepConfig(
+        plant="dc_motor",
+        models=models,
+        seeds=2,
+        controllers=["P"],
+        scenarios=["I"],
+        models_file=models_file,
+        max_iterations=3,
+        min_iterations=1,
+        max_reconsiderations=0,
+        samples=6,
+        out=str(out),
+        replay=replay,
+    )
+    return asyncio.run(run_sweep(config, show_progress=False))
+
+
+def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
+    monkeypatch.setenv("ACJAX_TEST_KEY", "sk-test-sweep")
+    out = tmp_path / "sweep"
+    with FakeOpenAI() as good, FakeOpenAI(faults={i: "401" for i in range(1, 50)}) as bad:
+        models_file = _models_file(tmp_path, good.base_url, bad.base_url)
+        data = _sweep(tmp_path, out, ["good", "other", "bad"], models_file)
+    runs = data["runs"]
+    assert {k: v["status"] for k, v in runs.items()} == {
+        "good/seed0": "done",
+        "good/seed1": "done",
+        "other/seed0": "done",
+        "other/seed1": "done",
+        "bad/seed0": "failed",
+        "bad/seed1": "failed",
+    }
+    assert (
+        "HTTP 401" in runs["bad/seed0"]["error"] and "ACJAX_TEST_KEY" in runs["bad/seed0"]["error"]
+    )
+    # replay with no server at all: same trajectories, same tables
+    replayed = tmp_path / "replayed"
+    data2 = _sweep(tmp_path, replayed, ["good", "other"], models_file, replay=str(out))
+    for key in ("good/seed0", "good/seed1", "other/seed0", "other/seed1"):
+        a = data["runs"][key]["summary"]
+        b = data2["runs"][key]["summary"]
+        assert b["replayed_answers"] == a["agent_calls"]
+        strip = {"wall_s", "mcap", "replayed_answers"}
+        assert {k: v for k, v in a.items() if k not in strip} == {
+            k: v for k, v in b.items() if k not in strip
+        }
+        recorded = [m.data for m in read_log(out / f"{key}.mcap")[0] if m.topic == "/eval/proposal"]
+        again = [
+            m.data for m in read_log(replayed / f"{key}.mcap")[0] if m.topic == "/eval/proposal"
+        ]
+        assert [p["metrics"] for p in recorded] == [p["metrics"] for p in again]
+    from orchestrator._report import write_report
+
+    ra = write_report(out, tmp_path / "ra")
+    rb = write_report(replayed, tmp_path / "rb")
+    assert (tmp_path / "ra" / "table4.csv").read_text().splitlines()[1:3] == (
+        tmp_path / "rb" / "table4.csv"
+    ).read_text().splitlines()[1:3]
+    assert ra["figure_params"].read_bytes()[:4] == b"\x89PNG"
+    md = ra["markdown"].read_text()
+    assert "| good |" in md and "| bad |" in md
+
+
+def test_replay_of_a_request_not_recorded_is_an_error(tmp_path):
+    from orchestrator import RunConfig, run_design
+    from orchestrator._agents import ReplayError
+
+    run = tmp_path / "a.mcap"
+    asyncio.run(
+        run_design(
+            RunConfig(
+                plant="dc_motor",
+                controllers=["P"],
+                scenarios=["I"],
+                max_iterations=2,
+                max_reconsiderations=0,
+                samples=4,
+                out=str(run),
+            )
+        )
+    )
+    try:  # another seed changes the simulated metrics, so the prompts differ
+        asyncio.run(
+            run_design(
+                RunConfig(
+                    plant="dc_motor",
+                    controllers=["P"],
+                    scenarios=["I"],
+                    max_iterations=2,
+                    max_reconsiderations=0,
+                    samples=5,
+                    out=str(tmp_path / "b.mcap"),
+                ),
+                replay=run,
+            )
+        )
+    except ReplayError as exc:
+        assert "a.mcap" in str(exc) and "critic at iteration 1" in str(exc)
+    else:
+        raise AssertionError("expected a ReplayError")
+
+
+def test_sweep_resumes_after_kill_9(tmp_path):
+    out = tmp_path / "resume"
+    cmd = [
+        sys.executable,
+        "-m",
+        "acjax.cli",
+        "sweep",
+        "--plant",
+        "dc_motor",
+        "--controllers",
+        "P",
+        "--scenarios",
+        "I",
+        "--models",
+        "builtin",
+        "--seeds",
+        "2",
+        "--max-iterations",
+        "6",
+        "--max-reconsiderations",
+        "0",
+        "--samples",
+        "6",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    target = out / "builtin" / "seed0.mcap"
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline:
+        if target.exists() and sum(m.topic == "/eval/proposal" for m in read_log(target)[0]) >= 2:
+            break
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = sum(m.topic == "/eval/proposal" for m in read_log(target)[0])
+    assert before >= 2
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert any(r["status"] == "running" for r in manifest["runs"].values())
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert all(r["status"] == "done" for r in manifest["runs"].values())
+    resumed = manifest["runs"]["builtin/seed0"]["summary"]
+    assert resumed["replayed_answers"] > 0
+    messages, complete = read_log(target)
+    assert complete and sum(m.topic == "/eval/proposal" for m in messages) == 6
+    # an uninterrupted run of the same seed gives the same result
+    fresh = tmp_path / "fresh"
+    subprocess.run(
+        [*cmd[:-3], "--out", str(fresh), "--quiet"], check=True, timeout=300, capture_output=True
+    )
+    other = json.loads((fresh / "manifest.json").read_text())["runs"]["builtin/seed0"]["summary"]
+    assert other["scenarios"] == resumed["scenarios"]
