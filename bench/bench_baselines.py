@@ -35,7 +35,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--samples", type=int, default=100)
     args = parser.parse_args()
-    print("| plant | LQR + check, first call s | LQR + check, after compile ms | scipy CARE alone ms | grad_norm_rel |")
+    print(
+        "| plant | LQR + check, first call s | LQR + check, after compile ms "
+        "| scipy CARE alone ms | grad_norm_rel |"
+    )
     print("|---|---|---|---|---|")
     for name in ("inverted_pendulum", "ball_beam", "double_pendulum", "dc_motor"):
         plant = plants.get_plant(name)

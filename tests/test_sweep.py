@@ -93,7 +93,7 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
     from orchestrator._report import write_report
 
     ra = write_report(out, tmp_path / "ra")
-    rb = write_report(replayed, tmp_path / "rb")
+    write_report(replayed, tmp_path / "rb")
     assert (tmp_path / "ra" / "table4.csv").read_text().splitlines()[1:3] == (
         tmp_path / "rb" / "table4.csv"
     ).read_text().splitlines()[1:3]
