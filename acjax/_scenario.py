@@ -3,6 +3,7 @@ pydantic and loaded from the YAML ladders shipped in ``scenarios/``."""
 
 from __future__ import annotations
 
+import functools
 import math
 from importlib import resources
 from pathlib import Path
@@ -100,11 +101,16 @@ def _parse_ladder(text: str, source: str) -> Ladder:
 
 def load_ladder(plant_name: str) -> list[Scenario]:
     """The scenario ladder shipped for ``plant_name`` (``scenarios/<plant_name>.yaml``)."""
+    return [s.model_copy() for s in _shipped_ladder(plant_name)]
+
+
+@functools.lru_cache(maxsize=64)
+def _shipped_ladder(plant_name: str) -> tuple[Scenario, ...]:
     name = f"{plant_name}.yaml"
     ref = resources.files("scenarios").joinpath(name)
     if not ref.is_file():
         raise ScenarioError(f"no scenario ladder shipped for plant {plant_name!r} ({name})")
-    return _parse_ladder(ref.read_text(), f"scenarios/{name}").scenarios
+    return tuple(_parse_ladder(ref.read_text(), f"scenarios/{name}").scenarios)
 
 
 def load_scenario_file(path: str | Path) -> list[Scenario]:

@@ -47,10 +47,15 @@ def main() -> None:
         first = time.perf_counter() - start
         steady = _median(lambda p=plant: lqr(p))
         a, b = linearize(plant)
-        care = _median(lambda a=a, b=b, r=result: scipy.linalg.solve_continuous_are(
-            a, b, np.diag(r.q), np.array([[r.r]])))
-        print(f"| {name} | {first:.2f} | {steady * 1e3:.1f} | {care * 1e3:.2f} | "
-              f"{result.grad_norm_rel:.1e} |")
+        care = _median(
+            lambda a=a, b=b, r=result: scipy.linalg.solve_continuous_are(
+                a, b, np.diag(r.q), np.array([[r.r]])
+            )
+        )
+        print(
+            f"| {name} | {first:.2f} | {steady * 1e3:.1f} | {care * 1e3:.2f} | "
+            f"{result.grad_norm_rel:.1e} |"
+        )
 
     plant = plants.DOUBLE_PENDULUM
     scenario = acjax.load_ladder(plant.name)[0]
@@ -59,13 +64,16 @@ def main() -> None:
     result = gradtune(plant, "FSF", scenario, steps=args.steps, samples=args.samples)
     wall = time.perf_counter() - start
     acjax.evaluate(plant, "FSF", result.params, scenario, samples=args.samples)
-    forward = _median(lambda: acjax.evaluate(plant, "FSF", result.params, scenario,
-                                             samples=args.samples))
+    forward = _median(
+        lambda: acjax.evaluate(plant, "FSF", result.params, scenario, samples=args.samples)
+    )
     per_step = wall / args.steps
-    print(f"\ngradient tuner, double pendulum, {args.samples} samples: {args.steps} steps in "
-          f"{wall:.1f} s ({per_step * 1e3:.1f} ms/step; one forward MC evaluation "
-          f"{forward * 1e3:.1f} ms; ratio {per_step / forward:.1f}x); cost "
-          f"{result.cost_curve[0]:.4f} -> {min(result.cost_curve):.4f}")
+    print(
+        f"\ngradient tuner, double pendulum, {args.samples} samples: {args.steps} steps in "
+        f"{wall:.1f} s ({per_step * 1e3:.1f} ms/step; one forward MC evaluation "
+        f"{forward * 1e3:.1f} ms; ratio {per_step / forward:.1f}x); cost "
+        f"{result.cost_curve[0]:.4f} -> {min(result.cost_curve):.4f}"
+    )
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ overrides entries; unknown keys are errors naming the file and key."""
 
 from __future__ import annotations
 
+import functools
 import os
 from importlib import resources
 from pathlib import Path
@@ -66,10 +67,15 @@ def _parse(text: str, source: str) -> dict[str, ModelSpec]:
         raise ModelsFileError("\n".join(lines)) from None
 
 
+@functools.lru_cache(maxsize=1)
+def _shipped_models() -> tuple[tuple[str, ModelSpec], ...]:
+    shipped = resources.files("orchestrator").joinpath("models.yaml").read_text()
+    return tuple(_parse(shipped, "orchestrator/models.yaml").items())
+
+
 def load_models(models_file: str | Path | None = None) -> dict[str, ModelSpec]:
     """The shipped models, updated with those of ``models_file`` (same name: override)."""
-    shipped = resources.files("orchestrator").joinpath("models.yaml").read_text()
-    models = _parse(shipped, "orchestrator/models.yaml")
+    models = dict(_shipped_models())
     if models_file is not None:
         path = Path(models_file)
         try:

@@ -18,7 +18,8 @@ from tests._fake_server import FakeOpenAI
 
 def _models_file(tmp_path, good_url: str, bad_url: str) -> str:
     path = tmp_path / "models.yaml"
-    entry = textwrap.indent(textwrap.dedent("""\
+    entry = textwrap.indent(
+        textwrap.dedent("""\
           {name}:
             base_url: {url}
             model: scripted
@@ -28,7 +29,9 @@ def _models_file(tmp_path, good_url: str, bad_url: str) -> str:
             max_retries: 1
             price_in_per_mtok: 1.0
             price_out_per_mtok: 2.0
-        """), "  ")
+        """),
+        "  ",
+    )
     path.write_text(
         "models:\n"
         + entry.format(name="good", url=good_url)

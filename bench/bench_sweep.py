@@ -1,0 +1,75 @@
+"""Sweep concurrency: 5 models x 10 seeds against the scripted OpenAI-compatible test server
+with 200 ms latency per request, against the longest single run measured in the same process.
+
+Usage: python bench/bench_sweep.py [--models 5] [--seeds 10] [--latency 0.2]
+Prints wall time, the single-run baseline, their ratio (target <= 1.2), requests per second
+and the event loop's lag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from orchestrator import RunConfig, run_design  # noqa: E402
+from orchestrator._sweep import SweepConfig, run_sweep  # noqa: E402
+from tests._fake_server import FakeOpenAI  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--models", type=int, default=5)
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--latency", type=float, default=0.2)
+    parser.add_argument("--iterations", type=int, default=3)
+    args = parser.parse_args()
+    os.environ["ACJAX_BENCH_KEY"] = "sk-bench"
+    tmp = Path(tempfile.mkdtemp(prefix="acjax-bench-sweep-"))
+    with FakeOpenAI(latency_s=args.latency) as server:
+        names = [f"model{i}" for i in range(args.models)]
+        models = tmp / "models.yaml"
+        models.write_text("models:\n" + "".join(
+            f"  {n}:\n    base_url: {server.base_url}\n    model: {n}\n"
+            "    api_key_env: ACJAX_BENCH_KEY\n    max_concurrency: 16\n" for n in names))
+        common = dict(plant="dc_motor", controllers=["P"], scenarios=["I"],
+                      max_iterations=args.iterations, min_iterations=1, max_reconsiderations=0,
+                      samples=10, models_file=str(models))
+        # warm-up (compile) and the single-run baseline
+        warm = RunConfig(model=names[0], seed=99, out=str(tmp / "w.mcap"), **common)
+        asyncio.run(run_design(warm))
+        singles = []
+        for seed in (100, 101):
+            start = time.monotonic()
+            asyncio.run(run_design(RunConfig(model=names[0], seed=seed,
+                                             out=str(tmp / f"s{seed}.mcap"), **common)))
+            singles.append(time.monotonic() - start)
+        n_before = len(server.requests)
+        config = SweepConfig(models=names, seeds=args.seeds, out=str(tmp / "sweep"),
+                             concurrency_per_model=args.seeds, **common)
+        start = time.monotonic()
+        data = asyncio.run(run_sweep(config, show_progress=False))
+        wall = time.monotonic() - start
+        requests = len(server.requests) - n_before
+    single = max(singles)
+    done = sum(r["status"] == "done" for r in data["runs"].values())
+    row = {
+        "runs": args.models * args.seeds, "runs_done": done, "latency_s": args.latency,
+        "sweep_wall_s": round(wall, 2), "longest_single_run_s": round(single, 2),
+        "ratio": round(wall / single, 2), "requests": requests,
+        "requests_per_s": round(requests / wall, 1),
+        "event_loop_lag_max_s": data["last_sweep"]["event_loop_lag_max_s"],
+        "event_loop_lag_p50_s": data["last_sweep"]["event_loop_lag_p50_s"],
+    }
+    print(json.dumps(row, indent=2))
+
+
+if __name__ == "__main__":
+    main()
