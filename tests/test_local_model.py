@@ -33,19 +33,20 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def local_server():
+def local_server(tmp_path_factory):
     port = _free_port()
+    log_path = tmp_path_factory.mktemp("serve") / "serve-local.log"
+    log = open(log_path, "w")  # a file, not a pipe: llama.cpp logs a lot and would block
     proc = subprocess.Popen(
         [sys.executable, "-m", "acjax.cli", "serve-local", "--port", str(port)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
+        stdout=log,
+        stderr=subprocess.STDOUT,
     )
     url = f"http://127.0.0.1:{port}/v1"
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            pytest.fail(f"serve-local exited: {proc.stderr.read()[-2000:]}")
+            pytest.fail(f"serve-local exited: {log_path.read_text()[-2000:]}")
         try:
             if httpx.get(f"{url}/models", timeout=2).status_code == 200:
                 break
@@ -53,13 +54,14 @@ def local_server():
             time.sleep(1)
     else:
         proc.kill()
-        pytest.fail("the local server did not start within 300 s")
+        pytest.fail(f"the local server did not start within 300 s: {log_path.read_text()[-2000:]}")
     yield url
     proc.terminate()
     try:
         proc.wait(timeout=30)
     except subprocess.TimeoutExpired:
         proc.kill()
+    log.close()
 
 
 def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
@@ -85,7 +87,7 @@ def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
         scenarios=["I"],
         models_file=str(models),
         max_iterations=2,
-        min_iterations=1,
+        min_iterations=2,  # the Terminator may not stop before both iterations
         max_reconsiderations=0,
         samples=10,
         out=str(tmp_path / "sweep"),
