@@ -88,7 +88,8 @@ class MonteCarloResult:
         return self._summaries[i]
 
     def means(self, i: int = 0) -> dict[str, float]:
-        return {name: stats["mean"] for name, stats in self.summary(i).items()}
+        """Monte Carlo mean of every metric (inf if any sample never settles)."""
+        return {name: float(np.mean(self.per_sample[name][i])) for name in METRIC_NAMES}
 
     def stable_fraction(self, i: int = 0) -> float:
         return float(np.mean(self.per_sample["stable"][i]))
@@ -198,7 +199,7 @@ def evaluate(
         jnp.asarray(dt, jdtype),
         jnp.asarray(target, jdtype),
     )
-    out = jax.device_get(out)
+    out = jax.device_get(out)  # one transfer for the whole result tree
     if not np.all(out["solver_ok"]):
         bad = int(np.size(out["solver_ok"]) - np.count_nonzero(out["solver_ok"]))
         raise SolverError(
@@ -216,7 +217,10 @@ def evaluate(
         profile=profile,
         solver=solver,
         dt=dt,
-        per_sample={k: np.asarray(v, dtype=np.float64) for k, v in out["metrics"].items()},
+        per_sample={
+            name: np.asarray(out["metrics"][i], dtype=np.float64)
+            for i, name in enumerate(METRIC_NAMES)
+        },
         y=np.asarray(out["y"]) if record else None,
         u=np.asarray(out["u"]) if record else None,
     )

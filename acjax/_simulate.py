@@ -14,7 +14,14 @@ import jax.numpy as jnp
 from jax import Array
 
 from acjax._controllers import Controller
-from acjax._metrics import PROFILES, MetricAccumulator, accumulate, finalize, select
+from acjax._metrics import (
+    METRIC_NAMES,
+    PROFILES,
+    MetricAccumulator,
+    accumulate,
+    finalize,
+    select,
+)
 from acjax._scenario import SOLVERS, Scenario
 from plants import Plant
 
@@ -211,7 +218,8 @@ def batch_simulator(
     record: bool = False,
 ) -> Callable[..., Any]:
     """The compiled function ``(gains[P, G], scen, key, dt, target) -> results`` for a static
-    configuration. Results: ``metrics`` {name: [P, N]}, ``solver_ok`` [P, N] and, when
+    configuration. Results: ``metrics`` [len(METRIC_NAMES), P, N] (in that order),
+    ``solver_ok`` [P, N] and, when
     ``record``, ``y`` and ``u`` [P, N, n_steps]. One compile per configuration and P."""
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; valid: {', '.join(PROFILES)}")
@@ -248,7 +256,9 @@ def batch_simulator(
             over_samples = jax.vmap(per_sample, in_axes=(None, 0, 0, 0, 0))
             over_population = jax.vmap(over_samples, in_axes=(0, None, None, None, None))
             metrics, solver_ok, recorded = over_population(gains, x0, params, noise, dist)
-            out = {"metrics": metrics, "solver_ok": solver_ok}
+            # one stacked array: a single device-to-host transfer instead of one per metric
+            stacked = jnp.stack([metrics[name].astype(dtype) for name in METRIC_NAMES])
+            out = {"metrics": stacked, "solver_ok": solver_ok}
             if record:
                 out["y"], out["u"] = recorded
             return out

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import multiprocessing
 import os
 import sys
 import tempfile
@@ -24,6 +25,13 @@ from orchestrator._sweep import SweepConfig, run_sweep  # noqa: E402
 from tests._fake_server import FakeOpenAI  # noqa: E402
 
 
+def _serve(latency: float, queue, stop) -> None:
+    """The scripted server in its own process, so that it does not share the sweep's GIL."""
+    with FakeOpenAI(latency_s=latency) as server:
+        queue.put(server.base_url)
+        stop.wait()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--models", type=int, default=5)
@@ -33,37 +41,70 @@ def main() -> None:
     args = parser.parse_args()
     os.environ["ACJAX_BENCH_KEY"] = "sk-bench"
     tmp = Path(tempfile.mkdtemp(prefix="acjax-bench-sweep-"))
-    with FakeOpenAI(latency_s=args.latency) as server:
+    ctx = multiprocessing.get_context("spawn")
+    queue, stop = ctx.Queue(), ctx.Event()
+    proc = ctx.Process(target=_serve, args=(args.latency, queue, stop), daemon=True)
+    proc.start()
+    base_url = queue.get(timeout=60)
+    try:
         names = [f"model{i}" for i in range(args.models)]
         models = tmp / "models.yaml"
-        models.write_text("models:\n" + "".join(
-            f"  {n}:\n    base_url: {server.base_url}\n    model: {n}\n"
-            "    api_key_env: ACJAX_BENCH_KEY\n    max_concurrency: 16\n" for n in names))
-        common = dict(plant="dc_motor", controllers=["P"], scenarios=["I"],
-                      max_iterations=args.iterations, min_iterations=1, max_reconsiderations=0,
-                      samples=10, models_file=str(models))
+        models.write_text(
+            "models:\n"
+            + "".join(
+                f"  {n}:\n    base_url: {base_url}\n    model: {n}\n"
+                "    api_key_env: ACJAX_BENCH_KEY\n    max_concurrency: 16\n"
+                for n in names
+            )
+        )
+        common = dict(
+            plant="dc_motor",
+            controllers=["P"],
+            scenarios=["I"],
+            max_iterations=args.iterations,
+            min_iterations=1,
+            max_reconsiderations=0,
+            samples=10,
+            models_file=str(models),
+        )
         # warm-up (compile) and the single-run baseline
         warm = RunConfig(model=names[0], seed=99, out=str(tmp / "w.mcap"), **common)
         asyncio.run(run_design(warm))
         singles = []
         for seed in (100, 101):
             start = time.monotonic()
-            asyncio.run(run_design(RunConfig(model=names[0], seed=seed,
-                                             out=str(tmp / f"s{seed}.mcap"), **common)))
+            asyncio.run(
+                run_design(
+                    RunConfig(model=names[0], seed=seed, out=str(tmp / f"s{seed}.mcap"), **common)
+                )
+            )
             singles.append(time.monotonic() - start)
-        n_before = len(server.requests)
-        config = SweepConfig(models=names, seeds=args.seeds, out=str(tmp / "sweep"),
-                             concurrency_per_model=args.seeds, **common)
+        config = SweepConfig(
+            models=names,
+            seeds=args.seeds,
+            out=str(tmp / "sweep"),
+            concurrency_per_model=args.seeds,
+            **common,
+        )
         start = time.monotonic()
         data = asyncio.run(run_sweep(config, show_progress=False))
         wall = time.monotonic() - start
-        requests = len(server.requests) - n_before
+        requests = sum(
+            r["summary"]["agent_calls"] for r in data["runs"].values() if r["status"] == "done"
+        )
+    finally:
+        stop.set()
+        proc.join(timeout=10)
     single = max(singles)
     done = sum(r["status"] == "done" for r in data["runs"].values())
     row = {
-        "runs": args.models * args.seeds, "runs_done": done, "latency_s": args.latency,
-        "sweep_wall_s": round(wall, 2), "longest_single_run_s": round(single, 2),
-        "ratio": round(wall / single, 2), "requests": requests,
+        "runs": args.models * args.seeds,
+        "runs_done": done,
+        "latency_s": args.latency,
+        "sweep_wall_s": round(wall, 2),
+        "longest_single_run_s": round(single, 2),
+        "ratio": round(wall / single, 2),
+        "requests": requests,
         "requests_per_s": round(requests / wall, 1),
         "event_loop_lag_max_s": data["last_sweep"]["event_loop_lag_max_s"],
         "event_loop_lag_p50_s": data["last_sweep"]["event_loop_lag_p50_s"],

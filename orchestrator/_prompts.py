@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -56,6 +57,7 @@ class PromptContext:
     seed: int = 0
 
 
+@functools.lru_cache(maxsize=32)
 def load_template(name: str) -> Template:
     return Template(resources.files("orchestrator").joinpath(f"prompts/{name}.txt").read_text())
 

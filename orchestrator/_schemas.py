@@ -4,6 +4,7 @@ model text into JSON. Model output is data only: it is parsed, never evaluated."
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -111,8 +112,13 @@ def actor_schema(ranges: dict[str, tuple[float, float]]) -> dict:
     }
 
 
+@functools.lru_cache(maxsize=16)
+def _schema_text(model: type[BaseModel]) -> str:
+    return json.dumps(model.model_json_schema())
+
+
 def model_schema(model: type[BaseModel]) -> dict:
-    return model.model_json_schema()
+    return json.loads(_schema_text(model))  # a fresh copy: callers may not share it
 
 
 def juror_schema(ranges: dict[str, tuple[float, float]]) -> dict:
