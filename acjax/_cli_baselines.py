@@ -25,15 +25,15 @@ def _mc(plant, controller, params, args, **kw) -> dict:
         plant, controller, params, scenario, samples=args.samples, seed=args.seed, **kw
     )
     return {
+        "metrics": result.means(),
+        "stable_fraction": result.stable_fraction(),
         "scenario": scenario.id,
         "samples": args.samples,
-        "means": result.means(),
-        "stable_fraction": result.stable_fraction(),
     }
 
 
 def _print_metrics(mc: dict) -> None:
-    m = mc["means"]
+    m = mc["metrics"]
     print(
         f"Monte Carlo ({mc['samples']} samples, scenario {mc['scenario']}): MSE {fmt(m['mse'])}, "
         f"Ts {fmt(m['settling_time'], 2)} s, OS {fmt(m['overshoot'], 2)} %, effort "
@@ -47,12 +47,7 @@ def cmd_lqr(args: argparse.Namespace) -> int:
     plant = get_plant(args.plant)
     result = lqr(plant, args.Q, args.R)
     mc = _mc(plant, "FSF", result.gains, args)
-    out = result.to_json() | {
-        "metrics": mc["means"],
-        "stable_fraction": mc["stable_fraction"],
-        "scenario": mc["scenario"],
-        "samples": mc["samples"],
-    }
+    out = result.to_json() | mc
     if args.json:
         from acjax.cli import emit_json
 
@@ -109,12 +104,7 @@ def cmd_pidtune(args: argparse.Namespace) -> int:
         gains, tau = result.gains, result.derivative_filter_tau
     controller = make_controller("PID", plant, derivative_filter_tau=tau)
     mc = _mc(plant, controller, gains, args)
-    out |= {
-        "metrics": mc["means"],
-        "stable_fraction": mc["stable_fraction"],
-        "scenario": mc["scenario"],
-        "samples": mc["samples"],
-    }
+    out |= mc
     if args.json:
         from acjax.cli import emit_json
 
@@ -158,11 +148,7 @@ def cmd_grad(args: argparse.Namespace) -> int:
         "steps": result.steps,
         "wall_s": round(result.wall_s, 2),
         "cost_curve": result.cost_curve,
-        "metrics": mc["means"],
-        "stable_fraction": mc["stable_fraction"],
-        "scenario": mc["scenario"],
-        "samples": mc["samples"],
-    }
+    } | mc
     if args.json:
         from acjax.cli import emit_json
 

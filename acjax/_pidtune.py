@@ -88,8 +88,10 @@ def _gains(td: float, w: float, g_jw: complex) -> tuple[float, float, float, flo
 
 
 def _stable(loop) -> tuple[bool, np.ndarray]:
-    closed = control.feedback(loop, 1)
-    poles = np.asarray(control.poles(closed))
+    with warnings.catch_warnings():  # round-off coefficients in the closed loop's numerator
+        warnings.simplefilter("ignore")
+        closed = control.feedback(loop, 1)
+        poles = np.asarray(control.poles(closed))
     return bool(np.all(poles.real < -1e-9)), poles
 
 

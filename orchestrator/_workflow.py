@@ -391,7 +391,7 @@ class DesignRun:
                     reason="below the minimum iterations",
                 )
                 verdict = "CONTINUE"
-            if verdict == "TERMINATE_SUCCESS":
+            if verdict in ("TERMINATE_SUCCESS", "TERMINATE_REDESIGN"):
                 self.event(
                     "termination",
                     scenario=scenario.id,
@@ -399,16 +399,7 @@ class DesignRun:
                     iteration=iteration,
                     reasoning=decision["reasoning"],
                 )
-                return True, verdict
-            if verdict == "TERMINATE_REDESIGN":
-                self.event(
-                    "termination",
-                    scenario=scenario.id,
-                    decision=verdict,
-                    iteration=iteration,
-                    reasoning=decision["reasoning"],
-                )
-                return False, verdict
+                return verdict == "TERMINATE_SUCCESS", verdict
         self.event(
             "termination",
             scenario=scenario.id,

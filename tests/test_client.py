@@ -154,3 +154,15 @@ def test_think_blocks_are_stripped_and_kept():
     with FakeOpenAI(think=True) as server:
         result = asyncio.run(chat(server))
     assert result.reasoning == "private chain of thought" and result.text.startswith("{")
+
+
+def test_requests_per_minute_limit_spaces_requests():
+    async def three(server):
+        async with LLMClient(spec(server.base_url, rpm=120, max_concurrency=8)) as client:
+            await asyncio.gather(*(client.chat(ACTOR_MESSAGES) for _ in range(3)))
+
+    with FakeOpenAI() as server:
+        start = time.monotonic()
+        asyncio.run(three(server))
+        elapsed = time.monotonic() - start
+    assert len(server.requests) == 3 and elapsed >= 0.95  # starts at 0, 0.5 and 1.0 s
