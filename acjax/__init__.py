@@ -1,11 +1,29 @@
 """acjax: automated controller design (AgenticControl) checked by a JAX Monte Carlo simulator.
 
-Importing acjax enables float64 in JAX: the paper's numbers need it.
+Importing acjax enables float64 in JAX: the paper's numbers need it. Imported before JAX, it
+also splits the CPU into one XLA host device per core (``ACJAX_HOST_DEVICES``, default the
+core count; 1 disables) so that a Monte Carlo call's samples run on every core: XLA runs a
+``lax.scan`` on one thread per device.
 """
 
 from __future__ import annotations
 
-import jax
+import os
+import sys
+
+
+def _host_devices() -> None:
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "jax" in sys.modules or "xla_force_host_platform_device_count" in flags:
+        return
+    count = os.environ.get("ACJAX_HOST_DEVICES") or str(os.cpu_count() or 1)
+    if count.isdigit() and int(count) > 1:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
+_host_devices()
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

@@ -11,7 +11,9 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from acjax._controllers import Controller
 from acjax._metrics import (
@@ -197,6 +199,18 @@ def simulate_one(
     return finalize(acc, alive, dt, profile), solver_ok, recorded
 
 
+def shard_samples(arrays, n_samples: int):
+    """Spread the sample axis over the host devices (one per core, see acjax/__init__):
+    each device then runs its share of the scan on its own thread. Per-sample arithmetic is
+    unchanged; measured 1.2-1.5x on 2 cores (bench/)."""
+    devices = jax.devices()
+    if len(devices) < 2 or n_samples % len(devices):
+        return arrays
+    mesh = Mesh(np.array(devices), ("samples",))
+    sharding = NamedSharding(mesh, PartitionSpec("samples"))
+    return jax.tree_util.tree_map(lambda a: jax.lax.with_sharding_constraint(a, sharding), arrays)
+
+
 _COMPILED: dict[tuple, Callable] = {}
 _LOCK = threading.Lock()
 _TRACE_COUNT = 0
@@ -235,6 +249,7 @@ def batch_simulator(
             _TRACE_COUNT += 1
             dtype = gains.dtype
             x0, params, noise, dist = draw_samples(plant, scen, rng, n_samples, n_steps, dtype)
+            x0, params, noise, dist = shard_samples((x0, params, noise, dist), n_samples)
 
             def per_sample(g, x0_s, p_s, n_s, d_s):
                 return simulate_one(
