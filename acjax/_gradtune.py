@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
@@ -87,7 +87,6 @@ class GradTuneResult:
     cost_curve: list[float]
     wall_s: float
     steps: int
-    extra: dict = field(default_factory=dict)
 
 
 def gradtune(

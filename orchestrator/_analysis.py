@@ -4,7 +4,7 @@ analyses (Terminator), exploration statistics (Juror), the best-k list and the s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -24,7 +24,6 @@ class Attempt:
     stable_fraction: float
     score: float
     strategy: str = "UNKNOWN"
-    extra: dict = field(default_factory=dict)
 
     @property
     def stable(self) -> bool:

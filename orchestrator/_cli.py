@@ -31,22 +31,29 @@ def _positive(text: str) -> int:
     return value
 
 
+def _design_args(args: argparse.Namespace) -> dict:
+    """The options ``acjax run`` and ``acjax sweep`` share, as RunConfig/SweepConfig fields."""
+    return {
+        "plant": args.plant,
+        "models_file": args.models_file,
+        "controllers": args.controllers,
+        "scenarios": args.scenarios.split(",") if args.scenarios else None,
+        "max_iterations": args.max_iterations,
+        "min_iterations": args.min_iterations,
+        "max_reconsiderations": args.max_reconsiderations,
+        "samples": args.samples,
+    }
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator._errors import LLMError
     from orchestrator._workflow import RunConfig, run_design
 
     config = RunConfig(
-        plant=args.plant,
+        **_design_args(args),
         model=args.model,
-        models_file=args.models_file,
-        controllers=args.controllers,
-        scenarios=args.scenarios.split(",") if args.scenarios else None,
-        max_iterations=args.max_iterations,
-        min_iterations=args.min_iterations,
-        samples=args.samples,
         seed=args.seed,
         out=args.out,
-        max_reconsiderations=args.max_reconsiderations,
         profile=args.profile,
         scenario_source=args.scenario_source,
         targets={
@@ -156,16 +163,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if unknown:
         raise ConfigError(f"unknown model {unknown[0]!r}; valid: {', '.join(sorted(known))}")
     config = SweepConfig(
-        plant=args.plant,
+        **_design_args(args),
         models=models,
         seeds=args.seeds,
-        controllers=args.controllers,
-        scenarios=args.scenarios.split(",") if args.scenarios else None,
-        models_file=args.models_file,
-        max_iterations=args.max_iterations,
-        min_iterations=args.min_iterations,
-        max_reconsiderations=args.max_reconsiderations,
-        samples=args.samples,
         out=args.out,
         concurrency_per_model=args.concurrency_per_model,
         replay=args.replay,

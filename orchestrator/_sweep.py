@@ -8,7 +8,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator._agents import AgentBackend
@@ -56,7 +56,6 @@ class SweepConfig:
     out: str = "sweeps/run"
     concurrency_per_model: int = DEFAULT_CONCURRENCY_PER_MODEL
     replay: str | None = None
-    extra: dict = field(default_factory=dict)
 
     def run_config(self, model: str, seed: int) -> RunConfig:
         return RunConfig(

@@ -659,16 +659,15 @@ async def run_design(
     secrets: list[str] = []
     is_llm = config.model != "builtin"
     if replay is not None:
-        backend = ReplayBackend(
-            recorded_calls(replay), source=str(replay), name=config.model, is_llm=is_llm
-        )
+        calls = await asyncio.to_thread(recorded_calls, replay)
+        backend = ReplayBackend(calls, source=str(replay), name=config.model, is_llm=is_llm)
         owned = False
     elif backend is None:
         backend, secrets = make_backend(config, transport=transport)
     live = backend
     out = config.out or default_out(config)
     if resume and Path(out).exists():
-        calls = recorded_calls(out)
+        calls = await asyncio.to_thread(recorded_calls, out)
         if calls:
             backend = ReplayBackend(
                 calls, source=out, name=live.name, is_llm=live.is_llm, fallback=live
