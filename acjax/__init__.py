@@ -52,7 +52,13 @@ from acjax._scenario import (  # noqa: E402
     load_scenario_file,
     resolve_scenario,
 )
-from acjax._simulate import ScenarioArrays, batch_simulator, make_step, trace_count  # noqa: E402
+from acjax._simulate import (  # noqa: E402
+    ScenarioArrays,
+    batch_simulator,
+    make_step,
+    to_state,
+    trace_count,
+)
 
 __all__ = [
     "AcjaxError",
@@ -79,6 +85,7 @@ __all__ = [
     "load_scenario_file",
     "make_controller",
     "make_step",
+    "to_state",
     "resolve_scenario",
     "summarize",
     "trace_count",

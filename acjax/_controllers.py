@@ -17,7 +17,9 @@ class Controller(eqx.Module):
     """A discrete-time control law evaluated once per simulation step.
 
     ``gains`` is a 1-D array ordered as :attr:`param_names` (traced: new gains never
-    recompile); the controller's memory is a 1-D array created by :meth:`init_state`.
+    recompile); the controller's memory is a tuple of scalars created by :meth:`init_state`
+    (a tuple, not an array, for the reason the simulator keeps the plant state as one: see
+    :mod:`acjax._simulate`).
     """
 
     kind: eqx.AbstractVar[str]
@@ -27,12 +29,12 @@ class Controller(eqx.Module):
     def param_names(self) -> tuple[str, ...]: ...
 
     @abc.abstractmethod
-    def init_state(self) -> Array: ...
+    def init_state(self, dtype=jnp.float64) -> tuple[Array, ...]: ...
 
     @abc.abstractmethod
     def __call__(
-        self, gains: Array, state: Array, error: Array, x_meas: Array, dt: Array
-    ) -> tuple[Array, Array]:
+        self, gains: Array, state: tuple[Array, ...], error: Array, x_meas: Array, dt: Array
+    ) -> tuple[Array, tuple[Array, ...]]:
         """Return (unsaturated command, new state) for one step."""
 
 
@@ -60,22 +62,23 @@ class PIDController(Controller):
     def param_names(self) -> tuple[str, ...]:
         return _PID_PARAMS[self.kind]
 
-    def init_state(self) -> Array:
-        return jnp.zeros(4)
+    def init_state(self, dtype=jnp.float64) -> tuple[Array, ...]:
+        zero = jnp.zeros((), dtype)
+        return (zero, zero, zero, zero)
 
     def __call__(self, gains, state, error, x_meas, dt):
         names = self.param_names
         kp = gains[0]
         ki = gains[names.index("Ki")] if "Ki" in names else 0.0
         kd = gains[names.index("Kd")] if "Kd" in names else 0.0
-        integral, e_prev, deriv, started = state[0], state[1], state[2], state[3]
+        integral, e_prev, deriv, started = state
         e_prev = jnp.where(started > 0, e_prev, error)
         integral = integral + error * dt
         deriv = (self.derivative_filter_tau * deriv + kd * (error - e_prev)) / (
             self.derivative_filter_tau + dt
         )
         u = kp * error + ki * integral + deriv
-        return u, jnp.stack([integral, error, deriv, jnp.ones_like(error)])
+        return u, (integral, error, deriv, jnp.ones_like(error))
 
 
 @final
@@ -93,8 +96,8 @@ class FSFController(Controller):
     def param_names(self) -> tuple[str, ...]:
         return tuple(f"K{i + 1}" for i in range(len(self.signs)))
 
-    def init_state(self) -> Array:
-        return jnp.zeros(1)
+    def init_state(self, dtype=jnp.float64) -> tuple[Array, ...]:
+        return ()
 
     def __call__(self, gains, state, error, x_meas, dt):
         # an explicit sum: XLA fuses it with its neighbours, a 4-element reduce it does not

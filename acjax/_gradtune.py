@@ -14,7 +14,7 @@ import optax
 
 from acjax._controllers import Controller, make_controller
 from acjax._scenario import Scenario, Targets
-from acjax._simulate import ScenarioArrays, draw_samples, make_step
+from acjax._simulate import ScenarioArrays, draw_samples, make_step, to_state
 from plants import Plant
 
 DEFAULT_STEPS = 200
@@ -37,18 +37,18 @@ def smooth_cost_terms(
         x, cstate = carry
         k, noise_k, dist_k = inputs
         t = k.astype(dtype) * dt
-        x_meas = x + scen.noise_sigma * noise_k
+        x_meas = tuple(xi + scen.noise_sigma * noise_k[i].astype(dtype) for i, xi in enumerate(x))
         e = -x_meas[plant.output_index]
-        u_cmd, cstate = controller(gains, cstate, e, x_meas, dt)
+        u_cmd, cstate = controller(gains, cstate, e, jnp.stack(x_meas), dt)
         disturbance = scen.disturbance_level * (
-            scen.sine_weight * jnp.sin(two_pi_f * t) + scen.gaussian_weight * dist_k
+            scen.sine_weight * jnp.sin(two_pi_f * t) + scen.gaussian_weight * dist_k.astype(dtype)
         )
         u = jnp.clip(u_cmd + disturbance, -u_max, u_max)
         x_next, _ = step(t, x, u, params, dt)
-        x_next = jnp.clip(jnp.nan_to_num(x_next), -STATE_CLIP, STATE_CLIP)
+        x_next = tuple(jnp.clip(jnp.nan_to_num(xi), -STATE_CLIP, STATE_CLIP) for xi in x_next)
         return (x_next, cstate), (e, t)
 
-    init = (x0, controller.init_state().astype(dtype))
+    init = (to_state(x0), controller.init_state(dtype))
     _, (e, t) = jax.lax.scan(body, init, (jnp.arange(n, dtype=jnp.int32), noise, dist))
     scale = jnp.maximum(jnp.abs(e[0]), 1e-9)
     mse = jnp.mean(e * e)
@@ -69,7 +69,8 @@ def _cost_and_grad(plant: Plant, controller: Controller, solver: str, n_steps: i
         terms = jax.vmap(
             lambda a, b, c, d: smooth_cost_terms(
                 plant, controller, step, gains, a, b, c, d, scen, dt
-            )
+            ),
+            in_axes=(1, 1, 2, 1),  # draw_samples puts the sample axis last
         )(x0, params, noise, dist)
         mse, itae, overshoot = (jnp.mean(v) for v in terms)
         total = mse / targets[0] + itae + overshoot / targets[2]

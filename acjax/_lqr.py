@@ -12,7 +12,7 @@ import numpy as np
 import scipy.linalg
 
 from acjax._errors import AcjaxError, ConfigError
-from acjax._simulate import make_step
+from acjax._simulate import make_step, to_state
 from plants import Plant
 
 #: The paper's weights (Tables 2-4); the DC motor's are our choice.
@@ -61,13 +61,14 @@ def simulated_cost(plant: Plant, k, q, r, x0, n_steps: int, dt: float, solver: s
     p = plant.params_array()
     u_max = plant.u_max
 
-    def body(x, kk):
+    def body(state, kk):
+        x = jnp.stack(state)
         u = jnp.clip(-jnp.dot(k, x), -u_max, u_max)
         cost = (x @ q @ x + r * u * u) * dt
-        x_next, _ = step(kk * dt, x, u, p, dt)
-        return x_next, cost
+        state_next, _ = step(kk * dt, state, u, p, dt)
+        return state_next, cost
 
-    _, costs = jax.lax.scan(body, x0, jnp.arange(n_steps))
+    _, costs = jax.lax.scan(body, to_state(jnp.asarray(x0)), jnp.arange(n_steps))
     return jnp.sum(costs)
 
 

@@ -1,4 +1,4 @@
-"""Performance metrics accumulated step by step inside the simulation scan (one pass, no
+"""Performance metrics accumulated chunk by chunk inside the simulation scan (one pass, no
 stored trajectory), in two profiles: ``paper`` (reproduces the paper's logs) and
 ``standard`` (textbook definitions that agree with ``control.step_info``)."""
 
@@ -64,39 +64,59 @@ def _scale(e0: Array) -> Array:
 
 
 def accumulate(
-    acc: MetricAccumulator, k: Array, e: Array, u: Array, alive: Array, profile: str
+    acc: MetricAccumulator, k: Array, e: Array, u: Array, valid: Array, profile: str
 ) -> MetricAccumulator:
-    """Fold sample ``k`` (error ``e``, applied command ``u``) into ``acc`` if ``alive``."""
-    first = k == 0
-    e0 = jnp.where(first, e, acc.e0)
+    """Fold a chunk of consecutive samples into ``acc``: step indices ``k``, errors ``e``,
+    applied commands ``u`` and ``valid`` (all [C]); ``valid`` must be a prefix of the chunk
+    (a sample is valid until its trajectory fails), and chunks must arrive in order.
+
+    Folding a chunk at a time instead of a step at a time keeps the accumulator out of the
+    time loop's carry: every carried scalar costs XLA one kernel launch per step (bench/).
+    """
+    first = k[0] == 0
+    e0 = jnp.where(first, e[0], acc.e0)
     scale = _scale(e0)
     direction = jnp.sign(e0)
+    abs_e = jnp.abs(e)
     if profile == "paper":
-        outside = jnp.abs(e) > PAPER_SETTLING_BAND * scale
-        rise_lo = jnp.abs(e) <= PAPER_RISE_THRESHOLD
+        outside = abs_e > PAPER_SETTLING_BAND * scale
+        rise_lo = abs_e <= PAPER_RISE_THRESHOLD
         rise_hi = rise_lo
     else:
-        outside = jnp.abs(e) >= STANDARD_SETTLING_BAND * scale
+        outside = abs_e >= STANDARD_SETTLING_BAND * scale
         progress = 1.0 - direction * e / scale
         rise_lo = progress >= STANDARD_RISE_LIMITS[0]
         rise_hi = progress >= STANDARD_RISE_LIMITS[1]
-    zc = (~first) & (jnp.sign(e) != jnp.sign(acc.prev_e))
-    czc = (~first) & (jnp.sign(u) != jnp.sign(acc.prev_u))
-    new = MetricAccumulator(
+    previous_e = jnp.concatenate([acc.prev_e[None], e[:-1]])
+    previous_u = jnp.concatenate([acc.prev_u[None], u[:-1]])
+    counted = valid & (k > 0)
+    zc = counted & (jnp.sign(e) != jnp.sign(previous_e))
+    czc = counted & (jnp.sign(u) != jnp.sign(previous_u))
+    zero = jnp.zeros_like(e)
+    never = jnp.iinfo(jnp.int32).max
+
+    def first_index(so_far: Array, hit: Array) -> Array:
+        found = jnp.min(jnp.where(valid & hit, k, never))
+        return jnp.where(so_far >= 0, so_far, jnp.where(found < never, found, -1))
+
+    n_new = jnp.sum(valid, dtype=jnp.int32)
+    last = jnp.maximum(n_new - 1, 0)
+    return MetricAccumulator(
         e0=e0,
-        n_valid=acc.n_valid + 1,
-        sum_e2=acc.sum_e2 + e * e,
-        sum_abs_u=acc.sum_abs_u + jnp.abs(u),
-        last_outside=jnp.where(outside, k, acc.last_outside),
-        max_past_target=jnp.maximum(acc.max_past_target, -direction * e),
-        first_rise_lo=jnp.where((acc.first_rise_lo < 0) & rise_lo, k, acc.first_rise_lo),
-        first_rise_hi=jnp.where((acc.first_rise_hi < 0) & rise_hi, k, acc.first_rise_hi),
-        zero_crossings=acc.zero_crossings + zc.astype(jnp.int32),
-        control_zero_crossings=acc.control_zero_crossings + czc.astype(jnp.int32),
-        prev_e=e,
-        prev_u=u,
+        n_valid=acc.n_valid + n_new,
+        sum_e2=acc.sum_e2 + jnp.sum(jnp.where(valid, e * e, zero)),
+        sum_abs_u=acc.sum_abs_u + jnp.sum(jnp.where(valid, jnp.abs(u), zero)),
+        last_outside=jnp.maximum(acc.last_outside, jnp.max(jnp.where(valid & outside, k, -1))),
+        max_past_target=jnp.maximum(
+            acc.max_past_target, jnp.max(jnp.where(valid, -direction * e, acc.max_past_target))
+        ),
+        first_rise_lo=first_index(acc.first_rise_lo, rise_lo),
+        first_rise_hi=first_index(acc.first_rise_hi, rise_hi),
+        zero_crossings=acc.zero_crossings + jnp.sum(zc, dtype=jnp.int32),
+        control_zero_crossings=acc.control_zero_crossings + jnp.sum(czc, dtype=jnp.int32),
+        prev_e=jnp.where(n_new > 0, e[last], acc.prev_e),
+        prev_u=jnp.where(n_new > 0, u[last], acc.prev_u),
     )
-    return select(alive, new, acc)
 
 
 def select(pred: Array, on_true, on_false):

@@ -3,6 +3,7 @@ and over a population of candidate gains, compiled once per static configuration
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -31,6 +32,10 @@ from plants import Plant
 TSIT5_RTOL = 1e-10
 TSIT5_ATOL = 1e-12
 TSIT5_MAX_STEPS = 4096
+#: Steps per chunk of the time loop; the metrics are folded in once per chunk.
+METRIC_CHUNK = 100
+#: Candidates x samples below which the batch is not split across host devices.
+SHARD_MIN_TRAJECTORIES = 1000
 
 
 class ScenarioArrays(eqx.Module):
@@ -65,30 +70,64 @@ class ScenarioArrays(eqx.Module):
         )
 
 
-StepFn = Callable[[Array, Array, Array, Array, Array], tuple[Array, Array]]
+#: A plant state as a tuple of its components (scalars for one trajectory).
+State = tuple[Array, ...]
+StepFn = Callable[[Array, State, Array, Array, Array], tuple[State, Array]]
+
+
+def to_state(x: Array) -> State:
+    """Split a state vector into its components (the simulator's carry, see below)."""
+    return tuple(x[i] for i in range(x.shape[-1]))
+
+
+def component_field(plant: Plant) -> Callable[[Array, State, Array, Array], State]:
+    """The plant's vector field on component tuples.
+
+    Why tuples: batched over samples, a tuple carry is one contiguous [N] vector per state
+    component, and XLA fuses each step into loops it vectorises across samples. A stacked
+    [N, n] state instead makes it emit one scalar loop over (sample, component) that
+    evaluates the whole right-hand side once per component (the double pendulum's trig four
+    times per sample); measured 2-5x slower (bench/). The plant's field keeps its array
+    signature: the stack and the slices below cancel out in XLA's simplifier.
+    """
+    f = plant.vector_field
+
+    def field(t: Array, x: State, u: Array, p: Array) -> State:
+        return to_state(f(t, jnp.stack(x), u, p))
+
+    return field
+
+
+def _axpy(x: State, a: Array, k: State) -> State:
+    return tuple(xi + a * ki for xi, ki in zip(x, k, strict=True))
 
 
 def make_step(plant: Plant, solver: str) -> StepFn:
-    """One zero-order-hold step ``(t, x, u, params, dt) -> (x_next, ok)`` of ``solver``."""
-    f = plant.vector_field
+    """One zero-order-hold step ``(t, x, u, params, dt) -> (x_next, ok)`` of ``solver`` on a
+    component-tuple state (:func:`to_state`)."""
+    f = component_field(plant)
     if solver == "euler":
 
         def euler(t, x, u, p, dt):
-            return x + dt * f(t, x, u, p), jnp.asarray(True)
+            return _axpy(x, dt, f(t, x, u, p)), jnp.asarray(True)
 
         return euler
     if solver == "rk4":
 
         def rk4(t, x, u, p, dt):
             k1 = f(t, x, u, p)
-            k2 = f(t + dt / 2, x + dt / 2 * k1, u, p)
-            k3 = f(t + dt / 2, x + dt / 2 * k2, u, p)
-            k4 = f(t + dt, x + dt * k3, u, p)
-            return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), jnp.asarray(True)
+            k2 = f(t + dt / 2, _axpy(x, dt / 2, k1), u, p)
+            k3 = f(t + dt / 2, _axpy(x, dt / 2, k2), u, p)
+            k4 = f(t + dt, _axpy(x, dt, k3), u, p)
+            slope = tuple(
+                (a + 2 * b + 2 * c + d) for a, b, c, d in zip(k1, k2, k3, k4, strict=True)
+            )
+            return _axpy(x, dt / 6, slope), jnp.asarray(True)
 
         return rk4
     if solver == "tsit5":
-        term = diffrax.ODETerm(lambda t, y, args: f(t, y, args[0], args[1]))
+        vf = plant.vector_field
+        term = diffrax.ODETerm(lambda t, y, args: vf(t, y, args[0], args[1]))
         controller = diffrax.PIDController(rtol=TSIT5_RTOL, atol=TSIT5_ATOL)
 
         def tsit5(t, x, u, p, dt):
@@ -98,14 +137,14 @@ def make_step(plant: Plant, solver: str) -> StepFn:
                 t0=t,
                 t1=t + dt,
                 dt0=dt,
-                y0=x,
+                y0=jnp.stack(x),
                 args=(u, p),
                 stepsize_controller=controller,
                 saveat=diffrax.SaveAt(t1=True),
                 max_steps=TSIT5_MAX_STEPS,
                 throw=False,
             )
-            return sol.ys[-1], sol.result == diffrax.RESULTS.successful
+            return to_state(sol.ys[-1]), sol.result == diffrax.RESULTS.successful
 
         return tsit5
     raise ValueError(f"unknown solver {solver!r}; valid: {', '.join(SOLVERS)}")
@@ -114,35 +153,39 @@ def make_step(plant: Plant, solver: str) -> StepFn:
 def draw_samples(
     plant: Plant, scen: ScenarioArrays, key: Array, n_samples: int, n_steps: int, dtype
 ) -> tuple[Array, Array, Array, Array]:
-    """Per-sample initial states, plant parameters, measurement noise and disturbance noise.
+    """Per-sample initial states [n, N], plant parameters [p, N], measurement noise
+    [n_steps, n, N] and disturbance noise [n_steps, N]: samples last (and time first), the
+    layout the time loop reads, so nothing is transposed.
 
     They depend only on ``key`` and the sample index, never on the candidate gains, so every
     candidate of a population sees the same draws (common random numbers). Noise streams
     whose level is zero are not drawn at all (``lax.cond``): on CPU the threefry bits cost
-    more than the simulation itself. Gaussian draws are made in float32 and widened, which
-    halves the random bits; measurement noise needs no more resolution than that.
+    more than the simulation itself. Gaussian draws are made and kept in float32 (widened
+    where they are used), which halves the random bits; measurement noise needs no more
+    resolution than that.
     """
     k_ic, k_par, k_noise, k_dist = jax.random.split(key, 4)
     ic = jax.random.uniform(k_ic, (n_samples,), dtype, minval=scen.ic_lo, maxval=scen.ic_hi)
-    x0 = jnp.broadcast_to(jnp.asarray(plant.x0, dtype), (n_samples, plant.n_states))
-    x0 = x0.at[:, plant.output_index].set(ic)
-    spread = jax.random.uniform(k_par, (n_samples, len(plant.param_names)), dtype, -1.0, 1.0)
-    mask = plant.uncertain_mask().astype(dtype)
-    params = plant.params_array().astype(dtype) * (1.0 + scen.param_uncertainty * mask * spread)
+    x0 = jnp.broadcast_to(jnp.asarray(plant.x0, dtype)[:, None], (plant.n_states, n_samples))
+    x0 = x0.at[plant.output_index].set(ic)
+    spread = jax.random.uniform(k_par, (len(plant.param_names), n_samples), dtype, -1.0, 1.0)
+    mask = plant.uncertain_mask().astype(dtype)[:, None]
+    nominal = plant.params_array().astype(dtype)[:, None]
+    params = nominal * (1.0 + scen.param_uncertainty * mask * spread)
 
     def gaussian(k: Array, shape: tuple[int, ...], level: Array) -> Array:
         return jax.lax.cond(
             level > 0,
-            lambda: jax.random.normal(k, shape, jnp.float32).astype(dtype),
-            lambda: jnp.zeros(shape, dtype),
+            lambda: jax.random.normal(k, shape, jnp.float32),
+            lambda: jnp.zeros(shape, jnp.float32),
         )
 
-    noise = gaussian(k_noise, (n_samples, n_steps, plant.n_states), scen.noise_sigma)
-    dist = gaussian(k_dist, (n_samples, n_steps), scen.disturbance_level * scen.gaussian_weight)
+    noise = gaussian(k_noise, (n_steps, plant.n_states, n_samples), scen.noise_sigma)
+    dist = gaussian(k_dist, (n_steps, n_samples), scen.disturbance_level * scen.gaussian_weight)
     return x0, params, noise, dist
 
 
-def simulate_one(
+def simulate_batch(
     plant: Plant,
     controller: Controller,
     step: StepFn,
@@ -156,59 +199,135 @@ def simulate_one(
     scen: ScenarioArrays,
     dt: Array,
     target: Array,
+    metric_chunk: int = METRIC_CHUNK,
 ):
-    """Simulate one trajectory; returns (metrics, solver_ok, recorded (y, u) or None).
+    """Simulate P candidates x N samples (draws as :func:`draw_samples`, gains [P, G]);
+    returns (metrics [P, N] each, solver_ok [P, N], recorded (y, u) [P, N, n_steps] or None).
 
-    Per step: measure (state + noise), control law, add the disturbance, saturate, fold the
-    sample into the metrics, integrate one step. A sample that leaves the plant's failure
-    bounds (or stops being finite) freezes: its metrics cover the samples before failure.
+    Per step: measure (state + noise), control law, add the disturbance, saturate,
+    integrate one step. A sample that leaves the plant's failure bounds (or stops being
+    finite) freezes at its first failing state, and its metrics cover the samples before
+    failure; recorded outputs hold their last valid values from there on.
+
+    Layout, for XLA's CPU backend (each choice measured, bench/): time is the outer
+    ``lax.scan`` and one step is the per-trajectory code ``vmap``-ed over samples and
+    candidates, so every state component is one contiguous [P, N] array and the step fuses
+    into a few loops vectorised across samples. The loop runs in chunks of
+    ``metric_chunk`` steps and each chunk's errors and commands are folded into the
+    metrics at once: a value carried through the time loop costs a kernel launch per step.
+    The freeze tests the flag carried into the step, not the new state, so each component's
+    update stays one kernel.
     """
     dtype = x0.dtype
     u_max = jnp.asarray(plant.u_max, dtype)
     two_pi_f = 2.0 * jnp.pi * scen.disturbance_frequency_hz
+    n_steps = noise.shape[0]
+    n_candidates, n_samples = gains.shape[0], x0.shape[1]
 
-    def body(carry, inputs):
-        x, cstate, acc, alive, solver_ok = carry
-        k, noise_k, dist_k = inputs
+    def trajectory_step(g, carry, p, noise_k, dist_k, k, sine_k):
+        x, cstate, alive, solver_ok = carry
         t = k.astype(dtype) * dt
-        x_meas = x + scen.noise_sigma * noise_k
+        x_meas = tuple(xi + scen.noise_sigma * noise_k[i].astype(dtype) for i, xi in enumerate(x))
         error = target - x_meas[plant.output_index]
-        u_cmd, cstate_next = controller(gains, cstate, error, x_meas, dt)
+        u_cmd, cstate_next = controller(g, cstate, error, jnp.stack(x_meas), dt)
         disturbance = scen.disturbance_level * (
-            scen.sine_weight * jnp.sin(two_pi_f * t) + scen.gaussian_weight * dist_k
+            scen.sine_weight * sine_k + scen.gaussian_weight * dist_k.astype(dtype)
         )
         u = jnp.clip(u_cmd + disturbance, -u_max, u_max)
-        acc = accumulate(acc, k, error, u, alive, profile)
-        x_next, ok = step(t, x, u, params, dt)
-        ok_next = alive & ~plant.failed(x_next)
-        x_new = jnp.where(ok_next, x_next, x)
-        cstate_new = select(ok_next, cstate_next, cstate)
-        out = (x[plant.output_index], u) if record else None
-        return (x_new, cstate_new, acc, ok_next, solver_ok & (ok | ~alive)), out
+        x_next, ok = step(t, x, u, p, dt)
+        x_new = select(alive, x_next, x)
+        cstate_new = select(alive, cstate_next, cstate)
+        in_horizon = k < n_steps
+        valid = alive & in_horizon
+        alive_next = alive & (~plant.failed(x_new) | ~in_horizon)
+        solver_ok = solver_ok & (ok | ~valid)
+        return (x_new, cstate_new, alive_next, solver_ok), (error, u, valid, x[plant.output_index])
 
-    n_steps = noise.shape[0]
-    init = (
-        x0,
-        controller.init_state().astype(dtype),
-        MetricAccumulator.init(dtype),
-        jnp.asarray(True),
-        jnp.asarray(True),
+    over_samples = jax.vmap(trajectory_step, in_axes=(None, 0, 1, 1, 0, None, None))
+    batched_step = jax.vmap(over_samples, in_axes=(0, 0, None, None, None, None, None))
+    fold = functools.partial(accumulate, profile=profile)
+    fold = jax.vmap(jax.vmap(fold, in_axes=(0, None, 1, 1, 1)), in_axes=(0, None, 1, 1, 1))
+
+    def step_body(carry, inputs):
+        k, sine_k, noise_k, dist_k = inputs
+        return batched_step(gains, carry, params, noise_k, dist_k, k, sine_k)
+
+    def chunk_body(carry, inputs):
+        sim, acc = carry
+        sim, (error, u, valid, y) = jax.lax.scan(step_body, sim, inputs)
+        acc = fold(acc, inputs[0], error, u, valid)
+        return (sim, acc), ((y, u) if record else None)
+
+    chunk = min(metric_chunk, n_steps)
+    n_chunks = -(-n_steps // chunk)
+    pad = n_chunks * chunk - n_steps
+    steps = jnp.arange(n_chunks * chunk, dtype=jnp.int32).reshape(n_chunks, chunk)
+    # the sine disturbance is the same for every sample: computed once, not per element
+    sine = jnp.sin(two_pi_f * steps.astype(dtype) * dt)
+    noise = jnp.pad(noise, ((0, pad), (0, 0), (0, 0))).reshape(n_chunks, chunk, *noise.shape[1:])
+    dist = jnp.pad(dist, ((0, pad), (0, 0))).reshape(n_chunks, chunk, n_samples)
+
+    def batch(a: Array) -> Array:
+        return jnp.broadcast_to(a, (n_candidates, n_samples))
+
+    x_init = tuple(batch(x0_i) for x0_i in x0)
+    c_init = tuple(batch(c) for c in controller.init_state(dtype))
+    flags = batch(jnp.asarray(True))
+    acc_init = jax.tree_util.tree_map(batch, MetricAccumulator.init(dtype))
+    init = ((x_init, c_init, flags, flags), acc_init)
+    ((_, _, alive, solver_ok), acc), recorded = jax.lax.scan(
+        chunk_body, init, (steps, sine, noise, dist)
     )
-    steps = jnp.arange(n_steps, dtype=jnp.int32)
-    (_, _, acc, alive, solver_ok), recorded = jax.lax.scan(body, init, (steps, noise, dist))
+    if record:
+        last_valid = jnp.maximum(acc.n_valid - 1, 0)
+        recorded = tuple(
+            hold_after(jnp.moveaxis(r.reshape(-1, *r.shape[2:])[:n_steps], 0, -1), last_valid)
+            for r in recorded
+        )
     return finalize(acc, alive, dt, profile), solver_ok, recorded
 
 
-def shard_samples(arrays, n_samples: int):
-    """Spread the sample axis over the host devices (one per core, see acjax/__init__):
-    each device then runs its share of the scan on its own thread. Per-sample arithmetic is
-    unchanged; measured 1.2-1.5x on 2 cores (bench/)."""
+def hold_after(series: Array, last: Array) -> Array:
+    """``series`` [..., T] with every value after index ``last`` [...] replaced by the value
+    at ``last``."""
+    held = jnp.take_along_axis(series, last[..., None], axis=-1)
+    return jnp.where(jnp.arange(series.shape[-1]) <= last[..., None], series, held)
+
+
+def shard_samples(arrays, n_samples: int, n_candidates: int):
+    """Spread the sample axis (the last one of each array) over the host devices (one per
+    core, see acjax/__init__) when the batch is large enough to pay for it: each device then
+    runs its share of the time loop on its own thread. Below :data:`SHARD_MIN_TRAJECTORIES`
+    the threads' synchronisation costs more than they save (bench/)."""
     devices = jax.devices()
-    if len(devices) < 2 or n_samples % len(devices):
+    n = len(devices)
+    if n < 2 or n_samples % n or n_candidates * n_samples < SHARD_MIN_TRAJECTORIES:
         return arrays
     mesh = Mesh(np.array(devices), ("samples",))
-    sharding = NamedSharding(mesh, PartitionSpec("samples"))
-    return jax.tree_util.tree_map(lambda a: jax.lax.with_sharding_constraint(a, sharding), arrays)
+
+    def constrain(a: Array) -> Array:
+        spec = PartitionSpec(*([None] * (a.ndim - 1)), "samples")
+        return jax.lax.with_sharding_constraint(a, NamedSharding(mesh, spec))
+
+    return jax.tree_util.tree_map(constrain, arrays)
+
+
+#: XLA options for the simulator only. On CPU, XLA's older elemental emitters compile the
+#: time loop's small fused kernels to code 1.3-2x faster than the default fusion emitters
+#: (measured on the double pendulum, bench/); options this XLA does not know are dropped.
+CPU_COMPILER_OPTIONS: dict[str, object] = {"xla_cpu_use_fusion_emitters": False}
+
+
+@functools.cache
+def compiler_options() -> dict[str, object] | None:
+    """:data:`CPU_COMPILER_OPTIONS` if the default backend is the CPU and accepts them."""
+    if jax.default_backend() != "cpu":
+        return None
+    try:
+        jax.jit(lambda x: x + 1, compiler_options=CPU_COMPILER_OPTIONS)(0.0).block_until_ready()
+    except Exception:  # an XLA that renamed or dropped the option: run with the defaults
+        return None
+    return dict(CPU_COMPILER_OPTIONS)
 
 
 _COMPILED: dict[tuple, Callable] = {}
@@ -230,6 +349,7 @@ def batch_simulator(
     n_steps: int,
     n_samples: int,
     record: bool = False,
+    metric_chunk: int = METRIC_CHUNK,
 ) -> Callable[..., Any]:
     """The compiled function ``(gains[P, G], scen, key, dt, target) -> results`` for a static
     configuration. Results: ``metrics`` [len(METRIC_NAMES), P, N] (in that order),
@@ -237,7 +357,9 @@ def batch_simulator(
     ``record``, ``y`` and ``u`` [P, N, n_steps]. One compile per configuration and P."""
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; valid: {', '.join(PROFILES)}")
-    key = (plant, controller, solver, profile, n_steps, n_samples, record)
+    if metric_chunk < 1:
+        raise ValueError("metric_chunk must be >= 1")
+    key = (plant, controller, solver, profile, n_steps, n_samples, record, metric_chunk)
     with _LOCK:
         fn = _COMPILED.get(key)
         if fn is not None:
@@ -249,28 +371,14 @@ def batch_simulator(
             _TRACE_COUNT += 1
             dtype = gains.dtype
             x0, params, noise, dist = draw_samples(plant, scen, rng, n_samples, n_steps, dtype)
-            x0, params, noise, dist = shard_samples((x0, params, noise, dist), n_samples)
+            x0, params, noise, dist = shard_samples(
+                (x0, params, noise, dist), n_samples, gains.shape[0]
+            )
+            metrics, solver_ok, recorded = simulate_batch(
+                plant, controller, step, profile, record, gains, x0, params, noise, dist,
+                scen, dt, target, metric_chunk,
+            )  # fmt: skip
 
-            def per_sample(g, x0_s, p_s, n_s, d_s):
-                return simulate_one(
-                    plant,
-                    controller,
-                    step,
-                    profile,
-                    record,
-                    g,
-                    x0_s,
-                    p_s,
-                    n_s,
-                    d_s,
-                    scen,
-                    dt,
-                    target,
-                )
-
-            over_samples = jax.vmap(per_sample, in_axes=(None, 0, 0, 0, 0))
-            over_population = jax.vmap(over_samples, in_axes=(0, None, None, None, None))
-            metrics, solver_ok, recorded = over_population(gains, x0, params, noise, dist)
             # one stacked array: a single device-to-host transfer instead of one per metric
             stacked = jnp.stack([metrics[name].astype(dtype) for name in METRIC_NAMES])
             out = {"metrics": stacked, "solver_ok": solver_ok}
@@ -278,6 +386,6 @@ def batch_simulator(
                 out["y"], out["u"] = recorded
             return out
 
-        fn = jax.jit(run)
+        fn = jax.jit(run, compiler_options=compiler_options())
         _COMPILED[key] = fn
         return fn

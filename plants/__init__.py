@@ -2,6 +2,8 @@
 
 A user plant is any :class:`Plant` instance. Register it with :func:`register_plant`, or name
 it on the command line as ``package.module:ATTRIBUTE`` (the module must be importable).
+Vector fields should use :func:`sin` and :func:`cos` from here rather than ``jnp.sin``: on
+CPU they vectorise across Monte Carlo samples (see ``plants/_math.py``).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import importlib
 
 from plants._base import FrozenRanges, Plant, Range, freeze_ranges
+from plants._math import cos, sin
 from plants.ball_beam import BALL_BEAM, BallBeam
 from plants.dc_motor import DC_MOTOR, DCMotor
 from plants.double_pendulum import DOUBLE_PENDULUM, DoublePendulum
@@ -19,6 +22,8 @@ __all__ = [
     "Range",
     "FrozenRanges",
     "freeze_ranges",
+    "sin",
+    "cos",
     "DCMotor",
     "BallBeam",
     "InvertedPendulum",

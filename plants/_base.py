@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -73,8 +73,9 @@ class Plant(eqx.Module):
     def uncertain_mask(self) -> Array:
         return jnp.asarray([1.0 if n in self.uncertain_params else 0.0 for n in self.param_names])
 
-    def failed(self, x: Array) -> Array:
-        """True where the state left its failure bounds, diverged or is not finite.
+    def failed(self, x: Array | Sequence[Array]) -> Array:
+        """True where the state (a vector or a tuple of components) left its failure bounds,
+        diverged or is not finite.
 
         Written as a chain of scalar comparisons (``NaN <= b`` is False, so non-finite
         states fail too): a reduction over so short an axis costs XLA a kernel of its own.

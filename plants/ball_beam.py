@@ -9,6 +9,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from plants._base import Plant
+from plants._math import sin
 
 
 @final
@@ -27,7 +28,7 @@ class BallBeam(Plant):
         g, radius, m, j, _b = params
         r, dr, alpha, dalpha = x
         gain = m * radius**2 / (m * radius**2 + j)
-        ddr = gain * (r * dalpha**2 - g * jnp.sin(alpha))
+        ddr = gain * (r * dalpha**2 - g * sin(alpha))
         return jnp.stack([dr, ddr, dalpha, u])
 
 

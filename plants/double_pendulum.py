@@ -37,6 +37,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from plants._base import Plant
+from plants._math import cos, sin
 
 
 @final
@@ -47,12 +48,12 @@ class DoublePendulum(Plant):
         m1, m2, l1, l2, g = params
         th1, th2, w1, w2 = x
         d = th1 - th2
-        c, s = jnp.cos(d), jnp.sin(d)
+        c, s = cos(d), sin(d)
         a11 = (m1 + m2) * l1**2
         a12 = m2 * l1 * l2 * c
         a22 = m2 * l2**2
-        r1 = u + (m1 + m2) * g * l1 * jnp.sin(th1) - m2 * l1 * l2 * w2**2 * s
-        r2 = m2 * g * l2 * jnp.sin(th2) + m2 * l1 * l2 * w1**2 * s
+        r1 = u + (m1 + m2) * g * l1 * sin(th1) - m2 * l1 * l2 * w2**2 * s
+        r2 = m2 * g * l2 * sin(th2) + m2 * l1 * l2 * w1**2 * s
         det = a11 * a22 - a12 * a12
         dw1 = (a22 * r1 - a12 * r2) / det
         dw2 = (a11 * r2 - a12 * r1) / det

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from plants._base import Plant
+from plants._math import sin
 
 
 @final
@@ -25,7 +26,7 @@ class InvertedPendulum(Plant):
     def vector_field(self, t: Array, x: Array, u: Array, params: Array) -> Array:
         m, length, g, b = params
         theta, omega = x
-        domega = (u + length * g * m * jnp.sin(theta) - b * omega) / (length**2 * m)
+        domega = (u + length * g * m * sin(theta) - b * omega) / (length**2 * m)
         return jnp.stack([omega, domega])
 
 

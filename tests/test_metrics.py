@@ -4,10 +4,13 @@ the paper profile's conventions, and divergence handling."""
 from __future__ import annotations
 
 import control
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import acjax
+import plants
 from tests._linear_plant import ESCAPE, MASS_SPRING
 
 
@@ -81,3 +84,54 @@ def test_summary_statistics():
     finite = acjax.summarize("mse", np.arange(101.0))
     assert finite["p05"] == pytest.approx(5.0) and finite["p95"] == pytest.approx(95.0)
     assert acjax.summarize("stable", np.array([1.0, 0.0]))["worst"] == 0.0
+
+
+def _run(plant_name, gains, scenario, *, samples, chunk, record=False):
+    plant = plants.get_plant(plant_name)
+    controller = acjax.make_controller("FSF", plant)
+    n_steps = int(round((scenario.horizon or plant.horizon) / plant.dt))
+    fn = acjax.batch_simulator(
+        plant,
+        controller,
+        solver="euler",
+        profile="paper",
+        n_steps=n_steps,
+        n_samples=samples,
+        record=record,
+        metric_chunk=chunk,
+    )
+    out = fn(
+        jnp.asarray(gains, jnp.float64),
+        acjax.ScenarioArrays.from_scenario(scenario),
+        jax.random.key(7),
+        jnp.asarray(plant.dt),
+        jnp.asarray(0.0),
+    )
+    return jax.tree_util.tree_map(np.asarray, out)
+
+
+@pytest.mark.parametrize("chunk", [1, 37, 2000])
+def test_metrics_do_not_depend_on_the_chunking(chunk):
+    """Folding the metrics a chunk at a time (37 does not divide 2000 steps: the last chunk
+    is padded) gives what folding them one step at a time gives, on noisy samples and on a
+    candidate that loses the ball part-way (K1 = 1 drops it after about 5 s)."""
+    scenario = acjax.load_ladder("ball_beam")[1]
+    gains = [[5.0, 10.0, 50.0, 5.0], [1.0, 20.0, 10.0, 1.0]]
+    ref = _run("ball_beam", gains, scenario, samples=4, chunk=100)
+    ours = _run("ball_beam", gains, scenario, samples=4, chunk=chunk)
+    stable = ref["metrics"][list(acjax.METRIC_NAMES).index("stable")]
+    assert stable[0].all() and not stable[1].any()
+    np.testing.assert_allclose(ours["metrics"], ref["metrics"], rtol=1e-12, atol=1e-12)
+
+
+def test_recorded_trajectory_holds_after_failure():
+    """A lost ball's recorded output and command keep their last valid values."""
+    scenario = acjax.load_ladder("ball_beam")[0]
+    out = _run("ball_beam", [[1.0, 20.0, 10.0, 1.0]], scenario, samples=1, chunk=100, record=True)
+    y, u = out["y"][0, 0], out["u"][0, 0]
+    beyond = np.nonzero(np.abs(y) > 2.0)[0]
+    assert beyond.size == 0  # the frozen output is the last state inside the bounds
+    last = np.nonzero(np.diff(y) != 0)[0][-1] + 1
+    assert last < y.size - 100  # it did fail well before the horizon
+    assert np.all(y[last:] == y[last]) and np.all(u[last:] == u[last])
+    assert abs(y[last]) > 1.9

@@ -108,3 +108,27 @@ def test_pid_derivative_filter():
     _, state_f = filtered(gains, state_f, 0.0, None, 0.01)
     v1, _ = filtered(gains, state_f, 1.0, None, 0.01)
     assert float(v1) == pytest.approx(1.0 / (0.09 + 0.01))  # first-order lag: 10 instead of 100
+
+
+@pytest.mark.parametrize("bound", [1.0, 10.0, 1e4, 1e9])
+def test_vectorisable_sin_cos_match_numpy(bound):
+    """plants.sin/cos: within 2 ulp of NumPy in float64 (near a zero of the function, where
+    ulps shrink, within the 1e-31 |x| of the three-part reduction); float32 rounds once."""
+    x = np.random.default_rng(3).uniform(-bound, bound, 100_000)
+    x = np.concatenate([x, [0.0, np.pi / 4, np.pi / 2, np.pi, -3 * np.pi / 4]])
+    for ours, ref in ((plants.sin, np.sin), (plants.cos, np.cos)):
+        got = np.asarray(jax.jit(ours)(x))
+        want = ref(x)
+        allowed = np.maximum(2 * np.spacing(np.abs(want)), 1e-31 * np.maximum(np.abs(x), 1.0))
+        assert np.all(np.abs(got - want) <= allowed)
+        single = np.asarray(ours(jnp.asarray(x, jnp.float32)))
+        assert single.dtype == np.float32
+        np.testing.assert_allclose(single, ref(x.astype(np.float32)).astype(np.float32), atol=1e-7)
+
+
+def test_vectorisable_sin_cos_edges_and_derivatives():
+    special = jnp.array([np.nan, np.inf, -np.inf])
+    assert np.all(np.isnan(plants.sin(special))) and np.all(np.isnan(plants.cos(special)))
+    for x in (0.3, 2.0, -7.5):
+        assert float(jax.grad(plants.sin)(x)) == pytest.approx(np.cos(x), abs=1e-15)
+        assert float(jax.grad(plants.cos)(x)) == pytest.approx(-np.sin(x), abs=1e-15)
