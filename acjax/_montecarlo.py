@@ -192,12 +192,12 @@ def evaluate(
         n_samples=samples,
         record=record,
     )
-    out = fn(
-        jnp.asarray(gains, jdtype),
+    out = fn(  # host (NumPy) inputs: jit's C++ fast path moves them, no per-argument dispatch
+        np.asarray(gains, jdtype),
         ScenarioArrays.from_scenario(scenario, jdtype),
         jax.random.key(seed),
-        jnp.asarray(dt, jdtype),
-        jnp.asarray(target, jdtype),
+        np.asarray(dt, jdtype),
+        np.asarray(target, jdtype),
     )
     out = jax.device_get(out)  # one transfer for the whole result tree
     if not np.all(out["solver_ok"]):

@@ -34,12 +34,12 @@ TSIT5_ATOL = 1e-12
 TSIT5_MAX_STEPS = 4096
 #: Steps per chunk of the time loop; the metrics are folded in once per chunk.
 METRIC_CHUNK = 100
-#: Candidates x samples below which the batch is not split across host devices.
-SHARD_MIN_TRAJECTORIES = 1000
 
 
 class ScenarioArrays(eqx.Module):
-    """The scenario's levels as traced scalars: changing them never recompiles."""
+    """The scenario's levels as scalars, traced by the simulator: changing them never
+    recompiles. They are NumPy scalars on the host (jit takes them in its C++ fast path;
+    a JAX array per level would cost a device transfer each, ~0.4 ms per call)."""
 
     ic_lo: Array
     ic_hi: Array
@@ -56,7 +56,7 @@ class ScenarioArrays(eqx.Module):
         lo, hi = scenario.initial_condition_range
 
         def a(v: float) -> Array:
-            return jnp.asarray(v, dtype)
+            return np.asarray(v, dtype)
 
         return cls(
             ic_lo=a(lo),
@@ -294,14 +294,14 @@ def hold_after(series: Array, last: Array) -> Array:
     return jnp.where(jnp.arange(series.shape[-1]) <= last[..., None], series, held)
 
 
-def shard_samples(arrays, n_samples: int, n_candidates: int):
+def shard_samples(arrays, n_samples: int):
     """Spread the sample axis (the last one of each array) over the host devices (one per
-    core, see acjax/__init__) when the batch is large enough to pay for it: each device then
-    runs its share of the time loop on its own thread. Below :data:`SHARD_MIN_TRAJECTORIES`
-    the threads' synchronisation costs more than they save (bench/)."""
+    core, see acjax/__init__): each device then runs its share of the time loop on its own
+    thread. Measured on 2 cores (double pendulum): 64 x 100 trajectories 1.6x faster than
+    one device; one 100-sample call about the same (XLA already splits big loops)."""
     devices = jax.devices()
     n = len(devices)
-    if n < 2 or n_samples % n or n_candidates * n_samples < SHARD_MIN_TRAJECTORIES:
+    if n < 2 or n_samples % n:
         return arrays
     mesh = Mesh(np.array(devices), ("samples",))
 
@@ -371,9 +371,7 @@ def batch_simulator(
             _TRACE_COUNT += 1
             dtype = gains.dtype
             x0, params, noise, dist = draw_samples(plant, scen, rng, n_samples, n_steps, dtype)
-            x0, params, noise, dist = shard_samples(
-                (x0, params, noise, dist), n_samples, gains.shape[0]
-            )
+            x0, params, noise, dist = shard_samples((x0, params, noise, dist), n_samples)
             metrics, solver_ok, recorded = simulate_batch(
                 plant, controller, step, profile, record, gains, x0, params, noise, dist,
                 scen, dt, target, metric_chunk,

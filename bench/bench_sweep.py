@@ -67,15 +67,16 @@ def main() -> None:
             samples=10,
             models_file=str(models),
         )
-        # warm-up (compile) and the single-run baseline
+        # warm-up (compile), then the baseline: runs of the sweep, each alone (first and last
+        # model and seed; every run makes the same number of requests to the scripted server)
         warm = RunConfig(model=names[0], seed=99, out=str(tmp / "w.mcap"), **common)
         asyncio.run(run_design(warm))
         singles = []
-        for seed in (100, 101):
+        for model, seed in ((names[0], 0), (names[-1], args.seeds - 1)):
             start = time.monotonic()
             asyncio.run(
                 run_design(
-                    RunConfig(model=names[0], seed=seed, out=str(tmp / f"s{seed}.mcap"), **common)
+                    RunConfig(model=model, seed=seed, out=str(tmp / f"s{seed}.mcap"), **common)
                 )
             )
             singles.append(time.monotonic() - start)

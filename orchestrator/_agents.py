@@ -24,6 +24,7 @@ from orchestrator._errors import (
     LLMError,
     PaymentRequiredError,
 )
+from orchestrator._offload import simulate_off_loop
 from orchestrator._prompts import PromptContext, recommended_strategy, terminator_analyses
 from orchestrator._schemas import AnswerError, extract_json
 
@@ -287,9 +288,7 @@ class BuiltinBackend(AgentBackend):
         ctx = request.context
         role = request.role
         if role == "actor":
-            import asyncio
-
-            answer = await asyncio.to_thread(builtin_actor, ctx, request.extra["screen"])
+            answer = await simulate_off_loop(builtin_actor, ctx, request.extra["screen"])
         elif role == "critic":
             answer = builtin_critic(ctx)
         elif role == "terminator":

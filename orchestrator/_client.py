@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import email.utils
+import functools
 import json
 import random
 import re
@@ -127,6 +128,13 @@ def response_format_payload(spec: ModelSpec, name: str, schema: dict) -> dict | 
     return None
 
 
+@functools.cache
+def _ssl_context():
+    """httpx's default verifying context, built once: loading the CA bundle costs ~27 ms,
+    and a sweep makes one client per model."""
+    return httpx.create_ssl_context()
+
+
 class LLMClient:
     """One endpoint (a :class:`ModelSpec`). Use ``async with`` or call :meth:`aclose`."""
 
@@ -154,6 +162,7 @@ class LLMClient:
             headers=headers,
             timeout=httpx.Timeout(spec.timeout_s),
             transport=transport,
+            verify=_ssl_context(),
         )
 
     async def __aenter__(self) -> LLMClient:

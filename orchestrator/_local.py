@@ -59,7 +59,11 @@ def server_command(
 def serve_local(
     port: int = DEFAULT_PORT, *, cache_dir: str | None = None, n_ctx: int = 4096
 ) -> int:
-    """Run the server in the foreground until interrupted; returns its exit status."""
+    """Run the server in the foreground until interrupted; returns its exit status.
+
+    On POSIX this process becomes the server (``exec``), so a signal sent to
+    ``acjax serve-local`` stops the server itself instead of orphaning it.
+    """
     path = gemma_path(cache_dir)
     cmd = server_command(path, port, n_ctx=n_ctx)
     print(
@@ -68,6 +72,9 @@ def serve_local(
         file=sys.stderr,
         flush=True,
     )
+    if os.name == "posix":
+        sys.stdout.flush()
+        os.execv(cmd[0], cmd)  # does not return
     try:
         return subprocess.call(cmd)
     except KeyboardInterrupt:

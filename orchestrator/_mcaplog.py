@@ -45,6 +45,12 @@ def _clean(value: Any) -> Any:
     return value
 
 
+def _item(value: Any) -> Any:
+    if hasattr(value, "item") and callable(value.item):  # numpy scalars
+        return value.item()
+    raise TypeError(f"cannot log a {type(value).__name__}")
+
+
 def check_no_secrets(text: str, secrets: list[str]) -> None:
     for secret in secrets:
         if secret and secret in text:
@@ -78,7 +84,10 @@ class RunLog:
         self._file.flush()
 
     def write(self, topic: str, payload: dict) -> None:
-        data = json.dumps(_clean(payload), ensure_ascii=False, allow_nan=False)
+        try:  # fast path: json's C encoder; numpy scalars through `default`
+            data = json.dumps(payload, ensure_ascii=False, allow_nan=False, default=_item)
+        except ValueError:  # a non-finite float somewhere: clean the whole payload
+            data = json.dumps(_clean(payload), ensure_ascii=False, allow_nan=False)
         check_no_secrets(data, self._secrets)
         with self._lock:
             if self._closed:

@@ -114,9 +114,19 @@ class Manifest:
         self.save()
 
     def save(self) -> None:
+        """Write atomically, one line per run: readable, and encoded by json's C encoder (an
+        indented dump goes through its pure-Python one, 7 ms per save of a 50-run sweep)."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
+
+        def dump(obj) -> str:
+            return json.dumps(obj, default=str)
+
+        head = {k: v for k, v in self.data.items() if k != "runs"}
+        runs = ",\n".join(f"    {dump(k)}: {dump(v)}" for k, v in self.data["runs"].items())
+        text = "{\n" + "".join(f"  {dump(k)}: {dump(v)},\n" for k, v in head.items())
+        text += '  "runs": {' + (f"\n{runs}\n  " if runs else "") + "}\n}\n"
         tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.data, indent=2, default=str))
+        tmp.write_text(text)
         os.replace(tmp, self.path)
 
 

@@ -32,6 +32,7 @@ from orchestrator._analysis import Attempt, best_k, score
 from orchestrator._client import LLMClient
 from orchestrator._mcaplog import RunLog, read_log
 from orchestrator._models import get_model
+from orchestrator._offload import simulate_off_loop
 from orchestrator._prompts import (
     PromptContext,
     actor_messages,
@@ -325,7 +326,7 @@ class DesignRun:
                 functools.partial(actor_fallback, ctx.history, ranges),
             )
             attempt = (
-                await asyncio.to_thread(
+                await simulate_off_loop(
                     self._evaluate, ctx.controller, [params], scenario, ctx.targets
                 )
             )[0]
@@ -452,7 +453,7 @@ class DesignRun:
         )
 
     async def log_best_trajectory(self, controller: str, scenario: Scenario, best: Attempt) -> None:
-        result = await asyncio.to_thread(
+        result = await simulate_off_loop(
             evaluate,
             self.plant,
             controller,

@@ -72,6 +72,12 @@ def default_answer(body: dict) -> dict:
     return {"decision": "EXPLORE_FURTHER", "new_range": None, "reasoning": "scripted"}
 
 
+class _Server(ThreadingHTTPServer):
+    # socketserver's default listen backlog is 5: a burst of new connections (a sweep's
+    # runs starting together) overflows it and the dropped SYNs are retried after 1 s
+    request_queue_size = 256
+
+
 class FakeOpenAI:
     """Start with ``with FakeOpenAI(faults={...}) as server: server.base_url``."""
 
@@ -94,6 +100,9 @@ class FakeOpenAI:
 
         class Handler(BaseHTTPRequestHandler):
             protocol_version = "HTTP/1.1"
+            # like production servers: without TCP_NODELAY the body, written after the
+            # headers, waits for the client's delayed ACK (40 ms per response on Linux)
+            disable_nagle_algorithm = True
 
             def log_message(self, *args):  # quiet
                 pass
@@ -171,7 +180,7 @@ class FakeOpenAI:
                 self.end_headers()
                 self.wfile.write(payload)
 
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self._server = _Server(("127.0.0.1", 0), Handler)
         self._server.daemon_threads = True
         self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
 

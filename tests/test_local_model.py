@@ -8,6 +8,8 @@ Needs the [local] extra (CI installs it); skipped with the reason when it is mis
 from __future__ import annotations
 
 import asyncio
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -41,6 +43,7 @@ def local_server(tmp_path_factory):
         [sys.executable, "-m", "acjax.cli", "serve-local", "--port", str(port)],
         stdout=log,
         stderr=subprocess.STDOUT,
+        start_new_session=True,  # its own process group: teardown stops whatever it started
     )
     url = f"http://127.0.0.1:{port}/v1"
     deadline = time.monotonic() + 300
@@ -53,15 +56,20 @@ def local_server(tmp_path_factory):
         except httpx.HTTPError:
             time.sleep(1)
     else:
-        proc.kill()
+        os.killpg(proc.pid, signal.SIGKILL)
         pytest.fail(f"the local server did not start within 300 s: {log_path.read_text()[-2000:]}")
     yield url
-    proc.terminate()
+    proc.terminate()  # SIGTERM to serve-local only: it exec'd the server, so this stops it
     try:
         proc.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-    log.close()
+        with pytest.raises(ConnectionRefusedError):  # no orphaned server left on the port
+            socket.create_connection(("127.0.0.1", port), timeout=5).close()
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # safety net for anything it started
+        except ProcessLookupError:
+            pass
+        log.close()
 
 
 def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
