@@ -53,8 +53,10 @@ from acjax._scenario import (  # noqa: E402
     resolve_scenario,
 )
 from acjax._simulate import (  # noqa: E402
+    BatchSimulator,
     ScenarioArrays,
     batch_simulator,
+    clear_draw_cache,
     make_step,
     to_state,
     trace_count,
@@ -85,6 +87,8 @@ __all__ = [
     "load_scenario_file",
     "make_controller",
     "make_step",
+    "BatchSimulator",
+    "clear_draw_cache",
     "to_state",
     "resolve_scenario",
     "summarize",

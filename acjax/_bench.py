@@ -3,6 +3,7 @@ done by a per-sample NumPy loop and by scipy's solve_ivp, measured in one proces
 
 from __future__ import annotations
 
+import itertools
 import statistics
 import time
 
@@ -24,6 +25,10 @@ BENCH_GAINS = {
     "inverted_pendulum": [10.5, 0.63],
     "double_pendulum": [0.065, 10.97, 1.375, 2.124],
 }
+
+
+#: Timed runs of the NumPy loop (its median is the baseline).
+NUMPY_REPEATS = 3
 
 
 def _median_ms(fn, repeats: int) -> float:
@@ -75,9 +80,12 @@ def bench_mc(
     start = time.perf_counter()
     jax.block_until_ready(call(one))
     compile_s = time.perf_counter() - start
-    mc_ms = _median_ms(lambda: call(one), repeats)
+    seeds = itertools.count(1000)  # a new seed per call: new draws, as for a new design run
+    mc_ms = _median_ms(lambda: call(one, seed=next(seeds)), repeats)
+    # the same seed and scenario: cached draws, as for every proposal after a run's first
+    mc_cached_ms = _median_ms(lambda: call(one), repeats)
     jax.block_until_ready(call(pop))
-    pop_ms = _median_ms(lambda: call(pop), max(3, repeats // 2))
+    pop_ms = _median_ms(lambda: call(pop, seed=next(seeds)), max(3, repeats // 2))
 
     before = trace_count()
     ladder = load_ladder(plant.name)
@@ -87,9 +95,9 @@ def bench_mc(
     compilations_after_warmup = trace_count() - before
 
     n_np = numpy_samples or min(samples, 20)
-    start = time.perf_counter()
-    numpy_euler_monte_carlo(plant, base, scenario, n_np)
-    numpy_ms = (time.perf_counter() - start) * 1e3 * samples / n_np
+    numpy_ms = _median_ms(
+        lambda: numpy_euler_monte_carlo(plant, base, scenario, n_np), NUMPY_REPEATS
+    ) * (samples / n_np)
     start = time.perf_counter()
     solve_ivp_monte_carlo(plant, base, scenario, solve_ivp_samples)
     ivp_ms = (time.perf_counter() - start) * 1e3 * samples / solve_ivp_samples
@@ -104,12 +112,14 @@ def bench_mc(
         "dtype": dtype,
         "compile_s": round(compile_s, 3),
         "mc_median_ms": round(mc_ms, 3),
+        "mc_cached_draws_ms": round(mc_cached_ms, 3),
         "population_median_ms": round(pop_ms, 3),
         "numpy_loop_ms": round(numpy_ms, 1),
         "numpy_samples_timed": n_np,
         "solve_ivp_ms": round(ivp_ms, 1),
         "solve_ivp_samples_timed": solve_ivp_samples,
         "speedup_vs_numpy_loop": round(numpy_ms / mc_ms, 1),
+        "speedup_vs_numpy_loop_cached_draws": round(numpy_ms / mc_cached_ms, 1),
         "speedup_vs_solve_ivp": round(ivp_ms / mc_ms, 1),
         "trajectories_per_s": round(population * samples / (pop_ms / 1e3), 1),
         "ns_per_trajectory_step": round(pop_ms * 1e6 / (population * samples * n_steps), 2),

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import functools
 import threading
+from collections import OrderedDict
 from collections.abc import Callable
-from typing import Any
 
 import diffrax
 import equinox as eqx
@@ -330,14 +330,91 @@ def compiler_options() -> dict[str, object] | None:
     return dict(CPU_COMPILER_OPTIONS)
 
 
-_COMPILED: dict[tuple, Callable] = {}
+#: Memory the cached Monte Carlo draws may hold, all simulators together (least recently
+#: used first out). A double-pendulum scenario's 100 x 1000-step draws take 2 MB.
+DRAW_CACHE_BYTES = 256 * 2**20
+
+_COMPILED: dict[tuple, BatchSimulator] = {}
 _LOCK = threading.Lock()
 _TRACE_COUNT = 0
+_DRAWS: OrderedDict[tuple, tuple[Array, ...]] = OrderedDict()
+_DRAWS_BYTES = 0
 
 
 def trace_count() -> int:
-    """How many times a batch simulation has been traced (= compiled) in this process."""
+    """How many times a batch simulation or its draws have been traced (= compiled) in this
+    process."""
     return _TRACE_COUNT
+
+
+def _count_trace() -> None:
+    global _TRACE_COUNT
+    _TRACE_COUNT += 1
+
+
+def clear_draw_cache() -> None:
+    """Forget every cached draw (they are recomputed on demand)."""
+    global _DRAWS_BYTES
+    with _LOCK:
+        _DRAWS.clear()
+        _DRAWS_BYTES = 0
+
+
+class BatchSimulator:
+    """The compiled Monte Carlo for one static configuration (see :func:`batch_simulator`).
+
+    Calling it is ``simulate(gains, draws(scen, key))``. The draws (initial states,
+    parameters, noise) depend only on the key, the scenario's levels and the configuration,
+    never on the gains, so they are cached: every proposal of a design run (one seed, one
+    scenario) after the first skips the random number generation, which is a third of a
+    noisy double-pendulum call on CPU (bench/).
+    """
+
+    def __init__(self, plant: Plant, n_samples: int, n_steps: int, simulate: Callable) -> None:
+        self._plant = plant
+        self._n_samples = n_samples
+        self._n_steps = n_steps
+        self._simulate = simulate
+
+    def draws(self, scen: ScenarioArrays, key: Array, dtype) -> tuple[Array, ...]:
+        """(x0, params, noise, dist) for ``scen`` and ``key``, from the cache if there."""
+        global _DRAWS_BYTES
+        levels = tuple(float(v) for v in jax.tree_util.tree_leaves(scen))
+        seed = np.asarray(jax.random.key_data(key)).tobytes()
+        cache_key = (self._plant, self._n_samples, self._n_steps, np.dtype(dtype).str, seed, levels)
+        with _LOCK:
+            hit = _DRAWS.get(cache_key)
+            if hit is not None:
+                _DRAWS.move_to_end(cache_key)
+                return hit
+        draws = _draw_fn(self._plant, self._n_samples, self._n_steps, np.dtype(dtype))(scen, key)
+        size = sum(a.nbytes for a in draws)
+        with _LOCK:
+            if cache_key not in _DRAWS and size <= DRAW_CACHE_BYTES:
+                _DRAWS[cache_key] = draws
+                _DRAWS_BYTES += size
+                while _DRAWS_BYTES > DRAW_CACHE_BYTES:
+                    _, old = _DRAWS.popitem(last=False)
+                    _DRAWS_BYTES -= sum(a.nbytes for a in old)
+        return draws
+
+    def simulate(self, gains, scen: ScenarioArrays, draws, dt, target) -> dict[str, Array]:
+        """The results for ``gains`` under given ``draws`` (see :meth:`draws`)."""
+        return self._simulate(gains, scen, draws, dt, target)
+
+    def __call__(self, gains, scen: ScenarioArrays, key: Array, dt, target) -> dict[str, Array]:
+        gains = gains if hasattr(gains, "dtype") else np.asarray(gains)
+        return self._simulate(gains, scen, self.draws(scen, key, gains.dtype), dt, target)
+
+
+@functools.cache
+def _draw_fn(plant: Plant, n_samples: int, n_steps: int, dtype: np.dtype) -> Callable:
+    def draw(scen, rng):
+        _count_trace()
+        draws = draw_samples(plant, scen, rng, n_samples, n_steps, dtype)
+        return shard_samples(draws, n_samples)
+
+    return jax.jit(draw, compiler_options=compiler_options())
 
 
 def batch_simulator(
@@ -350,11 +427,11 @@ def batch_simulator(
     n_samples: int,
     record: bool = False,
     metric_chunk: int = METRIC_CHUNK,
-) -> Callable[..., Any]:
-    """The compiled function ``(gains[P, G], scen, key, dt, target) -> results`` for a static
-    configuration. Results: ``metrics`` [len(METRIC_NAMES), P, N] (in that order),
-    ``solver_ok`` [P, N] and, when
-    ``record``, ``y`` and ``u`` [P, N, n_steps]. One compile per configuration and P."""
+) -> BatchSimulator:
+    """The compiled Monte Carlo ``(gains[P, G], scen, key, dt, target) -> results`` for a
+    static configuration. Results: ``metrics`` [len(METRIC_NAMES), P, N] (in that order),
+    ``solver_ok`` [P, N] and, when ``record``, ``y`` and ``u`` [P, N, n_steps]. One compile
+    per configuration and P (plus one of the draws per plant, N, horizon and dtype)."""
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; valid: {', '.join(PROFILES)}")
     if metric_chunk < 1:
@@ -366,12 +443,10 @@ def batch_simulator(
             return fn
         step = make_step(plant, solver)
 
-        def run(gains, scen, rng, dt, target):
-            global _TRACE_COUNT
-            _TRACE_COUNT += 1
+        def run(gains, scen, draws, dt, target):
+            _count_trace()
             dtype = gains.dtype
-            x0, params, noise, dist = draw_samples(plant, scen, rng, n_samples, n_steps, dtype)
-            x0, params, noise, dist = shard_samples((x0, params, noise, dist), n_samples)
+            x0, params, noise, dist = draws
             metrics, solver_ok, recorded = simulate_batch(
                 plant, controller, step, profile, record, gains, x0, params, noise, dist,
                 scen, dt, target, metric_chunk,
@@ -384,6 +459,8 @@ def batch_simulator(
                 out["y"], out["u"] = recorded
             return out
 
-        fn = jax.jit(run, compiler_options=compiler_options())
+        fn = BatchSimulator(
+            plant, n_samples, n_steps, jax.jit(run, compiler_options=compiler_options())
+        )
         _COMPILED[key] = fn
         return fn

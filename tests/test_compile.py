@@ -27,9 +27,39 @@ def test_one_compile_per_population_size_and_sample_count():
     acjax.evaluate("dc_motor", "P", [{"Kp": 20.0}, {"Kp": 30.0}], scenario, samples=3)
     assert acjax.trace_count() == before + 1  # new P
     acjax.evaluate("dc_motor", "P", {"Kp": 20.0}, scenario, samples=4)
-    assert acjax.trace_count() == before + 2  # new N
+    assert acjax.trace_count() == before + 3  # new N: the simulation and its draws
     acjax.evaluate("dc_motor", "P", {"Kp": 25.0}, scenario, samples=4)
-    assert acjax.trace_count() == before + 2
+    assert acjax.trace_count() == before + 3
+
+
+def test_cached_draws_give_the_same_numbers_as_new_ones():
+    """The draws of a (seed, scenario) are cached; a cache hit changes nothing, a new seed or
+    new levels miss it, and the cache stays within its byte budget."""
+    from acjax import _simulate
+
+    scenario = acjax.load_ladder("double_pendulum")[1]
+    gains = {"K1": 0.065, "K2": 10.97, "K3": 1.375, "K4": 2.124}
+    acjax.clear_draw_cache()
+    fresh = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
+    assert len(_simulate._DRAWS) == 1
+    cached = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
+    assert len(_simulate._DRAWS) == 1
+    for name in acjax.METRIC_NAMES:
+        np.testing.assert_array_equal(cached.per_sample[name], fresh.per_sample[name])
+    other = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=6)
+    louder = scenario.model_copy(update={"randomness_level": 0.01})
+    acjax.evaluate("double_pendulum", "FSF", gains, louder, samples=6, seed=5)
+    assert len(_simulate._DRAWS) == 3
+    assert not np.array_equal(other.per_sample["mse"], fresh.per_sample["mse"])
+    budget = _simulate.DRAW_CACHE_BYTES
+    try:
+        _simulate.DRAW_CACHE_BYTES = 1  # nothing fits: every call draws anew, same numbers
+        acjax.clear_draw_cache()
+        again = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
+        assert len(_simulate._DRAWS) == 0
+        np.testing.assert_array_equal(again.per_sample["mse"], fresh.per_sample["mse"])
+    finally:
+        _simulate.DRAW_CACHE_BYTES = budget
 
 
 def test_population_shapes():
