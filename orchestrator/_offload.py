@@ -1,9 +1,10 @@
 """Simulations off the event loop: one worker thread shared by every run in the process.
 
 Why one: each Monte Carlo call already uses every core (XLA's own threads, and the sample
-axis split across host devices), so concurrent calls only contend. With asyncio's default
-executor (cores + 4 threads) a 50-run sweep spent 30 % more CPU and ran 1.35x its longest
-run; with one worker, 1.2x (bench/bench_sweep.py).
+axis split across host devices), so concurrent calls only contend. Measured on 2 cores, 50
+runs against a 200 ms server, alternating in one session (bench/bench_sweep.py): asyncio's
+default executor (cores + 4 threads) 1.36-1.43x the longest single run, one worker
+1.22-1.31x; two workers were no better than one.
 """
 
 from __future__ import annotations
