@@ -223,8 +223,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     mc = bench_sub.add_parser(
         "mc",
         help="Monte Carlo throughput vs a NumPy loop and solve_ivp",
-        description="Measure compile time, one MC call (P = 1), a population call, and the "
-        "same work as a per-sample NumPy loop and a solve_ivp loop, in one process.",
+        description="Measure compile time, one MC call (P = 1) with new draws and with cached "
+        "draws (same seed and scenario, as a design run's later proposals), a population call, "
+        "and the same work as a per-sample NumPy loop and a solve_ivp loop, in one process.",
     )
     mc.add_argument("--plant", required=True, type=_plant_arg)
     mc.add_argument("--samples", type=_samples, default=100)
