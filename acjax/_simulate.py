@@ -294,14 +294,20 @@ def hold_after(series: Array, last: Array) -> Array:
     return jnp.where(jnp.arange(series.shape[-1]) <= last[..., None], series, held)
 
 
-def shard_samples(arrays, n_samples: int):
+#: Batches smaller than this (candidates x samples) stay on one host device.
+SHARD_MIN_TRAJECTORIES = 1000
+
+
+def shard_samples(arrays, n_samples: int, n_candidates: int = 1):
     """Spread the sample axis (the last one of each array) over the host devices (one per
-    core, see acjax/__init__): each device then runs its share of the time loop on its own
-    thread. Measured on 2 cores (double pendulum): 64 x 100 trajectories 1.6x faster than
-    one device; one 100-sample call about the same (XLA already splits big loops)."""
+    core, see acjax/__init__) for batches of at least :data:`SHARD_MIN_TRAJECTORIES`: each
+    device then runs its share of the time loop on its own thread. Measured on 2 cores
+    (double pendulum): 64 x 100 trajectories 1.6x faster than one device; one 100-sample
+    call within 5 % either way alone, and small calls run concurrently (a sweep's) do better
+    on one device each (orchestrator/_offload.py)."""
     devices = jax.devices()
     n = len(devices)
-    if n < 2 or n_samples % n:
+    if n < 2 or n_samples % n or n_candidates * n_samples < SHARD_MIN_TRAJECTORIES:
         return arrays
     mesh = Mesh(np.array(devices), ("samples",))
 
@@ -411,8 +417,7 @@ class BatchSimulator:
 def _draw_fn(plant: Plant, n_samples: int, n_steps: int, dtype: np.dtype) -> Callable:
     def draw(scen, rng):
         _count_trace()
-        draws = draw_samples(plant, scen, rng, n_samples, n_steps, dtype)
-        return shard_samples(draws, n_samples)
+        return draw_samples(plant, scen, rng, n_samples, n_steps, dtype)
 
     return jax.jit(draw, compiler_options=compiler_options())
 
@@ -446,7 +451,7 @@ def batch_simulator(
         def run(gains, scen, draws, dt, target):
             _count_trace()
             dtype = gains.dtype
-            x0, params, noise, dist = draws
+            x0, params, noise, dist = shard_samples(draws, n_samples, gains.shape[0])
             metrics, solver_ok, recorded = simulate_batch(
                 plant, controller, step, profile, record, gains, x0, params, noise, dist,
                 scen, dt, target, metric_chunk,

@@ -4,7 +4,7 @@ analyses (Terminator), exploration statistics (Juror), the best-k list and the s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,6 +24,9 @@ class Attempt:
     stable_fraction: float
     score: float
     strategy: str = "UNKNOWN"
+    #: the mean and p05/p95 of the output and command over time, when the evaluation
+    #: recorded them (the ``/eval/trajectory`` payload, see ``DesignRun``)
+    trajectory: dict | None = field(default=None, repr=False, compare=False)
 
     @property
     def stable(self) -> bool:

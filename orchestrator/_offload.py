@@ -1,10 +1,11 @@
-"""Simulations off the event loop: one worker thread shared by every run in the process.
+"""Simulations off the event loop: two worker threads shared by every run in the process.
 
-Why one: each Monte Carlo call already uses every core (XLA's own threads, and the sample
-axis split across host devices), so concurrent calls only contend. Measured on 2 cores, 50
-runs against a 200 ms server, alternating in one session (bench/bench_sweep.py): asyncio's
-default executor (cores + 4 threads) 1.36-1.43x the longest single run, one worker
-1.22-1.31x; two workers were no better than one.
+Why two, not asyncio's default pool (cores + 4 threads): a big Monte Carlo call already uses
+every core (XLA's threads, the sample axis split across host devices), and a small one (a
+sweep's single proposals: one candidate, few samples) runs on one device thread, so two
+calls at a time keep 2 cores busy without the contention of six. Measured on 2 cores, 50 runs
+against a 200 ms server (bench/bench_sweep.py), ratio to the longest single run: default
+pool 1.36-1.43; one worker 1.19-1.25; two workers, small calls unsharded, 1.17-1.20.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import TypeVar
 
 T = TypeVar("T")
 
-SIMULATION_WORKERS = 1
+SIMULATION_WORKERS = 2
 _EXECUTOR = ThreadPoolExecutor(SIMULATION_WORKERS, thread_name_prefix="acjax-sim")
 
 

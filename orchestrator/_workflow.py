@@ -218,7 +218,18 @@ class DesignRun:
             )
         return out
 
-    def _evaluate(self, controller: str, params: list[dict], scenario: Scenario, targets: Targets):
+    def _evaluate(
+        self,
+        controller: str,
+        params: list[dict],
+        scenario: Scenario,
+        targets: Targets,
+        *,
+        record: bool = False,
+    ) -> list[Attempt]:
+        """Evaluate proposals; with ``record`` each attempt keeps its trajectory summary, so
+        logging the best one later needs no second simulation (in a sweep those arrive in a
+        burst as the runs finish and queue on the simulation worker)."""
         result = evaluate(
             self.plant,
             controller,
@@ -227,9 +238,30 @@ class DesignRun:
             samples=self.config.samples,
             seed=self.config.seed,
             profile=self.config.profile,
+            record=record,
         )
         self.evaluations += len(params)
-        return self._attempts(result, targets)
+        attempts = self._attempts(result, targets)
+        if record:
+            for i, attempt in enumerate(attempts):
+                attempt.trajectory = self._trajectory_summary(result, i)
+        return attempts
+
+    def _trajectory_summary(self, result, index: int) -> dict:
+        y = result.y[index][:, ::TRAJECTORY_STRIDE]
+        u = result.u[index][:, ::TRAJECTORY_STRIDE]
+        y_p05, y_p95 = np.percentile(y, (5, 95), axis=0)
+        u_p05, u_p95 = np.percentile(u, (5, 95), axis=0)
+        return {
+            "dt": result.dt * TRAJECTORY_STRIDE,
+            "output": self.plant.output_name,
+            "y_mean": y.mean(0).tolist(),
+            "y_p05": y_p05.tolist(),
+            "y_p95": y_p95.tolist(),
+            "u_mean": u.mean(0).tolist(),
+            "u_p05": u_p05.tolist(),
+            "u_p95": u_p95.tolist(),
+        }
 
     # ---- agents ------------------------------------------------------------------------
     async def select_controller(self, remaining: list[str], targets: Targets, max_it: int) -> str:
@@ -327,7 +359,7 @@ class DesignRun:
             )
             attempt = (
                 await simulate_off_loop(
-                    self._evaluate, ctx.controller, [params], scenario, ctx.targets
+                    self._evaluate, ctx.controller, [params], scenario, ctx.targets, record=True
                 )
             )[0]
             attempt.iteration = iteration
@@ -453,33 +485,23 @@ class DesignRun:
         )
 
     async def log_best_trajectory(self, controller: str, scenario: Scenario, best: Attempt) -> None:
-        result = await simulate_off_loop(
-            evaluate,
-            self.plant,
-            controller,
-            best.params,
-            scenario,
-            samples=self.config.samples,
-            seed=self.config.seed,
-            profile=self.config.profile,
-            record=True,
-        )
-        y, u = result.y[0][:, ::TRAJECTORY_STRIDE], result.u[0][:, ::TRAJECTORY_STRIDE]
+        trajectory = best.trajectory
+        if trajectory is None:  # e.g. a resumed run's attempt: simulate it again
+            result = await simulate_off_loop(
+                evaluate,
+                self.plant,
+                controller,
+                best.params,
+                scenario,
+                samples=self.config.samples,
+                seed=self.config.seed,
+                profile=self.config.profile,
+                record=True,
+            )
+            trajectory = self._trajectory_summary(result, 0)
         self.log.write(
             "/eval/trajectory",
-            {
-                "scenario": scenario.id,
-                "controller": controller,
-                "params": best.params,
-                "dt": result.dt * TRAJECTORY_STRIDE,
-                "output": self.plant.output_name,
-                "y_mean": y.mean(0).tolist(),
-                "y_p05": np.percentile(y, 5, 0).tolist(),
-                "y_p95": np.percentile(y, 95, 0).tolist(),
-                "u_mean": u.mean(0).tolist(),
-                "u_p05": np.percentile(u, 5, 0).tolist(),
-                "u_p95": np.percentile(u, 95, 0).tolist(),
-            },
+            {"scenario": scenario.id, "controller": controller, "params": best.params} | trajectory,
         )
 
     # ---- the state machine -------------------------------------------------------------
