@@ -14,7 +14,13 @@ import optax
 
 from acjax._controllers import Controller, make_controller
 from acjax._scenario import Scenario, Targets
-from acjax._simulate import ScenarioArrays, draw_samples, make_step, to_state
+from acjax._simulate import (
+    ScenarioArrays,
+    closed_loop_input,
+    draw_samples,
+    make_step,
+    to_state,
+)
 from plants import Plant
 
 DEFAULT_STEPS = 200
@@ -28,7 +34,7 @@ def smooth_cost_terms(
 ):
     """(MSE, ITAE / |e0|, smooth overshoot in %) of one trajectory, differentiable in gains."""
     dtype = x0.dtype
-    u_max = plant.u_max
+    zero = jnp.zeros((), dtype)  # regulation to the origin
     two_pi_f = 2.0 * jnp.pi * scen.disturbance_frequency_hz
     n = noise.shape[0]
     horizon = n * dt
@@ -37,13 +43,10 @@ def smooth_cost_terms(
         x, cstate = carry
         k, noise_k, dist_k = inputs
         t = k.astype(dtype) * dt
-        x_meas = tuple(xi + scen.noise_sigma * noise_k[i].astype(dtype) for i, xi in enumerate(x))
-        e = -x_meas[plant.output_index]
-        u_cmd, cstate = controller(gains, cstate, e, jnp.stack(x_meas), dt)
-        disturbance = scen.disturbance_level * (
-            scen.sine_weight * jnp.sin(two_pi_f * t) + scen.gaussian_weight * dist_k.astype(dtype)
+        sine_k = jnp.sin(two_pi_f * t)
+        e, u, cstate = closed_loop_input(
+            plant, controller, gains, x, cstate, noise_k, sine_k, dist_k, scen, dt, zero
         )
-        u = jnp.clip(u_cmd + disturbance, -u_max, u_max)
         x_next, _ = step(t, x, u, params, dt)
         x_next = tuple(jnp.clip(jnp.nan_to_num(xi), -STATE_CLIP, STATE_CLIP) for xi in x_next)
         return (x_next, cstate), (e, t)

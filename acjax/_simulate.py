@@ -185,6 +185,36 @@ def draw_samples(
     return x0, params, noise, dist
 
 
+def closed_loop_input(
+    plant: Plant,
+    controller: Controller,
+    gains: Array,
+    x: State,
+    cstate: tuple[Array, ...],
+    noise_k: Array,
+    sine_k: Array,
+    dist_k: Array,
+    scen: ScenarioArrays,
+    dt: Array,
+    target: Array,
+) -> tuple[Array, Array, tuple[Array, ...]]:
+    """One step's measurement and actuation: (error, applied command u, next controller state).
+
+    Measured state = state + noise on every component; the law acts on the measured output's
+    error (PID) or the measured state (FSF); the actuator disturbance (sine at this step plus
+    Gaussian) is added before saturation.
+    """
+    dtype = x[0].dtype
+    x_meas = tuple(xi + scen.noise_sigma * noise_k[i].astype(dtype) for i, xi in enumerate(x))
+    error = target - x_meas[plant.output_index]
+    u_cmd, cstate_next = controller(gains, cstate, error, jnp.stack(x_meas), dt)
+    disturbance = scen.disturbance_level * (
+        scen.sine_weight * sine_k + scen.gaussian_weight * dist_k.astype(dtype)
+    )
+    u_max = jnp.asarray(plant.u_max, dtype)
+    return error, jnp.clip(u_cmd + disturbance, -u_max, u_max), cstate_next
+
+
 def simulate_batch(
     plant: Plant,
     controller: Controller,
@@ -219,7 +249,6 @@ def simulate_batch(
     update stays one kernel.
     """
     dtype = x0.dtype
-    u_max = jnp.asarray(plant.u_max, dtype)
     two_pi_f = 2.0 * jnp.pi * scen.disturbance_frequency_hz
     n_steps = noise.shape[0]
     n_candidates, n_samples = gains.shape[0], x0.shape[1]
@@ -227,13 +256,9 @@ def simulate_batch(
     def trajectory_step(g, carry, p, noise_k, dist_k, k, sine_k):
         x, cstate, alive, solver_ok = carry
         t = k.astype(dtype) * dt
-        x_meas = tuple(xi + scen.noise_sigma * noise_k[i].astype(dtype) for i, xi in enumerate(x))
-        error = target - x_meas[plant.output_index]
-        u_cmd, cstate_next = controller(g, cstate, error, jnp.stack(x_meas), dt)
-        disturbance = scen.disturbance_level * (
-            scen.sine_weight * sine_k + scen.gaussian_weight * dist_k.astype(dtype)
+        error, u, cstate_next = closed_loop_input(
+            plant, controller, g, x, cstate, noise_k, sine_k, dist_k, scen, dt, target
         )
-        u = jnp.clip(u_cmd + disturbance, -u_max, u_max)
         x_next, ok = step(t, x, u, p, dt)
         x_new = select(alive, x_next, x)
         cstate_new = select(alive, cstate_next, cstate)
