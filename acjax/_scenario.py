@@ -13,6 +13,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from acjax._errors import ScenarioError
+from acjax._yaml import safe_load
 
 SOLVERS = ("euler", "rk4", "tsit5")
 DISTURBANCE_MODELS = ("sine", "gaussian", "sine+gaussian")
@@ -88,7 +89,7 @@ def _format_validation(error: ValidationError, source: str) -> str:
 
 def _parse_ladder(text: str, source: str) -> Ladder:
     try:
-        data = yaml.safe_load(text)
+        data = safe_load(text)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"scenario file {source} is not valid YAML: {exc}") from None
     if isinstance(data, dict) and "scenarios" not in data and "id" in data:

@@ -12,6 +12,7 @@ from typing import Annotated, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from acjax._yaml import safe_load
 from orchestrator._errors import ModelsFileError
 
 ResponseFormat = Literal["json_schema", "json_object", "json_object_schema", "none"]
@@ -54,7 +55,7 @@ class _ModelsFile(BaseModel):
 
 def _parse(text: str, source: str) -> dict[str, ModelSpec]:
     try:
-        data = yaml.safe_load(text)
+        data = safe_load(text)
     except yaml.YAMLError as exc:
         raise ModelsFileError(f"models file {source} is not valid YAML: {exc}") from None
     try:
@@ -79,11 +80,21 @@ def load_models(models_file: str | Path | None = None) -> dict[str, ModelSpec]:
     if models_file is not None:
         path = Path(models_file)
         try:
-            text = path.read_text()
+            stat = path.stat()
         except OSError as exc:
             raise ModelsFileError(f"cannot read models file {path}: {exc.strerror}") from None
-        models.update(_parse(text, str(path)))
+        models.update(_user_models(str(path), stat.st_mtime_ns, stat.st_size))
     return models
+
+
+@functools.lru_cache(maxsize=16)
+def _user_models(path: str, mtime_ns: int, size: int) -> tuple[tuple[str, ModelSpec], ...]:
+    """A models file parsed once per version of it (a sweep asks once per model)."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ModelsFileError(f"cannot read models file {path}: {exc.strerror}") from None
+    return tuple(_parse(text, path).items())
 
 
 def get_model(name: str, models_file: str | Path | None = None) -> ModelSpec:

@@ -83,6 +83,7 @@ class Manifest:
     def __init__(self, path: Path, data: dict) -> None:
         self.path = path
         self.data = data
+        self._lines: dict[str, str] = {}  # each run's encoded entry, redone when it changes
 
     @classmethod
     def load_or_create(cls, out: Path, config: SweepConfig) -> Manifest:
@@ -110,19 +111,28 @@ class Manifest:
         return self.data["runs"].get(self.key(model, seed), {})
 
     def set(self, model: str, seed: int, **entry) -> None:
-        self.data["runs"][self.key(model, seed)] = {"model": model, "seed": seed, **entry}
+        key = self.key(model, seed)
+        self.data["runs"][key] = {"model": model, "seed": seed, **entry}
+        self._lines.pop(key, None)
         self.save()
 
     def save(self) -> None:
         """Write atomically, one line per run: readable, and encoded by json's C encoder (an
-        indented dump goes through its pure-Python one, 7 ms per save of a 50-run sweep)."""
+        indented dump goes through its pure-Python one, 7 ms per save of a 50-run sweep).
+        A run's line is encoded again only after :meth:`set` changed it: a sweep saves twice
+        per run, and re-encoding every entry each time grew with the square of the runs."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
 
         def dump(obj) -> str:
             return json.dumps(obj, default=str)
 
+        def line(key: str, entry: dict) -> str:
+            if key not in self._lines:
+                self._lines[key] = f"    {dump(key)}: {dump(entry)}"
+            return self._lines[key]
+
         head = {k: v for k, v in self.data.items() if k != "runs"}
-        runs = ",\n".join(f"    {dump(k)}: {dump(v)}" for k, v in self.data["runs"].items())
+        runs = ",\n".join(line(k, v) for k, v in self.data["runs"].items())
         text = "{\n" + "".join(f"  {dump(k)}: {dump(v)},\n" for k, v in head.items())
         text += '  "runs": {' + (f"\n{runs}\n  " if runs else "") + "}\n}\n"
         tmp = self.path.with_suffix(".tmp")

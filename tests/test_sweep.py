@@ -59,6 +59,29 @@ def _sweep(tmp_path, out, models, models_file, replay=None):
     return asyncio.run(run_sweep(config, show_progress=False))
 
 
+def test_manifest_save_reflects_every_change(tmp_path):
+    """Each run's line is re-encoded only when set() changed it; the file always equals
+    the data (also after an entry is replaced and for a manifest loaded from disk)."""
+    from orchestrator._sweep import Manifest
+
+    config = SweepConfig(plant="dc_motor", models=["a", "b"], seeds=2, out=str(tmp_path))
+    manifest = Manifest.load_or_create(tmp_path, config)
+    manifest.set("a", 0, status="running", mcap="a0.mcap")
+    manifest.set("b", 1, status="running", mcap="b1.mcap")
+    manifest.set("a", 0, status="done", mcap="a0.mcap", summary={"cost_usd": 0.5})
+    on_disk = json.loads(manifest.path.read_text())
+    assert on_disk == json.loads(json.dumps(manifest.data))
+    assert on_disk["runs"]["a/seed0"]["status"] == "done"
+    assert on_disk["runs"]["b/seed1"]["status"] == "running"
+    again = Manifest.load_or_create(tmp_path, config)
+    again.set("b", 1, status="failed", mcap="b1.mcap", error="HTTP 402")
+    on_disk = json.loads(again.path.read_text())
+    assert on_disk["runs"]["a/seed0"]["summary"] == {"cost_usd": 0.5}
+    assert on_disk["runs"]["b/seed1"] == {
+        "model": "b", "seed": 1, "status": "failed", "mcap": "b1.mcap", "error": "HTTP 402"
+    }  # fmt: skip
+
+
 def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
     monkeypatch.setenv("ACJAX_TEST_KEY", "sk-test-sweep")
     out = tmp_path / "sweep"

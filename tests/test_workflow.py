@@ -265,6 +265,24 @@ def test_models_file_errors_name_file_and_key(tmp_path):
         get_model("nope")
 
 
+def test_models_file_is_read_again_after_it_changes(tmp_path):
+    """Parsed models files are cached per version (path, mtime, size): an edit is seen."""
+    import os
+
+    from orchestrator import get_model
+
+    path = tmp_path / "m.yaml"
+    path.write_text("models:\n  x:\n    base_url: http://h\n    model: first\n")
+    assert get_model("x", path).model == "first"
+    assert get_model("x", path) is get_model("x", path)  # parsed once
+    path.write_text("models:\n  x:\n    base_url: http://h\n    model: second-one\n")
+    assert get_model("x", path).model == "second-one"
+    stat = path.stat()
+    path.write_text("models:\n  x:\n    base_url: http://h\n    model: third-one\n")
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))
+    assert get_model("x", path).model == "third-one"  # same size, new mtime
+
+
 def test_missing_api_key_is_a_clear_error(tmp_path, monkeypatch):
     import acjax
 

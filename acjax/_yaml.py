@@ -1,0 +1,16 @@
+"""YAML parsing for the scenario and models files: libyaml's safe loader where PyYAML was
+built with it (a sweep parses its models file once per model), the pure-Python one otherwise."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import yaml
+
+SafeLoader: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def safe_load(text: str) -> Any:
+    """``yaml.safe_load`` through the fastest safe loader available (same results, same
+    ``yaml.YAMLError`` on bad input)."""
+    return yaml.load(text, Loader=SafeLoader)  # noqa: S506 - a safe loader
