@@ -164,6 +164,15 @@ class LLMClient:
             transport=transport,
             verify=_ssl_context(),
         )
+        # Every request goes to one URL with the same headers: merge them once and send
+        # prebuilt requests. `AsyncClient.post` re-parses and re-merges both per request,
+        # about a quarter of its CPU (measured: 1.4-1.7 against 1.2 ms per request, 50
+        # concurrent; a sweep on 2 cores is bound by that CPU).
+        template = self._http.build_request("POST", "chat/completions")
+        self._url = template.url
+        self._headers = template.headers
+        del self._headers["Content-Length"]  # the template's empty body; each request sets its own
+        self._timeout = template.extensions["timeout"]
 
     async def __aenter__(self) -> LLMClient:
         return self
@@ -196,6 +205,18 @@ class LLMClient:
                 body["response_format"] = fmt
         return body
 
+    def _request(self, body: dict) -> httpx.Request:
+        """The POST of ``body``, encoded as httpx encodes ``json=`` (compact, UTF-8, and a
+        NaN is an error, never invalid JSON on the wire)."""
+        content = json.dumps(body, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+        return httpx.Request(
+            "POST",
+            self._url,
+            headers=self._headers,
+            content=content.encode(),
+            extensions={"timeout": self._timeout},
+        )
+
     async def chat(
         self, messages: list[dict], *, schema: dict | None = None, schema_name: str = "answer"
     ) -> ChatResult:
@@ -209,7 +230,7 @@ class LLMClient:
             try:
                 await self._limiter.wait()
                 async with self._semaphore:
-                    response = await self._http.post("chat/completions", json=body)
+                    response = await self._http.send(self._request(body))
             except httpx.TimeoutException:
                 error: LLMError = APITimeoutError(
                     f"model {self.name}: no answer within {self.spec.timeout_s:g} s",
