@@ -2,8 +2,11 @@
 with 200 ms latency per request, against the longest single run measured in the same process.
 
 Usage: python bench/bench_sweep.py [--models 5] [--seeds 10] [--latency 0.2]
+    [--stub-network] [--stub-simulation]
 Prints wall time, the single-run baseline, their ratio (target <= 1.2), requests per second
-and the event loop's lag.
+and the event loop's lag. The stubs are for finding where the time goes: ``--stub-network``
+answers every agent request after ``latency`` seconds without HTTP (the scripted server's
+answers), ``--stub-simulation`` reuses one simulation result per controller (no XLA calls).
 """
 
 from __future__ import annotations
@@ -32,13 +35,54 @@ def _serve(latency: float, queue, stop) -> None:
         stop.wait()
 
 
+def _stub_network(latency: float) -> None:
+    from orchestrator import _client
+    from tests._fake_server import default_answer
+
+    async def chat(self, messages, *, schema=None, schema_name="answer"):
+        started = time.monotonic()
+        await asyncio.sleep(latency)
+        text = json.dumps(default_answer(self.payload(messages, schema, schema_name)))
+        return _client.ChatResult(
+            text=text,
+            reasoning=None,
+            raw_text=text,
+            usage=_client.Usage(100, 20),
+            latency_s=time.monotonic() - started,
+            retries=0,
+            cost_usd=0.0,
+        )
+
+    _client.LLMClient.chat = chat
+
+
+def _stub_simulation() -> None:
+    from orchestrator import _workflow
+
+    real, results = _workflow.evaluate, {}
+
+    def evaluate(plant, controller, params, scenario, **kwargs):
+        key = (str(controller), kwargs.get("record", False))
+        if key not in results:
+            results[key] = real(plant, controller, params, scenario, **kwargs)
+        return results[key]
+
+    _workflow.evaluate = evaluate
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--models", type=int, default=5)
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--latency", type=float, default=0.2)
     parser.add_argument("--iterations", type=int, default=3)
+    parser.add_argument("--stub-network", action="store_true")
+    parser.add_argument("--stub-simulation", action="store_true")
     args = parser.parse_args()
+    if args.stub_network:
+        _stub_network(args.latency)
+    if args.stub_simulation:
+        _stub_simulation()
     os.environ["ACJAX_BENCH_KEY"] = "sk-bench"
     tmp = Path(tempfile.mkdtemp(prefix="acjax-bench-sweep-"))
     ctx = multiprocessing.get_context("spawn")
@@ -100,6 +144,7 @@ def main() -> None:
     done = sum(r["status"] == "done" for r in data["runs"].values())
     row = {
         "runs": args.models * args.seeds,
+        "stubs": [n for n in ("network", "simulation") if getattr(args, f"stub_{n}")],
         "runs_done": done,
         "latency_s": args.latency,
         "sweep_wall_s": round(wall, 2),
