@@ -154,6 +154,7 @@ def main() -> None:
         "requests_per_s": round(requests / wall, 1),
         "event_loop_lag_max_s": data["last_sweep"]["event_loop_lag_max_s"],
         "event_loop_lag_p50_s": data["last_sweep"]["event_loop_lag_p50_s"],
+        **{k: v for k, v in data["last_sweep"].items() if k.startswith("simulation_")},
     }
     print(json.dumps(row, indent=2))
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from orchestrator._agents import AgentBackend
 from orchestrator._errors import LLMError
+from orchestrator._offload import OFFLOAD_STATS, OffloadStats
 from orchestrator._workflow import RunConfig, make_backend, run_design
 
 MANIFEST = "manifest.json"
@@ -225,6 +226,8 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
     show.drawn = False
     stop = asyncio.Event()
     lags: list[float] = []
+    offload = OffloadStats()
+    token = OFFLOAD_STATS.set(offload)  # the runs' tasks, created below, inherit it
     started = time.monotonic()
     watchers = [asyncio.create_task(_event_loop_lag(stop, lags))]
     if show_progress:
@@ -237,11 +240,13 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
             task.cancel()
         for backend in backends.values():
             await backend.aclose()
+        OFFLOAD_STATS.reset(token)
     wall = time.monotonic() - started
     manifest.data["last_sweep"] = {
         "wall_s": round(wall, 3),
         "event_loop_lag_max_s": round(max(lags, default=0.0), 4),
         "event_loop_lag_p50_s": round(sorted(lags)[len(lags) // 2] if lags else 0.0, 4),
+        **offload.summary(),
         "model_errors": model_errors,
         "replay": config.replay,
     }

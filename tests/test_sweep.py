@@ -59,6 +59,42 @@ def _sweep(tmp_path, out, models, models_file, replay=None):
     return asyncio.run(run_sweep(config, show_progress=False))
 
 
+def test_offload_records_waits_and_runs_only_where_asked():
+    import threading
+
+    from orchestrator._offload import (
+        OFFLOAD_STATS,
+        SIMULATION_WORKERS,
+        OffloadStats,
+        simulate_off_loop,
+    )
+
+    gate = threading.Event()
+
+    def work(i: int) -> int:
+        gate.wait(5)
+        time.sleep(0.01)
+        return i
+
+    async def main() -> tuple[list[int], OffloadStats]:
+        stats = OffloadStats()
+        OFFLOAD_STATS.set(stats)
+        calls = [asyncio.create_task(simulate_off_loop(work, i)) for i in range(4)]
+        await asyncio.sleep(0.05)
+        gate.set()
+        return list(await asyncio.gather(*calls)), stats
+
+    results, stats = asyncio.run(main())
+    assert results == [0, 1, 2, 3]
+    assert len(stats.runs_s) == len(stats.waits_s) == 4
+    assert min(stats.runs_s) >= 0.01
+    # four calls, two workers: the last two waited for the first two (>= 0.05 s gate)
+    assert sorted(stats.waits_s)[-(4 - SIMULATION_WORKERS)] >= 0.05
+    assert stats.summary()["simulation_calls"] == 4
+    assert OFFLOAD_STATS.get() is None  # asyncio.run's context did not leak
+    assert OffloadStats().summary() == {"simulation_calls": 0}
+
+
 def test_manifest_save_reflects_every_change(tmp_path):
     """Each run's line is re-encoded only when set() changed it; the file always equals
     the data (also after an entry is replaced and for a manifest loaded from disk)."""
@@ -100,6 +136,12 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
     assert (
         "HTTP 401" in runs["bad/seed0"]["error"] and "ACJAX_TEST_KEY" in runs["bad/seed0"]["error"]
     )
+    # where the time went: every evaluation of the four good runs went through a worker
+    last = data["last_sweep"]
+    evaluations = sum(runs[k]["summary"]["evaluations"] for k in runs if k.startswith(("g", "o")))
+    assert 4 <= last["simulation_calls"] <= evaluations + 4  # + one trajectory log per run
+    assert 0 < last["simulation_run_p50_s"] <= last["simulation_busy_s"]
+    assert 0 <= last["simulation_wait_p50_s"] <= last["simulation_wait_max_s"]
     # replay with no server at all: same trajectories, same tables
     replayed = tmp_path / "replayed"
     data2 = _sweep(tmp_path, replayed, ["good", "other"], models_file, replay=str(out))
