@@ -167,7 +167,8 @@ class LLMClient:
         # Every request goes to one URL with the same headers: merge them once and send
         # prebuilt requests. `AsyncClient.post` re-parses and re-merges both per request,
         # about a quarter of its CPU (measured: 1.4-1.7 against 1.2 ms per request, 50
-        # concurrent; a sweep on 2 cores is bound by that CPU).
+        # concurrent; a sweep on 2 cores is bound by that CPU). Cookies a server sets are
+        # therefore not sent back: these endpoints authenticate by key, not by session.
         template = self._http.build_request("POST", "chat/completions")
         self._url = template.url
         self._headers = template.headers
