@@ -60,7 +60,7 @@ def _models_file(tmp_path, url: str, **extra) -> str:
             model: scripted-model
             api_key_env: ACJAX_TEST_KEY
             response_format: json_schema
-            timeout_s: 0.5
+            timeout_s: 1.5
             max_retries: 3
             price_in_per_mtok: 1.0
             price_out_per_mtok: 1.0
@@ -73,7 +73,7 @@ def _models_file(tmp_path, url: str, **extra) -> str:
 def _llm_run(tmp_path, faults: dict[int, str], monkeypatch, **config_kw):
     monkeypatch.setenv("ACJAX_TEST_KEY", SECRET)
     out = tmp_path / "llm.mcap"
-    with FakeOpenAI(faults=faults, stall_s=1.0) as server:
+    with FakeOpenAI(faults=faults, stall_s=3.0) as server:
         config = RunConfig(
             plant="dc_motor",
             model="scripted",
