@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextvars
-import functools
+import statistics
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -37,18 +37,14 @@ class OffloadStats:
     runs_s: list[float] = field(default_factory=list)
 
     def summary(self) -> dict[str, float | int]:
-        def pct(values: list[float], q: float) -> float:
-            ordered = sorted(values)
-            return round(ordered[min(len(ordered) - 1, int(q * len(ordered)))], 4)
-
         if not self.runs_s:
             return {"simulation_calls": 0}
         return {
             "simulation_calls": len(self.runs_s),
             "simulation_busy_s": round(sum(self.runs_s), 3),
-            "simulation_run_p50_s": pct(self.runs_s, 0.5),
-            "simulation_wait_p50_s": pct(self.waits_s, 0.5),
-            "simulation_wait_max_s": pct(self.waits_s, 1.0),
+            "simulation_run_p50_s": round(statistics.median(self.runs_s), 4),
+            "simulation_wait_p50_s": round(statistics.median(self.waits_s), 4),
+            "simulation_wait_max_s": round(max(self.waits_s), 4),
         }
 
 
@@ -59,10 +55,7 @@ OFFLOAD_STATS: contextvars.ContextVar[OffloadStats | None] = contextvars.Context
 
 async def simulate_off_loop(fn: Callable[..., T], /, *args, **kwargs) -> T:
     """Run ``fn(*args, **kwargs)`` on the simulation worker and await its result."""
-    loop = asyncio.get_running_loop()
     stats = OFFLOAD_STATS.get()
-    if stats is None:
-        return await loop.run_in_executor(_EXECUTOR, functools.partial(fn, *args, **kwargs))
     submitted = time.perf_counter()
     started: list[float] = []
 
@@ -71,8 +64,8 @@ async def simulate_off_loop(fn: Callable[..., T], /, *args, **kwargs) -> T:
         return fn(*args, **kwargs)
 
     try:
-        return await loop.run_in_executor(_EXECUTOR, timed)
+        return await asyncio.get_running_loop().run_in_executor(_EXECUTOR, timed)
     finally:
-        if started:
+        if stats is not None and started:
             stats.waits_s.append(started[0] - submitted)
             stats.runs_s.append(time.perf_counter() - started[0])

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import statistics
 import sys
 import time
 from dataclasses import dataclass
@@ -245,7 +246,7 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
     manifest.data["last_sweep"] = {
         "wall_s": round(wall, 3),
         "event_loop_lag_max_s": round(max(lags, default=0.0), 4),
-        "event_loop_lag_p50_s": round(sorted(lags)[len(lags) // 2] if lags else 0.0, 4),
+        "event_loop_lag_p50_s": round(statistics.median(lags) if lags else 0.0, 4),
         **offload.summary(),
         "model_errors": model_errors,
         "replay": config.replay,
