@@ -230,7 +230,17 @@ class DesignRun:
         """Evaluate proposals; with ``record`` each attempt keeps its trajectory summary, so
         logging the best one later needs no second simulation (in a sweep those arrive in a
         burst as the runs finish and queue on the simulation worker)."""
-        result = evaluate(
+        result = self._monte_carlo(controller, params, scenario, record=record)
+        self.evaluations += len(params)
+        attempts = self._attempts(result, targets)
+        if record:
+            for i, attempt in enumerate(attempts):
+                attempt.trajectory = self._trajectory_summary(result, i)
+        return attempts
+
+    def _monte_carlo(self, controller: str, params, scenario: Scenario, *, record: bool):
+        """The run's Monte Carlo of ``params`` (its samples, seed and profile)."""
+        return evaluate(
             self.plant,
             controller,
             params,
@@ -240,12 +250,6 @@ class DesignRun:
             profile=self.config.profile,
             record=record,
         )
-        self.evaluations += len(params)
-        attempts = self._attempts(result, targets)
-        if record:
-            for i, attempt in enumerate(attempts):
-                attempt.trajectory = self._trajectory_summary(result, i)
-        return attempts
 
     def _trajectory_summary(self, result, index: int) -> dict:
         y = result.y[index][:, ::TRAJECTORY_STRIDE]
@@ -488,15 +492,7 @@ class DesignRun:
         trajectory = best.trajectory
         if trajectory is None:  # e.g. a resumed run's attempt: simulate it again
             result = await simulate_off_loop(
-                evaluate,
-                self.plant,
-                controller,
-                best.params,
-                scenario,
-                samples=self.config.samples,
-                seed=self.config.seed,
-                profile=self.config.profile,
-                record=True,
+                self._monte_carlo, controller, best.params, scenario, record=True
             )
             trajectory = self._trajectory_summary(result, 0)
         self.log.write(
