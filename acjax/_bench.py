@@ -81,11 +81,11 @@ def bench_mc(
     scen = ScenarioArrays.from_scenario(scenario, jd)
 
     def call(gains, scen=scen, seed=0):
-        # host (NumPy) inputs, as acjax.evaluate passes them: jit's C++ path moves them
+        # host inputs and an int seed, as acjax.evaluate passes them
         return fn(
             np.asarray(gains, jd),
             scen,
-            jax.random.key(seed),
+            seed,
             np.asarray(dt, jd),
             np.asarray(0.0, jd),
         )

@@ -192,10 +192,10 @@ def evaluate(
         n_samples=samples,
         record=record,
     )
-    out = fn(  # host (NumPy) inputs: jit's C++ fast path moves them, no per-argument dispatch
+    out = fn(  # host inputs; the seed stands for jax.random.key(seed), made on the host
         np.asarray(gains, jdtype),
         ScenarioArrays.from_scenario(scenario, jdtype),
-        jax.random.key(seed),
+        seed,
         np.asarray(dt, jdtype),
         np.asarray(target, jdtype),
     )

@@ -3,6 +3,7 @@ and over a population of candidate gains, compiled once per static configuration
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
@@ -16,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.extend.random import threefry_prng_impl
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from acjax._controllers import Controller
@@ -27,7 +29,7 @@ from acjax._metrics import (
     finalize,
     select,
 )
-from acjax._rng import fused_threefry_key
+from acjax._rng import fused_threefry_key, standard_normal, threefry_seed_data
 from acjax._scenario import SOLVERS, Scenario
 from plants import Plant
 
@@ -45,8 +47,8 @@ SEQUENTIAL_MAX_KERNELS = 8
 
 class ScenarioArrays(eqx.Module):
     """The scenario's levels as scalars, traced by the simulator: changing them never
-    recompiles. They are NumPy scalars on the host (jit takes them in its C++ fast path;
-    a JAX array per level would cost a device transfer each, ~0.4 ms per call)."""
+    recompiles. They are NumPy scalars on the host; :class:`BatchSimulator` passes them to its
+    compiled functions packed in one array (:func:`pack_levels`)."""
 
     ic_lo: Array
     ic_hi: Array
@@ -75,6 +77,27 @@ class ScenarioArrays(eqx.Module):
             gaussian_weight=a(1.0 if "gaussian" in model else 0.0),
             param_uncertainty=a(scenario.param_uncertainty),
         )
+
+
+#: The pytree structure of :class:`ScenarioArrays` (the order :func:`pack_levels` lays the
+#: levels out in).
+_SCENARIO_TREE = jax.tree_util.tree_structure(
+    ScenarioArrays(**{f.name: 0.0 for f in dataclasses.fields(ScenarioArrays)})
+)
+
+
+def pack_levels(scen: ScenarioArrays, dtype, *extra: float) -> np.ndarray:
+    """The scenario's levels, then ``extra``, as one host array of ``dtype``: a jit split over
+    several devices moves each NumPy argument through Python (about 40 us each, 0.3-0.5 ms
+    for the simulator's arguments one by one); one array costs one such move. (A function,
+    not a method: an equinox method lookup builds a bound-method module, ~0.1 ms.)"""
+    return np.array([*jax.tree_util.tree_leaves(scen), *extra], dtype)
+
+
+def unpack_levels(levels: Array) -> ScenarioArrays:
+    """The inverse of :func:`pack_levels` (its leading entries), inside jit."""
+    n = _SCENARIO_TREE.num_leaves
+    return jax.tree_util.tree_unflatten(_SCENARIO_TREE, [levels[i] for i in range(n)])
 
 
 #: A plant state as a tuple of its components (scalars for one trajectory).
@@ -169,7 +192,8 @@ def draw_samples(
     whose level is zero are not drawn at all (``lax.cond``): on CPU they are a quarter of a
     noisy double-pendulum call. Gaussian draws are made and kept in float32 (widened
     where they are used), which halves the random bits; measurement noise needs no more
-    resolution than that. The bits are jax's threefry, computed by one fused kernel
+    resolution than that. The bits are jax's threefry, computed by one fused kernel, and
+    the Gaussians jax's method with a fully vectorised inverse error function
     (:mod:`acjax._rng`).
     """
     k_ic, k_par, k_noise, k_dist = jax.random.split(fused_threefry_key(key), 4)
@@ -184,7 +208,7 @@ def draw_samples(
     def gaussian(k: Array, shape: tuple[int, ...], level: Array) -> Array:
         return jax.lax.cond(
             level > 0,
-            lambda: jax.random.normal(k, shape, jnp.float32),
+            lambda: standard_normal(k, shape),
             lambda: jnp.zeros(shape, jnp.float32),
         )
 
@@ -481,13 +505,15 @@ class BatchSimulator:
         self._draws_of = _DRAW_CONFIGS.setdefault((plant, n_samples, n_steps), next(_NUMBERS))
         self._drawers: dict[str, Callable] = {}
 
-    def draws(self, scen: ScenarioArrays, key: Array, dtype) -> tuple[Array, ...]:
-        """(x0, params, noise, dist) for ``scen`` and ``key``, from the cache if there."""
+    def draws(self, scen: ScenarioArrays, key: Array | int, dtype) -> tuple[Array, ...]:
+        """(x0, params, noise, dist) for ``scen`` and ``key`` (a jax key, or an int seed
+        standing for ``jax.random.key(seed)``), from the cache if there."""
         global _DRAWS_BYTES
         dtype = np.dtype(dtype)
-        levels = tuple(map(float, jax.tree_util.tree_leaves(scen)))
-        seed = np.asarray(jax.random.key_data(key)).tobytes()
-        cache_key = (self._draws_of, dtype.str, seed, levels)
+        levels = pack_levels(scen, dtype)
+        key = _host_key(key)
+        seed = key.tobytes() if isinstance(key, np.ndarray) else _key_bytes(key)
+        cache_key = (self._draws_of, dtype.str, seed, levels.tobytes())
         with _LOCK:
             hit = _DRAWS.get(cache_key)
             if hit is not None:
@@ -498,7 +524,7 @@ class BatchSimulator:
             draw = self._drawers[dtype.str] = _draw_fn(
                 self._plant, self._n_samples, self._n_steps, dtype
             )
-        draws = draw(scen, key)
+        draws = draw(levels, key)
         size = _nbytes(draws)
         with _LOCK:
             if cache_key not in _DRAWS and size <= DRAW_CACHE_BYTES:
@@ -511,18 +537,40 @@ class BatchSimulator:
 
     def simulate(self, gains, scen: ScenarioArrays, draws, dt, target) -> dict[str, Array]:
         """The results for ``gains`` under given ``draws`` (see :meth:`draws`)."""
-        return self._simulate(gains, scen, draws, dt, target)
-
-    def __call__(self, gains, scen: ScenarioArrays, key: Array, dt, target) -> dict[str, Array]:
         gains = gains if hasattr(gains, "dtype") else np.asarray(gains)
-        return self._simulate(gains, scen, self.draws(scen, key, gains.dtype), dt, target)
+        return self._simulate(gains, pack_levels(scen, gains.dtype, dt, target), draws)
+
+    def __call__(
+        self, gains, scen: ScenarioArrays, key: Array | int, dt, target
+    ) -> dict[str, Array]:
+        gains = gains if hasattr(gains, "dtype") else np.asarray(gains)
+        draws = self.draws(scen, key, gains.dtype)
+        return self._simulate(gains, pack_levels(scen, gains.dtype, dt, target), draws)
+
+
+def _host_key(key: Array | int) -> np.ndarray | Array:
+    """A threefry key as its uint32[2] data on the host (an int seed, a raw key or a typed
+    threefry key): the draws' jit takes it with the levels, no device transfer of its own.
+    A key of another implementation is returned as it is."""
+    if isinstance(key, (int, np.integer)):
+        return threefry_seed_data(int(key))
+    if not jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key):
+        return np.asarray(key, np.uint32)
+    if str(jax.random.key_impl(key)) == threefry_prng_impl.name:
+        return np.asarray(jax.random.key_data(key))
+    return key
+
+
+def _key_bytes(key: Array) -> bytes:
+    return str(jax.random.key_impl(key)).encode() + np.asarray(jax.random.key_data(key)).tobytes()
 
 
 @functools.cache
 def _draw_fn(plant: Plant, n_samples: int, n_steps: int, dtype: np.dtype) -> Callable:
-    def draw(scen, rng):
+    def draw(levels, key):
         _count_trace()
-        return draw_samples(plant, scen, rng, n_samples, n_steps, dtype)
+        scen = unpack_levels(levels)
+        return draw_samples(plant, scen, key, n_samples, n_steps, dtype)
 
     # where the simulation splits the samples over the host devices, the draws are made
     # split the same way: each device draws its own share (the same numbers, since the
@@ -544,7 +592,8 @@ def batch_simulator(
     metric_chunk: int = METRIC_CHUNK,
 ) -> BatchSimulator:
     """The compiled Monte Carlo ``(gains[P, G], scen, key, dt, target) -> results`` for a
-    static configuration. Results: ``metrics`` [len(METRIC_NAMES), P, N] (in that order),
+    static configuration (``key`` a jax key, or an int seed for ``jax.random.key(seed)``;
+    host inputs are fastest). Results: ``metrics`` [len(METRIC_NAMES), P, N] (in that order),
     ``solver_ok`` [P, N] and, when ``record``, ``y`` and ``u`` [P, N, n_steps]. One compile
     per configuration and P (plus one of the draws per plant, N, horizon and dtype)."""
     if profile not in PROFILES:
@@ -558,9 +607,11 @@ def batch_simulator(
             return fn
         step = make_step(plant, solver)
 
-        def run(gains, scen, draws, dt, target):
+        def run(gains, levels, draws):
             _count_trace()
             dtype = gains.dtype
+            scen = unpack_levels(levels)
+            dt, target = levels[-2], levels[-1]
             x0, params, noise, dist = shard_samples(draws, n_samples, gains.shape[0])
             metrics, solver_ok, recorded = simulate_batch(
                 plant, controller, step, profile, record, gains, x0, params, noise, dist,

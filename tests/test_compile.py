@@ -39,6 +39,41 @@ def test_one_compile_per_population_size_and_sample_count():
     assert acjax.trace_count() == before + 3
 
 
+def test_an_int_seed_is_its_jax_key_and_shares_its_cached_draws():
+    """A simulator takes an int seed for ``jax.random.key(seed)`` (made on the host), a typed
+    key or a legacy raw key: the same numbers, one cache entry and one compile; a key of
+    another implementation works too (other numbers)."""
+    plant = plants.get_plant("double_pendulum")
+    fn = acjax.batch_simulator(
+        plant,
+        acjax.make_controller("FSF", plant),
+        solver="euler",
+        profile="paper",
+        n_steps=40,
+        n_samples=4,
+    )
+    scen = acjax.ScenarioArrays.from_scenario(acjax.load_ladder("double_pendulum")[1])
+    gains = np.array([[0.065, 10.97, 1.375, 2.124]])
+    acjax.clear_draw_cache()
+    by_seed = fn(gains, scen, 11, plant.dt, 0.0)
+    before = acjax.trace_count()
+    by_key = fn(gains, scen, jax.random.key(11), plant.dt, 0.0)
+    by_raw = fn(gains, scen, jax.random.PRNGKey(11), plant.dt, 0.0)
+    assert acjax.trace_count() == before
+    assert len(_simulate._DRAWS) == 1
+    for other in (by_key, by_raw):
+        np.testing.assert_array_equal(np.asarray(other["metrics"]), np.asarray(by_seed["metrics"]))
+    # and the draws are the ones draw_samples makes from jax.random.key(11) inside jit
+    expected = jax.jit(lambda s, k: _simulate.draw_samples(plant, s, k, 4, 40, np.float64))(
+        scen, jax.random.key(11)
+    )
+    for a, b in zip(fn.draws(scen, 11, np.float64), expected, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    rbg = fn(gains, scen, jax.random.key(11, impl="rbg"), plant.dt, 0.0)
+    assert len(_simulate._DRAWS) == 2
+    assert not np.array_equal(np.asarray(rbg["metrics"]), np.asarray(by_seed["metrics"]))
+
+
 def test_cached_draws_give_the_same_numbers_as_new_ones():
     """The draws of a (seed, scenario) are cached; a cache hit changes nothing, a new seed or
     new levels miss it, and the cache stays within its byte budget."""
@@ -127,7 +162,8 @@ def test_time_loop_body_runs_one_kernel_after_another(plant_name, kind, samples,
     scen = acjax.ScenarioArrays.from_scenario(acjax.load_ladder(plant_name)[1])
     draws = fn.draws(scen, jax.random.key(0), np.float64)
     gains = np.ones((1, len(controller.param_names)))
-    hlo = fn._simulate.lower(gains, scen, draws, np.asarray(plant.dt), np.asarray(0.0))
+    levels = _simulate.pack_levels(scen, np.float64, plant.dt, 0.0)
+    hlo = fn._simulate.lower(gains, levels, draws)
     kernels = _loop_body_kernels(hlo.compile().as_text(), _simulate.METRIC_CHUNK)
     assert kernels, "no time loop found in the compiled program"
     assert max(kernels) <= _simulate.SEQUENTIAL_MAX_KERNELS, kernels
