@@ -62,7 +62,7 @@ def bench_mc(
     solver: str = "euler",
     dtype: str = "float64",
     scenario_id: str = "II",
-    repeats: int = 7,
+    repeats: int = 21,
     numpy_samples: int | None = None,
     solve_ivp_samples: int = 2,
 ) -> dict:

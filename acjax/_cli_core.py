@@ -233,7 +233,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     mc.add_argument("--solver", choices=("euler", "rk4"), default="euler")
     mc.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     mc.add_argument("--scenario", default="II", help="ladder id (default II: noise + disturbance)")
-    mc.add_argument("--repeats", type=int, default=7, help="timed calls per measure")
+    mc.add_argument(
+        "--repeats",
+        type=int,
+        default=21,
+        help="timed calls per measure (default 21; the median is reported)",
+    )
     mc.add_argument("--json", action="store_true")
     mc.set_defaults(handler=cmd_bench_mc)
     bench.set_defaults(handler=lambda a: (bench.print_help(), 2)[1])

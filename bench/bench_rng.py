@@ -1,6 +1,7 @@
 """Random bits and Gaussian draws of one double-pendulum Monte Carlo (100 samples x 1000
 steps x 5 streams, float32): jax's threefry keys against the same keys in acjax's fused
-implementation (the same numbers), interleaved in one process.
+implementation (the same numbers), and acjax's Gaussians (``standard_normal``, its
+vectorised inverse error function on the fused bits), interleaved in one process.
 
 Usage: python bench/bench_rng.py [--samples 100] [--steps 1000] [--repeats 31]
 """
@@ -14,7 +15,8 @@ import time
 
 import numpy as np
 
-from acjax._rng import fused_threefry_key
+from acjax._rng import fused_threefry_key, standard_normal
+from acjax._simulate import compiler_options
 
 
 def main() -> None:
@@ -27,12 +29,20 @@ def main() -> None:
     import jax.numpy as jnp
 
     shape = (args.steps, 5, args.samples)
+    options = compiler_options()  # the simulator's and its draws' (512-bit vectors on AVX-512)
     kinds = {
-        "bits": jax.jit(lambda k: jax.random.bits(k, shape, jnp.uint32)),
-        "normal": jax.jit(lambda k: jax.random.normal(k, shape, jnp.float32)),
+        "bits": jax.jit(lambda k: jax.random.bits(k, shape, jnp.uint32), compiler_options=options),
+        "normal": jax.jit(
+            lambda k: jax.random.normal(k, shape, jnp.float32), compiler_options=options
+        ),
     }
     keys = {"jax": lambda k: k, "fused": fused_threefry_key}
     times: dict[str, list[float]] = {f"{k}_{w}": [] for k in kinds for w in keys}
+    ours = jax.jit(
+        lambda k: standard_normal(fused_threefry_key(k), shape), compiler_options=options
+    )
+    jax.block_until_ready(ours(jax.random.key(0)))
+    times["acjax_normal"] = []
     for fn in kinds.values():
         results = {w: np.asarray(fn(wrap(jax.random.key(0)))) for w, wrap in keys.items()}
         assert np.array_equal(results["jax"], results["fused"]), "the numbers differ"
@@ -43,6 +53,10 @@ def main() -> None:
                 start = time.perf_counter()
                 jax.block_until_ready(fn(key))
                 times[f"{name}_{which}"].append(time.perf_counter() - start)
+        key = jax.random.key(i)
+        start = time.perf_counter()
+        jax.block_until_ready(ours(key))
+        times["acjax_normal"].append(time.perf_counter() - start)
     row = {"numbers": int(np.prod(shape))}
     for name in kinds:
         jax_ms = statistics.median(times[f"{name}_jax"]) * 1e3
@@ -52,6 +66,12 @@ def main() -> None:
             f"{name}_fused_ms": round(fused_ms, 3),
             f"{name}_speedup": round(jax_ms / fused_ms, 2),
         }
+    ours_ms = statistics.median(times["acjax_normal"]) * 1e3
+    row |= {
+        "acjax_normal_ms": round(ours_ms, 3),
+        "acjax_normal_speedup_vs_jax": round(row["normal_jax_ms"] / ours_ms, 2),
+        "acjax_normal_speedup_vs_fused": round(row["normal_fused_ms"] / ours_ms, 2),
+    }
     print(json.dumps(row, indent=2))
 
 
