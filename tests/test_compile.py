@@ -39,19 +39,24 @@ def test_one_compile_per_population_size_and_sample_count():
     assert acjax.trace_count() == before + 3
 
 
-def test_an_int_seed_is_its_jax_key_and_shares_its_cached_draws():
-    """A simulator takes an int seed for ``jax.random.key(seed)`` (made on the host), a typed
-    key or a legacy raw key: the same numbers, one cache entry and one compile; a key of
-    another implementation works too (other numbers)."""
+def _double_pendulum_fsf(*, n_steps: int, n_samples: int):
     plant = plants.get_plant("double_pendulum")
     fn = acjax.batch_simulator(
         plant,
         acjax.make_controller("FSF", plant),
         solver="euler",
         profile="paper",
-        n_steps=40,
-        n_samples=4,
+        n_steps=n_steps,
+        n_samples=n_samples,
     )
+    return plant, fn
+
+
+def test_an_int_seed_is_its_jax_key_and_shares_its_cached_draws():
+    """A simulator takes an int seed for ``jax.random.key(seed)`` (made on the host), a typed
+    key or a legacy raw key: the same numbers, one cache entry and one compile; a key of
+    another implementation works too (other numbers)."""
+    plant, fn = _double_pendulum_fsf(n_steps=40, n_samples=4)
     scen = acjax.ScenarioArrays.from_scenario(acjax.load_ladder("double_pendulum")[1])
     gains = np.array([[0.065, 10.97, 1.375, 2.124]])
     acjax.clear_draw_cache()
@@ -173,18 +178,9 @@ def test_draws_split_over_devices_are_the_draws_made_on_one():
     """Where a call's samples are split over the host devices, its draws are made split
     the same way; the random bits are a function of the position, so they are the very
     numbers one device makes."""
-    plant = plants.get_plant("double_pendulum")
-    scenario = acjax.load_ladder("double_pendulum")[1]
-    scen = acjax.ScenarioArrays.from_scenario(scenario)
+    scen = acjax.ScenarioArrays.from_scenario(acjax.load_ladder("double_pendulum")[1])
     n = 2 * _simulate.SHARD_MIN_SAMPLES
-    fn = acjax.batch_simulator(
-        plant,
-        acjax.make_controller("FSF", plant),
-        solver="euler",
-        profile="paper",
-        n_steps=50,
-        n_samples=n,
-    )
+    plant, fn = _double_pendulum_fsf(n_steps=50, n_samples=n)
     key = jax.random.key(3)
     split = fn.draws(scen, key, np.float64)
     one = jax.jit(lambda s, k: _simulate.draw_samples(plant, s, k, n, 50, np.float64))(scen, key)
