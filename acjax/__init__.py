@@ -1,49 +1,29 @@
 """acjax: automated controller design (AgenticControl) checked by a JAX Monte Carlo simulator.
 
-Importing acjax enables float64 in JAX: the paper's numbers need it. Imported before JAX, it
-also splits the CPU into one XLA host device per core (``ACJAX_HOST_DEVICES``, default the
-core count; 1 disables) so that a Monte Carlo call's samples run on every core: XLA runs a
-``lax.scan`` on one thread per device.
+Importing acjax changes nothing else in the process: call :func:`acjax.configure` once at
+start-up for float64 and one XLA host device per core (the ``acjax`` command does).
 """
 
 from __future__ import annotations
 
-import os
-import sys
-
-
-def _host_devices() -> None:
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "jax" in sys.modules or "xla_force_host_platform_device_count" in flags:
-        return
-    count = os.environ.get("ACJAX_HOST_DEVICES") or str(os.cpu_count() or 1)
-    if count.isdigit() and int(count) > 1:
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
-
-
-_host_devices()
-
-import jax  # noqa: E402
-
-jax.config.update("jax_enable_x64", True)
-
-from acjax._controllers import (  # noqa: E402
+from acjax._config import configure, require_x64
+from acjax._controllers import (
     CONTROLLER_KINDS,
     Controller,
     FSFController,
     PIDController,
     make_controller,
 )
-from acjax._errors import AcjaxError, ConfigError, ScenarioError, SolverError  # noqa: E402
-from acjax._metrics import METRIC_NAMES, PROFILES  # noqa: E402
-from acjax._montecarlo import (  # noqa: E402
+from acjax._errors import AcjaxError, ConfigError, ScenarioError, SolverError
+from acjax._metrics import METRIC_NAMES, PROFILES
+from acjax._montecarlo import (
     DEFAULT_SAMPLES,
     MonteCarloResult,
     evaluate,
     json_number,
     summarize,
 )
-from acjax._scenario import (  # noqa: E402
+from acjax._scenario import (
     SOLVERS,
     Ladder,
     Scenario,
@@ -52,7 +32,7 @@ from acjax._scenario import (  # noqa: E402
     load_scenario_file,
     resolve_scenario,
 )
-from acjax._simulate import (  # noqa: E402
+from acjax._simulate import (
     BatchSimulator,
     ScenarioArrays,
     batch_simulator,
@@ -61,8 +41,13 @@ from acjax._simulate import (  # noqa: E402
     to_state,
     trace_count,
 )
+from acjax._spec import ALL_SAMPLES_STABLE, Bound, Miss, Spec
 
 __all__ = [
+    "ALL_SAMPLES_STABLE",
+    "Bound",
+    "Miss",
+    "Spec",
     "AcjaxError",
     "CONTROLLER_KINDS",
     "ConfigError",
@@ -89,6 +74,8 @@ __all__ = [
     "make_step",
     "BatchSimulator",
     "clear_draw_cache",
+    "configure",
+    "require_x64",
     "to_state",
     "resolve_scenario",
     "summarize",

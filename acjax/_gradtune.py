@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from acjax._config import require_x64
 from acjax._controllers import Controller, make_controller
 from acjax._scenario import Scenario, Targets
 from acjax._simulate import (
@@ -107,6 +108,7 @@ def gradtune(
 ) -> GradTuneResult:
     """Adam in normalised coordinates (each range mapped to [0, 1]), projected onto the
     ranges after every step, from the middle of the ranges."""
+    require_x64("float64")
     controller = make_controller(controller_kind, plant)
     ranges = ranges or plant.default_ranges(controller.kind)
     lo = jnp.asarray([ranges[n][0] for n in controller.param_names])

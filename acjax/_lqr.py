@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
+from acjax._config import require_x64
 from acjax._errors import AcjaxError, ConfigError
 from acjax._simulate import make_step, to_state
 from plants import Plant
@@ -123,6 +124,7 @@ class LQRResult:
 
 def lqr(plant: Plant, q=None, r: float | None = None, *, check: bool = True) -> LQRResult:
     """The LQR gain of ``plant`` for diag(q), r, checked by autodiff (raises if it fails)."""
+    require_x64("float64")
     dq, dr = DEFAULT_WEIGHTS.get(plant.name, ((1.0,) * plant.n_states, 1.0))
     q = tuple(float(v) for v in (dq if q is None else q))
     r = float(dr if r is None else r)

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from acjax._config import require_x64
 from acjax._controllers import CONTROLLER_KINDS, Controller, make_controller
 from acjax._errors import ConfigError, SolverError
 from acjax._metrics import HIGHER_IS_BETTER, METRIC_NAMES
@@ -179,6 +180,7 @@ def evaluate(
         raise ConfigError(f"unknown solver {solver!r}; valid: {', '.join(SOLVERS)}")
     if dtype not in DTYPES:
         raise ConfigError(f"unknown dtype {dtype!r}; valid: {', '.join(DTYPES)}")
+    require_x64(dtype)
     jdtype = DTYPES[dtype]
     horizon = scenario.horizon or plant.horizon
     dt = scenario.dt or plant.dt

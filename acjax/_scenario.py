@@ -13,6 +13,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from acjax._errors import ScenarioError
+from acjax._spec import Spec
 from acjax._yaml import safe_load
 
 SOLVERS = ("euler", "rk4", "tsit5")
@@ -65,6 +66,10 @@ class Scenario(BaseModel):
         if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
             raise ValueError("must be [lo, hi] with finite lo <= hi")
         return value
+
+    def spec(self) -> Spec:
+        """What a design must meet here: the targets, and stable in every sample."""
+        return Spec.from_targets(self.targets)
 
 
 class Ladder(BaseModel):

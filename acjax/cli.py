@@ -61,6 +61,9 @@ def emit_json(obj) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from acjax._config import configure
+
+    configure()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -20,6 +20,8 @@ import plants
 from acjax._gradtune import gradtune
 from acjax._lqr import linearize, lqr
 
+acjax.configure()
+
 
 def _median(fn, repeats=7) -> float:
     times = []

@@ -11,9 +11,11 @@ import json
 import platform
 from pathlib import Path
 
-import acjax  # noqa: F401  (enables float64)
+import acjax
 from acjax._bench import bench_mc
 from plants import list_plants
+
+acjax.configure()
 
 COLUMNS = [
     ("plant", "plant"),

@@ -15,8 +15,11 @@ import time
 
 import numpy as np
 
+import acjax
 from acjax._rng import fused_threefry_key, standard_normal
 from acjax._simulate import compiler_options
+
+acjax.configure()
 
 
 def main() -> None:

@@ -16,9 +16,12 @@ import time
 
 import numpy as np
 
+import acjax
 from acjax import ScenarioArrays, batch_simulator, load_ladder, make_controller
 from acjax._bench import BENCH_GAINS
 from plants import get_plant
+
+acjax.configure()
 
 REPEATS = 15
 

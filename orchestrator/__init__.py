@@ -3,17 +3,6 @@ builtin offline agents), the Algorithm 1 workflow, and MCAP run logs."""
 
 from __future__ import annotations
 
-import acjax  # noqa: F401  (float64 before any array is made)
-from orchestrator._agents import (
-    BUILTIN_NAME,
-    MAX_REASKS,
-    AgentBackend,
-    AgentRequest,
-    AgentRunner,
-    BuiltinBackend,
-    CallRecord,
-    LLMBackend,
-)
 from orchestrator._analysis import (
     Attempt,
     best_k,
@@ -49,9 +38,47 @@ from orchestrator._errors import (
 from orchestrator._mcaplog import RunLog, read_log
 from orchestrator._models import ModelSpec, get_model, load_models
 from orchestrator._prompts import PromptContext
+from orchestrator._runner import (
+    BUILTIN_NAME,
+    MAX_REASKS,
+    AgentBackend,
+    AgentRequest,
+    AgentRunner,
+    BuiltinBackend,
+    CallRecord,
+    LLMBackend,
+)
 from orchestrator._workflow import RunConfig, metric_line, run_design
+from orchestrator.agents import (
+    Actor,
+    Agent,
+    Critic,
+    CriticAnswer,
+    Evaluator,
+    Juror,
+    JurorAnswer,
+    Scenarist,
+    ScenaristAnswer,
+    Selector,
+    SelectorAnswer,
+    Terminator,
+    TerminatorAnswer,
+)
 
 __all__ = [
+    "Actor",
+    "Agent",
+    "Critic",
+    "CriticAnswer",
+    "Evaluator",
+    "Juror",
+    "JurorAnswer",
+    "Scenarist",
+    "ScenaristAnswer",
+    "Selector",
+    "SelectorAnswer",
+    "Terminator",
+    "TerminatorAnswer",
     "APIConnectionError",
     "APIStatusError",
     "APITimeoutError",

@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from acjax import Bound, Spec
+
 ANALYSIS_WINDOW = 5  #: "TREND FROM PREVIOUS 5 RESULTS"
 CONVERGED_PERCENT = 5.0
 BEST_K = 2  #: the logs list two best attempts
@@ -33,7 +35,7 @@ class Attempt:
         return self.stable_fraction >= 1.0
 
 
-#: Added to the score of a candidate that misses a target or is unstable in any sample.
+#: Added to the score of a candidate that misses its success spec or is unstable in any sample.
 INFEASIBLE_PENALTY = 10.0
 #: Weight of settling-time and overshoot excess over their targets (MSE has weight 1).
 SECONDARY_WEIGHT = 0.001
@@ -41,35 +43,33 @@ NON_FINITE_TERM = 100.0
 MAX_ZERO_CROSSINGS = 5  #: the Terminator's "zero_crossings <= 5"
 
 
-def score(metrics: dict[str, float], stable_fraction: float, targets) -> float:
-    """Lower is better. The paper's priorities (stability, then MSE, then settling time,
-    then overshoot) with the targets as constraints:
+def success_spec(spec: Spec) -> Spec:
+    """What the Terminator's success needs: the design spec, and zero crossings <= 5."""
+    return spec.with_bounds(Bound.at_most("zero_crossings", MAX_ZERO_CROSSINGS))
 
-    ``mse / mse_target + 0.001 * (excess of Ts and OS over their targets, relative)
-    + 10 * unstable fraction + 10 if a target is missed or zero crossings > 5`` (the
-    Terminator's success criteria); non-finite terms count 100.
-    A candidate meeting every target thus beats every candidate that does not, and among
-    equals the lower MSE wins.
+
+def score(metrics: dict[str, float], stable_fraction: float, spec: Spec) -> float:
+    """Lower is better. The paper's priorities (stability, then MSE, then settling time,
+    then overshoot) with the spec as constraints:
+
+    ``mse / mse_limit + 0.001 * (excess of Ts and OS over their limits, relative)
+    + 10 * unstable fraction + 10 if the success spec is missed`` (:func:`success_spec`);
+    non-finite terms count 100.
+    A candidate meeting the success spec thus beats every candidate that does not, and
+    among equals the lower MSE wins.
     """
 
-    def ratio(value: float, target: float) -> float:
+    def ratio(value: float, limit: float) -> float:
         if not math.isfinite(value):
             return NON_FINITE_TERM
-        return value / target if target > 0 else value
+        return value / limit if limit > 0 else value
 
-    mse_term = ratio(metrics["mse"], targets.mse)
+    mse_term = ratio(metrics["mse"], spec.upper("mse"))
     excess = sum(
-        max(0.0, ratio(metrics[name], getattr(targets, attr)) - 1.0)
-        for name, attr in (("settling_time", "settling_time"), ("overshoot", "overshoot"))
+        max(0.0, ratio(metrics[name], spec.upper(name)) - 1.0)
+        for name in ("settling_time", "overshoot")
     )
-    met = (
-        stable_fraction >= 1.0
-        and metrics["mse"] <= targets.mse
-        and metrics["settling_time"] <= targets.settling_time
-        and metrics["overshoot"] <= targets.overshoot
-        and metrics["zero_crossings"] <= MAX_ZERO_CROSSINGS
-    )
-    penalty = 0.0 if met else INFEASIBLE_PENALTY
+    penalty = 0.0 if success_spec(spec).met(metrics) else INFEASIBLE_PENALTY
     return (
         mse_term
         + SECONDARY_WEIGHT * excess

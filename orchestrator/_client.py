@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import asyncio
 import email.utils
-import functools
 import json
 import random
 import re
 import time
-import urllib.request
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,7 +27,6 @@ from orchestrator._errors import (
     ServerError,
 )
 from orchestrator._models import ModelSpec
-from orchestrator._transport import AsyncioTransport
 
 # ---- retry policy ---------------------------------------------------------------------------
 RETRYABLE_STATUS = frozenset({408, 409, 429})  #: plus every 5xx
@@ -130,22 +127,6 @@ def response_format_payload(spec: ModelSpec, name: str, schema: dict) -> dict | 
     return None
 
 
-@functools.cache
-def _ssl_context():
-    """httpx's default verifying context, built once: loading the CA bundle costs ~27 ms,
-    and a sweep makes one client per model."""
-    return httpx.create_ssl_context()
-
-
-def _proxied(url: httpx.URL) -> bool:
-    """Whether a proxy environment variable applies to ``url`` (then httpx's own transport,
-    which handles proxies, carries the requests)."""
-    proxies = urllib.request.getproxies()
-    if not (proxies.get(url.scheme) or proxies.get("all")):
-        return False
-    return not urllib.request.proxy_bypass(url.host)
-
-
 class LLMClient:
     """One endpoint (a :class:`ModelSpec`). Use ``async with`` or call :meth:`aclose`."""
 
@@ -168,29 +149,17 @@ class LLMClient:
         key = spec.api_key()
         if key:
             headers["Authorization"] = f"Bearer {key}"
-        base_url = spec.base_url.rstrip("/") + "/"
-        # our transport (orchestrator/_transport.py) unless the caller passes one (the tests'
-        # seam) or a proxy variable applies to the endpoint (httpx's own handles proxies)
-        self._transport: AsyncioTransport | None = None
-        if transport is None and not _proxied(httpx.URL(base_url)):
-            transport = self._transport = AsyncioTransport(ssl_context=_ssl_context())
+        # one connection per request in flight: the semaphore below bounds them
+        limits = httpx.Limits(
+            max_connections=spec.max_concurrency, max_keepalive_connections=spec.max_concurrency
+        )
         self._http = httpx.AsyncClient(
-            base_url=base_url,
+            base_url=spec.base_url.rstrip("/") + "/",
             headers=headers,
             timeout=httpx.Timeout(spec.timeout_s),
+            limits=limits,
             transport=transport,
-            verify=_ssl_context(),
         )
-        # Every request goes to one URL with the same headers: merge them once and send
-        # prebuilt requests. `AsyncClient.post` re-parses and re-merges both per request,
-        # about a quarter of its CPU (measured: 1.4-1.7 against 1.2 ms per request, 50
-        # concurrent; a sweep on 2 cores is bound by that CPU). Cookies a server sets are
-        # therefore not sent back: these endpoints authenticate by key, not by session.
-        template = self._http.build_request("POST", "chat/completions")
-        self._url = template.url
-        self._headers = template.headers
-        del self._headers["Content-Length"]  # the template's empty body; each request sets its own
-        self._timeout = template.extensions["timeout"]
 
     async def __aenter__(self) -> LLMClient:
         return self
@@ -223,30 +192,6 @@ class LLMClient:
                 body["response_format"] = fmt
         return body
 
-    async def _send(self, request: httpx.Request) -> httpx.Response:
-        """Send ``request`` and read the whole answer. Through our transport directly when
-        it is the one in use: ``AsyncClient.send`` adds auth, redirect and cookie handling
-        that these requests never need, at about 0.5 ms of CPU each (a 50-run sweep's event
-        loop: 0.85 -> 0.6 s, bench/bench_sweep.py)."""
-        if self._transport is None:
-            return await self._http.send(request)
-        response = await self._transport.handle_async_request(request)
-        response.request = request
-        await response.aread()
-        return response
-
-    def _request(self, body: dict) -> httpx.Request:
-        """The POST of ``body``, encoded as httpx encodes ``json=`` (compact, UTF-8, and a
-        NaN is an error, never invalid JSON on the wire)."""
-        content = json.dumps(body, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
-        return httpx.Request(
-            "POST",
-            self._url,
-            headers=self._headers,
-            content=content.encode(),
-            extensions={"timeout": self._timeout},
-        )
-
     async def chat(
         self, messages: list[dict], *, schema: dict | None = None, schema_name: str = "answer"
     ) -> ChatResult:
@@ -260,7 +205,7 @@ class LLMClient:
             try:
                 await self._limiter.wait()
                 async with self._semaphore:
-                    response = await self._send(self._request(body))
+                    response = await self._http.post("chat/completions", json=body)
             except httpx.TimeoutException:
                 error: LLMError = APITimeoutError(
                     f"model {self.name}: no answer within {self.spec.timeout_s:g} s",

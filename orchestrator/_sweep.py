@@ -6,16 +6,13 @@ from __future__ import annotations
 import asyncio
 import json
 import os
-import statistics
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from orchestrator._agents import AgentBackend
 from orchestrator._errors import LLMError
-from orchestrator._gc import heap_frozen
-from orchestrator._offload import OFFLOAD_STATS, OffloadStats
+from orchestrator._runner import AgentBackend
 from orchestrator._workflow import RunConfig, make_backend, run_design
 
 MANIFEST = "manifest.json"
@@ -86,8 +83,6 @@ class Manifest:
     def __init__(self, path: Path, data: dict) -> None:
         self.path = path
         self.data = data
-        self._lines: dict[str, str] = {}  # each run's encoded entry, redone when it changes
-        self._save_pending = False
 
     @classmethod
     def load_or_create(cls, out: Path, config: SweepConfig) -> Manifest:
@@ -117,69 +112,19 @@ class Manifest:
     def set(self, model: str, seed: int, **entry) -> None:
         key = self.key(model, seed)
         self.data["runs"][key] = {"model": model, "seed": seed, **entry}
-        self._lines.pop(key, None)
-        self._save_soon()
-
-    def _save_soon(self) -> None:
-        """Save now or, inside an event loop, once the callbacks already due have run: runs
-        that start (or finish) in the same loop iteration then share one write. A sweep's 50
-        runs all start at once; one save each (a write and a rename, ~1 ms) delayed the last
-        run's first request by 50-100 ms. A kill -9 can lose only the updates of the current
-        iteration, and a rerun recovers them from the runs' MCAP logs."""
-        try:
-            loop = asyncio.get_running_loop()
-        except RuntimeError:
-            self.save()
-            return
-        if not self._save_pending:
-            self._save_pending = True
-            loop.call_soon(self._deferred_save)
-
-    def _deferred_save(self) -> None:
-        if self._save_pending:  # else an explicit save() came first
-            self.save()
+        self.save()
 
     def save(self) -> None:
-        """Write atomically, one line per run: readable, and encoded by json's C encoder (an
-        indented dump goes through its pure-Python one, 7 ms per save of a 50-run sweep).
-        A run's line is encoded again only after :meth:`set` changed it: a sweep changes each
-        run twice, and re-encoding every entry each time grew with the square of the runs.
-        A save covers any deferred one still due (see :meth:`_save_soon`)."""
-        self._save_pending = False
+        """Write atomically (a temporary file, then a rename): a crash leaves the old
+        manifest or the new one, never half of one."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
-
-        def dump(obj) -> str:
-            return json.dumps(obj, default=str)
-
-        def line(key: str, entry: dict) -> str:
-            if key not in self._lines:
-                self._lines[key] = f"    {dump(key)}: {dump(entry)}"
-            return self._lines[key]
-
-        head = {k: v for k, v in self.data.items() if k != "runs"}
-        runs = ",\n".join(line(k, v) for k, v in self.data["runs"].items())
-        text = "{\n" + "".join(f"  {dump(k)}: {dump(v)},\n" for k, v in head.items())
-        text += '  "runs": {' + (f"\n{runs}\n  " if runs else "") + "}\n}\n"
         tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(text)
+        tmp.write_text(json.dumps(self.data, indent=2, default=str) + "\n")
         os.replace(tmp, self.path)
-
-
-async def _event_loop_lag(stop: asyncio.Event, lags: list[float]) -> None:
-    loop = asyncio.get_running_loop()
-    while not stop.is_set():
-        start = loop.time()
-        await asyncio.sleep(0.05)
-        lags.append(loop.time() - start - 0.05)
 
 
 async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool = True) -> dict:
     """Run (or resume, or replay) every (model, seed); returns the manifest data."""
-    with heap_frozen():
-        return await _run_sweep(config, transport=transport, show_progress=show_progress)
-
-
-async def _run_sweep(config: SweepConfig, *, transport, show_progress: bool) -> dict:
     from orchestrator._models import load_models
 
     known = {"builtin", *load_models(config.models_file)}  # a bad models file fails here
@@ -254,11 +199,8 @@ async def _run_sweep(config: SweepConfig, *, transport, show_progress: bool) -> 
 
     show.drawn = False
     stop = asyncio.Event()
-    lags: list[float] = []
-    offload = OffloadStats()
-    token = OFFLOAD_STATS.set(offload)  # the runs' tasks, created below, inherit it
     started = time.monotonic()
-    watchers = [asyncio.create_task(_event_loop_lag(stop, lags))]
+    watchers = []
     if show_progress:
         watchers.append(asyncio.create_task(show(stop)))
     try:
@@ -269,13 +211,9 @@ async def _run_sweep(config: SweepConfig, *, transport, show_progress: bool) -> 
             task.cancel()
         for backend in backends.values():
             await backend.aclose()
-        OFFLOAD_STATS.reset(token)
     wall = time.monotonic() - started
     manifest.data["last_sweep"] = {
         "wall_s": round(wall, 3),
-        "event_loop_lag_max_s": round(max(lags, default=0.0), 4),
-        "event_loop_lag_p50_s": round(statistics.median(lags) if lags else 0.0, 4),
-        **offload.summary(),
         "model_errors": model_errors,
         "replay": config.replay,
     }

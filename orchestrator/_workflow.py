@@ -17,45 +17,29 @@ from typing import Any
 import numpy as np
 
 import acjax
-from acjax import Scenario, Targets, evaluate, load_ladder
-from orchestrator._agents import (
+from acjax import Scenario, Spec, Targets, evaluate, load_ladder
+from orchestrator._analysis import Attempt, best_k, score
+from orchestrator._client import LLMClient
+from orchestrator._mcaplog import RunLog, read_log
+from orchestrator._models import get_model
+from orchestrator._offload import simulate_off_loop
+from orchestrator._prompts import PromptContext
+from orchestrator._runner import (
     BUILTIN_NAME,
     AgentBackend,
-    AgentRequest,
     AgentRunner,
     BuiltinBackend,
     LLMBackend,
     ReplayBackend,
-    clip_params,
 )
-from orchestrator._analysis import Attempt, best_k, score
-from orchestrator._client import LLMClient
-from orchestrator._gc import heap_frozen
-from orchestrator._mcaplog import RunLog, read_log
-from orchestrator._models import get_model
-from orchestrator._offload import simulate_off_loop
-from orchestrator._prompts import (
-    PromptContext,
-    actor_messages,
-    critic_messages,
-    juror_messages,
-    recommended_strategy,
-    scenarist_messages,
-    selector_messages,
-    terminator_messages,
-)
-from orchestrator._schemas import (
-    AnswerError,
-    CriticAnswer,
-    JurorAnswer,
-    ScenaristAnswer,
-    SelectorAnswer,
-    TerminatorAnswer,
-    actor_schema,
-    actor_validate,
-    juror_schema,
-    model_schema,
-    validate_model,
+from orchestrator.agents import (
+    Actor,
+    Critic,
+    Juror,
+    Scenarist,
+    Selector,
+    Terminator,
+    rung_fields,
 )
 from plants import get_plant
 
@@ -131,28 +115,6 @@ def metric_line(attempt: Attempt, max_iterations: int, controller: str) -> str:
     )
 
 
-def actor_fallback(history: list[Attempt], ranges, error: str, data) -> dict[str, float]:
-    """The Actor's documented fallback: the last answer clipped into the ranges if it was
-    numeric, else the last proposal that lies in the ranges, else the ranges' midpoints."""
-    clipped = clip_params(data, ranges)
-    if clipped is not None:
-        return clipped
-    for previous in reversed(history):
-        if all(lo <= previous.params[n] <= hi for n, (lo, hi) in ranges.items()):
-            return dict(previous.params)
-    return {n: (lo + hi) / 2 for n, (lo, hi) in ranges.items()}
-
-
-def targets_met(attempt: Attempt, targets: Targets) -> bool:
-    m = attempt.metrics
-    return (
-        attempt.stable
-        and m["mse"] <= targets.mse
-        and m["settling_time"] <= targets.settling_time
-        and m["overshoot"] <= targets.overshoot
-    )
-
-
 class DesignRun:
     """One run of the workflow for one plant and one agent backend."""
 
@@ -177,6 +139,8 @@ class DesignRun:
         self.results: list[ScenarioResult] = []
         self.evaluations = 0
         self._stage_ctx: dict[str, Any] = {}
+        self.selector, self.scenarist = Selector(), Scenarist()
+        self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
 
     # ---- helpers -----------------------------------------------------------------------
     def _ladder(self) -> list[Scenario]:
@@ -197,7 +161,8 @@ class DesignRun:
     def event(self, kind: str, **data) -> None:
         self.log.write("/workflow/event", {"event": kind, **data})
 
-    def _limits(self, scenario: Scenario) -> tuple[int, int, Targets]:
+    def _limits(self, scenario: Scenario) -> tuple[int, int, Spec]:
+        """The scenario's iteration limits and spec (after the run's overrides)."""
         max_it = self.config.max_iterations or scenario.max_iterations
         min_it = self.config.min_iterations
         if min_it is None:
@@ -207,16 +172,14 @@ class DesignRun:
         )
         if self.config.targets:
             targets = targets.model_copy(update=self.config.targets)
-        return max_it, min_it, targets
+        return max_it, min_it, Spec.from_targets(targets)
 
-    def _attempts(self, result, targets: Targets, iteration: int = 0) -> list[Attempt]:
+    def _attempts(self, result, spec: Spec, iteration: int = 0) -> list[Attempt]:
         out = []
         for i in range(result.population):
             means = result.means(i)
             sf = result.stable_fraction(i)
-            out.append(
-                Attempt(iteration, result.params_dict(i), means, sf, score(means, sf, targets))
-            )
+            out.append(Attempt(iteration, result.params_dict(i), means, sf, score(means, sf, spec)))
         return out
 
     def _evaluate(
@@ -224,7 +187,7 @@ class DesignRun:
         controller: str,
         params: list[dict],
         scenario: Scenario,
-        targets: Targets,
+        spec: Spec,
         *,
         record: bool = False,
     ) -> list[Attempt]:
@@ -233,7 +196,7 @@ class DesignRun:
         burst as the runs finish and queue on the simulation worker)."""
         result = self._monte_carlo(controller, params, scenario, record=record)
         self.evaluations += len(params)
-        attempts = self._attempts(result, targets)
+        attempts = self._attempts(result, spec)
         if record:
             for i, attempt in enumerate(attempts):
                 attempt.trajectory = self._trajectory_summary(result, i)
@@ -269,37 +232,18 @@ class DesignRun:
         }
 
     # ---- agents ------------------------------------------------------------------------
-    async def select_controller(self, remaining: list[str], targets: Targets, max_it: int) -> str:
-        available = {c: self.plant.default_ranges(c) for c in remaining}
+    async def select_controller(self, remaining: list[str], spec: Spec, max_it: int) -> str:
         ctx = PromptContext(
             self.plant,
             remaining[0],
             {},
-            targets,
+            spec,
             max_iterations=max_it,
-            available_controllers=available,
+            available_controllers={c: self.plant.default_ranges(c) for c in remaining},
             seed=self.config.seed,
         )
-        request = AgentRequest(
-            "selector", selector_messages(ctx), model_schema(SelectorAnswer), ctx
-        )
-
-        def validate(data):
-            answer = validate_model(SelectorAnswer, data)
-            if answer.controller_type not in available:
-                raise AnswerError(f"controller_type must be one of {', '.join(available)}")
-            return answer.model_dump()
-
-        answer, _ = await self.runner.ask(
-            request,
-            validate,
-            lambda err, data: {
-                "controller_type": remaining[0],
-                "parameters": {},
-                "reasoning": "fallback: next in order",
-            },
-        )
-        return answer["controller_type"]
+        answer, _ = await self.runner.ask(self.selector, ctx)
+        return answer.controller_type
 
     async def design_scenario(
         self, level: int, rung: Scenario, controller: str, ranges
@@ -310,78 +254,36 @@ class DesignRun:
             self.plant,
             controller,
             ranges,
-            rung.targets or Targets(mse=1, settling_time=1, overshoot=1),
+            rung.spec(),
             scenario_level=level,
             n_levels=len(self.ladder),
-            ladder_rung={
-                k: getattr(rung, k)
-                for k in (
-                    "id",
-                    "randomness_level",
-                    "param_uncertainty",
-                    "initial_condition_range",
-                    "disturbance_level",
-                )
-            },
+            ladder_rung=rung_fields(rung),
         )
-        midpoints = {p: (lo + hi) / 2 for p, (lo, hi) in ranges.items()}
-        request = AgentRequest(
-            "scenarist", scenarist_messages(ctx, midpoints), model_schema(ScenaristAnswer), ctx
-        )
-        answer, _ = await self.runner.ask(
-            request,
-            lambda data: validate_model(ScenaristAnswer, data).model_dump(),
-            lambda err, data: dict(ctx.ladder_rung),
-        )
-        lo, hi = sorted(answer["initial_condition_range"])
-        return rung.model_copy(
-            update={
-                "id": str(answer["id"]) or rung.id,
-                "randomness_level": answer["randomness_level"],
-                "param_uncertainty": answer["param_uncertainty"],
-                "initial_condition_range": (lo, hi),
-                "disturbance_level": answer["disturbance_level"],
-            }
-        )
+        answer, _ = await self.runner.ask(self.scenarist, ctx)
+        return answer.apply(rung)
 
     async def optimize(self, ctx: PromptContext, scenario: Scenario) -> tuple[bool, str]:
         """The inner loop; returns (success, how it ended)."""
+        actor = Actor(
+            functools.partial(self._evaluate, ctx.controller, scenario=scenario, spec=ctx.spec)
+        )
         for iteration in range(1, ctx.max_iterations + 1):
             ctx.iteration = iteration
             ctx.current = None
             ranges = dict(ctx.ranges)
 
-            screen = functools.partial(
-                self._evaluate, ctx.controller, scenario=scenario, targets=ctx.targets
-            )
-            request = AgentRequest(
-                "actor", actor_messages(ctx), actor_schema(ranges), ctx, {"screen": screen}
-            )
-            params, _ = await self.runner.ask(
-                request,
-                functools.partial(actor_validate, ranges=ranges),
-                functools.partial(actor_fallback, ctx.history, ranges),
-            )
+            params, _ = await self.runner.ask(actor, ctx)
             attempt = (
                 await simulate_off_loop(
-                    self._evaluate, ctx.controller, [params], scenario, ctx.targets, record=True
+                    self._evaluate, ctx.controller, [params], scenario, ctx.spec, record=True
                 )
             )[0]
             attempt.iteration = iteration
             ctx.history.append(attempt)
             ctx.current = attempt
 
-            request = AgentRequest("critic", critic_messages(ctx), model_schema(CriticAnswer), ctx)
-            critic, _ = await self.runner.ask(
-                request,
-                lambda d: validate_model(CriticAnswer, d).model_dump(),
-                lambda err, data: {
-                    "strategy": recommended_strategy(ctx),
-                    "result_analysis": "(fallback: critic answer unusable)",
-                    "suggested_improvements": [],
-                },
-            )
-            attempt.strategy = critic["strategy"]
+            critic, _ = await self.runner.ask(self.critic, ctx)
+            attempt.strategy = critic.strategy
             ctx.feedback = critic
             line = metric_line(attempt, ctx.max_iterations, ctx.controller)
             self.progress(f"[{scenario.id} {ctx.controller}] {line}")
@@ -403,23 +305,8 @@ class DesignRun:
                 },
             )
 
-            request = AgentRequest(
-                "terminator",
-                terminator_messages(ctx, critic["strategy"]),
-                model_schema(TerminatorAnswer),
-                ctx,
-                {"critic_strategy": critic["strategy"]},
-            )
-            decision, _ = await self.runner.ask(
-                request,
-                lambda d: validate_model(TerminatorAnswer, d).model_dump(),
-                lambda err, data: {
-                    "decision": "CONTINUE",
-                    "reasoning": "fallback: terminator answer unusable",
-                    "recommendations": "",
-                },
-            )
-            verdict = decision["decision"]
+            decision, _ = await self.runner.ask(self.terminator, ctx)
+            verdict = decision.decision
             if verdict != "CONTINUE" and iteration < ctx.min_iterations:
                 self.event(
                     "terminator_overridden",
@@ -435,7 +322,7 @@ class DesignRun:
                     scenario=scenario.id,
                     decision=verdict,
                     iteration=iteration,
-                    reasoning=decision["reasoning"],
+                    reasoning=decision.reasoning,
                 )
                 return verdict == "TERMINATE_SUCCESS", verdict
         self.event(
@@ -447,45 +334,23 @@ class DesignRun:
         return False, "MAX_ITERATIONS"
 
     async def consult_juror(self, ctx: PromptContext) -> None:
-        request = AgentRequest("juror", juror_messages(ctx), juror_schema(ctx.ranges), ctx)
-
-        def validate(data):
-            answer = validate_model(JurorAnswer, data)
-            unknown = set(answer.new_range or {}) - set(ctx.ranges)
-            if unknown:
-                raise AnswerError(
-                    f"new_range has unknown parameters {sorted(unknown)}; "
-                    f"valid: {', '.join(ctx.ranges)}"
-                )
-            if answer.decision == "RECONSIDER_RANGE" and not answer.new_range:
-                raise AnswerError("RECONSIDER_RANGE needs a new_range")
-            return answer.model_dump()
-
-        answer, _ = await self.runner.ask(
-            request,
-            validate,
-            lambda err, data: {
-                "decision": "EXPLORE_FURTHER",
-                "new_range": None,
-                "reasoning": "fallback: juror answer unusable",
-            },
-        )
+        answer, _ = await self.runner.ask(self.juror, ctx)
         old = dict(ctx.ranges)
-        if answer["decision"] == "RECONSIDER_RANGE":
+        if answer.decision == "RECONSIDER_RANGE" and answer.new_range:
             ctx.ranges = {
                 **ctx.ranges,
-                **{k: (float(v[0]), float(v[1])) for k, v in answer["new_range"].items()},
+                **{k: (float(lo), float(hi)) for k, (lo, hi) in answer.new_range.items()},
             }
         self.event(
             "juror_decision",
-            decision=answer["decision"],
+            decision=answer.decision,
             old_range={k: list(v) for k, v in old.items()},
             new_range={k: list(v) for k, v in ctx.ranges.items()},
-            reasoning=answer["reasoning"],
+            reasoning=answer.reasoning,
             reconsiderations=ctx.reconsiderations + 1,
         )
         self.progress(
-            f"juror: {answer['decision']} -> "
+            f"juror: {answer.decision} -> "
             + ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in ctx.ranges.items())
         )
 
@@ -517,9 +382,9 @@ class DesignRun:
                 if not remaining:
                     stage = Stage.DONE
                     continue
-                max_it, _, targets = self._limits(self.ladder[0])
+                max_it, _, spec = self._limits(self.ladder[0])
                 self._stage_ctx = {"scenario": None, "controller": None}
-                controller = await self.select_controller(remaining, targets, max_it)
+                controller = await self.select_controller(remaining, spec, max_it)
                 remaining.remove(controller)
                 self.event("controller_selected", controller=controller, remaining=remaining)
                 self.progress(
@@ -537,12 +402,12 @@ class DesignRun:
                 ranges = self.plant.default_ranges(controller)
                 self._stage_ctx = {"scenario": rung.id, "controller": controller}
                 scenario = await self.design_scenario(level + 1, rung, controller, ranges)
-                max_it, min_it, targets = self._limits(scenario)
+                max_it, min_it, spec = self._limits(scenario)
                 ctx = PromptContext(
                     self.plant,
                     controller,
                     ranges,
-                    targets,
+                    spec,
                     max_iterations=max_it,
                     min_iterations=min_it,
                     samples=self.config.samples,
@@ -611,7 +476,7 @@ class DesignRun:
         return summary
 
     def _record(self, scenario, controller, best, iterations, success) -> None:
-        met = bool(best is not None and targets_met(best, self._limits(scenario)[2]))
+        met = bool(best is not None and self._limits(scenario)[2].met(best.metrics))
         self.results = [r for r in self.results if r.id != scenario.id]
         self.results.append(ScenarioResult(scenario.id, controller, best, met, iterations, success))
 
@@ -675,22 +540,6 @@ async def run_design(
     ``resume``: if ``config.out`` holds an unfinished run, replay its recorded answers and
     continue live from where it stopped.
     """
-    with heap_frozen():
-        return await _run_design(
-            config, backend=backend, transport=transport, progress=progress,
-            replay=replay, resume=resume,
-        )  # fmt: skip
-
-
-async def _run_design(
-    config: RunConfig,
-    *,
-    backend: AgentBackend | None,
-    transport,
-    progress: Callable[[str], None] | None,
-    replay: str | Path | None,
-    resume: bool,
-) -> dict:
     owned = backend is None
     secrets: list[str] = []
     is_llm = config.model != "builtin"

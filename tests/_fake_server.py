@@ -3,7 +3,8 @@
 By default it answers every agent role with a valid JSON answer derived from the prompt
 (parameters spread over the ranges it is given). ``faults`` maps a request number (1-based)
 to a fault: ``429``, ``500``, ``401``, ``400``, ``stall``, ``drop``, ``text``, ``missing``,
-``out_of_range``, ``nan``. Every request body and header is recorded.
+``out_of_range``, ``nan``. Every request body and header is recorded, with its arrival
+time, and so is the peak number of requests in flight at once.
 """
 
 from __future__ import annotations
@@ -95,6 +96,9 @@ class FakeOpenAI:
         self.think = think
         self.requests: list[dict] = []
         self.headers: list[dict] = []
+        self.arrivals: list[float] = []  #: time.monotonic() at each request's arrival
+        self.in_flight = 0
+        self.peak_in_flight = 0
         self._lock = threading.Lock()
         outer = self
 
@@ -108,10 +112,21 @@ class FakeOpenAI:
                 pass
 
             def do_POST(self):  # noqa: N802
+                with outer._lock:
+                    outer.in_flight += 1
+                    outer.peak_in_flight = max(outer.peak_in_flight, outer.in_flight)
+                try:
+                    self._answer()
+                finally:
+                    with outer._lock:
+                        outer.in_flight -= 1
+
+            def _answer(self):
                 length = int(self.headers.get("Content-Length", 0))
                 body = json.loads(self.rfile.read(length))
                 with outer._lock:
                     outer.requests.append(body)
+                    outer.arrivals.append(time.monotonic())
                     outer.headers.append(dict(self.headers))
                     n = len(outer.requests)
                 fault = outer.faults.get(n)

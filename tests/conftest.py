@@ -1,5 +1,7 @@
-"""Shared fixtures: importing acjax enables float64 before any test builds arrays."""
+"""Shared set-up: the suite runs as the CLI does, float64 and one host device per core."""
 
 from __future__ import annotations
 
-import acjax  # noqa: F401
+import acjax
+
+acjax.configure()

@@ -4,7 +4,6 @@ timeouts, dropped connections, errors that must not be retried, usage and cost."
 from __future__ import annotations
 
 import asyncio
-import time
 
 import httpx
 import pytest
@@ -65,11 +64,9 @@ def test_success_usage_cost_and_auth_header():
 
 def test_429_honours_retry_after():
     with FakeOpenAI(faults={1: "429"}) as server:
-        start = time.monotonic()
         result = asyncio.run(chat(server))
-        elapsed = time.monotonic() - start
     assert result.retries == 1 and len(server.requests) == 2
-    assert elapsed >= 0.95  # Retry-After: 1
+    assert server.arrivals[1] - server.arrivals[0] >= 0.95  # Retry-After: 1
     assert "HTTP 429" in result.faults[0]
 
 
@@ -122,10 +119,8 @@ def test_concurrency_limit_is_respected():
             await asyncio.gather(*(client.chat(ACTOR_MESSAGES) for _ in range(6)))
 
     with FakeOpenAI(latency_s=0.2) as server:
-        start = time.monotonic()
         asyncio.run(many(server))
-        elapsed = time.monotonic() - start
-    assert len(server.requests) == 6 and elapsed >= 0.55  # 3 waves of 2
+    assert len(server.requests) == 6 and server.peak_in_flight == 2
 
 
 def test_response_format_translation():
@@ -162,7 +157,6 @@ def test_requests_per_minute_limit_spaces_requests():
             await asyncio.gather(*(client.chat(ACTOR_MESSAGES) for _ in range(3)))
 
     with FakeOpenAI() as server:
-        start = time.monotonic()
         asyncio.run(three(server))
-        elapsed = time.monotonic() - start
-    assert len(server.requests) == 3 and elapsed >= 0.95  # starts at 0, 0.5 and 1.0 s
+    gaps = [b - a for a, b in zip(server.arrivals, server.arrivals[1:], strict=False)]
+    assert len(server.requests) == 3 and min(gaps) >= 0.45  # 120 rpm: 0.5 s apart

@@ -9,21 +9,20 @@ from pathlib import Path
 import pytest
 
 import plants
-from acjax import Targets
+from acjax import Spec, Targets
 from orchestrator import (
+    Actor,
     Attempt,
+    Critic,
+    CriticAnswer,
+    Juror,
     PromptContext,
+    Scenarist,
+    Selector,
+    Terminator,
     exploration_statistics,
     improvement_analysis,
     parameter_convergence,
-)
-from orchestrator._prompts import (
-    actor_messages,
-    critic_messages,
-    juror_messages,
-    scenarist_messages,
-    selector_messages,
-    terminator_messages,
 )
 
 GOLDEN = Path(__file__).parent / "golden"
@@ -59,18 +58,18 @@ def _context() -> PromptContext:
         plant=plants.DC_MOTOR,
         controller="P",
         ranges={"Kp": (10.0, 60.0)},
-        targets=Targets(mse=0.9, settling_time=3.0, overshoot=10.0),
+        spec=Spec.from_targets(Targets(mse=0.9, settling_time=3.0, overshoot=10.0)),
         iteration=3,
         max_iterations=30,
         min_iterations=6,
         samples=100,
         history=history,
         current=history[-1],
-        feedback={
-            "strategy": "EXPLORE",
-            "result_analysis": "Early exploration is needed.",
-            "suggested_improvements": ["Test Kp=60.00"],
-        },
+        feedback=CriticAnswer(
+            strategy="EXPLORE",
+            result_analysis="Early exploration is needed.",
+            suggested_improvements=["Test Kp=60.00"],
+        ),
         available_controllers={
             "P": {"Kp": (10.0, 60.0)},
             "PI": {"Kp": (10.0, 60.0), "Ki": (0.01, 15.0)},
@@ -86,19 +85,20 @@ def _render(messages) -> str:
     "role", ["actor", "critic", "terminator", "juror", "selector", "scenarist"]
 )
 def test_prompt_equals_golden(role):
-    ctx = _context()
-    render = {
-        "actor": lambda: actor_messages(ctx),
-        "critic": lambda: critic_messages(ctx),
-        "terminator": lambda: terminator_messages(ctx, "EXPLORE"),
-        "juror": lambda: juror_messages(ctx),
-        "selector": lambda: selector_messages(ctx),
-        "scenarist": lambda: scenarist_messages(ctx, {"Kp": 35.0}),
+    agent = {
+        "actor": Actor(lambda candidates: []),
+        "critic": Critic(),
+        "terminator": Terminator(),
+        "juror": Juror(),
+        "selector": Selector(),
+        "scenarist": Scenarist(),
     }[role]
-    text = _render(render())
+    assert agent.role == role
+    text = _render(agent.messages(_context()))
     path = GOLDEN / f"{role}.txt"
     if os.environ.get("ACJAX_UPDATE_GOLDEN"):
-        path.write_text(text)
+        path.write_text(text)  # the update mode writes; it never also passes the comparison
+        pytest.skip(f"golden text {path.name} rewritten; review the diff and rerun")
     assert text == path.read_text(), f"prompt {role} changed; regenerate deliberately"
 
 

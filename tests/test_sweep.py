@@ -59,76 +59,33 @@ def _sweep(tmp_path, out, models, models_file, replay=None):
     return asyncio.run(run_sweep(config, show_progress=False))
 
 
-def test_offload_records_waits_and_runs_only_where_asked():
+def test_offload_runs_at_most_two_simulations_at_once():
     import threading
 
-    from orchestrator._offload import (
-        OFFLOAD_STATS,
-        SIMULATION_WORKERS,
-        OffloadStats,
-        simulate_off_loop,
-    )
+    from orchestrator._offload import SIMULATION_WORKERS, simulate_off_loop
 
-    gate = threading.Event()
+    lock = threading.Lock()
+    running, peak = [0], [0]
 
     def work(i: int) -> int:
-        gate.wait(5)
-        time.sleep(0.01)
+        with lock:
+            running[0] += 1
+            peak[0] = max(peak[0], running[0])
+        time.sleep(0.02)
+        with lock:
+            running[0] -= 1
         return i
 
-    async def main() -> tuple[list[int], OffloadStats]:
-        stats = OffloadStats()
-        OFFLOAD_STATS.set(stats)
-        calls = [asyncio.create_task(simulate_off_loop(work, i)) for i in range(4)]
-        await asyncio.sleep(0.05)
-        gate.set()
-        return list(await asyncio.gather(*calls)), stats
+    async def main() -> list[int]:
+        return list(await asyncio.gather(*(simulate_off_loop(work, i) for i in range(6))))
 
-    results, stats = asyncio.run(main())
-    assert results == [0, 1, 2, 3]
-    assert len(stats.runs_s) == len(stats.waits_s) == 4
-    assert min(stats.runs_s) >= 0.01
-    # four calls, two workers: the last two waited for the first two (>= 0.05 s gate)
-    assert sorted(stats.waits_s)[-(4 - SIMULATION_WORKERS)] >= 0.05
-    assert stats.summary()["simulation_calls"] == 4
-    assert OFFLOAD_STATS.get() is None  # asyncio.run's context did not leak
-    assert OffloadStats().summary() == {"simulation_calls": 0}
-
-
-def test_manifest_saves_once_per_loop_iteration(tmp_path, monkeypatch):
-    """Inside an event loop, the changes made in one loop iteration (a sweep's runs starting
-    together) share one write, made before the loop runs anything else."""
-    from orchestrator._sweep import Manifest
-
-    config = SweepConfig(plant="dc_motor", models=["a"], seeds=20, out=str(tmp_path))
-    manifest = Manifest.load_or_create(tmp_path, config)
-    saves = []
-    real_save = Manifest.save
-    monkeypatch.setattr(Manifest, "save", lambda self: (saves.append(1), real_save(self)))
-
-    async def start_all() -> None:
-        for seed in range(20):
-            manifest.set("a", seed, status="running", mcap=f"a{seed}.mcap")
-        assert saves == [] and not manifest.path.exists()
-        await asyncio.sleep(0)
-        assert len(saves) == 1
-        on_disk = json.loads(manifest.path.read_text())
-        assert [r["status"] for r in on_disk["runs"].values()] == ["running"] * 20
-        manifest.set("a", 3, status="done", mcap="a3.mcap")
-        await asyncio.sleep(0)
-        assert len(saves) == 2
-        assert json.loads(manifest.path.read_text())["runs"]["a/seed3"]["status"] == "done"
-        manifest.set("a", 4, status="done", mcap="a4.mcap")
-        manifest.save()  # an explicit save covers the deferred one
-        await asyncio.sleep(0)
-        assert len(saves) == 3
-
-    asyncio.run(start_all())
+    assert asyncio.run(main()) == list(range(6))
+    assert peak[0] == SIMULATION_WORKERS
 
 
 def test_manifest_save_reflects_every_change(tmp_path):
-    """Each run's line is re-encoded only when set() changed it; the file always equals
-    the data (also after an entry is replaced and for a manifest loaded from disk)."""
+    """The file always equals the data (also after an entry is replaced and for a manifest
+    loaded from disk), and no temporary file is left beside it."""
     from orchestrator._sweep import Manifest
 
     config = SweepConfig(plant="dc_motor", models=["a", "b"], seeds=2, out=str(tmp_path))
@@ -147,6 +104,7 @@ def test_manifest_save_reflects_every_change(tmp_path):
     assert on_disk["runs"]["b/seed1"] == {
         "model": "b", "seed": 1, "status": "failed", "mcap": "b1.mcap", "error": "HTTP 402"
     }  # fmt: skip
+    assert not list(tmp_path.glob("*.tmp"))
 
 
 def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
@@ -167,12 +125,6 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
     assert (
         "HTTP 401" in runs["bad/seed0"]["error"] and "ACJAX_TEST_KEY" in runs["bad/seed0"]["error"]
     )
-    # where the time went: every evaluation of the four good runs went through a worker
-    last = data["last_sweep"]
-    evaluations = sum(runs[k]["summary"]["evaluations"] for k in runs if k.startswith(("g", "o")))
-    assert 4 <= last["simulation_calls"] <= evaluations + 4  # + one trajectory log per run
-    assert 0 < last["simulation_run_p50_s"] <= last["simulation_busy_s"]
-    assert 0 <= last["simulation_wait_p50_s"] <= last["simulation_wait_max_s"]
     # replay with no server at all: same trajectories, same tables
     replayed = tmp_path / "replayed"
     data2 = _sweep(tmp_path, replayed, ["good", "other"], models_file, replay=str(out))
@@ -203,7 +155,7 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
 
 def test_replay_of_a_request_not_recorded_is_an_error(tmp_path):
     from orchestrator import RunConfig, run_design
-    from orchestrator._agents import ReplayError
+    from orchestrator._runner import ReplayError
 
     run = tmp_path / "a.mcap"
     asyncio.run(

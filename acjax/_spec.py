@@ -1,0 +1,147 @@
+"""Design requirements: a :class:`Spec` is the set of metric bounds a design must meet, and
+the one place that says whether it meets them (``spec.misses(metrics)``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from acjax._errors import ConfigError
+
+Metrics = Mapping[str, float | None]
+
+
+def _value(metrics: Metrics, name: str) -> float:
+    """A metric's value; JSON's null (a time that never happens) reads as +inf."""
+    if name not in metrics:
+        raise ConfigError(f"the spec bounds {name!r}, which these metrics do not have")
+    value = metrics[name]
+    return math.inf if value is None else float(value)
+
+
+class Miss(BaseModel):
+    """One bound a design misses: ``metric`` is ``value`` where it must be ``relation``
+    ``limit``; ``by`` is how far outside (+inf for a non-finite value)."""
+
+    model_config = ConfigDict(frozen=True)
+    metric: str
+    value: float
+    relation: str  #: "<=" or ">="
+    limit: float
+    by: float
+
+    def __str__(self) -> str:
+        def fmt(v: float) -> str:
+            return f"{v:.4g}" if math.isfinite(v) else str(v)
+
+        return f"{self.metric} {fmt(self.value)} (needs {self.relation} {fmt(self.limit)})"
+
+
+class Bound(BaseModel):
+    """``lower <= metric <= upper``; either side may be absent (a window has both)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    metric: str = Field(min_length=1)
+    lower: float | None = None
+    upper: float | None = None
+
+    @model_validator(mode="after")
+    def _sides(self) -> Bound:
+        if self.lower is None and self.upper is None:
+            raise ValueError(f"bound on {self.metric} needs a lower or an upper limit")
+        for side in (self.lower, self.upper):
+            if side is not None and math.isnan(side):
+                raise ValueError(f"bound on {self.metric} has a NaN limit")
+        if self.lower is not None and self.upper is not None and self.lower > self.upper:
+            raise ValueError(f"bound on {self.metric}: lower {self.lower} > upper {self.upper}")
+        return self
+
+    @classmethod
+    def at_most(cls, metric: str, limit: float) -> Bound:
+        return cls(metric=metric, upper=limit)
+
+    @classmethod
+    def at_least(cls, metric: str, limit: float) -> Bound:
+        return cls(metric=metric, lower=limit)
+
+    @classmethod
+    def within(cls, metric: str, lower: float, upper: float) -> Bound:
+        return cls(metric=metric, lower=lower, upper=upper)
+
+    def misses(self, metrics: Metrics) -> list[Miss]:
+        value = _value(metrics, self.metric)
+        out = []
+        if self.upper is not None and not value <= self.upper:  # NaN misses
+            by = value - self.upper if math.isfinite(value) else math.inf
+            out.append(Miss(metric=self.metric, value=value, relation="<=", limit=self.upper,
+                            by=by))  # fmt: skip
+        if self.lower is not None and not value >= self.lower:
+            by = self.lower - value if math.isfinite(value) else math.inf
+            out.append(Miss(metric=self.metric, value=value, relation=">=", limit=self.lower,
+                            by=by))  # fmt: skip
+        return out
+
+
+#: Every Monte Carlo sample must stay within its bounds and settle (``stable`` is the
+#: fraction of samples that did).
+ALL_SAMPLES_STABLE = Bound.at_least("stable", 1.0)
+
+
+class Spec(BaseModel):
+    """The bounds a design must meet. A design meets the spec when it misses none of them."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    bounds: tuple[Bound, ...] = ()
+
+    @classmethod
+    def of(cls, *bounds: Bound) -> Spec:
+        return cls(bounds=bounds)
+
+    @classmethod
+    def from_targets(cls, targets, *, stable: bool = True) -> Spec:
+        """The paper's targets (MSE, settling time, overshoot upper bounds), stable in every
+        sample; ``targets`` None gives stability alone."""
+        bounds = [ALL_SAMPLES_STABLE] if stable else []
+        if targets is not None:
+            bounds += [
+                Bound.at_most("mse", targets.mse),
+                Bound.at_most("settling_time", targets.settling_time),
+                Bound.at_most("overshoot", targets.overshoot),
+            ]
+        return cls(bounds=tuple(bounds))
+
+    def with_bounds(self, *bounds: Bound) -> Spec:
+        return Spec(bounds=(*self.bounds, *bounds))
+
+    def misses(self, metrics: Metrics) -> list[Miss]:
+        """Every bound ``metrics`` misses, in the spec's order (empty: the spec is met)."""
+        return [miss for bound in self.bounds for miss in bound.misses(metrics)]
+
+    def met(self, metrics: Metrics) -> bool:
+        return not self.misses(metrics)
+
+    def upper(self, metric: str) -> float:
+        """The tightest upper limit on ``metric`` (+inf where there is none)."""
+        limits = [b.upper for b in self.bounds if b.metric == metric and b.upper is not None]
+        return min(limits, default=math.inf)
+
+    def lower(self, metric: str) -> float:
+        """The tightest lower limit on ``metric`` (-inf where there is none)."""
+        limits = [b.lower for b in self.bounds if b.metric == metric and b.lower is not None]
+        return max(limits, default=-math.inf)
+
+    def metrics(self) -> Iterable[str]:
+        return dict.fromkeys(b.metric for b in self.bounds)
+
+    def describe(self) -> str:
+        parts = []
+        for b in self.bounds:
+            if b.lower is not None and b.upper is not None:
+                parts.append(f"{b.lower:g} <= {b.metric} <= {b.upper:g}")
+            elif b.upper is not None:
+                parts.append(f"{b.metric} <= {b.upper:g}")
+            else:
+                parts.append(f"{b.metric} >= {b.lower:g}")
+        return ", ".join(parts) or "no requirement"

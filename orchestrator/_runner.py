@@ -1,0 +1,296 @@
+"""Where agents' answers come from (an OpenAI-compatible model, the builtin policies, or a
+recorded run) and the runner that asks an agent, validates, re-asks with the validation
+error quoted, and falls back."""
+
+from __future__ import annotations
+
+import abc
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from acjax import AcjaxError
+from orchestrator._client import ChatResult, LLMClient, Usage, dumps, strip_think
+from orchestrator._errors import (
+    APIConnectionError,
+    AuthenticationError,
+    BadRequestError,
+    LLMError,
+    PaymentRequiredError,
+)
+from orchestrator._prompts import PromptContext
+from orchestrator._schemas import AnswerError, extract_json
+from orchestrator.agents._base import Agent, Answer
+
+#: Re-asks after an invalid answer before the documented fallback is used.
+MAX_REASKS = 2
+#: Consecutive requests that end in an LLMError (after the client's retries) before the run
+#: is abandoned: the endpoint is down, not flaky.
+MAX_CONSECUTIVE_FAILURES = 3
+#: Errors that no retry or fallback can fix: the run stops with the message.
+FATAL_ERRORS = (AuthenticationError, PaymentRequiredError, BadRequestError)
+
+BUILTIN_NAME = "builtin agents, no LLM"
+
+
+@dataclass
+class AgentRequest:
+    """One request to a backend: the agent asked, its messages (with any re-ask turns), the
+    answer's JSON schema and the run state."""
+
+    agent: Agent
+    messages: list[dict]
+    schema: dict
+    context: PromptContext
+
+    @property
+    def role(self) -> str:
+        return self.agent.role
+
+
+@dataclass
+class CallRecord:
+    """Everything about one agent call, as logged to MCAP."""
+
+    role: str
+    iteration: int
+    messages: list[dict]
+    attempts: list[dict] = field(default_factory=list)  # raw text, reasoning, error per try
+    parsed: Any = None
+    repairs: list[str] = field(default_factory=list)
+    fallback: str | None = None
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    latency_s: float = 0.0
+    retries: int = 0
+    cost_usd: float = 0.0
+    faults: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return self.__dict__.copy()
+
+
+class AgentBackend(abc.ABC):
+    """Produces the raw text of an answer; the runner parses and validates it."""
+
+    name: str
+    is_llm: bool
+
+    @abc.abstractmethod
+    async def complete(self, request: AgentRequest) -> ChatResult: ...
+
+    async def aclose(self) -> None:
+        return None
+
+
+class LLMBackend(AgentBackend):
+    is_llm = True
+
+    def __init__(self, name: str, client: LLMClient) -> None:
+        self.name = name
+        self.client = client
+
+    async def complete(self, request: AgentRequest) -> ChatResult:
+        return await self.client.chat(
+            request.messages, schema=request.schema, schema_name=f"{request.role}_answer"
+        )
+
+    async def aclose(self) -> None:
+        await self.client.aclose()
+
+
+class BuiltinBackend(AgentBackend):
+    """Deterministic agents that speak the same JSON as an LLM; no network, no key."""
+
+    is_llm = False
+    name = "builtin"
+
+    async def complete(self, request: AgentRequest) -> ChatResult:
+        start = time.monotonic()
+        answer = await request.agent.builtin_answer(request.context)
+        text = dumps(answer)
+        return ChatResult(text, None, text, Usage(), time.monotonic() - start, 0, 0.0)
+
+
+class AgentRunner:
+    """Ask an agent; validate; re-ask up to MAX_REASKS times quoting the error; fall back.
+
+    The agent's ``validate`` turns parsed JSON into the answer or raises AnswerError; its
+    ``fallback`` gives the documented default. Every rejected answer counts as one repair
+    (re-asked, or replaced by the fallback), and so does a fallback after failed requests.
+    """
+
+    def __init__(self, backend: AgentBackend, on_record: Callable[[CallRecord], None]) -> None:
+        self.backend = backend
+        self.on_record = on_record
+        self.calls = 0
+        self.repairs = 0
+        self.retries = 0
+        self.errors = 0
+        self.prompt_tokens = 0
+        self.completion_tokens = 0
+        self.cost_usd = 0.0
+        self._consecutive_failures = 0
+
+    async def ask(self, agent: Agent[Answer], ctx: PromptContext) -> tuple[Answer, CallRecord]:
+        request = AgentRequest(agent, agent.messages(ctx), agent.schema(ctx), ctx)
+        record = CallRecord(agent.role, ctx.iteration, list(request.messages))
+        messages = list(request.messages)
+        last_error = ""
+        last_data: Any = None
+        for _ in range(MAX_REASKS + 1):
+            self.calls += 1
+            try:
+                result = await self.backend.complete(
+                    AgentRequest(agent, messages, request.schema, ctx)
+                )
+            except FATAL_ERRORS:
+                self.errors += 1
+                raise
+            except LLMError as exc:
+                self.errors += 1
+                self.retries += exc.retries
+                record.retries += exc.retries
+                self._consecutive_failures += 1
+                last_error = f"request failed: {exc}"
+                record.faults.append(last_error)
+                record.attempts.append(attempt_entry(messages, error=last_error))
+                if self._consecutive_failures >= MAX_CONSECUTIVE_FAILURES:
+                    self.on_record(record)
+                    raise
+                continue
+            self._consecutive_failures = 0
+            self._account(record, result)
+            try:
+                last_data = extract_json(result.text)
+                answer = agent.validate(last_data, ctx)
+            except AnswerError as exc:
+                last_error = str(exc)
+                self.repairs += 1
+                record.repairs.append(last_error)
+                record.attempts.append(attempt_entry(messages, result, last_error))
+                messages = [
+                    *messages,
+                    {"role": "assistant", "content": result.raw_text},
+                    {
+                        "role": "user",
+                        "content": f"Your answer was rejected: {last_error}. Respond again "
+                        "with only the JSON object in the required format.",
+                    },
+                ]
+                continue
+            record.attempts.append(attempt_entry(messages, result))
+            record.parsed = _as_data(answer)
+            self.on_record(record)
+            return answer, record
+        answer = agent.fallback(ctx, last_error, last_data)
+        if record.attempts and "raw_text" not in record.attempts[-1]:
+            self.repairs += 1  # the last try failed as a request: the fallback is the repair
+        record.fallback = f"fallback after: {last_error}"
+        record.parsed = _as_data(answer)
+        self.on_record(record)
+        return answer, record
+
+    def _account(self, record: CallRecord, result: ChatResult) -> None:
+        record.prompt_tokens += result.usage.prompt_tokens
+        record.completion_tokens += result.usage.completion_tokens
+        record.latency_s += result.latency_s
+        record.retries += result.retries
+        record.cost_usd += result.cost_usd
+        record.faults += result.faults
+        self.prompt_tokens += result.usage.prompt_tokens
+        self.completion_tokens += result.usage.completion_tokens
+        self.cost_usd += result.cost_usd
+        self.retries += result.retries
+
+
+def request_sha(messages: list[dict]) -> str:
+    """Hash of a request's messages: replay matches recorded answers by it."""
+    return hashlib.sha256(json.dumps(messages, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def attempt_entry(
+    messages: list[dict], result: ChatResult | None = None, error: str | None = None
+) -> dict:
+    """One try of an agent call as logged (enough to replay it)."""
+    entry: dict[str, Any] = {"request_sha": request_sha(messages), "error": error}
+    if result is not None:
+        entry |= {
+            "raw_text": result.raw_text,
+            "reasoning": result.reasoning,
+            "prompt_tokens": result.usage.prompt_tokens,
+            "completion_tokens": result.usage.completion_tokens,
+            "cost_usd": result.cost_usd,
+            "retries": result.retries,
+            "faults": result.faults,
+            "latency_s": result.latency_s,
+        }
+    return entry
+
+
+class ReplayError(AcjaxError):
+    """A request has no recorded answer (names the run, role and iteration)."""
+
+
+class ReplayBackend(AgentBackend):
+    """Answers every request from a recorded run, in order per role, checked by the
+    request's hash; with ``fallback`` (resume) it hands over to that backend once the
+    recording is used up or stops matching."""
+
+    def __init__(
+        self,
+        calls: list[dict],
+        *,
+        source: str,
+        name: str,
+        is_llm: bool,
+        fallback: AgentBackend | None = None,
+    ) -> None:
+        self.name = name
+        self.is_llm = is_llm
+        self.source = source
+        self.fallback = fallback
+        self.replayed = 0
+        self._queues: dict[str, list[dict]] = {}
+        for call in calls:
+            self._queues.setdefault(call["role"], []).extend(call["attempts"])
+        self._live = False
+
+    async def complete(self, request: AgentRequest) -> ChatResult:
+        queue = self._queues.get(request.role, [])
+        sha = request_sha(request.messages)
+        if not self._live and queue and queue[0]["request_sha"] == sha:
+            entry = queue.pop(0)
+            self.replayed += 1
+            if entry.get("raw_text") is None:
+                raise APIConnectionError(entry["error"] or "recorded failure", model=self.name)
+            text, thoughts = strip_think(entry["raw_text"])
+            usage = Usage(entry.get("prompt_tokens", 0), entry.get("completion_tokens", 0))
+            return ChatResult(
+                text,
+                entry.get("reasoning") or thoughts,
+                entry["raw_text"],
+                usage,
+                entry.get("latency_s", 0.0),
+                entry.get("retries", 0),
+                entry.get("cost_usd", 0.0),
+                list(entry.get("faults", [])),
+            )
+        if self.fallback is not None:
+            self._live = True
+            return await self.fallback.complete(request)
+        raise ReplayError(
+            f"replay of {self.source}: no recorded answer for the {request.role} at iteration "
+            f"{request.context.iteration} (the request differs from the recording or the "
+            "recording ends here)"
+        )
+
+    async def aclose(self) -> None:
+        return None  # the fallback belongs to whoever created it
+
+
+def _as_data(answer: Any) -> Any:
+    return answer.model_dump() if hasattr(answer, "model_dump") else answer
