@@ -15,7 +15,14 @@ from acjax._controllers import (
     make_controller,
 )
 from acjax._errors import AcjaxError, ConfigError, ScenarioError, SolverError
-from acjax._metrics import METRIC_NAMES, PROFILES
+from acjax._metrics import (
+    METRIC_NAMES,
+    PROFILES,
+    MetricProfile,
+    PaperProfile,
+    StandardProfile,
+    profile_named,
+)
 from acjax._montecarlo import (
     DEFAULT_SAMPLES,
     MonteCarloResult,
@@ -24,7 +31,6 @@ from acjax._montecarlo import (
     summarize,
 )
 from acjax._scenario import (
-    SOLVERS,
     Ladder,
     Scenario,
     Targets,
@@ -37,13 +43,30 @@ from acjax._simulate import (
     ScenarioArrays,
     batch_simulator,
     clear_draw_cache,
-    make_step,
-    to_state,
     trace_count,
+)
+from acjax._solvers import (
+    RK4,
+    SOLVERS,
+    Euler,
+    Solver,
+    Tsit5,
+    make_step,
+    solver_named,
+    to_state,
 )
 from acjax._spec import ALL_SAMPLES_STABLE, Bound, Miss, Spec
 
 __all__ = [
+    "Euler",
+    "MetricProfile",
+    "PaperProfile",
+    "RK4",
+    "Solver",
+    "StandardProfile",
+    "Tsit5",
+    "profile_named",
+    "solver_named",
     "ALL_SAMPLES_STABLE",
     "Bound",
     "Miss",

@@ -11,6 +11,7 @@ import jax
 import numpy as np
 
 from acjax._controllers import make_controller
+from acjax._metrics import PaperProfile
 from acjax._montecarlo import DTYPES
 from acjax._reference import numpy_euler_monte_carlo, solve_ivp_monte_carlo
 from acjax._scenario import load_ladder
@@ -76,7 +77,7 @@ def bench_mc(
     n_steps = int(round((scenario.horizon or plant.horizon) / dt))
     base = np.asarray(BENCH_GAINS[plant.name])
     fn = batch_simulator(
-        plant, controller, solver=solver, profile="paper", n_steps=n_steps, n_samples=samples
+        plant, controller, solver=solver, profile=PaperProfile(), n_steps=n_steps, n_samples=samples
     )
     scen = ScenarioArrays.from_scenario(scenario, jd)
 

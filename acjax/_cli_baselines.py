@@ -232,22 +232,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_best(path: str) -> dict[str, tuple[str, dict[str, float]]]:
-    from orchestrator import read_log
+    from orchestrator import Proposal, RunSummary, read_log, records
 
     messages, _ = read_log(path)
-    summaries = [m.data for m in messages if m.topic == "/run/summary"]
+    summaries = records(messages, RunSummary)
     if summaries:
         return {
-            s["id"]: (s["controller"], s["best_params"])
-            for s in summaries[-1]["scenarios"]
-            if s["best_params"]
+            s.id: (s.controller, s.best_params) for s in summaries[-1].scenarios if s.best_params
         }
     best: dict[str, tuple[float, str, dict]] = {}  # unfinished run: best proposal per scenario
-    for m in messages:
-        if m.topic == "/eval/proposal":
-            d = m.data
-            if d["scenario"] not in best or d["score"] < best[d["scenario"]][0]:
-                best[d["scenario"]] = (d["score"], d["controller"], d["params"])
+    for p in records(messages, Proposal):
+        if p.scenario not in best or p.score < best[p.scenario][0]:
+            best[p.scenario] = (p.score, p.controller, p.params)
     return {k: (c, p) for k, (_, c, p) in best.items()}
 
 

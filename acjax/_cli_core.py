@@ -9,7 +9,8 @@ from acjax._errors import ConfigError
 from acjax._format import fmt, summary_table, table
 from acjax._metrics import PROFILES
 from acjax._montecarlo import DEFAULT_SAMPLES, MAX_ABS_GAIN, evaluate
-from acjax._scenario import SOLVERS, resolve_scenario
+from acjax._scenario import resolve_scenario
+from acjax._solvers import SOLVERS
 from plants import get_plant, list_plants
 
 MAX_SAMPLES = 100_000

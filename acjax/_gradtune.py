@@ -19,9 +19,8 @@ from acjax._simulate import (
     ScenarioArrays,
     closed_loop_input,
     draw_samples,
-    make_step,
-    to_state,
 )
+from acjax._solvers import Euler, Solver, make_step, solver_named, to_state
 from plants import Plant
 
 DEFAULT_STEPS = 200
@@ -65,7 +64,9 @@ def smooth_cost_terms(
 
 
 @functools.lru_cache(maxsize=16)
-def _cost_and_grad(plant: Plant, controller: Controller, solver: str, n_steps: int, n_samples: int):
+def _cost_and_grad(
+    plant: Plant, controller: Controller, solver: Solver, n_steps: int, n_samples: int
+):
     step = make_step(plant, solver)
 
     def cost(gains, scen, key, dt, targets):
@@ -104,7 +105,7 @@ def gradtune(
     samples: int = 100,
     seed: int = 0,
     learning_rate: float = DEFAULT_LEARNING_RATE,
-    solver: str = "euler",
+    solver: Solver | str = Euler(),
 ) -> GradTuneResult:
     """Adam in normalised coordinates (each range mapped to [0, 1]), projected onto the
     ranges after every step, from the middle of the ranges."""
@@ -116,7 +117,7 @@ def gradtune(
     targets = scenario.targets or Targets(mse=1.0, settling_time=1.0, overshoot=100.0)
     dt = scenario.dt or plant.dt
     n_steps = int(round((scenario.horizon or plant.horizon) / dt))
-    fn = _cost_and_grad(plant, controller, solver, n_steps, samples)
+    fn = _cost_and_grad(plant, controller, solver_named(solver), n_steps, samples)
     scen = ScenarioArrays.from_scenario(scenario)
     key = jax.random.key(seed)
     target_arr = jnp.asarray([targets.mse, targets.settling_time, max(targets.overshoot, 1.0)])

@@ -13,7 +13,7 @@ import scipy.linalg
 
 from acjax._config import require_x64
 from acjax._errors import AcjaxError, ConfigError
-from acjax._simulate import make_step, to_state
+from acjax._solvers import RK4, Solver, make_step, to_state
 from plants import Plant
 
 #: The paper's weights (Tables 2-4); the DC motor's are our choice.
@@ -55,7 +55,9 @@ def lyapunov_cost(k: jax.Array, a, b, q, r, sigma0) -> jax.Array:
     return jnp.trace(p @ sigma0)
 
 
-def simulated_cost(plant: Plant, k, q, r, x0, n_steps: int, dt: float, solver: str = "rk4"):
+def simulated_cost(
+    plant: Plant, k, q, r, x0, n_steps: int, dt: float, solver: Solver | str = RK4()
+):
     """Finite-horizon sum of x^T Q x + r u^2 (times dt) through the simulator's step with
     saturation, from ``x0``; differentiable in ``k``."""
     step = make_step(plant, solver)

@@ -1,15 +1,18 @@
 """Performance metrics accumulated chunk by chunk inside the simulation scan (one pass, no
-stored trajectory), in two profiles: ``paper`` (reproduces the paper's logs) and
-``standard`` (textbook definitions that agree with ``control.step_info``)."""
+stored trajectory), under a metric profile: :class:`PaperProfile` (reproduces the paper's
+logs) or :class:`StandardProfile` (textbook definitions that agree with
+``control.step_info``)."""
 
 from __future__ import annotations
+
+import abc
+from typing import ClassVar, final
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array
 
-PROFILES = ("paper", "standard")
 METRIC_NAMES = (
     "mse",
     "rmse",
@@ -33,6 +36,87 @@ PAPER_RISE_THRESHOLD = 0.039
 STANDARD_RISE_LIMITS = (0.1, 0.9)
 #: |e0| below this is treated as 1 (scale for the band and the overshoot percentage).
 MIN_ERROR_SCALE = 1e-9
+
+
+class MetricProfile(eqx.Module):
+    """How settling, rise time and control effort are defined. Static: a profile is part of
+    the simulator's compiled configuration."""
+
+    name: ClassVar[str]
+    settling_band: eqx.AbstractVar[float]  #: a fraction of |e0|
+
+    @abc.abstractmethod
+    def outside_band(self, abs_e: Array, scale: Array) -> Array:
+        """Whether the error is outside the settling band."""
+
+    @abc.abstractmethod
+    def rise_flags(self, e: Array, abs_e: Array, direction: Array, scale: Array):
+        """(reached the lower rise level, reached the upper one) per sample."""
+
+    @abc.abstractmethod
+    def rise_time(self, first_lo: Array, first_hi: Array, dt: Array, inf: Array) -> Array: ...
+
+    @abc.abstractmethod
+    def control_effort(self, sum_abs_u: Array, dt: Array) -> Array: ...
+
+
+@final
+class PaperProfile(MetricProfile):
+    """The numbers of the paper's logs: a 5 % band of |e0| (its text says 2 %), rise time
+    the first time |e| <= 0.039, effort sum |u_k| without dt."""
+
+    name: ClassVar[str] = "paper"
+    settling_band: float = eqx.field(default=PAPER_SETTLING_BAND, static=True)
+    rise_threshold: float = eqx.field(default=PAPER_RISE_THRESHOLD, static=True)
+
+    def outside_band(self, abs_e, scale):
+        return abs_e > self.settling_band * scale
+
+    def rise_flags(self, e, abs_e, direction, scale):
+        reached = abs_e <= self.rise_threshold
+        return reached, reached
+
+    def rise_time(self, first_lo, first_hi, dt, inf):
+        return jnp.where(first_hi >= 0, first_hi * dt, inf)
+
+    def control_effort(self, sum_abs_u, dt):
+        return sum_abs_u
+
+
+@final
+class StandardProfile(MetricProfile):
+    """Textbook definitions: a 2 % band, 10-90 % rise time, effort the integral of |u|."""
+
+    name: ClassVar[str] = "standard"
+    settling_band: float = eqx.field(default=STANDARD_SETTLING_BAND, static=True)
+    rise_limits: tuple[float, float] = eqx.field(default=STANDARD_RISE_LIMITS, static=True)
+
+    def outside_band(self, abs_e, scale):
+        return abs_e >= self.settling_band * scale
+
+    def rise_flags(self, e, abs_e, direction, scale):
+        progress = 1.0 - direction * e / scale
+        return progress >= self.rise_limits[0], progress >= self.rise_limits[1]
+
+    def rise_time(self, first_lo, first_hi, dt, inf):
+        both = (first_lo >= 0) & (first_hi >= 0)
+        return jnp.where(both, (first_hi - first_lo) * dt, inf)
+
+    def control_effort(self, sum_abs_u, dt):
+        return sum_abs_u * dt
+
+
+#: The profiles by the names the CLI and YAML use.
+PROFILES: dict[str, MetricProfile] = {"paper": PaperProfile(), "standard": StandardProfile()}
+
+
+def profile_named(profile: str | MetricProfile) -> MetricProfile:
+    """A profile object from its name (an object is returned as it is)."""
+    if isinstance(profile, MetricProfile):
+        return profile
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; valid: {', '.join(PROFILES)}")
+    return PROFILES[profile]
 
 
 class MetricAccumulator(eqx.Module):
@@ -64,7 +148,7 @@ def _scale(e0: Array) -> Array:
 
 
 def accumulate(
-    acc: MetricAccumulator, k: Array, e: Array, u: Array, valid: Array, profile: str
+    acc: MetricAccumulator, k: Array, e: Array, u: Array, valid: Array, profile: MetricProfile
 ) -> MetricAccumulator:
     """Fold a chunk of consecutive samples into ``acc``: step indices ``k``, errors ``e``,
     applied commands ``u`` and ``valid`` (all [C]); ``valid`` must be a prefix of the chunk
@@ -79,15 +163,8 @@ def accumulate(
     scale = _scale(e0)
     direction = jnp.sign(e0)
     abs_e = jnp.abs(e)
-    if profile == "paper":
-        outside = abs_e > PAPER_SETTLING_BAND * scale
-        rise_lo = abs_e <= PAPER_RISE_THRESHOLD
-        rise_hi = rise_lo
-    else:
-        outside = abs_e >= STANDARD_SETTLING_BAND * scale
-        progress = 1.0 - direction * e / scale
-        rise_lo = progress >= STANDARD_RISE_LIMITS[0]
-        rise_hi = progress >= STANDARD_RISE_LIMITS[1]
+    outside = profile.outside_band(abs_e, scale)
+    rise_lo, rise_hi = profile.rise_flags(e, abs_e, direction, scale)
     previous_e = jnp.concatenate([acc.prev_e[None], e[:-1]])
     previous_u = jnp.concatenate([acc.prev_u[None], u[:-1]])
     counted = valid & (k > 0)
@@ -125,7 +202,9 @@ def select(pred: Array, on_true, on_false):
     return jax.tree_util.tree_map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
 
 
-def finalize(acc: MetricAccumulator, alive: Array, dt: Array, profile: str) -> dict[str, Array]:
+def finalize(
+    acc: MetricAccumulator, alive: Array, dt: Array, profile: MetricProfile
+) -> dict[str, Array]:
     """Turn the accumulator into metric values; ``alive`` is False if the sample failed.
 
     Times that never happen (settling, rise) are +inf; everything else is finite, computed
@@ -139,13 +218,8 @@ def finalize(acc: MetricAccumulator, alive: Array, dt: Array, profile: str) -> d
     settled = alive & (settled_index < acc.n_valid)
     settling_time = jnp.where(settled, settled_index * dt, inf)
     overshoot = jnp.maximum(acc.max_past_target, 0.0) / _scale(acc.e0) * 100.0
-    if profile == "paper":
-        rise_time = jnp.where(acc.first_rise_hi >= 0, acc.first_rise_hi * dt, inf)
-        effort = acc.sum_abs_u
-    else:
-        both = (acc.first_rise_lo >= 0) & (acc.first_rise_hi >= 0)
-        rise_time = jnp.where(both, (acc.first_rise_hi - acc.first_rise_lo) * dt, inf)
-        effort = acc.sum_abs_u * dt
+    rise_time = profile.rise_time(acc.first_rise_lo, acc.first_rise_hi, dt, inf)
+    effort = profile.control_effort(acc.sum_abs_u, dt)
     return {
         "mse": mse,
         "rmse": jnp.sqrt(mse),

@@ -14,9 +14,16 @@ import numpy as np
 from acjax._config import require_x64
 from acjax._controllers import CONTROLLER_KINDS, Controller, make_controller
 from acjax._errors import ConfigError, SolverError
-from acjax._metrics import HIGHER_IS_BETTER, METRIC_NAMES
-from acjax._scenario import SOLVERS, Scenario
+from acjax._metrics import (
+    HIGHER_IS_BETTER,
+    METRIC_NAMES,
+    MetricProfile,
+    PaperProfile,
+    profile_named,
+)
+from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
+from acjax._solvers import Solver, solver_named
 from plants import Plant, get_plant
 
 DEFAULT_SAMPLES = 100
@@ -66,8 +73,8 @@ class MonteCarloResult:
     scenario: Scenario
     samples: int
     seed: int
-    profile: str
-    solver: str
+    profile: str  #: the metric profile's name
+    solver: str  #: the solver's name
     dt: float
     per_sample: dict[str, np.ndarray]
     y: np.ndarray | None = None
@@ -152,8 +159,8 @@ def evaluate(
     *,
     samples: int = DEFAULT_SAMPLES,
     seed: int = 0,
-    profile: str = "paper",
-    solver: str | None = None,
+    profile: MetricProfile | str = PaperProfile(),
+    solver: Solver | str | None = None,
     dtype: str = "float64",
     record: bool = False,
     target: float = 0.0,
@@ -176,8 +183,10 @@ def evaluate(
     if samples < 1:
         raise ConfigError("samples must be >= 1")
     solver = solver or scenario.solver
-    if solver not in SOLVERS:
-        raise ConfigError(f"unknown solver {solver!r}; valid: {', '.join(SOLVERS)}")
+    try:
+        solver, profile = solver_named(solver), profile_named(profile)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     if dtype not in DTYPES:
         raise ConfigError(f"unknown dtype {dtype!r}; valid: {', '.join(DTYPES)}")
     require_x64(dtype)
@@ -205,7 +214,7 @@ def evaluate(
     if not np.all(out["solver_ok"]):
         bad = int(np.size(out["solver_ok"]) - np.count_nonzero(out["solver_ok"]))
         raise SolverError(
-            f"{solver} failed on {bad} of {np.size(out['solver_ok'])} trajectories "
+            f"{solver.name} failed on {bad} of {np.size(out['solver_ok'])} trajectories "
             f"(step-size controller hit max_steps); try a smaller dt or --solver rk4"
         )
     return MonteCarloResult(
@@ -216,8 +225,8 @@ def evaluate(
         scenario=scenario,
         samples=samples,
         seed=seed,
-        profile=profile,
-        solver=solver,
+        profile=profile.name,
+        solver=solver.name,
         dt=dt,
         per_sample={
             name: np.asarray(out["metrics"][i], dtype=np.float64)

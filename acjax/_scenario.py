@@ -16,7 +16,6 @@ from acjax._errors import ScenarioError
 from acjax._spec import Spec
 from acjax._yaml import safe_load
 
-SOLVERS = ("euler", "rk4", "tsit5")
 DISTURBANCE_MODELS = ("sine", "gaussian", "sine+gaussian")
 
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]

@@ -11,7 +11,6 @@ import threading
 from collections import OrderedDict
 from collections.abc import Callable
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -23,20 +22,18 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from acjax._controllers import Controller
 from acjax._metrics import (
     METRIC_NAMES,
-    PROFILES,
     MetricAccumulator,
+    MetricProfile,
     accumulate,
     finalize,
+    profile_named,
     select,
 )
 from acjax._rng import fused_threefry_key, standard_normal, threefry_seed_data
-from acjax._scenario import SOLVERS, Scenario
+from acjax._scenario import Scenario
+from acjax._solvers import Solver, State, StepFn, make_step, solver_named
 from plants import Plant
 
-#: Tolerances of the diffrax reference solver (per zero-order-hold interval).
-TSIT5_RTOL = 1e-10
-TSIT5_ATOL = 1e-12
-TSIT5_MAX_STEPS = 4096
 #: Steps per chunk of the time loop; the metrics are folded in once per chunk.
 METRIC_CHUNK = 100
 #: XLA's CPU runtime runs a loop body of at most this many kernels sequentially on the
@@ -98,86 +95,6 @@ def unpack_levels(levels: Array) -> ScenarioArrays:
     """The inverse of :func:`pack_levels` (its leading entries), inside jit."""
     n = _SCENARIO_TREE.num_leaves
     return jax.tree_util.tree_unflatten(_SCENARIO_TREE, [levels[i] for i in range(n)])
-
-
-#: A plant state as a tuple of its components (scalars for one trajectory).
-State = tuple[Array, ...]
-StepFn = Callable[[Array, State, Array, Array, Array], tuple[State, Array]]
-
-
-def to_state(x: Array) -> State:
-    """Split a state vector into its components (the simulator's carry, see below)."""
-    return tuple(x[i] for i in range(x.shape[-1]))
-
-
-def component_field(plant: Plant) -> Callable[[Array, State, Array, Array], State]:
-    """The plant's vector field on component tuples.
-
-    Why tuples: batched over samples, a tuple carry is one contiguous [N] vector per state
-    component, and XLA fuses each step into loops it vectorises across samples. A stacked
-    [N, n] state instead makes it emit one scalar loop over (sample, component) that
-    evaluates the whole right-hand side once per component (the double pendulum's trig four
-    times per sample); measured 2-5x slower (bench/). The plant's field keeps its array
-    signature: the stack and the slices below cancel out in XLA's simplifier.
-    """
-    f = plant.vector_field
-
-    def field(t: Array, x: State, u: Array, p: Array) -> State:
-        return to_state(f(t, jnp.stack(x), u, p))
-
-    return field
-
-
-def _axpy(x: State, a: Array, k: State) -> State:
-    return tuple(xi + a * ki for xi, ki in zip(x, k, strict=True))
-
-
-def make_step(plant: Plant, solver: str) -> StepFn:
-    """One zero-order-hold step ``(t, x, u, params, dt) -> (x_next, ok)`` of ``solver`` on a
-    component-tuple state (:func:`to_state`)."""
-    f = component_field(plant)
-    if solver == "euler":
-
-        def euler(t, x, u, p, dt):
-            return _axpy(x, dt, f(t, x, u, p)), jnp.asarray(True)
-
-        return euler
-    if solver == "rk4":
-
-        def rk4(t, x, u, p, dt):
-            k1 = f(t, x, u, p)
-            k2 = f(t + dt / 2, _axpy(x, dt / 2, k1), u, p)
-            k3 = f(t + dt / 2, _axpy(x, dt / 2, k2), u, p)
-            k4 = f(t + dt, _axpy(x, dt, k3), u, p)
-            slope = tuple(
-                (a + 2 * b + 2 * c + d) for a, b, c, d in zip(k1, k2, k3, k4, strict=True)
-            )
-            return _axpy(x, dt / 6, slope), jnp.asarray(True)
-
-        return rk4
-    if solver == "tsit5":
-        vf = plant.vector_field
-        term = diffrax.ODETerm(lambda t, y, args: vf(t, y, args[0], args[1]))
-        controller = diffrax.PIDController(rtol=TSIT5_RTOL, atol=TSIT5_ATOL)
-
-        def tsit5(t, x, u, p, dt):
-            sol = diffrax.diffeqsolve(
-                term,
-                diffrax.Tsit5(),
-                t0=t,
-                t1=t + dt,
-                dt0=dt,
-                y0=jnp.stack(x),
-                args=(u, p),
-                stepsize_controller=controller,
-                saveat=diffrax.SaveAt(t1=True),
-                max_steps=TSIT5_MAX_STEPS,
-                throw=False,
-            )
-            return to_state(sol.ys[-1]), sol.result == diffrax.RESULTS.successful
-
-        return tsit5
-    raise ValueError(f"unknown solver {solver!r}; valid: {', '.join(SOLVERS)}")
 
 
 def draw_samples(
@@ -251,7 +168,7 @@ def simulate_batch(
     plant: Plant,
     controller: Controller,
     step: StepFn,
-    profile: str,
+    profile: MetricProfile,
     record: bool,
     gains: Array,
     x0: Array,
@@ -584,8 +501,8 @@ def batch_simulator(
     plant: Plant,
     controller: Controller,
     *,
-    solver: str,
-    profile: str,
+    solver: Solver | str,
+    profile: MetricProfile | str,
     n_steps: int,
     n_samples: int,
     record: bool = False,
@@ -596,8 +513,7 @@ def batch_simulator(
     host inputs are fastest). Results: ``metrics`` [len(METRIC_NAMES), P, N] (in that order),
     ``solver_ok`` [P, N] and, when ``record``, ``y`` and ``u`` [P, N, n_steps]. One compile
     per configuration and P (plus one of the draws per plant, N, horizon and dtype)."""
-    if profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; valid: {', '.join(PROFILES)}")
+    solver, profile = solver_named(solver), profile_named(profile)
     if metric_chunk < 1:
         raise ValueError("metric_chunk must be >= 1")
     key = (plant, controller, solver, profile, n_steps, n_samples, record, metric_chunk)

@@ -17,7 +17,14 @@ import time
 import numpy as np
 
 import acjax
-from acjax import ScenarioArrays, batch_simulator, load_ladder, make_controller
+from acjax import (
+    Euler,
+    PaperProfile,
+    ScenarioArrays,
+    batch_simulator,
+    load_ladder,
+    make_controller,
+)
 from acjax._bench import BENCH_GAINS
 from plants import get_plant
 
@@ -44,7 +51,7 @@ def main() -> None:
     rows = []
     for n in (int(v) for v in args.samples.split(",")):
         fn = batch_simulator(
-            plant, controller, solver="euler", profile="paper", n_steps=n_steps, n_samples=n
+            plant, controller, solver=Euler(), profile=PaperProfile(), n_steps=n_steps, n_samples=n
         )
         draws = fn.draws(scen, jax.random.key(1), np.float64)
 

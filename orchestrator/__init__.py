@@ -35,9 +35,20 @@ from orchestrator._errors import (
     ResponseFormatError,
     ServerError,
 )
-from orchestrator._mcaplog import RunLog, read_log
+from orchestrator._mcaplog import RunLog, read_log, records
 from orchestrator._models import ModelSpec, get_model, load_models
 from orchestrator._prompts import PromptContext
+from orchestrator._records import (
+    AgentCall,
+    CallAttempt,
+    Proposal,
+    Record,
+    RunConfigRecord,
+    RunSummary,
+    ScenarioSummary,
+    Trajectory,
+    WorkflowEvent,
+)
 from orchestrator._runner import (
     BUILTIN_NAME,
     MAX_REASKS,
@@ -45,7 +56,6 @@ from orchestrator._runner import (
     AgentRequest,
     AgentRunner,
     BuiltinBackend,
-    CallRecord,
     LLMBackend,
 )
 from orchestrator._workflow import RunConfig, metric_line, run_design
@@ -66,6 +76,16 @@ from orchestrator.agents import (
 )
 
 __all__ = [
+    "AgentCall",
+    "CallAttempt",
+    "Proposal",
+    "Record",
+    "RunConfigRecord",
+    "RunSummary",
+    "ScenarioSummary",
+    "Trajectory",
+    "WorkflowEvent",
+    "records",
     "Actor",
     "Agent",
     "Critic",
@@ -91,7 +111,6 @@ __all__ = [
     "BUILTIN_NAME",
     "BadRequestError",
     "BuiltinBackend",
-    "CallRecord",
     "ChatResult",
     "INITIAL_BACKOFF_S",
     "LLMBackend",

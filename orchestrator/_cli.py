@@ -31,42 +31,92 @@ def _positive(text: str) -> int:
     return value
 
 
-def _design_args(args: argparse.Namespace) -> dict:
-    """The options ``acjax run`` and ``acjax sweep`` share, as RunConfig/SweepConfig fields."""
-    return {
-        "plant": args.plant,
-        "models_file": args.models_file,
-        "controllers": args.controllers,
-        "scenarios": args.scenarios.split(",") if args.scenarios else None,
-        "max_iterations": args.max_iterations,
-        "min_iterations": args.min_iterations,
-        "max_reconsiderations": args.max_reconsiderations,
-        "samples": args.samples,
+def _run_config(args: argparse.Namespace, *, model: str, seed: int, out: str | None):
+    """The RunConfig of the design options ``acjax run`` and ``acjax sweep`` share."""
+    from orchestrator._workflow import RunConfig
+
+    targets = {
+        k: v
+        for k, v in (
+            ("mse", args.target_mse),
+            ("settling_time", args.target_ts),
+            ("overshoot", args.target_os),
+        )
+        if v is not None
     }
+    return RunConfig(
+        plant=args.plant,
+        model=model,
+        models_file=args.models_file,
+        controllers=args.controllers,
+        scenarios=args.scenarios.split(",") if args.scenarios else None,
+        max_iterations=args.max_iterations,
+        min_iterations=args.min_iterations,
+        max_reconsiderations=args.max_reconsiderations,
+        samples=args.samples,
+        seed=seed,
+        out=out,
+        profile=args.profile,
+        scenario_source=args.scenario_source,
+        targets=targets or None,
+    )
+
+
+def _add_design_options(parser: argparse.ArgumentParser) -> None:
+    """The options of one design run (``acjax run`` and every run of ``acjax sweep``)."""
+    parser.add_argument(
+        "--plant",
+        required=True,
+        choices=list_plants(),
+        metavar="PLANT",
+        help=", ".join(list_plants()),
+    )
+    parser.add_argument("--models-file", help="YAML that adds or overrides model entries")
+    parser.add_argument(
+        "--controllers",
+        type=_controllers,
+        default=None,
+        help="comma list in order (default P,PI,PD,PID,FSF)",
+    )
+    parser.add_argument(
+        "--scenarios", default=None, help="ladder ids to run, e.g. I,II (default all)"
+    )
+    parser.add_argument(
+        "--max-iterations",
+        type=_positive,
+        default=None,
+        help="per scenario round (default: the scenario file's)",
+    )
+    parser.add_argument(
+        "--min-iterations",
+        type=int,
+        default=None,
+        help="before the Terminator may stop (default: the scenario file's)",
+    )
+    parser.add_argument(
+        "--max-reconsiderations",
+        type=int,
+        default=10,
+        help="Juror rounds before switching controller (default 10)",
+    )
+    parser.add_argument("--samples", type=_positive, default=100, help="Monte Carlo samples (100)")
+    parser.add_argument("--profile", choices=("paper", "standard"), default="paper")
+    parser.add_argument(
+        "--scenario-source",
+        choices=("ladder", "agent"),
+        default="ladder",
+        help="ladder: the shipped scenarios (the paper's setup); agent: the Scenarist's",
+    )
+    parser.add_argument("--target-mse", type=float, help="override the scenarios' MSE target")
+    parser.add_argument("--target-ts", type=float, help="override the settling-time target [s]")
+    parser.add_argument("--target-os", type=float, help="override the overshoot target [%%]")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator._errors import LLMError
-    from orchestrator._workflow import RunConfig, run_design
+    from orchestrator._workflow import run_design
 
-    config = RunConfig(
-        **_design_args(args),
-        model=args.model,
-        seed=args.seed,
-        out=args.out,
-        profile=args.profile,
-        scenario_source=args.scenario_source,
-        targets={
-            k: v
-            for k, v in (
-                ("mse", args.target_mse),
-                ("settling_time", args.target_ts),
-                ("overshoot", args.target_os),
-            )
-            if v is not None
-        }
-        or None,
-    )
+    config = _run_config(args, model=args.model, seed=args.seed, out=args.out)
     quiet = args.json or args.quiet
 
     def progress(line: str) -> None:
@@ -108,6 +158,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_log_show(args: argparse.Namespace) -> int:
     from orchestrator._mcaplog import read_log
+    from orchestrator._records import (
+        BY_TOPIC,
+        AgentCall,
+        Proposal,
+        RunConfigRecord,
+        RunSummary,
+        WorkflowEvent,
+    )
 
     try:
         messages, complete = read_log(args.file)
@@ -115,33 +173,31 @@ def cmd_log_show(args: argparse.Namespace) -> int:
         raise ConfigError(f"cannot read {args.file}: {exc.strerror}") from None
     role = args.role.lower() if args.role else None
     for m in messages:
-        d = m.data
-        if m.topic == "/run/config" and not role:
-            print(f"=== RUN {d.get('plant')} | model {d.get('model')} | seed {d.get('seed')} ===")
-        elif m.topic == "/workflow/event" and not role:
+        if m.topic not in BY_TOPIC:
+            continue  # a topic this version does not know
+        r = m.record
+        if isinstance(r, RunConfigRecord) and not role:
+            print(f"=== RUN {r.plant} | model {r.model} | seed {r.seed} ===")
+        elif isinstance(r, WorkflowEvent) and not role:
+            fields = r.model_dump(mode="json", exclude_none=True, exclude={"event"})
+            print(f"=== {r.event.upper()} === " + json.dumps(fields))
+        elif isinstance(r, Proposal) and not role:
+            print(r.line)
+        elif isinstance(r, AgentCall) and (role is None or r.role == role):
             print(
-                f"=== {d['event'].upper()} === "
-                + json.dumps({k: v for k, v in d.items() if k != "event"})
-            )
-        elif m.topic == "/eval/proposal" and not role:
-            print(d["line"])
-        elif m.topic == "/agent/call" and (role is None or d["role"] == role):
-            print(
-                f"--- {d['role'].upper()} (iteration {d['iteration']}"
-                + (f", scenario {d.get('scenario')}" if d.get("scenario") else "")
+                f"--- {r.role.upper()} (iteration {r.iteration}"
+                + (f", scenario {r.scenario}" if r.scenario else "")
                 + ")"
             )
             if args.prompts:
-                for msg in d["messages"]:
+                for msg in r.messages:
                     print(f"[{msg['role']}]\n{msg['content']}\n")
-            print(json.dumps(d["parsed"], indent=4))
-            if d["repairs"] or d["fallback"]:
-                print(f"    repairs: {d['repairs']} fallback: {d['fallback']}")
-        elif m.topic == "/run/summary" and not role:
-            print(
-                "=== FINAL REPORT === "
-                + json.dumps({k: d[k] for k in ("success", "agent_calls", "repairs", "cost_usd")})
-            )
+            print(json.dumps(r.parsed, indent=4))
+            if r.repairs or r.fallback:
+                print(f"    repairs: {r.repairs} fallback: {r.fallback}")
+        elif isinstance(r, RunSummary) and not role:
+            fields = r.model_dump(include={"success", "agent_calls", "repairs", "cost_usd"})
+            print("=== FINAL REPORT === " + json.dumps(fields))
     if not complete:
         print(
             f"(log {args.file} was not finished: recovered {len(messages)} messages)",
@@ -163,7 +219,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if unknown:
         raise ConfigError(f"unknown model {unknown[0]!r}; valid: {', '.join(sorted(known))}")
     config = SweepConfig(
-        **_design_args(args),
+        run=_run_config(args, model="builtin", seed=0, out=None),
         models=models,
         seeds=args.seeds,
         out=args.out,
@@ -219,52 +275,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    run.add_argument(
-        "--plant",
-        required=True,
-        choices=list_plants(),
-        metavar="PLANT",
-        help=", ".join(list_plants()),
-    )
+    _add_design_options(run)
     run.add_argument("--model", default="builtin", help="builtin or a name from the models file")
-    run.add_argument("--models-file", help="YAML that adds or overrides model entries")
-    run.add_argument(
-        "--controllers",
-        type=_controllers,
-        default=None,
-        help="comma list in order (default P,PI,PD,PID,FSF)",
-    )
-    run.add_argument("--scenarios", default=None, help="ladder ids to run, e.g. I,II (default all)")
-    run.add_argument(
-        "--max-iterations",
-        type=_positive,
-        default=None,
-        help="per scenario round (default: the scenario file's)",
-    )
-    run.add_argument(
-        "--min-iterations",
-        type=int,
-        default=None,
-        help="before the Terminator may stop (default: the scenario file's)",
-    )
-    run.add_argument(
-        "--max-reconsiderations",
-        type=int,
-        default=10,
-        help="Juror rounds before switching controller (default 10)",
-    )
-    run.add_argument("--samples", type=_positive, default=100, help="Monte Carlo samples (100)")
     run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--profile", choices=("paper", "standard"), default="paper")
-    run.add_argument(
-        "--scenario-source",
-        choices=("ladder", "agent"),
-        default="ladder",
-        help="ladder: the shipped scenarios (the paper's setup); agent: the Scenarist's",
-    )
-    run.add_argument("--target-mse", type=float, help="override the scenarios' MSE target")
-    run.add_argument("--target-ts", type=float, help="override the settling-time target [s]")
-    run.add_argument("--target-os", type=float, help="override the overshoot target [%%]")
     run.add_argument(
         "--out", help="MCAP log path (default runs/<plant>-<model>-seed<N>-<time>.mcap)"
     )
@@ -296,16 +309,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sw.add_argument("--plant", required=True, choices=list_plants(), metavar="PLANT")
+    _add_design_options(sw)
     sw.add_argument("--models", required=True, help="comma list of model names (or builtin)")
-    sw.add_argument("--seeds", type=_positive, default=10)
-    sw.add_argument("--controllers", type=_controllers, default=None)
-    sw.add_argument("--scenarios", default=None)
-    sw.add_argument("--models-file")
-    sw.add_argument("--max-iterations", type=_positive, default=None)
-    sw.add_argument("--min-iterations", type=int, default=None)
-    sw.add_argument("--max-reconsiderations", type=int, default=10)
-    sw.add_argument("--samples", type=_positive, default=100)
+    sw.add_argument("--seeds", type=_positive, default=10, help="seeds 0..N-1 per model (10)")
     sw.add_argument(
         "--concurrency-per-model",
         type=_positive,

@@ -1,54 +1,29 @@
-"""One MCAP file per run: JSON messages with JSON schemas, written unchunked and flushed
-after every message so that a killed run loses at most the message in flight; a reader
-that also recovers files that were never finished."""
+"""One MCAP file per run: the typed records of :mod:`orchestrator._records` as JSON messages,
+each channel with its record's JSON Schema, written unchunked and flushed after every message
+so that a killed run loses at most the message in flight; a reader that also recovers files
+that were never finished."""
 
 from __future__ import annotations
 
 import json
-import math
 import struct
 import threading
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TypeVar
 
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from orchestrator._records import BY_TOPIC, RECORD_TYPES, Record
+
+R = TypeVar("R", bound=Record)
+
 PROFILE = "acjax"
-TOPICS = {
-    "/run/config": "Run configuration (models, plant, scenarios); never holds secrets",
-    "/agent/call": "One agent call: messages, raw text, parsed JSON, repairs, usage",
-    "/eval/proposal": "One evaluated proposal with its Monte Carlo metric summary",
-    "/eval/trajectory": "Downsampled mean trajectories of a scenario's best proposal",
-    "/workflow/event": "Scenario start, termination, juror decision, controller switch",
-    "/run/summary": "Final summary of the run",
-}
-_OPEN_SCHEMA = {"type": "object"}
-_SECRET_MARKERS = ("api_key", "authorization", "bearer ")
-
-
-def _clean(value: Any) -> Any:
-    """JSON-safe: non-finite floats become None; tuples become lists."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if hasattr(value, "item") and callable(value.item):  # numpy scalars
-        return _clean(value.item())
-    return value
-
-
-def _item(value: Any) -> Any:
-    if hasattr(value, "item") and callable(value.item):  # numpy scalars
-        return value.item()
-    raise TypeError(f"cannot log a {type(value).__name__}")
+TOPICS = {r.topic: r.description for r in RECORD_TYPES}
 
 
 def check_no_secrets(text: str, secrets: list[str]) -> None:
@@ -71,23 +46,21 @@ class RunLog:
         self._lock = threading.Lock()
         self._secrets = [s for s in (secrets or []) if s]
         self._closed = False
-        for topic, description in TOPICS.items():
-            schema = dict(_OPEN_SCHEMA, description=description)
+        for record_type in RECORD_TYPES:
+            schema = record_type.model_json_schema() | {"description": record_type.description}
             sid = self._writer.register_schema(
-                name=topic.strip("/").replace("/", "."),
+                name=record_type.topic.strip("/").replace("/", "."),
                 encoding="jsonschema",
                 data=json.dumps(schema).encode(),
             )
-            self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding="json", schema_id=sid
+            self._channels[record_type.topic] = self._writer.register_channel(
+                topic=record_type.topic, message_encoding="json", schema_id=sid
             )
         self._file.flush()
 
-    def write(self, topic: str, payload: dict) -> None:
-        try:  # fast path: json's C encoder; numpy scalars through `default`
-            data = json.dumps(payload, ensure_ascii=False, allow_nan=False, default=_item)
-        except ValueError:  # a non-finite float somewhere: clean the whole payload
-            data = json.dumps(_clean(payload), ensure_ascii=False, allow_nan=False)
+    def write(self, record: Record) -> None:
+        """Append ``record`` to its topic (non-finite numbers are written as null)."""
+        data = record.model_dump_json()
         check_no_secrets(data, self._secrets)
         with self._lock:
             if self._closed:
@@ -95,7 +68,7 @@ class RunLog:
             now = time.time_ns()
             self._seq += 1
             self._writer.add_message(
-                channel_id=self._channels[topic],
+                channel_id=self._channels[record.topic],
                 log_time=now,
                 publish_time=now,
                 sequence=self._seq,
@@ -118,6 +91,11 @@ class LoggedMessage:
     log_time: int
     sequence: int
     data: dict
+
+    @property
+    def record(self) -> Record:
+        """The message as its topic's record (:mod:`orchestrator._records`)."""
+        return BY_TOPIC[self.topic].model_validate(self.data)
 
 
 def read_log(path: str | Path) -> tuple[list[LoggedMessage], bool]:
@@ -155,5 +133,6 @@ def read_log(path: str | Path) -> tuple[list[LoggedMessage], bool]:
     return messages, complete
 
 
-def iter_topic(messages: list[LoggedMessage], topic: str) -> Iterator[dict]:
-    return (m.data for m in messages if m.topic == topic)
+def records(messages: list[LoggedMessage], record_type: type[R]) -> list[R]:
+    """The messages of ``record_type``'s topic, parsed."""
+    return [record_type.model_validate(m.data) for m in messages if m.topic == record_type.topic]

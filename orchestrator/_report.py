@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator._mcaplog import read_log
+from acjax import Spec
+from orchestrator._mcaplog import read_log, records
+from orchestrator._records import AgentCall, Proposal, RunConfigRecord, RunSummary
 
 DEFAULT_WEIGHTS = (1.0, 0.01, 0.1)  #: MSE, overshoot (%), settling time (s)
 
@@ -22,23 +24,24 @@ class RunData:
     model: str
     seed: int
     path: Path
-    config: dict
-    proposals: list[dict]
-    calls: list[dict]
-    summary: dict | None
+    config: RunConfigRecord | None
+    proposals: list[Proposal]
+    calls: list[AgentCall]
+    summary: RunSummary | None
 
 
 def load_run(path: Path, model: str | None = None, seed: int | None = None) -> RunData:
     messages, _ = read_log(path)
-    config = next((m.data for m in messages if m.topic == "/run/config"), {})
-    summaries = [m.data for m in messages if m.topic == "/run/summary"]
+    configs = records(messages, RunConfigRecord)
+    config = configs[0] if configs else None
+    summaries = records(messages, RunSummary)
     return RunData(
-        model=model or config.get("model", "?"),
-        seed=seed if seed is not None else config.get("seed", 0),
+        model=model or (config.model if config else "?"),
+        seed=seed if seed is not None else (config.seed if config else 0),
         path=path,
         config=config,
-        proposals=[m.data for m in messages if m.topic == "/eval/proposal"],
-        calls=[m.data for m in messages if m.topic == "/agent/call"],
+        proposals=records(messages, Proposal),
+        calls=records(messages, AgentCall),
         summary=summaries[-1] if summaries else None,
     )
 
@@ -58,39 +61,26 @@ def load_runs(source: str | Path) -> list[RunData]:
     return sorted(runs, key=lambda r: (r.model, r.seed))
 
 
-def weighted(p: dict, weights) -> float:
-    m = p["metrics"]
-    values = (m["mse"], m["overshoot"], m["settling_time"])
+def weighted(metrics: dict, weights) -> float:
+    values = (metrics["mse"], metrics["overshoot"], metrics["settling_time"])
     if any(v is None or not math.isfinite(v) for v in values):
         return math.inf
     return float(sum(w * v for w, v in zip(weights, values, strict=True)))
 
 
-def best_proposal(run: RunData, weights) -> dict | None:
-    stable = [p for p in run.proposals if p["stable_fraction"] >= 1.0] or run.proposals
-    return min(stable, key=lambda p: weighted(p, weights)) if stable else None
+def best_proposal(run: RunData, weights) -> Proposal | None:
+    stable = [p for p in run.proposals if p.stable_fraction >= 1.0] or run.proposals
+    return min(stable, key=lambda p: weighted(p.metrics, weights)) if stable else None
 
 
-def _targets_for(plant: str, scenario: str):
+def _spec_for(plant: str, scenario: str) -> Spec | None:
+    """The shipped scenario's spec (None: no targets, nothing to reach)."""
     from acjax import load_ladder
 
     for s in load_ladder(plant):
-        if s.id == scenario:
-            return s.targets
+        if s.id == scenario and s.targets is not None:
+            return s.spec()
     return None
-
-
-def _meets(p: dict, targets) -> bool:
-    m = p["metrics"]
-    vals = (m["mse"], m["settling_time"], m["overshoot"])
-    if targets is None or any(v is None for v in vals):
-        return False
-    return (
-        p["stable_fraction"] >= 1.0
-        and m["mse"] <= targets.mse
-        and m["settling_time"] <= targets.settling_time
-        and m["overshoot"] <= targets.overshoot
-    )
 
 
 def _fmt(v, d=4) -> str:
@@ -108,7 +98,7 @@ def write_report(
     source = Path(source)
     out = Path(out) if out else (source.parent if source.is_file() else source) / "report"
     out.mkdir(parents=True, exist_ok=True)
-    plant = runs[0].config.get("plant")
+    plant = runs[0].config.plant if runs[0].config else None
     by_model: dict[str, list[RunData]] = defaultdict(list)
     for r in runs:
         by_model[r.model].append(r)
@@ -119,37 +109,38 @@ def write_report(
         candidates = [(best_proposal(r, weights), r) for r in model_runs]
         candidates = [(p, r) for p, r in candidates if p is not None]
         if candidates:
-            p, r = min(candidates, key=lambda pr: weighted(pr[0], weights))
-            param_names = param_names or list(p["params"])
-            m = p["metrics"]
+            p, r = min(candidates, key=lambda pr: weighted(pr[0].metrics, weights))
+            param_names = param_names or list(p.params)
+            m = p.metrics
             table_rows.append(
                 {
                     "method": model,
-                    **p["params"],
+                    **p.params,
                     "MSE": m["mse"],
                     "Mp": m["overshoot"],
                     "Ts": m["settling_time"],
                     "Effort": m["control_effort"],
                     "seed": r.seed,
-                    "iteration": p["iteration"],
-                    "weighted": weighted(p, weights),
+                    "iteration": p.iteration,
+                    "weighted": weighted(p.metrics, weights),
                 }
             )
         iters_to_target = []
         for r in model_runs:
             for i, p in enumerate(r.proposals, 1):
-                if _meets(p, _targets_for(plant, p["scenario"])):
+                spec = _spec_for(plant, p.scenario)
+                if spec is not None and spec.met(p.metrics):
                     iters_to_target.append(i)
                     break
         llm_calls = [c for r in model_runs for c in r.calls]
-        latencies = [c["latency_s"] for c in llm_calls if c.get("latency_s")]
+        latencies = [c.latency_s for c in llm_calls if c.latency_s]
         summaries = [r.summary for r in model_runs if r.summary]
         stats_rows.append(
             {
                 "model": model,
                 "runs": len(model_runs),
                 "finished": len(summaries),
-                "success_rate": float(np.mean([s["success"] for s in summaries]))
+                "success_rate": float(np.mean([s.success for s in summaries]))
                 if summaries
                 else 0.0,
                 "reached_target": len(iters_to_target),
@@ -158,13 +149,13 @@ def write_report(
                 else None,
                 "iterations_mean": float(np.mean([len(r.proposals) for r in model_runs])),
                 "tokens_mean": float(
-                    np.mean([s["prompt_tokens"] + s["completion_tokens"] for s in summaries])
+                    np.mean([s.prompt_tokens + s.completion_tokens for s in summaries])
                 )
                 if summaries
                 else 0.0,
-                "cost_usd_total": float(sum(s["cost_usd"] for s in summaries)),
+                "cost_usd_total": float(sum(s.cost_usd for s in summaries)),
                 "latency_s_mean": float(np.mean(latencies)) if latencies else 0.0,
-                "repairs_total": int(sum(s["repairs"] for s in summaries)),
+                "repairs_total": int(sum(s.repairs for s in summaries)),
             }
         )
     lqr_row = _lqr_row(plant, runs[0], weights)
@@ -233,12 +224,10 @@ def _lqr_row(plant: str, run: RunData, weights) -> dict | None:
     if "FSF" not in p.controllers() or not run.proposals:
         return None
     gains = lqr(p).gains
-    scenario_id = run.proposals[0]["scenario"]
+    scenario_id = run.proposals[0].scenario
     scenario = next(s for s in acjax.load_ladder(plant) if s.id == scenario_id)
-    samples = run.config.get("samples", 100)
-    m = acjax.evaluate(
-        p, "FSF", gains, scenario, samples=samples, seed=run.config.get("seed", 0)
-    ).means()
+    samples = run.config.samples if run.config else 100
+    m = acjax.evaluate(p, "FSF", gains, scenario, samples=samples, seed=run.seed).means()
     row = {
         "method": "LQR",
         **gains,
@@ -247,16 +236,7 @@ def _lqr_row(plant: str, run: RunData, weights) -> dict | None:
         "Ts": m["settling_time"],
         "Effort": m["control_effort"],
     }
-    row["weighted"] = weighted(
-        {
-            "metrics": {
-                "mse": m["mse"],
-                "overshoot": m["overshoot"],
-                "settling_time": m["settling_time"],
-            }
-        },
-        weights,
-    )
+    row["weighted"] = weighted(m, weights)
     return row
 
 
@@ -281,7 +261,7 @@ def _figures(by_model: dict[str, list[RunData]], param_names: list[str], out: Pa
     )
     for ax, name in zip(axes[0], param_names, strict=False):
         for model, runs in by_model.items():
-            data = series(runs, lambda p, n=name: p["params"].get(n))
+            data = series(runs, lambda p, n=name: p.params.get(n))
             if data.size == 0:
                 continue
             x = np.arange(1, data.shape[1] + 1)
@@ -301,7 +281,7 @@ def _figures(by_model: dict[str, list[RunData]], param_names: list[str], out: Pa
         axes, [("mse", "MSE"), ("settling_time", "Ts (s)"), ("overshoot", "Mp (%)")], strict=True
     ):
         for model, runs in by_model.items():
-            data = series(runs, lambda p, k=key: p["metrics"].get(k))
+            data = series(runs, lambda p, k=key: p.metrics.get(k))
             if data.size:
                 ax.plot(np.arange(1, data.shape[1] + 1), np.nanmean(data, 0), label=model)
         ax.set_title(title)

@@ -9,7 +9,7 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from acjax import AcjaxError
@@ -22,6 +22,7 @@ from orchestrator._errors import (
     PaymentRequiredError,
 )
 from orchestrator._prompts import PromptContext
+from orchestrator._records import AgentCall, CallAttempt
 from orchestrator._schemas import AnswerError, extract_json
 from orchestrator.agents._base import Agent, Answer
 
@@ -49,28 +50,6 @@ class AgentRequest:
     @property
     def role(self) -> str:
         return self.agent.role
-
-
-@dataclass
-class CallRecord:
-    """Everything about one agent call, as logged to MCAP."""
-
-    role: str
-    iteration: int
-    messages: list[dict]
-    attempts: list[dict] = field(default_factory=list)  # raw text, reasoning, error per try
-    parsed: Any = None
-    repairs: list[str] = field(default_factory=list)
-    fallback: str | None = None
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    latency_s: float = 0.0
-    retries: int = 0
-    cost_usd: float = 0.0
-    faults: list[str] = field(default_factory=list)
-
-    def to_dict(self) -> dict:
-        return self.__dict__.copy()
 
 
 class AgentBackend(abc.ABC):
@@ -123,7 +102,7 @@ class AgentRunner:
     (re-asked, or replaced by the fallback), and so does a fallback after failed requests.
     """
 
-    def __init__(self, backend: AgentBackend, on_record: Callable[[CallRecord], None]) -> None:
+    def __init__(self, backend: AgentBackend, on_record: Callable[[AgentCall], None]) -> None:
         self.backend = backend
         self.on_record = on_record
         self.calls = 0
@@ -135,9 +114,11 @@ class AgentRunner:
         self.cost_usd = 0.0
         self._consecutive_failures = 0
 
-    async def ask(self, agent: Agent[Answer], ctx: PromptContext) -> tuple[Answer, CallRecord]:
+    async def ask(self, agent: Agent[Answer], ctx: PromptContext) -> tuple[Answer, AgentCall]:
         request = AgentRequest(agent, agent.messages(ctx), agent.schema(ctx), ctx)
-        record = CallRecord(agent.role, ctx.iteration, list(request.messages))
+        record = AgentCall(
+            role=agent.role, iteration=ctx.iteration, messages=list(request.messages)
+        )
         messages = list(request.messages)
         last_error = ""
         last_data: Any = None
@@ -187,14 +168,14 @@ class AgentRunner:
             self.on_record(record)
             return answer, record
         answer = agent.fallback(ctx, last_error, last_data)
-        if record.attempts and "raw_text" not in record.attempts[-1]:
+        if record.attempts and record.attempts[-1].raw_text is None:
             self.repairs += 1  # the last try failed as a request: the fallback is the repair
         record.fallback = f"fallback after: {last_error}"
         record.parsed = _as_data(answer)
         self.on_record(record)
         return answer, record
 
-    def _account(self, record: CallRecord, result: ChatResult) -> None:
+    def _account(self, record: AgentCall, result: ChatResult) -> None:
         record.prompt_tokens += result.usage.prompt_tokens
         record.completion_tokens += result.usage.completion_tokens
         record.latency_s += result.latency_s
@@ -214,21 +195,22 @@ def request_sha(messages: list[dict]) -> str:
 
 def attempt_entry(
     messages: list[dict], result: ChatResult | None = None, error: str | None = None
-) -> dict:
+) -> CallAttempt:
     """One try of an agent call as logged (enough to replay it)."""
-    entry: dict[str, Any] = {"request_sha": request_sha(messages), "error": error}
-    if result is not None:
-        entry |= {
-            "raw_text": result.raw_text,
-            "reasoning": result.reasoning,
-            "prompt_tokens": result.usage.prompt_tokens,
-            "completion_tokens": result.usage.completion_tokens,
-            "cost_usd": result.cost_usd,
-            "retries": result.retries,
-            "faults": result.faults,
-            "latency_s": result.latency_s,
-        }
-    return entry
+    if result is None:
+        return CallAttempt(request_sha=request_sha(messages), error=error)
+    return CallAttempt(
+        request_sha=request_sha(messages),
+        error=error,
+        raw_text=result.raw_text,
+        reasoning=result.reasoning,
+        prompt_tokens=result.usage.prompt_tokens,
+        completion_tokens=result.usage.completion_tokens,
+        cost_usd=result.cost_usd,
+        retries=result.retries,
+        faults=list(result.faults),
+        latency_s=result.latency_s,
+    )
 
 
 class ReplayError(AcjaxError):
@@ -242,7 +224,7 @@ class ReplayBackend(AgentBackend):
 
     def __init__(
         self,
-        calls: list[dict],
+        calls: list[AgentCall],
         *,
         source: str,
         name: str,
@@ -254,30 +236,29 @@ class ReplayBackend(AgentBackend):
         self.source = source
         self.fallback = fallback
         self.replayed = 0
-        self._queues: dict[str, list[dict]] = {}
+        self._queues: dict[str, list[CallAttempt]] = {}
         for call in calls:
-            self._queues.setdefault(call["role"], []).extend(call["attempts"])
+            self._queues.setdefault(call.role, []).extend(call.attempts)
         self._live = False
 
     async def complete(self, request: AgentRequest) -> ChatResult:
         queue = self._queues.get(request.role, [])
         sha = request_sha(request.messages)
-        if not self._live and queue and queue[0]["request_sha"] == sha:
+        if not self._live and queue and queue[0].request_sha == sha:
             entry = queue.pop(0)
             self.replayed += 1
-            if entry.get("raw_text") is None:
-                raise APIConnectionError(entry["error"] or "recorded failure", model=self.name)
-            text, thoughts = strip_think(entry["raw_text"])
-            usage = Usage(entry.get("prompt_tokens", 0), entry.get("completion_tokens", 0))
+            if entry.raw_text is None:
+                raise APIConnectionError(entry.error or "recorded failure", model=self.name)
+            text, thoughts = strip_think(entry.raw_text)
             return ChatResult(
                 text,
-                entry.get("reasoning") or thoughts,
-                entry["raw_text"],
-                usage,
-                entry.get("latency_s", 0.0),
-                entry.get("retries", 0),
-                entry.get("cost_usd", 0.0),
-                list(entry.get("faults", [])),
+                entry.reasoning or thoughts,
+                entry.raw_text,
+                Usage(entry.prompt_tokens, entry.completion_tokens),
+                entry.latency_s,
+                entry.retries,
+                entry.cost_usd,
+                list(entry.faults),
             )
         if self.fallback is not None:
             self._live = True

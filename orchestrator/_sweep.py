@@ -4,6 +4,7 @@ MCAP per run, a manifest, resume after a crash, replay without network, live pro
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import os
 import sys
@@ -43,34 +44,19 @@ class ModelProgress:
 
 @dataclass
 class SweepConfig:
-    plant: str
+    """A study: ``run`` (every option of a design run) for each model and seed; each run's
+    model, seed and log path are set by the sweep."""
+
+    run: RunConfig
     models: list[str]
     seeds: int = 10
-    controllers: list[str] | None = None
-    scenarios: list[str] | None = None
-    models_file: str | None = None
-    max_iterations: int | None = None
-    min_iterations: int | None = None
-    max_reconsiderations: int = 10
-    samples: int = 100
     out: str = "sweeps/run"
     concurrency_per_model: int = DEFAULT_CONCURRENCY_PER_MODEL
     replay: str | None = None
 
     def run_config(self, model: str, seed: int) -> RunConfig:
-        return RunConfig(
-            plant=self.plant,
-            model=model,
-            models_file=self.models_file,
-            controllers=self.controllers,
-            scenarios=self.scenarios,
-            max_iterations=self.max_iterations,
-            min_iterations=self.min_iterations,
-            max_reconsiderations=self.max_reconsiderations,
-            samples=self.samples,
-            seed=seed,
-            out=str(run_path(self.out, model, seed)),
-        )
+        out = str(run_path(self.out, model, seed))
+        return dataclasses.replace(self.run, model=model, seed=seed, out=out)
 
 
 def run_path(out: str | Path, model: str, seed: int) -> Path:
@@ -87,14 +73,9 @@ class Manifest:
     @classmethod
     def load_or_create(cls, out: Path, config: SweepConfig) -> Manifest:
         path = out / MANIFEST
-        study = {
-            "plant": config.plant,
-            "models": config.models,
-            "seeds": config.seeds,
-            "controllers": config.controllers,
-            "scenarios": config.scenarios,
-            "max_iterations": config.max_iterations,
-            "samples": config.samples,
+        run = config.run.public()
+        study = {"models": config.models, "seeds": config.seeds} | {
+            k: v for k, v in run.items() if k not in ("model", "seed", "out")
         }
         if path.exists():
             data = json.loads(path.read_text())
@@ -127,7 +108,7 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
     """Run (or resume, or replay) every (model, seed); returns the manifest data."""
     from orchestrator._models import load_models
 
-    known = {"builtin", *load_models(config.models_file)}  # a bad models file fails here
+    known = {"builtin", *load_models(config.run.models_file)}  # a bad models file fails here
     unknown = [m for m in config.models if m not in known]
     if unknown:
         raise ValueError(f"unknown model {unknown[0]!r}; valid: {', '.join(sorted(known))}")

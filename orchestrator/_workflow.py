@@ -12,7 +12,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -20,10 +19,18 @@ import acjax
 from acjax import Scenario, Spec, Targets, evaluate, load_ladder
 from orchestrator._analysis import Attempt, best_k, score
 from orchestrator._client import LLMClient
-from orchestrator._mcaplog import RunLog, read_log
+from orchestrator._mcaplog import RunLog, read_log, records
 from orchestrator._models import get_model
 from orchestrator._offload import simulate_off_loop
 from orchestrator._prompts import PromptContext
+from orchestrator._records import (
+    AgentCall,
+    Proposal,
+    RunConfigRecord,
+    RunSummary,
+    Trajectory,
+    WorkflowEvent,
+)
 from orchestrator._runner import (
     BUILTIN_NAME,
     AgentBackend,
@@ -138,7 +145,7 @@ class DesignRun:
             self.plant.default_ranges(c)  # raises KeyError listing the valid ones
         self.results: list[ScenarioResult] = []
         self.evaluations = 0
-        self._stage_ctx: dict[str, Any] = {}
+        self._stage: tuple[str | None, str | None] = (None, None)  #: (scenario, controller)
         self.selector, self.scenarist = Selector(), Scenarist()
         self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
 
@@ -155,11 +162,12 @@ class DesignRun:
             ladder = [by_id[s] for s in self.config.scenarios]
         return ladder
 
-    def _log_call(self, record) -> None:
-        self.log.write("/agent/call", record.to_dict() | self._stage_ctx)
+    def _log_call(self, record: AgentCall) -> None:
+        record.scenario, record.controller = self._stage
+        self.log.write(record)
 
     def event(self, kind: str, **data) -> None:
-        self.log.write("/workflow/event", {"event": kind, **data})
+        self.log.write(WorkflowEvent(event=kind, **data))
 
     def _limits(self, scenario: Scenario) -> tuple[int, int, Spec]:
         """The scenario's iteration limits and spec (after the run's overrides)."""
@@ -288,21 +296,20 @@ class DesignRun:
             line = metric_line(attempt, ctx.max_iterations, ctx.controller)
             self.progress(f"[{scenario.id} {ctx.controller}] {line}")
             self.log.write(
-                "/eval/proposal",
-                {
-                    "scenario": scenario.id,
-                    "controller": ctx.controller,
-                    "iteration": iteration,
-                    "round": ctx.reconsiderations,
-                    "params": attempt.params,
-                    "metrics": attempt.metrics,
-                    "stable_fraction": attempt.stable_fraction,
-                    "score": attempt.score,
-                    "strategy": attempt.strategy,
-                    "ranges": {k: list(v) for k, v in ranges.items()},
-                    "line": line,
-                    "samples": self.config.samples,
-                },
+                Proposal(
+                    scenario=scenario.id,
+                    controller=ctx.controller,
+                    iteration=iteration,
+                    round=ctx.reconsiderations,
+                    params=attempt.params,
+                    metrics=attempt.metrics,
+                    stable_fraction=attempt.stable_fraction,
+                    score=attempt.score,
+                    strategy=attempt.strategy,
+                    ranges={k: list(v) for k, v in ranges.items()},
+                    line=line,
+                    samples=self.config.samples,
+                )
             )
 
             decision, _ = await self.runner.ask(self.terminator, ctx)
@@ -362,8 +369,9 @@ class DesignRun:
             )
             trajectory = self._trajectory_summary(result, 0)
         self.log.write(
-            "/eval/trajectory",
-            {"scenario": scenario.id, "controller": controller, "params": best.params} | trajectory,
+            Trajectory(
+                scenario=scenario.id, controller=controller, params=best.params, **trajectory
+            )
         )
 
     # ---- the state machine -------------------------------------------------------------
@@ -383,7 +391,7 @@ class DesignRun:
                     stage = Stage.DONE
                     continue
                 max_it, _, spec = self._limits(self.ladder[0])
-                self._stage_ctx = {"scenario": None, "controller": None}
+                self._stage = (None, None)
                 controller = await self.select_controller(remaining, spec, max_it)
                 remaining.remove(controller)
                 self.event("controller_selected", controller=controller, remaining=remaining)
@@ -400,7 +408,7 @@ class DesignRun:
                     continue
                 rung = self.ladder[level]
                 ranges = self.plant.default_ranges(controller)
-                self._stage_ctx = {"scenario": rung.id, "controller": controller}
+                self._stage = (rung.id, controller)
                 scenario = await self.design_scenario(level + 1, rung, controller, ranges)
                 max_it, min_it, spec = self._limits(scenario)
                 ctx = PromptContext(
@@ -472,7 +480,7 @@ class DesignRun:
                 ctx.reconsiderations += 1
                 stage = Stage.OPTIMIZE
         summary = self.summary(success_all, time.monotonic() - started)
-        self.log.write("/run/summary", summary)
+        self.log.write(RunSummary.model_validate(summary))
         return summary
 
     def _record(self, scenario, controller, best, iterations, success) -> None:
@@ -506,10 +514,10 @@ def default_out(config: RunConfig) -> str:
     return str(Path("runs") / f"{config.plant}-{config.model}-seed{config.seed}-{stamp}.mcap")
 
 
-def recorded_calls(path: str | Path) -> list[dict]:
-    """The /agent/call records of a (possibly unfinished) run log."""
+def recorded_calls(path: str | Path) -> list[AgentCall]:
+    """The agent calls of a (possibly unfinished) run log."""
     messages, _ = read_log(path)
-    return [m.data for m in messages if m.topic == "/agent/call"]
+    return records(messages, AgentCall)
 
 
 def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, list[str]]:
@@ -566,7 +574,7 @@ async def run_design(
         }
         if isinstance(live, LLMBackend):
             public["endpoint"] = live.client.spec.public()
-        log.write("/run/config", public)
+        log.write(RunConfigRecord.model_validate(public))
         run = DesignRun(config, backend, log, progress=progress)
         summary = await run.run()
         if isinstance(backend, ReplayBackend):

@@ -11,7 +11,7 @@ import sys
 import textwrap
 import time
 
-from orchestrator import read_log
+from orchestrator import RunConfig, read_log
 from orchestrator._sweep import SweepConfig, run_sweep
 from tests._fake_server import FakeOpenAI
 
@@ -42,10 +42,8 @@ def _models_file(tmp_path, good_url: str, bad_url: str) -> str:
 
 
 def _sweep(tmp_path, out, models, models_file, replay=None):
-    config = SweepConfig(
+    run = RunConfig(
         plant="dc_motor",
-        models=models,
-        seeds=2,
         controllers=["P"],
         scenarios=["I"],
         models_file=models_file,
@@ -53,9 +51,8 @@ def _sweep(tmp_path, out, models, models_file, replay=None):
         min_iterations=1,
         max_reconsiderations=0,
         samples=6,
-        out=str(out),
-        replay=replay,
     )
+    config = SweepConfig(run=run, models=models, seeds=2, out=str(out), replay=replay)
     return asyncio.run(run_sweep(config, show_progress=False))
 
 
@@ -88,7 +85,9 @@ def test_manifest_save_reflects_every_change(tmp_path):
     loaded from disk), and no temporary file is left beside it."""
     from orchestrator._sweep import Manifest
 
-    config = SweepConfig(plant="dc_motor", models=["a", "b"], seeds=2, out=str(tmp_path))
+    config = SweepConfig(
+        run=RunConfig(plant="dc_motor"), models=["a", "b"], seeds=2, out=str(tmp_path)
+    )
     manifest = Manifest.load_or_create(tmp_path, config)
     manifest.set("a", 0, status="running", mcap="a0.mcap")
     manifest.set("b", 1, status="running", mcap="b1.mcap")
@@ -256,3 +255,21 @@ def test_sweep_resumes_after_kill_9(tmp_path):
     )
     other = json.loads((fresh / "manifest.json").read_text())["runs"]["builtin/seed0"]["summary"]
     assert other["scenarios"] == resumed["scenarios"]
+
+
+def test_every_run_of_a_sweep_takes_every_run_option(tmp_path):
+    run = RunConfig(
+        plant="ball_beam",
+        controllers=["FSF"],
+        profile="standard",
+        scenario_source="agent",
+        targets={"overshoot": 3.0},
+        samples=7,
+    )
+    config = SweepConfig(run=run, models=["a", "b"], seeds=2, out=str(tmp_path))
+    one = config.run_config("b", 1)
+    assert (one.model, one.seed, one.out) == ("b", 1, str(tmp_path / "b" / "seed1.mcap"))
+    assert (one.profile, one.scenario_source, one.targets, one.samples) == (
+        "standard", "agent", {"overshoot": 3.0}, 7
+    )  # fmt: skip
+    assert run.model == "builtin" and run.out is None  # the study's own config is untouched
