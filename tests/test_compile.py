@@ -138,6 +138,7 @@ def _loop_body_kernels(hlo: str, trip_count: int) -> list[int]:
 _VIEWS = {"parameter", "get-tuple-element", "tuple", "bitcast", "constant"}
 
 
+@pytest.mark.perf
 @pytest.mark.skipif(jax.default_backend() != "cpu", reason="XLA's CPU runtime")
 @pytest.mark.parametrize(
     "plant_name, kind, samples, record",

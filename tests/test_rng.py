@@ -79,6 +79,7 @@ def test_legacy_and_foreign_keys() -> None:
     assert fused_threefry_key(rbg) is rbg
 
 
+@pytest.mark.perf
 def test_fused_bits_lower_without_a_loop() -> None:
     """The point of the module: jax's CPU lowering is a rolled ``while`` loop, ours is not."""
     key = jax.random.key(0)
@@ -150,6 +151,7 @@ def test_standard_normal_is_jax_normal_to_float32_rounding() -> None:
     assert abs(np.mean(np.abs(z) > 3.0) - 0.0027) < 0.0008
 
 
+@pytest.mark.perf
 def test_standard_normal_compiles_without_log1p_or_a_division() -> None:
     """The point of erfinv_float32: XLA computes jax's erf_inv through log1p, whose division
     halves the kernel's vector width on CPU; ours has no log1p and no division."""
