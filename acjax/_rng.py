@@ -6,14 +6,13 @@ On CPU jax lowers the threefry hash as a rolled loop of five passes over the who
 million numbers at once, and the rolled loop made the bits cost more than the double
 pendulum's simulation. :func:`fused_threefry_key` re-wraps a threefry key in an
 implementation whose ``random_bits`` computes the same hash unrolled, which XLA fuses and
-vectorises: same seed, same numbers; 4x faster bits and 2x faster Gaussian draws
-(``python bench/bench_rng.py``).
+vectorises: same seed, same numbers (``bench/bench_rng.py`` times both).
 
 :func:`standard_normal` turns jax's uniforms into Gaussians by the same inverse error function
 jax uses (Giles 2010, single precision), written without ``log1p``: XLA's ``erf_inv`` expands
 ``log1p`` with a division, and that division makes LLVM vectorise the whole kernel at half
 width (8 float32 lanes instead of 16 on AVX-512). Its numbers are jax's ``normal`` to within a
-few float32 roundings, not bit for bit; about 2x faster again.
+few float32 roundings, not bit for bit.
 """
 
 from __future__ import annotations

@@ -85,9 +85,8 @@ _SCENARIO_TREE = jax.tree_util.tree_structure(
 
 def pack_levels(scen: ScenarioArrays, dtype, *extra: float) -> np.ndarray:
     """The scenario's levels, then ``extra``, as one host array of ``dtype``: a jit split over
-    several devices moves each NumPy argument through Python (about 40 us each, 0.3-0.5 ms
-    for the simulator's arguments one by one); one array costs one such move. (A function,
-    not a method: an equinox method lookup builds a bound-method module, ~0.1 ms.)"""
+    several devices moves each NumPy argument through Python, so one array moves once. (A
+    function, not a method: an equinox method lookup builds a bound-method module.)"""
     return np.array([*jax.tree_util.tree_leaves(scen), *extra], dtype)
 
 
@@ -188,7 +187,7 @@ def simulate_batch(
     finite) freezes at its first failing state, and its metrics cover the samples before
     failure; recorded outputs hold their last valid values from there on.
 
-    Layout, for XLA's CPU backend (each choice measured, bench/): time is the outer
+    Layout, for XLA's CPU backend (see bench/README.md): time is the outer
     ``lax.scan`` and one step is the per-trajectory code ``vmap``-ed over samples and
     candidates, so every row of the carry is one contiguous [P, N] array and the step fuses
     into loops vectorised across samples. The loop runs in chunks of ``metric_chunk`` steps
@@ -196,7 +195,7 @@ def simulate_batch(
 
     The loop body is kept to at most 8 kernels (:data:`SEQUENTIAL_MAX_KERNELS`): XLA's CPU
     runtime runs a body that small one kernel after another on the calling thread, and a
-    larger one through its concurrent scheduler, which costs about 1 us more per step
+    larger one through its concurrent scheduler, at a fixed cost per step
     (``tests/test_compile.py`` checks the count). Hence:
 
     - the carry is two stacks, each updated by one kernel: the state, and the rest (the
@@ -310,13 +309,11 @@ SHARD_MIN_TRAJECTORIES = 1000
 
 
 def sample_mesh(n_samples: int, n_candidates: int = 1) -> Mesh | None:
-    """The host devices (one per core, see acjax/__init__) to spread the sample axis over,
+    """The host devices (one per core, see acjax.configure) to spread the sample axis over,
     or None to stay on one device: for calls of at least :data:`SHARD_MIN_SAMPLES` samples
     or :data:`SHARD_MIN_TRAJECTORIES` trajectories, when the samples divide evenly. Each
-    device then runs its share of the time loop on its own thread. Measured on 2 cores
-    (double pendulum, cached draws, in one process): 100 samples 2.8 ms against 4.2 ms on
-    one device, 64 x 100 trajectories 1.6x faster; small calls run concurrently (a sweep's)
-    do better on one device each (orchestrator/_offload.py)."""
+    device then runs its share of the time loop on its own thread. Small calls stay on one
+    device: several of them run concurrently (a sweep's, orchestrator/_offload.py)."""
     devices = jax.devices()
     n = len(devices)
     if n < 2 or n_samples % n:
@@ -341,10 +338,9 @@ def shard_samples(arrays, n_samples: int, n_candidates: int = 1):
 
 
 #: XLA options for the simulator only (options this XLA does not know are all dropped). On
-#: CPU, XLA's older elemental emitters compile the time loop's small fused kernels to code
-#: 1.3-2x faster than the default fusion emitters (double pendulum, bench/). 512-bit
-#: vectors where the CPU has them (AVX-512; elsewhere a no-op): 2-15 % faster on the four
-#: plants, the same numbers to the last bit (measured in one process, 2026-12-15).
+#: CPU, XLA's older elemental emitters compile the time loop's small fused kernels to faster
+#: code than the default fusion emitters; 512-bit vectors where the CPU has them (AVX-512;
+#: elsewhere a no-op) give the same numbers to the last bit (bench/README.md).
 CPU_COMPILER_OPTIONS: dict[str, object] = {
     "xla_cpu_use_fusion_emitters": False,
     "xla_cpu_prefer_vector_width": 512,
@@ -378,7 +374,7 @@ _NUMBERS = itertools.count()
 
 
 def _nbytes(draws: tuple[Array, ...]) -> int:
-    """Bytes held by a set of draws, from their shapes (jax's ``nbytes`` is slower)."""
+    """Bytes held by a set of draws, from their shapes."""
     return sum(math.prod(a.shape) * a.dtype.itemsize for a in draws)
 
 
@@ -407,8 +403,7 @@ class BatchSimulator:
     Calling it is ``simulate(gains, draws(scen, key))``. The draws (initial states,
     parameters, noise) depend only on the key, the scenario's levels and the configuration,
     never on the gains, so they are cached: every proposal of a design run (one seed, one
-    scenario) after the first skips the random number generation, about a quarter of a
-    noisy double-pendulum call on CPU (bench/).
+    scenario) after the first skips the random number generation.
     """
 
     def __init__(self, plant: Plant, n_samples: int, n_steps: int, simulate: Callable) -> None:
@@ -417,7 +412,7 @@ class BatchSimulator:
         self._n_steps = n_steps
         self._simulate = simulate
         # the draw cache is shared by every simulator of a (plant, N, horizon); a small int
-        # stands for that triple in cache keys, since hashing the plant costs ~0.1 ms a time
+        # stands for that triple in cache keys, so the plant is hashed once, not per call
         # (setdefault and next are atomic: no lock needed; a number skipped is harmless)
         self._draws_of = _DRAW_CONFIGS.setdefault((plant, n_samples, n_steps), next(_NUMBERS))
         self._drawers: dict[str, Callable] = {}

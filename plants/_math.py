@@ -1,9 +1,8 @@
 """``sin`` and ``cos`` for plant vector fields, written in plain arithmetic so that XLA's CPU
 backend vectorises them across Monte Carlo samples.
 
-Why: XLA lowers ``jnp.sin``/``jnp.cos`` on CPU to one scalar libm call per element (about
-11 ns in float64 here, against about 1 ns for these), and the trig dominated the double
-pendulum's step. Method (fdlibm's): reduce ``x = q pi/2 + r`` with |r| <= pi/4 by a
+Why: XLA lowers ``jnp.sin``/``jnp.cos`` on CPU to one scalar libm call per element, which
+does not vectorise, and the trig dominated the double pendulum's step. Method (fdlibm's): reduce ``x = q pi/2 + r`` with |r| <= pi/4 by a
 three-part Cody-Waite split of pi/2, evaluate fdlibm's minimax kernels for sin and cos on
 ``r`` and pick by quadrant ``q mod 4``. Always computed in float64 (float32 inputs are
 widened and the result narrowed). Accuracy (``tests/test_plants.py``): within 2 ulp of
