@@ -13,6 +13,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from acjax._options import by_name
+
 METRIC_NAMES = (
     "mse",
     "rmse",
@@ -112,11 +114,7 @@ PROFILES: dict[str, MetricProfile] = {"paper": PaperProfile(), "standard": Stand
 
 def profile_named(profile: str | MetricProfile) -> MetricProfile:
     """A profile object from its name (an object is returned as it is)."""
-    if isinstance(profile, MetricProfile):
-        return profile
-    if profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; valid: {', '.join(PROFILES)}")
-    return PROFILES[profile]
+    return by_name(PROFILES, profile, MetricProfile, "profile")
 
 
 class MetricAccumulator(eqx.Module):

@@ -13,6 +13,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
+from acjax._options import by_name
 from plants import Plant
 
 #: A plant state as a tuple of its components (scalars for one trajectory).
@@ -142,8 +143,4 @@ def make_step(plant: Plant, solver: Solver | str) -> StepFn:
 
 def solver_named(solver: str | Solver) -> Solver:
     """A solver object from its name (an object is returned as it is)."""
-    if isinstance(solver, Solver):
-        return solver
-    if solver not in SOLVERS:
-        raise ValueError(f"unknown solver {solver!r}; valid: {', '.join(SOLVERS)}")
-    return SOLVERS[solver]
+    return by_name(SOLVERS, solver, Solver, "solver")

@@ -2,13 +2,15 @@
 backend vectorises them across Monte Carlo samples.
 
 Why: XLA lowers ``jnp.sin``/``jnp.cos`` on CPU to one scalar libm call per element, which
-does not vectorise, and the trig dominated the double pendulum's step. Method (fdlibm's): reduce ``x = q pi/2 + r`` with |r| <= pi/4 by a
-three-part Cody-Waite split of pi/2, evaluate fdlibm's minimax kernels for sin and cos on
-``r`` and pick by quadrant ``q mod 4``. Always computed in float64 (float32 inputs are
-widened and the result narrowed). Accuracy (``tests/test_plants.py``): within 2 ulp of
-NumPy's ``sin``/``cos`` for |x| <= 1e9, or 1e-31 |x| near their zeros (the simulator
-freezes states beyond 1e8); larger arguments lose accuracy gradually. NaN and inf give
-NaN. Derivatives: d sin = cos, d cos = -sin.
+does not vectorise, and the trig dominated the double pendulum's step.
+
+Method (fdlibm's): reduce ``x = q pi/2 + r`` with |r| <= pi/4 by a three-part Cody-Waite
+split of pi/2, evaluate fdlibm's minimax kernels for sin and cos on ``r`` and pick by
+quadrant ``q mod 4``. Always computed in float64 (float32 inputs are widened and the result
+narrowed). Accuracy (``tests/test_plants.py``): within 2 ulp of NumPy's ``sin``/``cos`` for
+|x| <= 1e9, or 1e-31 |x| near their zeros (the simulator freezes states beyond 1e8); larger
+arguments lose accuracy gradually. NaN and inf give NaN. Derivatives: d sin = cos, d cos =
+-sin.
 """
 
 from __future__ import annotations
