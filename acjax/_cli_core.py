@@ -6,7 +6,7 @@ import argparse
 import textwrap
 
 from acjax._errors import ConfigError
-from acjax._format import fmt, summary_table, table
+from acjax._format import summary_table, table
 from acjax._metrics import PROFILES
 from acjax._montecarlo import DEFAULT_SAMPLES, MAX_ABS_GAIN, evaluate
 from acjax._scenario import resolve_scenario
@@ -101,17 +101,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     print(summary_table(result.summary()))
     print(f"\nstable fraction: {result.stable_fraction():.3f}")
     if scenario.targets:
-        m = result.means()
-        t = scenario.targets
-        checks = [
-            ("MSE", m["mse"], t.mse),
-            ("Ts", m["settling_time"], t.settling_time),
-            ("OS", m["overshoot"], t.overshoot),
-        ]
-        print(
-            "targets: "
-            + ", ".join(f"{n} {fmt(v)} {'<=' if v <= lim else '>'} {lim:g}" for n, v, lim in checks)
-        )
+        spec = scenario.spec()
+        misses = spec.misses(result.means())
+        print(f"spec: {spec.describe()}")
+        print("spec met" if not misses else "missed: " + "; ".join(map(str, misses)))
     if args.plot:
         print(f"plot written to {args.plot}")
     return 0

@@ -117,4 +117,9 @@ def test_readable_table(capsys):
         == 0
     )
     out = capsys.readouterr().out
-    assert "settling time [s]" in out and "3.7600" in out and "targets:" in out
+    assert (
+        "settling time [s]" in out
+        and "3.7600" in out
+        and "spec: stable >= 1, mse <= 0.9" in out
+        and "missed: mse 0.9" in out
+    )
