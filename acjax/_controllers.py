@@ -37,6 +37,11 @@ class Controller(eqx.Module):
     ) -> tuple[Array, tuple[Array, ...]]:
         """Return (unsaturated command, new state) for one step."""
 
+    @abc.abstractmethod
+    def noise_gain(self, gains: Array, dt: Array) -> Array:
+        """The standard deviation of the command per unit of measurement-noise standard
+        deviation (independent white noise on every measured state), or an upper bound."""
+
 
 @final
 class PIDController(Controller):
@@ -80,6 +85,16 @@ class PIDController(Controller):
         u = kp * error + ki * integral + deriv
         return u, (integral, error, deriv, jnp.ones_like(error))
 
+    def noise_gain(self, gains, dt):
+        # white noise n_k on the error: Kp n_k, the derivative's Kd (n_k - n_{k-1}) / (tau + dt)
+        # (at most; the filter only lowers it) and one step of the integral
+        names = self.param_names
+        kp = gains[0]
+        ki = gains[names.index("Ki")] if "Ki" in names else 0.0
+        kd = gains[names.index("Kd")] if "Kd" in names else 0.0
+        kd_step = kd / (self.derivative_filter_tau + dt)
+        return jnp.sqrt(kp**2 + 2.0 * kd_step**2 + (ki * dt) ** 2)
+
 
 @final
 class FSFController(Controller):
@@ -103,6 +118,9 @@ class FSFController(Controller):
         # an explicit sum: XLA fuses it with its neighbours, a 4-element reduce it does not
         u = -sum(sign * gains[i] * x_meas[i] for i, sign in enumerate(self.signs))
         return u, state
+
+    def noise_gain(self, gains, dt):
+        return jnp.sqrt(sum(gains[i] ** 2 for i in range(len(self.signs))))
 
 
 def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0) -> Controller:

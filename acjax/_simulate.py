@@ -245,8 +245,22 @@ def simulate_batch(
     batched_step = jax.vmap(
         over_samples, (0, carry_axes, None, None, None, None, None), (carry_axes, 1)
     )
-    fold = functools.partial(accumulate, profile=profile)
-    fold = jax.vmap(jax.vmap(fold, in_axes=(0, None, 1, 1, 1)), in_axes=(0, None, 1, 1, 1))
+    # noise bands of the error (one for all) and of each candidate's command (MetricProfile)
+    k_noise = profile.noise_sigmas
+    h_e = k_noise * scen.noise_sigma
+    if k_noise > 0:
+        disturbance = scen.disturbance_level * (scen.sine_weight + k_noise * scen.gaussian_weight)
+        noise_gains = jax.vmap(controller.noise_gain, in_axes=(0, None))(gains, dt)
+        h_u = h_e * noise_gains + disturbance
+    else:
+        h_u = jnp.zeros((n_candidates,), dtype)
+
+    def fold(acc, k, e, u, valid, h_e, h_u):
+        return accumulate(acc, k, e, u, valid, profile, h_e, h_u)
+
+    fold_all = jax.vmap(
+        jax.vmap(fold, in_axes=(0, None, 1, 1, 1, None, None)), in_axes=(0, None, 1, 1, 1, None, 0)
+    )
 
     def step_body(carry, inputs):
         k, sine_k, noise_k, dist_k = inputs
@@ -257,7 +271,7 @@ def simulate_batch(
         k = inputs[0]
         sim, rows = jax.lax.scan(step_body, sim, inputs)  # rows: the second stack per step
         valid = (rows[:, i_alive] > 0) & (k < n_steps)[:, None, None]
-        acc = fold(acc, k, rows[:, i_error], rows[:, i_u], valid)
+        acc = fold_all(acc, k, rows[:, i_error], rows[:, i_u], valid, h_e, h_u)
         return (sim, acc), ((rows[:, i_y], rows[:, i_u]) if record else None)
 
     chunk = min(metric_chunk, n_steps)
@@ -291,7 +305,7 @@ def simulate_batch(
             hold_after(jnp.moveaxis(r.reshape(-1, *r.shape[2:])[:n_steps], 0, -1), last_valid)
             for r in recorded
         )
-    return finalize(acc, alive, dt, profile), solver_ok, recorded
+    return finalize(acc, alive, dt, profile, h_e), solver_ok, recorded
 
 
 def hold_after(series: Array, last: Array) -> Array:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from acjax import Bound, Spec
+from acjax import Bound, Miss, Spec
 
 ANALYSIS_WINDOW = 5  #: "TREND FROM PREVIOUS 5 RESULTS"
 CONVERGED_PERCENT = 5.0
@@ -35,11 +35,12 @@ class Attempt:
         return self.stable_fraction >= 1.0
 
 
-#: Added to the score of a candidate that misses its success spec or is unstable in any sample.
+#: Added to the score of a candidate that misses its success spec, and per unit of unstable
+#: fraction: a design that meets the spec beats every design that does not.
 INFEASIBLE_PENALTY = 10.0
-#: Weight of settling-time and overshoot excess over their targets (MSE has weight 1).
-SECONDARY_WEIGHT = 0.001
 NON_FINITE_TERM = 100.0
+#: A missed bound's distance, relative to its limit, counts at most this much.
+MAX_RELATIVE_MISS = 10.0
 MAX_ZERO_CROSSINGS = 5  #: the Terminator's "zero_crossings <= 5"
 
 
@@ -48,34 +49,31 @@ def success_spec(spec: Spec) -> Spec:
     return spec.with_bounds(Bound.at_most("zero_crossings", MAX_ZERO_CROSSINGS))
 
 
+def relative_miss(miss: Miss) -> float:
+    """How far outside its bound a metric is, relative to the limit (capped)."""
+    if not math.isfinite(miss.by):
+        return MAX_RELATIVE_MISS
+    scale = abs(miss.limit) if abs(miss.limit) > 1e-9 else 1.0
+    return min(miss.by / scale, MAX_RELATIVE_MISS)
+
+
 def score(metrics: dict[str, float], stable_fraction: float, spec: Spec) -> float:
-    """Lower is better. The paper's priorities (stability, then MSE, then settling time,
-    then overshoot) with the spec as constraints:
+    """Lower is better: stability, then the spec, then MSE (the paper's priorities).
 
-    ``mse / mse_limit + 0.001 * (excess of Ts and OS over their limits, relative)
-    + 10 * unstable fraction + 10 if the success spec is missed`` (:func:`success_spec`);
-    non-finite terms count 100.
-    A candidate meeting the success spec thus beats every candidate that does not, and
-    among equals the lower MSE wins.
+    ``mse / mse_limit + 10 * unstable fraction``, plus ``10 + the relative distance of every
+    missed bound`` (:func:`relative_miss`) when the success spec (:func:`success_spec`) is
+    missed. A design that meets the spec thus beats every one that does not; among those
+    that do, the lower MSE wins; among those that do not, the one closer to the spec.
+    A non-finite MSE counts 100.
     """
-
-    def ratio(value: float, limit: float) -> float:
-        if not math.isfinite(value):
-            return NON_FINITE_TERM
-        return value / limit if limit > 0 else value
-
-    mse_term = ratio(metrics["mse"], spec.upper("mse"))
-    excess = sum(
-        max(0.0, ratio(metrics[name], spec.upper(name)) - 1.0)
-        for name in ("settling_time", "overshoot")
-    )
-    penalty = 0.0 if success_spec(spec).met(metrics) else INFEASIBLE_PENALTY
-    return (
-        mse_term
-        + SECONDARY_WEIGHT * excess
-        + INFEASIBLE_PENALTY * (1.0 - stable_fraction)
-        + penalty
-    )
+    mse, limit = metrics["mse"], spec.upper("mse")
+    if not math.isfinite(mse):
+        mse_term = NON_FINITE_TERM
+    else:
+        mse_term = mse / limit if 0 < limit else mse
+    misses = success_spec(spec).misses(metrics)
+    penalty = INFEASIBLE_PENALTY + sum(map(relative_miss, misses)) if misses else 0.0
+    return mse_term + INFEASIBLE_PENALTY * (1.0 - stable_fraction) + penalty
 
 
 def rank_key(attempt: Attempt) -> tuple:

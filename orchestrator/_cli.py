@@ -31,6 +31,12 @@ def _positive(text: str) -> int:
     return value
 
 
+def _num(value: float | None, digits: int) -> str:
+    if value is None or value != value or value in (float("inf"), float("-inf")):
+        return "inf" if value is None or value == float("inf") else str(value)
+    return f"{value:.{digits}f}"
+
+
 def _run_config(args: argparse.Namespace, *, model: str, seed: int, out: str | None):
     """The RunConfig of the design options ``acjax run`` and ``acjax sweep`` share."""
     from orchestrator._workflow import RunConfig
@@ -59,6 +65,7 @@ def _run_config(args: argparse.Namespace, *, model: str, seed: int, out: str | N
         profile=args.profile,
         scenario_source=args.scenario_source,
         targets=targets or None,
+        on_unreachable=args.on_unreachable,
     )
 
 
@@ -110,6 +117,14 @@ def _add_design_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target-mse", type=float, help="override the scenarios' MSE target")
     parser.add_argument("--target-ts", type=float, help="override the settling-time target [s]")
     parser.add_argument("--target-os", type=float, help="override the overshoot target [%%]")
+    parser.add_argument(
+        "--on-unreachable",
+        choices=("continue", "stop"),
+        default="continue",
+        help="when the search converges and the best design still misses the spec: continue "
+        "the ladder with that design (default), or stop: reconsider the ranges until "
+        "--max-reconsiderations, then the next controller",
+    )
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -135,17 +150,34 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0
     print(
         f"\n{summary['plant']} with {summary['model']}: "
-        f"{'all scenarios passed' if summary['success'] else 'not every scenario passed'}"
+        f"{'every scenario met' if summary['success'] else 'not every scenario met'}"
+        f" ({summary['wall_s']:.0f} s)"
     )
     for s in summary["scenarios"]:
         m = s["best_metrics"] or {}
         params = ", ".join(f"{k}={v:.4g}" for k, v in (s["best_params"] or {}).items())
-        nan = float("nan")
         print(
-            f"  scenario {s['id']} [{s['controller']}] {params} | MSE {m.get('mse', nan):.4f}"
-            f" Ts {m.get('settling_time', nan):.2f} OS {m.get('overshoot', nan):.2f}%"
-            f" | targets met: {s['targets_met']} | {s['iterations']} iterations"
+            f"  scenario {s['id']} [{s['controller']}] {s['verdict']}: {params} | MSE "
+            f"{_num(m.get('mse'), 4)} Ts {_num(m.get('settling_time'), 2)} OS "
+            f"{_num(m.get('overshoot'), 2)}% | {s['iterations']} iterations"
         )
+        for miss in s["misses"]:
+            print(
+                f"    missed: {miss['metric']} {_num(miss['value'], 4)} (needs "
+                f"{miss['relation']} {miss['limit']:g})"
+            )
+        if s["declared_success"] and not s["targets_met"]:
+            print("    the Terminator declared success; the spec is not met")
+        ref = s["reference"]
+        if ref is not None and s["verdict"] != "met":
+            rm = ref["metrics"]
+            missed = ", ".join(x["metric"] for x in ref["misses"]) or "nothing"
+            print(
+                f"    reference {ref['design']} "
+                + ", ".join(f"{k}={v:.4g}" for k, v in ref["params"].items())
+                + f": MSE {_num(rm.get('mse'), 4)} Ts {_num(rm.get('settling_time'), 2)} "
+                f"OS {_num(rm.get('overshoot'), 2)}%, misses {missed}"
+            )
     print(
         f"  agent calls {summary['agent_calls']} (LLM {summary['llm_calls']}), tokens "
         f"{summary['prompt_tokens']}+{summary['completion_tokens']}, cost "

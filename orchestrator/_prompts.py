@@ -51,6 +51,8 @@ class PromptContext:
     n_levels: int = 3
     ladder_rung: dict | None = None
     seed: int = 0
+    #: where the Actor starts when the round has no history: the previous scenario's best
+    start: dict[str, float] | None = None
 
 
 @functools.lru_cache(maxsize=32)

@@ -36,6 +36,7 @@ class RunConfigRecord(Record):
     profile: str = "paper"
     scenario_source: str = "ladder"
     targets: dict[str, float] | None = None
+    on_unreachable: str = "continue"
     models_file: str | None = None
     out: str | None = None
     backend: str | None = None
@@ -124,6 +125,8 @@ EventKind = Literal[
     "terminator_overridden",
     "termination",
     "scenario_success",
+    "scenario_verdict",
+    "search_continued",
     "juror_decision",
     "controller_switch",
 ]
@@ -148,6 +151,10 @@ class WorkflowEvent(Record):
     new_range: dict[str, list[float]] | None = None
     reconsiderations: int | None = None
     next: str | None = None
+    verdict: str | None = None  #: met, unreachable or not converged
+    declared_success: bool | None = None
+    misses: list[dict[str, Any]] | None = None
+    reference: dict[str, Any] | None = None
 
 
 class ScenarioSummary(BaseModel):
@@ -160,6 +167,11 @@ class ScenarioSummary(BaseModel):
     targets_met: bool = False
     iterations: int = 0
     success: bool = False
+    #: met, unreachable (the missed bounds in ``misses``) or not converged, judged by code
+    verdict: str | None = None
+    declared_success: bool = False  #: what the Terminator claimed
+    misses: list[dict[str, Any]] = Field(default_factory=list)
+    reference: dict[str, Any] | None = None  #: LQR under the same Monte Carlo
 
 
 class RunSummary(Record):

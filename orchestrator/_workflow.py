@@ -10,14 +10,21 @@ import functools
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 import acjax
-from acjax import Scenario, Spec, Targets, evaluate, load_ladder
-from orchestrator._analysis import Attempt, best_k, score
+from acjax import AcjaxError, Miss, Scenario, Spec, Targets, evaluate, load_ladder
+from orchestrator._analysis import (
+    ANALYSIS_WINDOW,
+    Attempt,
+    best_k,
+    improvement_analysis,
+    parameter_convergence,
+    score,
+)
 from orchestrator._client import LLMClient
 from orchestrator._mcaplog import RunLog, read_log, records
 from orchestrator._models import get_model
@@ -48,6 +55,8 @@ from orchestrator.agents import (
     Terminator,
     rung_fields,
 )
+from orchestrator.agents.juror import can_help as juror_can_help
+from orchestrator.agents.terminator import STALLED_PERCENT
 from plants import get_plant
 
 DEFAULT_MAX_RECONSIDERATIONS = 10
@@ -58,8 +67,12 @@ class Stage(enum.Enum):
     SELECT_CONTROLLER = "select_controller"
     DESIGN_SCENARIO = "design_scenario"
     OPTIMIZE = "optimize"
+    JUDGE = "judge"
     JUROR = "juror"
     DONE = "done"
+
+
+ON_UNREACHABLE = ("continue", "stop")
 
 
 @dataclass
@@ -78,6 +91,9 @@ class RunConfig:
     profile: str = "paper"
     scenario_source: str = "ladder"
     targets: dict[str, float] | None = None  #: overrides of mse / settling_time / overshoot
+    #: a scenario whose spec the search cannot meet: "continue" the ladder with its best
+    #: design, or "stop" (the Juror until max_reconsiderations, then the next controller)
+    on_unreachable: str = "continue"
 
     def public(self) -> dict:
         return dict(self.__dict__)
@@ -85,12 +101,20 @@ class RunConfig:
 
 @dataclass
 class ScenarioResult:
+    """How one scenario ended for one controller, judged by code (never by an agent's
+    claim): ``verdict`` is ``met``, ``unreachable`` (the search converged, or every useful
+    range was tried, and the best design misses ``misses``) or ``not converged``."""
+
     id: str
     controller: str
     best: Attempt | None
     targets_met: bool
     iterations: int
-    success: bool
+    success: bool  #: the spec is met by the best design
+    verdict: str = "not converged"
+    declared_success: bool = False  #: the Terminator declared success
+    misses: list[Miss] = field(default_factory=list)
+    reference: dict | None = None  #: LQR's design under the same Monte Carlo, for comparison
 
     def to_json(self) -> dict:
         return {
@@ -102,6 +126,10 @@ class ScenarioResult:
             "targets_met": self.targets_met,
             "iterations": self.iterations,
             "success": self.success,
+            "verdict": self.verdict,
+            "declared_success": self.declared_success,
+            "misses": [m.model_dump() for m in self.misses],
+            "reference": self.reference,
         }
 
 
@@ -146,6 +174,14 @@ class DesignRun:
         self.results: list[ScenarioResult] = []
         self.evaluations = 0
         self._stage: tuple[str | None, str | None] = (None, None)  #: (scenario, controller)
+        if config.on_unreachable not in ON_UNREACHABLE:
+            raise acjax.ConfigError(
+                f"on_unreachable must be one of {', '.join(ON_UNREACHABLE)}, "
+                f"got {config.on_unreachable!r}"
+            )
+        #: every decision is judged with the noise band (see acjax.MetricProfile)
+        self.profile = acjax.profile_named(config.profile).noise_robust()
+        self._references: dict[str, dict | None] = {}
         self.selector, self.scenarist = Selector(), Scenarist()
         self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
 
@@ -219,7 +255,7 @@ class DesignRun:
             scenario,
             samples=self.config.samples,
             seed=self.config.seed,
-            profile=self.config.profile,
+            profile=self.profile,
             record=record,
         )
 
@@ -271,7 +307,8 @@ class DesignRun:
         return answer.apply(rung)
 
     async def optimize(self, ctx: PromptContext, scenario: Scenario) -> tuple[bool, str]:
-        """The inner loop; returns (success, how it ended)."""
+        """The inner loop; returns (whether the Terminator declared success, how it ended).
+        Whether the spec is met is judged afterwards, by code."""
         actor = Actor(
             functools.partial(self._evaluate, ctx.controller, scenario=scenario, spec=ctx.spec)
         )
@@ -374,6 +411,26 @@ class DesignRun:
             )
         )
 
+    def reference(self, scenario: Scenario, spec: Spec) -> dict | None:
+        """LQR's design under the same Monte Carlo (a reference for what full-state feedback
+        reaches here), or None where LQR does not apply."""
+        if scenario.id not in self._references:
+            from acjax._lqr import lqr
+
+            try:
+                gains = lqr(self.plant).gains
+            except AcjaxError:
+                self._references[scenario.id] = None
+            else:
+                means = self._monte_carlo("FSF", gains, scenario, record=False).means()
+                self._references[scenario.id] = {
+                    "design": "LQR",
+                    "params": gains,
+                    "metrics": means,
+                    "misses": [m.model_dump() for m in spec.misses(means)],
+                }
+        return self._references[scenario.id]
+
     # ---- the state machine -------------------------------------------------------------
     async def run(self) -> dict:
         stage = Stage.SELECT_CONTROLLER
@@ -383,8 +440,14 @@ class DesignRun:
         ctx: PromptContext | None = None
         scenario: Scenario | None = None
         iterations_used = 0
-        started = time.monotonic()
+        start: dict[str, float] | None = None  # where the next scenario's search starts
+        start_ranges: dict[str, tuple[float, float]] | None = None  # and within which ranges
+        tried: list[Attempt] = []  # every attempt at the current scenario, over all rounds
+        ended = ""  # how the last optimisation round ended
+        declared = False
+        verdicts: list[str] = []  # this controller's, scenario by scenario
         success_all = False
+        started = time.monotonic()
         while stage is not Stage.DONE:
             if stage is Stage.SELECT_CONTROLLER:
                 if not remaining:
@@ -399,15 +462,16 @@ class DesignRun:
                     f"controller {controller} "
                     f"({self.backend.name if self.backend.is_llm else BUILTIN_NAME})"
                 )
-                level = 0
+                level, start, start_ranges, verdicts = 0, None, None, []
                 stage = Stage.DESIGN_SCENARIO
             elif stage is Stage.DESIGN_SCENARIO:
                 if level >= len(self.ladder):
-                    success_all = True
-                    stage = Stage.DONE
+                    success_all = all(v == "met" for v in verdicts)
+                    stage = Stage.DONE if success_all else Stage.SELECT_CONTROLLER
                     continue
                 rung = self.ladder[level]
-                ranges = self.plant.default_ranges(controller)
+                ranges = start_ranges or self.plant.default_ranges(controller)
+                tried = []
                 self._stage = (rung.id, controller)
                 scenario = await self.design_scenario(level + 1, rung, controller, ranges)
                 max_it, min_it, spec = self._limits(scenario)
@@ -422,8 +486,9 @@ class DesignRun:
                     seed=self.config.seed,
                     scenario_level=level + 1,
                     n_levels=len(self.ladder),
+                    start=start,
                 )
-                iterations_used = 0
+                iterations_used, declared = 0, False
                 self.event(
                     "scenario_start",
                     scenario=scenario.model_dump(),
@@ -439,30 +504,63 @@ class DesignRun:
                 assert ctx is not None and scenario is not None
                 ctx.history = []
                 ctx.feedback = None
-                success, how = await self.optimize(ctx, scenario)
+                declared_now, ended = await self.optimize(ctx, scenario)
+                declared = declared or declared_now
                 iterations_used += len(ctx.history)
-                best = best_k(ctx.history, 1)[0] if ctx.history else None
-                if success:
-                    await self.log_best_trajectory(controller, scenario, best)
-                    self._record(scenario, controller, best, iterations_used, True)
+                stage = Stage.JUDGE
+            elif stage is Stage.JUDGE:
+                assert ctx is not None and scenario is not None
+                tried.extend(ctx.history)
+                best = best_k(tried, 1)[0] if tried else None
+                rounds_left = ctx.reconsiderations < self.config.max_reconsiderations
+                converged = search_converged(tried)
+                if best is not None and ctx.spec.met(best.metrics):
+                    verdict = "met"
+                elif (
+                    best is not None
+                    and rounds_left
+                    and (self.config.on_unreachable == "stop" or juror_can_help(ctx))
+                ):
+                    stage = Stage.JUROR
+                    continue
+                elif best is not None and rounds_left and not converged:
+                    # the search was still moving: another round from the best design
+                    ctx.reconsiderations += 1
+                    ctx.start = dict(best.params)
                     self.event(
-                        "scenario_success",
+                        "search_continued",
                         scenario=scenario.id,
                         controller=controller,
-                        params=best.params,
+                        reconsiderations=ctx.reconsiderations,
+                        reason=f"the search had not converged ({ended})",
                     )
+                    stage = Stage.OPTIMIZE
+                    continue
+                else:
+                    verdict = "unreachable" if converged else "not converged"
+                result = self._record(
+                    scenario, controller, best, iterations_used, verdict, declared, ctx.spec
+                )
+                if best is not None:
+                    await self.log_best_trajectory(controller, scenario, best)
+                self.event(
+                    "scenario_verdict",
+                    scenario=scenario.id,
+                    controller=controller,
+                    verdict=verdict,
+                    declared_success=declared,
+                    params=best.params if best else None,
+                    misses=[m.model_dump() for m in result.misses],
+                    reference=result.reference,
+                )
+                self.progress(self._verdict_line(result))
+                verdicts.append(verdict)
+                if verdict == "met" or self.config.on_unreachable == "continue":
+                    if best is not None:  # the next scenario starts from this design
+                        start, start_ranges = dict(best.params), dict(ctx.ranges)
                     level += 1
                     stage = Stage.DESIGN_SCENARIO
                 else:
-                    self._last_best = best
-                    stage = Stage.JUROR
-            elif stage is Stage.JUROR:
-                assert ctx is not None and scenario is not None
-                if ctx.reconsiderations >= self.config.max_reconsiderations:
-                    best = self._last_best
-                    if best is not None:
-                        await self.log_best_trajectory(controller, scenario, best)
-                    self._record(scenario, controller, best, iterations_used, False)
                     self.event(
                         "controller_switch",
                         controller=controller,
@@ -470,12 +568,9 @@ class DesignRun:
                         reconsiderations=ctx.reconsiderations,
                         next=remaining[0] if remaining else None,
                     )
-                    self.progress(
-                        f"{controller} failed scenario {scenario.id} after "
-                        f"{ctx.reconsiderations} reconsiderations"
-                    )
                     stage = Stage.SELECT_CONTROLLER
-                    continue
+            elif stage is Stage.JUROR:
+                assert ctx is not None
                 await self.consult_juror(ctx)
                 ctx.reconsiderations += 1
                 stage = Stage.OPTIMIZE
@@ -483,10 +578,38 @@ class DesignRun:
         self.log.write(RunSummary.model_validate(summary))
         return summary
 
-    def _record(self, scenario, controller, best, iterations, success) -> None:
-        met = bool(best is not None and self._limits(scenario)[2].met(best.metrics))
+    def _verdict_line(self, r: ScenarioResult) -> str:
+        line = f"scenario {r.id} [{r.controller}]: {r.verdict}"
+        if r.misses:
+            line += " (" + "; ".join(map(str, r.misses)) + ")"
+        if r.reference is not None and r.verdict != "met":
+            ref = r.reference
+            missed = [m["metric"] for m in ref["misses"]]
+            line += f"; LQR here: MSE {ref['metrics']['mse']:.4f}" + (
+                f", misses {', '.join(missed)}" if missed else ", meets the spec"
+            )
+        return line
+
+    def _record(
+        self,
+        scenario: Scenario,
+        controller: str,
+        best: Attempt | None,
+        iterations: int,
+        verdict: str,
+        declared: bool,
+        spec: Spec,
+    ) -> ScenarioResult:
+        misses = spec.misses(best.metrics) if best is not None else []
+        met = best is not None and not misses
+        reference = None if met else self.reference(scenario, spec)
+        result = ScenarioResult(
+            scenario.id, controller, best, met, iterations, met, verdict, declared, misses,
+            reference,
+        )  # fmt: skip
         self.results = [r for r in self.results if r.id != scenario.id]
-        self.results.append(ScenarioResult(scenario.id, controller, best, met, iterations, success))
+        self.results.append(result)
+        return result
 
     def summary(self, success: bool, wall_s: float) -> dict:
         r = self.runner
@@ -507,6 +630,18 @@ class DesignRun:
             "wall_s": round(wall_s, 2),
             "mcap": str(self.log.path),
         }
+
+
+def search_converged(attempts: list[Attempt]) -> bool:
+    """Whether a search has converged: over its last full analysis window the parameters
+    stopped moving, or the MSE stopped improving (the Terminator's two criteria)."""
+    if len(attempts) < ANALYSIS_WINDOW:
+        return False
+    window = attempts[-ANALYSIS_WINDOW:]
+    return bool(
+        parameter_convergence(window)["converged"]
+        or improvement_analysis(window)["mse_change"] < STALLED_PERCENT
+    )
 
 
 def default_out(config: RunConfig) -> str:

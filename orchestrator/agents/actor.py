@@ -6,6 +6,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, Protocol, final
 
+import cma
 import numpy as np
 
 from orchestrator._analysis import Attempt, best_k
@@ -28,8 +29,14 @@ from orchestrator.agents._base import Agent
 Params = dict[str, float]
 Ranges = Mapping[str, tuple[float, float]]
 
-#: candidates the builtin Actor screens per iteration, in one Monte Carlo call
-SCREEN_POPULATION = 24
+#: The builtin Actor's CMA-ES, in range-normalised coordinates (each range mapped to [0, 1]):
+#: candidates per generation, each generation one Monte Carlo call
+POPULATION = 16
+#: generations per iteration (so POPULATION * GENERATIONS evaluations an iteration)
+GENERATIONS = 6
+#: initial step: EXPLORE searches the whole ranges ...
+EXPLORE_SIGMA = 0.3
+#: ... EXPLOIT around the best design so far, with a step that shrinks with the iterations
 EXPLOIT_SIGMA_START = 0.15
 EXPLOIT_SIGMA_MIN = 0.02
 
@@ -179,35 +186,57 @@ class Actor(Agent[Params]):
         return await simulate_off_loop(self.policy, ctx)
 
     def policy(self, ctx: PromptContext) -> dict:
-        """Population screening that follows the Critic: EXPLORE samples the whole ranges,
-        EXPLOIT samples around the best attempt with a step that shrinks with the
-        iterations. All candidates are judged in one Monte Carlo call; the best is proposed."""
+        """CMA-ES (``cma``) on the Monte Carlo score, warm-started from the best design so far
+        (or ``ctx.start``, else the middle of the ranges), that follows the Critic: EXPLORE
+        starts with a step of 0.3 of each range, EXPLOIT with one that shrinks with the
+        iterations. Each generation's candidates are judged in one Monte Carlo call; the best
+        candidate seen is proposed. A pure function of the run state (seeded by the run's
+        seed, the iteration and the round), so a resumed run proposes what an uninterrupted
+        one would."""
         ranges = ctx.ranges
-        d = len(ranges)
-        rng = np.random.default_rng([ctx.seed, ctx.iteration, ctx.reconsiderations, 17])
         strategy = ctx.feedback.strategy if ctx.feedback is not None else "EXPLORE"
         inside = [a for a in ctx.history if in_ranges(a.params, ranges)]
         best = best_k(inside, 1)[0] if inside else None
+        if best is not None:
+            centre = _to_unit(best.params, ranges)
+        elif ctx.start is not None and in_ranges(ctx.start, ranges):
+            centre = _to_unit(ctx.start, ranges)
+        else:
+            centre = np.full(len(ranges), 0.5)
         if strategy == "EXPLOIT" and best is not None:
             progress = ctx.iteration / max(ctx.max_iterations, 1)
             sigma = max(EXPLOIT_SIGMA_MIN, EXPLOIT_SIGMA_START * (1.0 - progress))
-            centre = _to_unit(best.params, ranges)
-            units = np.clip(centre + sigma * rng.standard_normal((SCREEN_POPULATION - 1, d)), 0, 1)
-            units = np.vstack([centre, units])
-            how = f"EXPLOIT around iteration {best.iteration} (step {sigma:.3f} of each range)"
         else:
-            units = rng.uniform(0, 1, (SCREEN_POPULATION, d))
-            units[0] = 0.5
-            if best is not None:
-                units[1] = _to_unit(best.params, ranges)
-            how = "EXPLORE over the full ranges"
-        candidates = [_from_unit(u, ranges) for u in units]
-        results = self.evaluator(candidates)
-        pick = min(range(len(results)), key=lambda i: results[i].score)
-        chosen = candidates[pick]
+            sigma = EXPLORE_SIGMA
+        seed = int(np.random.SeedSequence([ctx.seed, ctx.iteration, ctx.reconsiderations, 17])
+                   .generate_state(1)[0]) % (2**31 - 1) + 1  # fmt: skip
+        options = {"bounds": [0.0, 1.0], "popsize": POPULATION, "seed": seed, "verbose": -9}
+        if len(ranges) == 1:
+            # cma caps each coordinate's step at a third of the bounds, which fails in one
+            # dimension (its per-coordinate scaling is not set up there); the bounds still hold
+            options["maxstd"] = 10.0
+        es = cma.CMAEvolutionStrategy(np.clip(centre, 0.0, 1.0).tolist(), sigma, options)
+        chosen, chosen_score, evaluations = None, math.inf, 0
+        if best is not None:  # the best so far stays the proposal unless something beats it
+            chosen, chosen_score = dict(best.params), best.score
+        for _ in range(GENERATIONS):
+            units = np.clip(np.asarray(es.ask()), 0.0, 1.0)
+            candidates = [_from_unit(u, ranges) for u in units]
+            results = self.evaluator(candidates)
+            evaluations += len(candidates)
+            scores = [r.score for r in results]
+            es.tell(units.tolist(), scores)
+            i = int(np.argmin(scores))
+            if scores[i] < chosen_score:
+                chosen, chosen_score = candidates[i], scores[i]
+        assert chosen is not None
         reasoning = (
-            f"Builtin actor: {how}; screened {len(candidates)} candidates with the Monte Carlo "
-            f"simulator and propose the best (score {results[pick].score:.4f}, MSE "
-            f"{results[pick].metrics['mse']:.4f})."
+            f"Builtin actor: CMA-ES ({strategy}, initial step {sigma:.3f} of each range), "
+            f"{evaluations} candidates judged by the Monte Carlo simulator; propose the best "
+            f"(score {chosen_score:.4f})."
         )
-        return {**{k: round(v, 6) for k, v in chosen.items()}, "reasoning": reasoning}
+        # ten significant digits, kept inside the ranges (which may be narrow after the Juror)
+        proposal = {
+            n: min(max(float(f"{chosen[n]:.10g}"), lo), hi) for n, (lo, hi) in ranges.items()
+        }
+        return {**proposal, "reasoning": reasoning}

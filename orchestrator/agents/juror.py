@@ -15,6 +15,31 @@ from orchestrator._schemas import AnswerError, validate_model
 from orchestrator.agents._base import Agent
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
+#: A gain whose shipped range is positive stays at least this fraction of its shipped lower
+#: limit: the sign of a gain is part of the controller's structure, not something to search.
+POSITIVE_FLOOR_FRACTION = 0.01
+
+
+def floors(ctx: PromptContext) -> dict[str, float]:
+    """The lowest lower limit the Juror gives each parameter (-inf: none)."""
+    shipped = ctx.plant.default_ranges(ctx.controller)
+    return {
+        n: shipped[n][0] * POSITIVE_FLOOR_FRACTION if n in shipped and shipped[n][0] > 0
+        else -math.inf
+        for n in ctx.ranges
+    }  # fmt: skip
+
+
+def can_help(ctx: PromptContext) -> bool:
+    """Whether moving a range could help: the best design sits on a boundary of a range that
+    can still move (an upper limit, or a lower one above its floor)."""
+    stats = exploration_statistics(ctx.history, ctx.ranges)["parameters"]
+    low = floors(ctx)
+    for name, s in stats.items():
+        side = s.get("best_at_boundary")
+        if side == "upper" or (side == "lower" and ctx.ranges[name][0] > low[name]):
+            return True
+    return False
 
 
 class JurorAnswer(BaseModel):
@@ -100,8 +125,8 @@ class Juror(Agent[JurorAnswer]):
         return JurorAnswer(decision="EXPLORE_FURTHER", reasoning="fallback: juror answer unusable")
 
     def policy(self, ctx: PromptContext) -> dict:
-        """Shift a range whose best value sits on a boundary; otherwise halve it around the
-        best value."""
+        """Shift a range whose best value sits on a boundary (a positive gain's lower limit
+        never below :func:`floors`); otherwise halve it around the best value."""
         stats = exploration_statistics(ctx.history, ctx.ranges)["parameters"]
         best = best_k(ctx.history, 1)[0] if ctx.history else None
         if best is None:
@@ -111,6 +136,7 @@ class Juror(Agent[JurorAnswer]):
                 "reasoning": "no attempts to judge",
             }
         new_range, notes = {}, []
+        low = floors(ctx)
         for name, (lo, hi) in ctx.ranges.items():
             width = hi - lo
             value = best.params[name]
@@ -121,11 +147,11 @@ class Juror(Agent[JurorAnswer]):
             else:
                 new_lo, new_hi = max(lo, value - width / 4), min(hi, value + width / 4)
                 notes.append(f"{name}: best {value:g} inside, range halved around it")
-            if lo > 0:
-                new_lo = max(new_lo, lo * 0.1)  # keep gains that were positive positive
-            if new_hi - new_lo < 1e-9:
+            new_lo = max(new_lo, low[name])  # gains that are positive stay positive
+            new_lo, new_hi = float(f"{new_lo:.6g}"), float(f"{new_hi:.6g}")
+            if new_hi - new_lo < 1e-9 * max(abs(new_hi), 1.0):
                 new_lo, new_hi = lo, hi
-            new_range[name] = [round(new_lo, 6), round(new_hi, 6)]
+            new_range[name] = [new_lo, new_hi]
         return {
             "decision": "RECONSIDER_RANGE",
             "new_range": new_range,
