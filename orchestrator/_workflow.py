@@ -369,6 +369,20 @@ class DesignRun:
                     reasoning=decision.reasoning,
                 )
                 return verdict == "TERMINATE_SUCCESS", verdict
+            if iteration >= ctx.min_iterations and proposals_converged(ctx.history):
+                best = best_k(ctx.history, 1)[0]
+                if not ctx.spec.met(best.metrics):
+                    # the proposals stopped moving and still miss the spec: more iterations
+                    # of the same round would propose the same design (the Critic keeps an
+                    # unstable search exploring, so the Terminator alone would not stop it)
+                    self.event(
+                        "termination",
+                        scenario=scenario.id,
+                        decision="CONVERGED",
+                        iteration=iteration,
+                        reasoning="the proposals converged and the best design misses the spec",
+                    )
+                    return False, "CONVERGED"
         self.event(
             "termination",
             scenario=scenario.id,
@@ -443,6 +457,7 @@ class DesignRun:
         start: dict[str, float] | None = None  # where the next scenario's search starts
         start_ranges: dict[str, tuple[float, float]] | None = None  # and within which ranges
         tried: list[Attempt] = []  # every attempt at the current scenario, over all rounds
+        best_before_round = math.inf  # the best score before the Juror's last move
         ended = ""  # how the last optimisation round ended
         declared = False
         verdicts: list[str] = []  # this controller's, scenario by scenario
@@ -471,7 +486,7 @@ class DesignRun:
                     continue
                 rung = self.ladder[level]
                 ranges = start_ranges or self.plant.default_ranges(controller)
-                tried = []
+                tried, best_before_round = [], math.inf
                 self._stage = (rung.id, controller)
                 scenario = await self.design_scenario(level + 1, rung, controller, ranges)
                 max_it, min_it, spec = self._limits(scenario)
@@ -511,6 +526,7 @@ class DesignRun:
             elif stage is Stage.JUDGE:
                 assert ctx is not None and scenario is not None
                 tried.extend(ctx.history)
+                # a range moved by the Juror that brought no better design is not moved again
                 best = best_k(tried, 1)[0] if tried else None
                 rounds_left = ctx.reconsiderations < self.config.max_reconsiderations
                 converged = search_converged(tried)
@@ -519,8 +535,12 @@ class DesignRun:
                 elif (
                     best is not None
                     and rounds_left
-                    and (self.config.on_unreachable == "stop" or juror_can_help(ctx))
+                    and (
+                        self.config.on_unreachable == "stop"
+                        or (juror_can_help(ctx) and best.score < best_before_round)
+                    )
                 ):
+                    best_before_round = best.score
                     stage = Stage.JUROR
                     continue
                 elif best is not None and rounds_left and not converged:
@@ -632,15 +652,22 @@ class DesignRun:
         }
 
 
+def proposals_converged(attempts: list[Attempt]) -> bool:
+    """Whether the proposals of a full analysis window stopped moving (mean parameter change
+    within the Terminator's 5 %)."""
+    return len(attempts) >= ANALYSIS_WINDOW and bool(
+        parameter_convergence(attempts[-ANALYSIS_WINDOW:])["converged"]
+    )
+
+
 def search_converged(attempts: list[Attempt]) -> bool:
     """Whether a search has converged: over its last full analysis window the parameters
     stopped moving, or the MSE stopped improving (the Terminator's two criteria)."""
     if len(attempts) < ANALYSIS_WINDOW:
         return False
     window = attempts[-ANALYSIS_WINDOW:]
-    return bool(
-        parameter_convergence(window)["converged"]
-        or improvement_analysis(window)["mse_change"] < STALLED_PERCENT
+    return proposals_converged(attempts) or bool(
+        improvement_analysis(window)["mse_change"] < STALLED_PERCENT
     )
 
 
