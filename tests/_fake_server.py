@@ -3,8 +3,9 @@
 By default it answers every agent role with a valid JSON answer derived from the prompt
 (parameters spread over the ranges it is given). ``faults`` maps a request number (1-based)
 to a fault: ``429``, ``500``, ``401``, ``400``, ``stall``, ``drop``, ``text``, ``missing``,
-``out_of_range``, ``nan``. Every request body and header is recorded, with its arrival
-time, and so is the peak number of requests in flight at once.
+``out_of_range``, ``nan``; ``answers`` maps a role to the answer it always gives. Every
+request body and header is recorded, with its arrival time, and so is the peak number of
+requests in flight at once.
 """
 
 from __future__ import annotations
@@ -89,8 +90,10 @@ class FakeOpenAI:
         stall_s: float = 2.0,
         latency_s: float = 0.0,
         think: bool = False,
+        answers: dict[str, dict] | None = None,
     ) -> None:
         self.faults = dict(faults or {})
+        self.answers = dict(answers or {})  #: role -> the answer it always gives
         self.stall_s = stall_s
         self.latency_s = latency_s
         self.think = think
@@ -150,6 +153,9 @@ class FakeOpenAI:
                     self.wfile.write(payload)
                     return
                 answer = default_answer(body)
+                role = _role(body["messages"])
+                if role in outer.answers:
+                    answer = outer.answers[role]
                 if fault == "text":
                     content = "I think the gain should be a bit higher, maybe twenty."
                 elif fault == "missing":

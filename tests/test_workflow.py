@@ -16,15 +16,18 @@ from tests._fake_server import FakeOpenAI
 SECRET = "sk-test-SECRET-456"
 
 
-def test_builtin_dc_motor_p_reaches_the_papers_region(tmp_path):
+def test_builtin_dc_motor_p_finds_the_target_unreachable(tmp_path):
+    """No P gain meets MSE <= 0.9 with Ts <= 3 s (the paper's best, Kp = 12.75, misses both):
+    the run says so, with the closest design and what it misses."""
     out = tmp_path / "dc.mcap"
     config = RunConfig(
         plant="dc_motor", controllers=["P"], scenarios=["I"], out=str(out), max_reconsiderations=2
     )
     summary = asyncio.run(run_design(config))
     best = summary["scenarios"][0]
-    assert 12.0 <= best["best_params"]["Kp"] <= 13.5
-    assert best["best_metrics"]["mse"] == pytest.approx(0.910, abs=0.0015)
+    assert best["verdict"] == "unreachable" and not summary["success"]
+    assert "mse" in {m["metric"] for m in best["misses"]}
+    assert 0.90 < best["best_metrics"]["mse"] < 0.94
     assert summary["model"].startswith("builtin") and summary["llm_calls"] == 0
     messages, complete = read_log(out)
     assert complete
@@ -293,3 +296,20 @@ def test_missing_api_key_is_a_clear_error(tmp_path, monkeypatch):
                 RunConfig(plant="dc_motor", model="deepseek-v3", out=str(tmp_path / "x.mcap"))
             )
         )
+
+
+def test_a_terminator_claiming_success_is_recorded_as_a_claim(tmp_path, monkeypatch):
+    """The scripted Terminator declares success at every iteration; the spec (unreachable
+    for P) is judged by code: success is false, the claim is kept beside it."""
+    monkeypatch.setenv("ACJAX_TEST_KEY", SECRET)
+    claim = {"decision": "TERMINATE_SUCCESS", "reasoning": "all targets met", "recommendations": ""}
+    with FakeOpenAI(answers={"terminator": claim}) as server:
+        config = RunConfig(
+            plant="dc_motor", model="scripted", models_file=_models_file(tmp_path, server.base_url),
+            controllers=["P"], scenarios=["I"], max_iterations=3, min_iterations=1,
+            max_reconsiderations=0, samples=8, out=str(tmp_path / "claim.mcap"),
+        )  # fmt: skip
+        summary = asyncio.run(run_design(config))
+    (s,) = summary["scenarios"]
+    assert s["declared_success"] and not s["targets_met"] and not summary["success"]
+    assert s["verdict"] in ("unreachable", "not converged") and s["misses"]

@@ -208,9 +208,16 @@ class Actor(Agent[Params]):
             sigma = max(EXPLOIT_SIGMA_MIN, EXPLOIT_SIGMA_START * (1.0 - progress))
         else:
             sigma = EXPLORE_SIGMA
-        seed = int(np.random.SeedSequence([ctx.seed, ctx.iteration, ctx.reconsiderations, 17])
-                   .generate_state(1)[0]) % (2**31 - 1) + 1  # fmt: skip
-        options = {"bounds": [0.0, 1.0], "popsize": POPULATION, "seed": seed, "verbose": -9}
+        # a private generator: cma's default reseeds and draws from NumPy's global one, which
+        # concurrent runs (a sweep's) share
+        rng = np.random.default_rng([ctx.seed, ctx.iteration, ctx.reconsiderations, 17])
+        options = {
+            "bounds": [0.0, 1.0],
+            "popsize": POPULATION,
+            "randn": lambda *shape: rng.standard_normal(shape),
+            "seed": math.nan,  # the generator above is the seed
+            "verbose": -9,
+        }
         if len(ranges) == 1:
             # cma caps each coordinate's step at a third of the bounds, which fails in one
             # dimension (its per-coordinate scaling is not set up there); the bounds still hold
