@@ -455,7 +455,6 @@ class DesignRun:
         scenario: Scenario | None = None
         iterations_used = 0
         start: dict[str, float] | None = None  # where the next scenario's search starts
-        start_ranges: dict[str, tuple[float, float]] | None = None  # and within which ranges
         tried: list[Attempt] = []  # every attempt at the current scenario, over all rounds
         best_before_round = math.inf  # the best score before the Juror's last move
         ended = ""  # how the last optimisation round ended
@@ -477,7 +476,7 @@ class DesignRun:
                     f"controller {controller} "
                     f"({self.backend.name if self.backend.is_llm else BUILTIN_NAME})"
                 )
-                level, start, start_ranges, verdicts = 0, None, None, []
+                level, start, verdicts = 0, None, []
                 stage = Stage.DESIGN_SCENARIO
             elif stage is Stage.DESIGN_SCENARIO:
                 if level >= len(self.ladder):
@@ -485,7 +484,11 @@ class DesignRun:
                     stage = Stage.DONE if success_all else Stage.SELECT_CONTROLLER
                     continue
                 rung = self.ladder[level]
-                ranges = start_ranges or self.plant.default_ranges(controller)
+                ranges = self.plant.default_ranges(controller)
+                if start is not None:  # the shipped ranges, widened to hold the start
+                    ranges = {
+                        n: (min(lo, start[n]), max(hi, start[n])) for n, (lo, hi) in ranges.items()
+                    }
                 tried, best_before_round = [], math.inf
                 self._stage = (rung.id, controller)
                 scenario = await self.design_scenario(level + 1, rung, controller, ranges)
@@ -526,13 +529,12 @@ class DesignRun:
             elif stage is Stage.JUDGE:
                 assert ctx is not None and scenario is not None
                 tried.extend(ctx.history)
-                # a range moved by the Juror that brought no better design is not moved again
                 best = best_k(tried, 1)[0] if tried else None
                 rounds_left = ctx.reconsiderations < self.config.max_reconsiderations
                 converged = search_converged(tried)
                 if best is not None and ctx.spec.met(best.metrics):
                     verdict = "met"
-                elif (
+                elif (  # a range move that brought no better design is not made again
                     best is not None
                     and rounds_left
                     and (
@@ -577,7 +579,7 @@ class DesignRun:
                 verdicts.append(verdict)
                 if verdict == "met" or self.config.on_unreachable == "continue":
                     if best is not None:  # the next scenario starts from this design
-                        start, start_ranges = dict(best.params), dict(ctx.ranges)
+                        start = dict(best.params)
                     level += 1
                     stage = Stage.DESIGN_SCENARIO
                 else:
