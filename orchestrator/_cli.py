@@ -153,6 +153,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{'every scenario met' if summary['success'] else 'not every scenario met'}"
         f" ({summary['wall_s']:.0f} s)"
     )
+    for controller, verdicts in summary["verdicts"].items():
+        if controller != (summary["scenarios"] or [{}])[-1].get("controller"):
+            print(f"  {controller}: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
     for s in summary["scenarios"]:
         m = s["best_metrics"] or {}
         params = ", ".join(f"{k}={v:.4g}" for k, v in (s["best_params"] or {}).items())

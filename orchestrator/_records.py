@@ -181,6 +181,8 @@ class RunSummary(Record):
     model: str
     success: bool
     scenarios: list[ScenarioSummary] = Field(default_factory=list)
+    #: controller -> scenario id -> verdict, for every controller tried
+    verdicts: dict[str, dict[str, str]] = Field(default_factory=dict)
     llm_calls: int = 0
     agent_calls: int = 0
     prompt_tokens: int = 0

@@ -171,7 +171,8 @@ class DesignRun:
         self.controllers = [c.upper() for c in (config.controllers or self.plant.controllers())]
         for c in self.controllers:
             self.plant.default_ranges(c)  # raises KeyError listing the valid ones
-        self.results: list[ScenarioResult] = []
+        self.results: list[ScenarioResult] = []  #: the last result of each scenario
+        self.designs: list[ScenarioResult] = []  #: every (controller, scenario) result
         self.evaluations = 0
         self._stage: tuple[str | None, str | None] = (None, None)  #: (scenario, controller)
         if config.on_unreachable not in ON_UNREACHABLE:
@@ -455,6 +456,7 @@ class DesignRun:
         scenario: Scenario | None = None
         iterations_used = 0
         start: dict[str, float] | None = None  # where the next scenario's search starts
+        start_ranges: dict[str, tuple[float, float]] | None = None  # and within which ranges
         tried: list[Attempt] = []  # every attempt at the current scenario, over all rounds
         best_before_round = math.inf  # the best score before the Juror's last move
         ended = ""  # how the last optimisation round ended
@@ -476,7 +478,7 @@ class DesignRun:
                     f"controller {controller} "
                     f"({self.backend.name if self.backend.is_llm else BUILTIN_NAME})"
                 )
-                level, start, verdicts = 0, None, []
+                level, start, start_ranges, verdicts = 0, None, None, []
                 stage = Stage.DESIGN_SCENARIO
             elif stage is Stage.DESIGN_SCENARIO:
                 if level >= len(self.ladder):
@@ -484,11 +486,8 @@ class DesignRun:
                     stage = Stage.DONE if success_all else Stage.SELECT_CONTROLLER
                     continue
                 rung = self.ladder[level]
-                ranges = self.plant.default_ranges(controller)
-                if start is not None:  # the shipped ranges, widened to hold the start
-                    ranges = {
-                        n: (min(lo, start[n]), max(hi, start[n])) for n, (lo, hi) in ranges.items()
-                    }
+                # the next scenario continues the design: its start and the ranges it was found in
+                ranges = start_ranges or self.plant.default_ranges(controller)
                 tried, best_before_round = [], math.inf
                 self._stage = (rung.id, controller)
                 scenario = await self.design_scenario(level + 1, rung, controller, ranges)
@@ -579,7 +578,7 @@ class DesignRun:
                 verdicts.append(verdict)
                 if verdict == "met" or self.config.on_unreachable == "continue":
                     if best is not None:  # the next scenario starts from this design
-                        start = dict(best.params)
+                        start, start_ranges = dict(best.params), dict(ctx.ranges)
                     level += 1
                     stage = Stage.DESIGN_SCENARIO
                 else:
@@ -631,6 +630,7 @@ class DesignRun:
         )  # fmt: skip
         self.results = [r for r in self.results if r.id != scenario.id]
         self.results.append(result)
+        self.designs.append(result)
         return result
 
     def summary(self, success: bool, wall_s: float) -> dict:
@@ -640,6 +640,10 @@ class DesignRun:
             "model": self.config.model if self.backend.is_llm else f"builtin ({BUILTIN_NAME})",
             "success": success,
             "scenarios": [s.to_json() for s in self.results],
+            "verdicts": {
+                c: {r.id: r.verdict for r in self.designs if r.controller == c}
+                for c in dict.fromkeys(r.controller for r in self.designs)
+            },
             "llm_calls": r.calls if self.backend.is_llm else 0,
             "agent_calls": r.calls,
             "prompt_tokens": r.prompt_tokens,

@@ -137,6 +137,7 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
     summary = asyncio.run(run_design(config))
     (s,) = summary["scenarios"]
     assert s["verdict"] == "unreachable" and not s["targets_met"] and not summary["success"]
+    assert summary["verdicts"] == {"P": {"I": "unreachable"}}
     assert s["misses"] and {m["metric"] for m in s["misses"]} <= {
         "mse",
         "settling_time",
@@ -150,7 +151,9 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
 def test_the_offline_designer_meets_the_ball_and_beam_ladder(tmp_path):
     config = RunConfig(plant="ball_beam", controllers=["FSF"], out=str(tmp_path / "bb.mcap"))
     summary = asyncio.run(run_design(config))
-    assert summary["success"]
+    assert summary["success"] and summary["verdicts"] == {
+        "FSF": dict.fromkeys(("I", "II", "III"), "met")
+    }
     for s in summary["scenarios"]:
         m = s["best_metrics"]
         assert s["verdict"] == "met" and s["targets_met"]
