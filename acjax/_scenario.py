@@ -114,7 +114,10 @@ def _shipped_ladder(plant_name: str) -> tuple[Scenario, ...]:
     name = f"{plant_name}.yaml"
     ref = resources.files("scenarios").joinpath(name)
     if not ref.is_file():
-        raise ScenarioError(f"no scenario ladder shipped for plant {plant_name!r} ({name})")
+        raise ScenarioError(
+            f"no scenario ladder is shipped for plant {plant_name!r}: give a scenario file "
+            "(--scenario FILE.yaml, one scenario or a ladder)"
+        )
     return tuple(_parse_ladder(ref.read_text(), f"scenarios/{name}").scenarios)
 
 

@@ -16,6 +16,11 @@ from plants.ball_beam import BALL_BEAM, BallBeam
 from plants.dc_motor import DC_MOTOR, DCMotor
 from plants.double_pendulum import DOUBLE_PENDULUM, DoublePendulum
 from plants.inverted_pendulum import INVERTED_PENDULUM, InvertedPendulum
+from plants.transfer_function import (
+    TransferFunctionPlant,
+    parse_transfer_function,
+    transfer_function,
+)
 
 __all__ = [
     "Plant",
@@ -32,6 +37,9 @@ __all__ = [
     "BALL_BEAM",
     "INVERTED_PENDULUM",
     "DOUBLE_PENDULUM",
+    "TransferFunctionPlant",
+    "parse_transfer_function",
+    "transfer_function",
     "get_plant",
     "list_plants",
     "register_plant",
@@ -59,6 +67,11 @@ def get_plant(name: str) -> Plant:
     """Look a plant up by registry name, or load ``module:ATTRIBUTE`` and register it."""
     if name in _REGISTRY:
         return _REGISTRY[name]
+    if name.startswith("tf:"):
+        try:
+            return parse_transfer_function(name)
+        except ValueError as exc:
+            raise KeyError(str(exc)) from None
     if ":" in name:
         module_name, _, attr = name.partition(":")
         try:
@@ -70,7 +83,9 @@ def get_plant(name: str) -> Plant:
             raise KeyError(f"{name!r} is not a plants.Plant instance")
         return register_plant(plant, replace=True)
     valid = ", ".join(_REGISTRY)
-    raise KeyError(f"unknown plant {name!r}; valid: {valid} (or module:ATTRIBUTE)")
+    raise KeyError(
+        f"unknown plant {name!r}; valid: {valid} (or module:ATTRIBUTE, or tf:[NUM]/[DEN][@TAU])"
+    )
 
 
 for _plant in (DC_MOTOR, BALL_BEAM, INVERTED_PENDULUM, DOUBLE_PENDULUM):

@@ -1,0 +1,153 @@
+"""Linear plants given as a transfer function ``G(s) = num(s) / den(s)`` (coefficients from
+the highest power) with an optional input delay ``e^{-tau s}`` (a Pade approximation),
+realised in a balanced observable canonical form whose output is the first state."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import final
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from plants._base import Plant
+
+#: Order of the Pade approximation of an input delay.
+DEFAULT_PADE_ORDER = 5
+#: The gains a controller may take on a transfer-function plant, before any design.
+DEFAULT_RANGES = {
+    "P": {"Kp": (0.01, 100.0)},
+    "PI": {"Kp": (0.01, 100.0), "Ki": (0.01, 100.0)},
+    "PD": {"Kp": (0.01, 100.0), "Kd": (0.01, 10.0)},
+    "PID": {"Kp": (0.01, 100.0), "Ki": (0.01, 100.0), "Kd": (0.01, 10.0)},
+}
+
+
+def pade(tau: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of the order-``order`` Pade approximation of ``e^{-tau s}``."""
+    if tau == 0:
+        return np.array([1.0]), np.array([1.0])
+    k = np.arange(order + 1)
+    coeffs = np.array(
+        [math.factorial(2 * order - i) / (math.factorial(i) * math.factorial(order - i))
+         for i in k]
+    )  # fmt: skip
+    den = coeffs * tau**k
+    num = den * (-1.0) ** k
+    return num[::-1] / den[-1], den[::-1] / den[-1]
+
+
+def balanced_form(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(alpha, beta, couplings) of ``num/den`` (strictly proper): ``x_i' = -alpha_i x_1 +
+    couplings_i x_{i+1} + beta_i u`` with ``y = x_1``. The observable canonical form, scaled
+    by a diagonal similarity (``scipy.linalg.matrix_balance``, the first state unscaled), so
+    that a high order (a Pade delay) does not give internal states many orders of magnitude
+    above the output."""
+    import scipy.linalg
+
+    A, b = observable_form(num, den)
+    _, scales = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    t = scales[0] / scales[0][0]  # T = diag(t), x = T z: y = z_1 still
+    alpha = -A[:, 0] / t
+    couplings = t[1:] / t[:-1]
+    return alpha, b / t, couplings
+
+
+def observable_form(num, den) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of ``num/den`` (strictly proper) in observable canonical form: ``y = x_1``."""
+    num, den = np.atleast_1d(np.asarray(num, float)), np.atleast_1d(np.asarray(den, float))
+    den = np.trim_zeros(den, "f")
+    num = np.trim_zeros(num, "f") if np.any(num) else np.array([0.0])
+    if den.size < 2 or den[0] == 0:
+        raise ValueError("the denominator must have degree >= 1")
+    if num.size >= den.size:
+        raise ValueError("the transfer function must be strictly proper (deg num < deg den)")
+    n = den.size - 1
+    a = den[1:] / den[0]
+    b = np.concatenate([np.zeros(n - num.size + 1), num / den[0]])[1:]
+    A = np.zeros((n, n))
+    A[:, 0] = -a
+    A[:-1, 1:] = np.eye(n - 1)
+    return A, b
+
+
+@final
+class TransferFunctionPlant(Plant):
+    """``x_i' = -a_i x_1 + c_i x_{i+1} + b_i u``, ``y = x_1`` (:func:`balanced_form`): the
+    ``a`` and ``b`` are the plant's parameters (``a1..an``, ``b1..bn``), so parametric
+    uncertainty scales them; the couplings ``c`` are static."""
+
+    couplings: tuple[float, ...] = eqx.field(static=True, default=())
+
+    def vector_field(self, t, x, u, params):
+        n = len(self.couplings) + 1
+        a, b = params[:n], params[n:]
+        c = jnp.asarray((*self.couplings, 0.0), x.dtype)
+        shifted = jnp.concatenate([x[1:], jnp.zeros((1,), x.dtype)])
+        return c * shifted - a * x[0] + b * u
+
+
+def transfer_function(
+    num, den, *, tau: float = 0.0, pade_order: int = DEFAULT_PADE_ORDER, name: str | None = None,
+    u_max: float = 1e6, horizon: float | None = None, dt: float | None = None,
+) -> TransferFunctionPlant:  # fmt: skip
+    """The plant ``num/den * e^{-tau s}`` (the delay by a Pade approximation of
+    ``pade_order``). Default horizon and step: 10 time constants of the slowest pole (at
+    most 200 s), and 1/50 of the fastest."""
+    num, den = np.atleast_1d(np.asarray(num, float)), np.atleast_1d(np.asarray(den, float))
+    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
+        raise ValueError("num and den must be finite")
+    if tau < 0 or not math.isfinite(tau):
+        raise ValueError("the delay tau must be finite and >= 0")
+    pnum, pden = pade(tau, pade_order)
+    alpha, beta, couplings = balanced_form(np.polymul(num, pnum), np.polymul(den, pden))
+    n = alpha.size
+    poles = np.abs(np.roots(np.trim_zeros(den, "f")).real)
+    poles = poles[poles > 1e-6]
+    slowest = poles.min() if poles.size else 1.0
+    fastest = max(poles.max() if poles.size else 1.0, 1.0 / tau if tau > 0 else 0.0)
+    horizon = horizon or float(min(200.0, 10.0 / slowest))
+    dt = dt or float(min(0.01, 1.0 / (50.0 * fastest)))
+    text = f"G(s) = {json.dumps(num.tolist())}/{json.dumps(den.tolist())}"
+    if tau:
+        text += f" e^(-{tau:g} s) (Pade order {pade_order})"
+    return TransferFunctionPlant(
+        name=name or "tf:" + text.removeprefix("G(s) = ").replace(" ", ""),
+        title="Transfer-function plant",
+        description=f"A linear plant {text}, realised in observable canonical form.",
+        state_names=tuple(f"x{i + 1}" for i in range(n)),
+        state_labels=("output y", *(f"internal state x{i + 1}" for i in range(1, n))),
+        input_name="u",
+        param_names=(*(f"a{i + 1}" for i in range(n)), *(f"b{i + 1}" for i in range(n))),
+        nominal_params=(*alpha.tolist(), *beta.tolist()),
+        uncertain_params=(),
+        u_max=float(u_max),
+        output_index=0,
+        x0=(0.0,) * n,
+        fsf_signs=(1.0,) * n,
+        failure_bounds=(1e6,) * n,
+        controller_ranges={**DEFAULT_RANGES, "FSF": {f"K{i + 1}": (0.0, 100.0) for i in range(n)}},
+        horizon=horizon,
+        dt=dt,
+        couplings=tuple(couplings.tolist()),
+    )
+
+
+def parse_transfer_function(spec: str) -> TransferFunctionPlant:
+    """``tf:[NUM]/[DEN]`` or ``tf:[NUM]/[DEN]@TAU`` (coefficients from the highest power)."""
+    body = spec.removeprefix("tf:")
+    body, _, tau = body.partition("@")
+    num_text, sep, den_text = body.partition("]/[")
+    if not sep:
+        raise ValueError(f"transfer function {spec!r}: write tf:[b0,b1,...]/[a0,a1,...][@tau]")
+    try:
+        num = json.loads(num_text + "]")
+        den = json.loads("[" + den_text)
+        delay = float(tau) if tau else 0.0
+    except ValueError:
+        raise ValueError(
+            f"transfer function {spec!r}: coefficients must be numbers, e.g. tf:[19.95]/[1,0.39]"
+        ) from None
+    return transfer_function(num, den, tau=delay)

@@ -1,0 +1,88 @@
+"""Transfer-function plants: the realisation and the Pade delay against python-control, and
+the closed loop simulated by the batched simulator against `control.initial_response`."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+import acjax
+from plants import get_plant, parse_transfer_function, transfer_function
+from plants.transfer_function import balanced_form, observable_form, pade
+
+
+@pytest.mark.parametrize(
+    ("num", "den"),
+    [
+        ([19.95], [1, 0.39]),
+        ([2.0, 1.0], [1, 3, -2]),
+        ([1.0], [1, 2, 3, 4, 5]),
+        ([0.5, 0, 1], [1, 1, 4, 0.5]),
+    ],
+)
+def test_realisation_is_the_transfer_function(num, den):
+    A, b = observable_form(num, den)
+    n = A.shape[0]
+    c = np.zeros((1, n))
+    c[0, 0] = 1.0
+    tf = control.ss2tf(control.ss(A, b[:, None], c, 0))
+    got = np.polydiv(np.asarray(tf.num[0][0]), 1.0)[0]
+    assert np.allclose(np.polyval(got, 1.7j) / np.polyval(tf.den[0][0], 1.7j),
+                       np.polyval(num, 1.7j) / np.polyval(den, 1.7j))  # fmt: skip
+
+
+def test_balanced_form_is_the_same_transfer_function():
+    num, den = (
+        np.polymul([4.0], control.pade(0.2, 5)[0]),
+        np.polymul([1, 2, 1], control.pade(0.2, 5)[1]),
+    )
+    alpha, beta, couplings = balanced_form(num, den)
+    A = np.diag(couplings, 1)
+    A[:, 0] = -alpha
+    n = alpha.size
+    got = control.ss2tf(control.ss(A, beta[:, None], np.eye(1, n), 0))
+    for s in (0.3j, 2.0j, 11.0j):
+        want = np.polyval(num, s) / np.polyval(den, s)
+        assert abs(got(s) - want) < 1e-9 * max(1.0, abs(want))
+    assert max(abs(couplings)) / min(abs(couplings)) < max(abs(alpha)) / min(abs(alpha))
+
+
+def test_pade_matches_python_control():
+    for tau, order in ((0.1, 5), (1.3, 3)):
+        num, den = pade(tau, order)
+        cnum, cden = control.pade(tau, order)
+        assert np.allclose(num, cnum) and np.allclose(den, cden)
+
+
+@pytest.mark.parametrize("spec", ["tf:[19.95]/[1,0.39]", "tf:[2,1]/[1,3,-2]", "tf:[4]/[1,2,1]@0.2"])
+def test_closed_loop_matches_python_control(spec):
+    plant = get_plant(spec)
+    kp = 3.0
+    n = plant.n_states
+    A = np.diag(plant.couplings, 1)
+    A[:, 0] = -np.asarray(plant.nominal_params[:n])
+    b = np.asarray(plant.nominal_params[n:])[:, None]
+    c = np.eye(1, n)
+    # the simulator holds the command over each step: a sampled-data loop, so the reference
+    # is the plant discretised with a zero-order hold, under discrete feedback
+    sampled = control.c2d(control.ss(A, b, c, 0), 0.01, "zoh")
+    closed = control.feedback(sampled, kp)
+    scenario = acjax.Scenario(
+        id="t", initial_condition_range=(1.0, 1.0), horizon=2.0, dt=0.01, solver="tsit5"
+    )
+    result = acjax.evaluate(plant, "P", {"Kp": kp}, scenario, samples=1, record=True)
+    t = np.arange(200) * 0.01
+    x0 = np.eye(n)[0]
+    reference = control.initial_response(closed, T=t, X0=x0).outputs
+    assert np.max(np.abs(result.y[0, 0] - reference)) < 1e-8
+
+
+def test_bad_transfer_functions_are_clear_errors():
+    with pytest.raises(KeyError, match="tf:\\[b0,b1,...\\]"):
+        get_plant("tf:19.95/1,0.39")
+    with pytest.raises(KeyError, match="strictly proper"):
+        get_plant("tf:[1,2]/[1,3]")
+    with pytest.raises(ValueError, match="tau"):
+        transfer_function([1.0], [1.0, 1.0], tau=-1)
+    assert parse_transfer_function("tf:[1]/[1,1]@0.5").n_states == 6  # 1 + Pade order 5
