@@ -1,0 +1,126 @@
+"""Loop margins of linear loops, batched over candidates in one ``jax.jit`` call: the loop
+gain ``L(s) = num(s) / den(s)`` on a log frequency grid, its crossings refined by bisection,
+and python-control's conventions (``control.stability_margins``) for which crossing counts."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+#: The frequency grid, rad/s: log-spaced points, then each bracketed crossing is bisected.
+W_MIN, W_MAX, GRID_POINTS, BISECTIONS = 1e-6, 1e6, 6001, 48
+
+
+def polyval(coeffs: Array, s: Array) -> Array:
+    """``coeffs`` [..., k] (highest power first) at ``s`` [..., W] (Horner)."""
+    out = jnp.zeros(jnp.broadcast_shapes(coeffs.shape[:-1] + (1,), s.shape), s.dtype)
+    for i in range(coeffs.shape[-1]):
+        out = out * s + coeffs[..., i : i + 1]
+    return out
+
+
+def _bisect(f, lo: Array, hi: Array, n: int) -> Array:
+    """Roots of ``f`` (elementwise) in brackets [lo, hi] with a sign change, in log w."""
+    flo = f(lo)
+
+    def step(_, bracket):
+        a, b, fa = bracket
+        m = jnp.sqrt(a * b)
+        fm = f(m)
+        left = jnp.sign(fm) == jnp.sign(fa)
+        return jnp.where(left, m, a), jnp.where(left, b, m), jnp.where(left, fm, fa)
+
+    a, b, _ = jax.lax.fori_loop(0, n, step, (lo, hi, flo))
+    return jnp.sqrt(a * b)
+
+
+@functools.partial(jax.jit, static_argnames=("points", "bisections"))
+def margins(
+    num: Array, den: Array, *, points: int = GRID_POINTS, bisections: int = BISECTIONS
+) -> dict[str, Array]:
+    """Gain and phase margins of the loops ``num[p] / den[p]`` ([P, k] and [P, m], highest
+    power first, zero-padded in front), as ``control.margin`` gives them: the phase margin
+    (degrees) at the gain crossover whose margin is smallest in magnitude, the gain margin at
+    the phase crossover (a negative real L) whose margin is closest to 1 in log, +inf where
+    there is no such crossover, and their frequencies (NaN where none). Crossovers are
+    looked for between :data:`W_MIN` and :data:`W_MAX` rad/s (and at w = 0)."""
+    num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
+    w = jnp.logspace(jnp.log10(W_MIN), jnp.log10(W_MAX), points)[None, :]
+
+    def parts(wv):
+        n, d = polyval(num, 1j * wv), polyval(den, 1j * wv)
+        return n, d
+
+    # crossings as zeros of pole-free functions: |num|^2 - |den|^2 (|L| = 1) and
+    # Im(num conj(den)) (L real), as python-control's polynomial method solves them
+    def gain_f(wv):
+        n, d = parts(wv)
+        return jnp.abs(n) ** 2 - jnp.abs(d) ** 2
+
+    def phase_f(wv):
+        n, d = parts(wv)
+        return jnp.imag(n * jnp.conj(d))
+
+    def crossings(f):
+        v = f(w)
+        bracket = jnp.sign(v[:, :-1]) * jnp.sign(v[:, 1:]) < 0
+        lo, hi = (
+            jnp.broadcast_to(w[:, :-1], bracket.shape),
+            jnp.broadcast_to(w[:, 1:], bracket.shape),
+        )
+        # a sample exactly on a zero: take it as the crossing
+        exact = (v[:, :-1] == 0) & (jnp.arange(points - 1) > 0)
+        root = _bisect(f, lo, jnp.where(bracket, hi, lo * 1.0001), bisections)
+        return jnp.where(exact, lo, root), bracket | exact
+
+    wgc, has_gc = crossings(gain_f)
+    n, d = parts(wgc)
+    pm = jnp.remainder(jnp.angle(n / d, deg=True), 360.0) - 180.0
+    pm_key = jnp.where(has_gc, jnp.abs(pm), jnp.inf)
+    i_gc = jnp.argmin(pm_key, axis=1)
+    any_gc = jnp.any(has_gc, axis=1)
+    take = functools.partial(jnp.take_along_axis, axis=1)
+    phase_margin = jnp.where(any_gc, take(pm, i_gc[:, None])[:, 0], jnp.inf)
+    w_gc = jnp.where(any_gc, take(wgc, i_gc[:, None])[:, 0], jnp.nan)
+
+    wpc, has_pc = crossings(phase_f)
+    # L(0) is real: a negative finite DC gain is a phase crossover at w = 0
+    dc_num, dc_den = num[:, -1:], den[:, -1:]
+    dc_negative = (dc_den != 0) & (dc_num * dc_den < 0)
+    wpc = jnp.concatenate([jnp.zeros_like(dc_num), wpc], axis=1)
+    has_pc = jnp.concatenate([dc_negative, has_pc], axis=1)
+    n, d = parts(wpc)
+    resp = n / d
+    negative = has_pc & (jnp.real(resp) <= 0)
+    gm = 1.0 / jnp.abs(resp)
+    gm_key = jnp.where(negative, jnp.abs(jnp.log(gm)), jnp.inf)
+    i_pc = jnp.argmin(gm_key, axis=1)
+    any_pc = jnp.any(negative, axis=1)
+    gain_margin = jnp.where(any_pc, take(gm, i_pc[:, None])[:, 0], jnp.inf)
+    w_pc = jnp.where(any_pc, take(wpc, i_pc[:, None])[:, 0], jnp.nan)
+    return {
+        "gain_margin": gain_margin,
+        "phase_margin": phase_margin,
+        "gain_crossover": w_gc,
+        "phase_crossover": w_pc,
+    }
+
+
+def closed_loop_poles(num: Array, den: Array) -> Array:
+    """Poles of ``feedback(num / den, 1)``: the roots of ``den + num`` ([P, m], highest power
+    first), batched through the companion matrix. Every loop of a call has the same order:
+    ``den``'s leading coefficients are nonzero."""
+    char = jnp.asarray(den, jnp.float64) + jnp.asarray(num, jnp.float64)
+    if not isinstance(char, jax.core.Tracer) and bool(jnp.any(char[:, 0] == 0)):
+        raise ValueError("closed_loop_poles: every loop of a call must have the same order")
+    char = char / char[:, :1]
+    m = char.shape[1] - 1
+    companion = jnp.zeros((char.shape[0], m, m), jnp.float64)
+    companion = companion.at[:, 0, :].set(-char[:, 1:])
+    companion = companion.at[:, 1:, :-1].set(
+        jnp.broadcast_to(jnp.eye(m - 1), (char.shape[0], m - 1, m - 1))
+    )
+    return jnp.linalg.eigvals(companion)

@@ -1,0 +1,88 @@
+"""Loop margins and closed-loop poles in JAX, batched, against python-control on 240 random
+stable and unstable loops (plants of order 1 to 5, some with a Pade delay, under P, PI, PID
+and lead controllers)."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+from acjax._frequency import closed_loop_poles, margins
+
+
+def _random_loops(n: int, seed: int = 7):
+    rng = np.random.default_rng(seed)
+    loops = []
+    while len(loops) < n:
+        order = int(rng.integers(1, 6))
+        poles = -rng.choice([-1, 1], order, p=[0.2, 0.8]) * 10 ** rng.uniform(-1.5, 1.5, order)
+        plant = control.tf([float(10 ** rng.uniform(-1, 2))], np.poly(poles).real)
+        if rng.random() < 0.25:
+            pnum, pden = control.pade(float(rng.uniform(0.05, 1.0)), 3)
+            plant = plant * control.tf(pnum, pden)
+        kind = rng.choice(["P", "PI", "PID", "lead"])
+        kp = 10 ** rng.uniform(-2, 1)
+        if kind == "P":
+            ctrl = control.tf([kp], [1])
+        elif kind == "PI":
+            ctrl = control.tf([kp, kp * 10 ** rng.uniform(-2, 0)], [1, 0])
+        elif kind == "PID":
+            ki, kd, tf = kp * 10 ** rng.uniform(-2, 0), kp * 10 ** rng.uniform(-2, 0), 0.01
+            ctrl = control.tf([kd + kp * tf, kp + ki * tf, ki], [tf, 1, 0])
+        else:
+            z = 10 ** rng.uniform(-1, 1)
+            ctrl = control.tf([kp / z, kp], [1 / (10 * z), 1])
+        loop = plant * ctrl
+        _, _, wpc, wgc = control.margin(loop)
+        inside = [w for w in (wpc, wgc) if np.isfinite(w) and w > 0]
+        if all(1e-5 <= w <= 1e5 for w in inside):  # crossovers within the grid (documented)
+            loops.append(loop)
+    return loops
+
+
+def _padded(loops):
+    width = max(len(loop.den[0][0]) for loop in loops)
+
+    def pad(p):
+        p = np.asarray(p, float)
+        return np.concatenate([np.zeros(width - p.size), p])
+
+    return (
+        np.stack([pad(loop.num[0][0]) for loop in loops]),
+        np.stack([pad(loop.den[0][0]) for loop in loops]),
+    )
+
+
+def test_margins_match_python_control_on_random_loops():
+    loops = _random_loops(240)
+    num, den = _padded(loops)
+    got = {k: np.asarray(v) for k, v in margins(num, den).items()}
+    checked_pm = checked_gm = 0
+    for i, loop in enumerate(loops):
+        gm, pm, wpc, wgc = control.margin(loop)
+        if np.isfinite(pm):
+            assert abs(got["phase_margin"][i] - pm) < 0.1, (i, loop, got["phase_margin"][i], pm)
+            assert abs(got["gain_crossover"][i] / wgc - 1) < 1e-3
+            checked_pm += 1
+        else:
+            assert np.isinf(got["phase_margin"][i]), i
+        if np.isfinite(gm):
+            assert abs(got["gain_margin"][i] / gm - 1) < 0.01, (i, loop, got["gain_margin"][i], gm)
+            checked_gm += 1
+        else:
+            assert np.isinf(got["gain_margin"][i]), i
+    assert checked_pm > 150 and checked_gm > 50  # the comparison covered both kinds
+
+
+def test_closed_loop_poles_match_python_control():
+    loops = _random_loops(200, seed=3)
+    unstable = 0
+    for order in sorted({len(loop.den[0][0]) for loop in loops}):  # one call per loop order
+        group = [loop for loop in loops if len(loop.den[0][0]) == order]
+        num, den = _padded(group)
+        got = np.asarray(closed_loop_poles(num, den))
+        for i, loop in enumerate(group):
+            want = control.poles(control.feedback(loop, 1))
+            assert np.isclose(got[i].real.max(), want.real.max(), rtol=1e-6, atol=1e-8), i
+            unstable += want.real.max() > 0
+    assert 0 < unstable < len(loops)  # both stable and unstable loops
