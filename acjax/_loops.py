@@ -1,6 +1,8 @@
-"""Loop margins of linear loops, batched over candidates in one ``jax.jit`` call: the loop
-gain ``L(s) = num(s) / den(s)`` on a log frequency grid, its crossings refined by bisection,
-and python-control's conventions (``control.stability_margins``) for which crossing counts."""
+"""Metrics of linear loops ``L(s) = num(s) / den(s)`` under unity feedback, batched over
+candidates: gain and phase margins (the loop gain on a log frequency grid, its crossings
+refined by bisection, python-control's conventions for which crossing counts), closed-loop
+poles, and the unit-step response with its settling time, overshoot and steady-state error
+(python-control's ``step_info`` definitions)."""
 
 from __future__ import annotations
 
@@ -124,3 +126,72 @@ def closed_loop_poles(num: Array, den: Array) -> Array:
         jnp.broadcast_to(jnp.eye(m - 1), (char.shape[0], m - 1, m - 1))
     )
     return jnp.linalg.eigvals(companion)
+
+
+def _balancing(A: Array, sweeps: int = 30) -> Array:
+    """Diagonal scales d [P, m] (``d[:, 0] = 1``) with ``D^-1 A D`` of balanced row and
+    column norms (Osborne's iteration, all rows at once)."""
+    m = A.shape[-1]
+    off = 1.0 - jnp.eye(m)
+
+    def sweep(_, d):
+        B = jnp.abs(A) * d[:, None, :] / d[:, :, None] * off
+        rows, cols = jnp.sum(B, axis=2), jnp.sum(B, axis=1)
+        f = jnp.where((rows > 0) & (cols > 0), jnp.sqrt(rows / jnp.where(cols > 0, cols, 1.0)), 1.0)
+        d = d * f
+        return d / d[:, :1]
+
+    return jax.lax.fori_loop(0, sweeps, sweep, jnp.ones(A.shape[:2], A.dtype))
+
+
+#: The 2 % settling band of ``control.step_info``.
+SETTLING_THRESHOLD = 0.02
+
+
+@functools.partial(jax.jit, static_argnames=("n_steps",))
+def step_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str, Array]:
+    """The unit-step response of ``feedback(num / den, 1)`` ([P, m] each, ``num[:, 0] == 0``:
+    a strictly proper loop; one loop order per call) at ``t_k = k dt``, k < n_steps, exact for
+    the continuous system (the step is held exactly by a zero-order hold), and its settling
+    time (2 %, inf if it does not settle within the horizon), overshoot (%) and steady-state
+    error ``|1 - T(0)|``, as ``control.step_info`` defines them. Meaningful for stable loops
+    (see :func:`closed_loop_poles`)."""
+    num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
+    char = den + num
+    a = char[:, 1:] / char[:, :1]
+    b = num[:, 1:] / char[:, :1]
+    m = a.shape[1]
+    # observable canonical form (y = x_1), balanced by a diagonal similarity (Osborne) so
+    # that a high order (a Pade delay) gives no entries the matrix exponential overflows on,
+    # and its input column, in one augmented matrix
+    A = jnp.zeros((num.shape[0], m, m), jnp.float64)
+    A = A.at[:, :, 0].set(-a)
+    A = A.at[:, : m - 1, 1:].add(jnp.eye(m - 1))
+    scale = _balancing(A)
+    A = A * scale[:, None, :] / scale[:, :, None]
+    aug = jnp.zeros((num.shape[0], m + 1, m + 1), jnp.float64)
+    aug = aug.at[:, :m, :m].set(A)
+    aug = aug.at[:, :m, m].set(b / scale)
+    phi_gamma = jax.vmap(jax.scipy.linalg.expm)(aug * dt)
+    phi, gamma = phi_gamma[:, :m, :m], phi_gamma[:, :m, m]
+
+    def step(x, _):
+        return jnp.einsum("pij,pj->pi", phi, x) + gamma, x[:, 0]
+
+    _, y = jax.lax.scan(step, jnp.zeros((num.shape[0], m), jnp.float64), None, length=n_steps)
+    y = y.T  # [P, n_steps]
+    final = num[:, -1] / char[:, -1]
+    outside = jnp.abs(y / final[:, None] - 1.0) >= SETTLING_THRESHOLD
+    last = jnp.max(jnp.where(outside, jnp.arange(n_steps), -1), axis=1)
+    settled = last + 1
+    settling_time = jnp.where(settled < n_steps, settled * dt, jnp.inf)
+    peak = jnp.max(jnp.sign(final)[:, None] * y, axis=1)
+    rise = jnp.abs(peak) - jnp.abs(final)
+    overshoot = jnp.where(rise > 0, jnp.abs(100.0 * rise / final), 0.0)
+    return {
+        "y": y,
+        "settling_time": settling_time,
+        "overshoot": overshoot,
+        "steady_state_error": jnp.abs(1.0 - final),
+        "final_value": final,
+    }

@@ -1,13 +1,13 @@
-"""Loop margins and closed-loop poles in JAX, batched, against python-control on 240 random
-stable and unstable loops (plants of order 1 to 5, some with a Pade delay, under P, PI, PID
-and lead controllers)."""
+"""Loop margins, closed-loop poles and step responses in JAX, batched, against python-control
+on random stable and unstable loops (plants of order 1 to 5, some with a Pade delay, under P,
+PI, PID and lead controllers)."""
 
 from __future__ import annotations
 
 import control
 import numpy as np
 
-from acjax._frequency import closed_loop_poles, margins
+from acjax._loops import closed_loop_poles, margins, step_metrics
 
 
 def _random_loops(n: int, seed: int = 7):
@@ -86,3 +86,33 @@ def test_closed_loop_poles_match_python_control():
             assert np.isclose(got[i].real.max(), want.real.max(), rtol=1e-6, atol=1e-8), i
             unstable += want.real.max() > 0
     assert 0 < unstable < len(loops)  # both stable and unstable loops
+
+
+def test_step_metrics_match_step_info_on_stable_loops():
+    loops = [
+        loop for loop in _random_loops(300, seed=11)
+        if control.poles(control.feedback(loop, 1)).real.max() < -0.05
+    ]  # fmt: skip
+    dt, n_steps = 0.01, 6000
+    t = np.arange(n_steps) * dt
+    checked = 0
+    for order in sorted({len(loop.den[0][0]) for loop in loops}):
+        group = [loop for loop in loops if len(loop.den[0][0]) == order]
+        num, den = _padded(group)
+        got = {k: np.asarray(v) for k, v in step_metrics(num, den, dt, n_steps=n_steps).items()}
+        for i, loop in enumerate(group):
+            closed = control.feedback(loop, 1)
+            response = control.step_response(closed, T=t)
+            assert np.max(np.abs(got["y"][i] - response.outputs)) < 1e-8 * max(
+                1.0, np.max(np.abs(response.outputs))
+            )
+            info = control.step_info(closed, T=t)
+            if np.isfinite(info["SettlingTime"]) and info["SettlingTime"] < t[-1] - dt:
+                assert abs(got["settling_time"][i] - info["SettlingTime"]) <= dt + 1e-9
+                assert (
+                    abs(got["overshoot"][i] - info["Overshoot"]) < 1e-6 + 1e-6 * info["Overshoot"]
+                )
+                checked += 1
+            ess = abs(1 - control.dcgain(closed))
+            assert abs(got["steady_state_error"][i] - ess) < 1e-9
+    assert checked > 50
