@@ -195,3 +195,39 @@ def step_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str
         "steady_state_error": jnp.abs(1.0 - final),
         "final_value": final,
     }
+
+
+#: The derivative filter's time constant, relative to Kd / Kp (``Tf = FILTER_RATIO Kd / Kp``).
+FILTER_RATIO = 0.1
+
+
+def pid_tf(kp: Array, ki: Array, kd: Array, tf: Array) -> tuple[Array, Array]:
+    """``Kp + Ki / s + Kd s / (Tf s + 1)`` as (num, den) [P, 3] (PI: ``kd = 0``; ``tf > 0``)."""
+    kp, ki, kd, tf = (jnp.asarray(v, jnp.float64) for v in (kp, ki, kd, tf))
+    num = jnp.stack([kp * tf + kd, kp + ki * tf, ki], axis=-1)
+    den = jnp.stack([tf, jnp.ones_like(tf), jnp.zeros_like(tf)], axis=-1)
+    return num, den
+
+
+def polymul(p: Array, q: Array) -> Array:
+    """Products of polynomials [P, k] x [P, m] -> [P, k + m - 1] (highest power first)."""
+    k, m = p.shape[-1], q.shape[-1]
+    out = jnp.zeros(p.shape[:-1] + (k + m - 1,), jnp.result_type(p, q))
+    for i in range(k):
+        out = out.at[..., i : i + m].add(p[..., i : i + 1] * q)
+    return out
+
+
+def loop_tf(plant_num, plant_den, ctrl_num: Array, ctrl_den: Array) -> tuple[Array, Array]:
+    """``L = C G`` for a batch of controllers [P, k] on one plant (1-D coefficients), as
+    (num, den) of equal width, the numerator padded in front."""
+    g_num = jnp.broadcast_to(
+        jnp.asarray(plant_num, jnp.float64), (ctrl_num.shape[0], len(plant_num))
+    )
+    g_den = jnp.broadcast_to(
+        jnp.asarray(plant_den, jnp.float64), (ctrl_den.shape[0], len(plant_den))
+    )
+    num, den = polymul(ctrl_num, g_num), polymul(ctrl_den, g_den)
+    width = max(num.shape[-1], den.shape[-1])
+    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[-1], 0)))  # noqa: E731
+    return pad(num), pad(den)

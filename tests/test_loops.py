@@ -7,7 +7,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from acjax._loops import closed_loop_poles, margins, step_metrics
+from acjax._loops import closed_loop_poles, loop_tf, margins, pid_tf, step_metrics
 
 
 def _random_loops(n: int, seed: int = 7):
@@ -116,3 +116,21 @@ def test_step_metrics_match_step_info_on_stable_loops():
             ess = abs(1 - control.dcgain(closed))
             assert abs(got["steady_state_error"][i] - ess) < 1e-9
     assert checked > 50
+
+
+def test_pid_loops_are_python_controls():
+    plant = control.tf([19.95], [1, 0.39]) * control.tf(*control.pade(0.1, 5))
+    kp, ki, kd = np.array([0.5, 2.0, 0.1]), np.array([1.0, 0.0, 3.0]), np.array([0.0, 0.2, 0.05])
+    tf = 0.1 * np.maximum(kd, 1e-3) / kp
+    num, den = loop_tf(plant.num[0][0], plant.den[0][0], *pid_tf(kp, ki, kd, tf))
+    got = margins(num, den)
+    for i in range(3):
+        ctrl = control.tf([kd[i] + kp[i] * tf[i], kp[i] + ki[i] * tf[i], ki[i]], [tf[i], 1, 0])
+        loop = ctrl * plant
+        for w in (0.1, 3.0, 40.0):
+            want = loop(1j * w)
+            assert abs(np.polyval(num[i], 1j * w) / np.polyval(den[i], 1j * w) - want) < 1e-9 * abs(
+                want
+            )
+        _, pm, _, _ = control.margin(loop)
+        assert abs(float(got["phase_margin"][i]) - pm) < 0.1
