@@ -149,3 +149,31 @@ def judge(task: Task, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgement:
         metrics["overshoot"] = float(info["Overshoot"])
     misses = task.spec(strict=strict).misses(metrics)  # a NaN metric misses its bound
     return Judgement(success=not misses, metrics=metrics, misses=misses)
+
+
+#: Steps of the batched step response over twice the longest allowed settling time.
+STEP_POINTS = 4000
+
+
+def evaluate_designs(task: Task, ctrl_num, ctrl_den) -> dict[str, np.ndarray]:
+    """The judge's metrics of a batch of controllers ``ctrl_num / ctrl_den`` ([P, k] each)
+    on ``task``, computed in JAX in one call per metric family (:mod:`acjax._loops`): margins,
+    the closed-loop pole with the largest real part, and the unit-step response over twice
+    the longest allowed settling time (a response still outside the band then fails the
+    window anyway)."""
+    from acjax._loops import closed_loop_poles, loop_tf, margins, step_metrics
+
+    plant = plant_tf(task)
+    num, den = loop_tf(
+        np.asarray(plant.num[0][0], float), np.asarray(plant.den[0][0], float),
+        np.atleast_2d(np.asarray(ctrl_num, float)), np.atleast_2d(np.asarray(ctrl_den, float)),
+    )  # fmt: skip
+    out = {k: np.asarray(v) for k, v in margins(num, den).items()}
+    out["max_pole_real"] = np.asarray(closed_loop_poles(num, den)).real.max(axis=1)
+    dt = 2.0 * task.settling_time_max / STEP_POINTS
+    step = step_metrics(num, den, dt, n_steps=STEP_POINTS)
+    stable = out["max_pole_real"] < 0
+    out["settling_time"] = np.where(stable, np.asarray(step["settling_time"]), np.inf)
+    out["overshoot"] = np.where(stable, np.asarray(step["overshoot"]), np.inf)
+    out["steady_state_error"] = np.asarray(step["steady_state_error"])
+    return out

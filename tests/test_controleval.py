@@ -90,3 +90,40 @@ def test_the_shared_subset_loads():
         by_category[t.category] = by_category.get(t.category, 0) + 1
     assert len(by_category) == 10 and set(by_category.values()) == {10}
     assert any(t.tau > 0 for t in tasks) and any(len(t.num) > 1 for t in tasks)
+
+
+def test_batched_metrics_agree_with_the_judge():
+    """The JAX metrics of 40 random PI designs per task give the judge's verdicts (designs
+    within a sample of a settling-window edge or 0.2 deg of the phase margin aside)."""
+    from acjax._controleval import Task, evaluate_designs
+
+    tasks = [
+        Task(file="f", category="c", id=0, num=[19.95], den=[1, 0.39], phase_margin_min=60,
+             settling_time_min=0.1, settling_time_max=2.0, steadystate_error_max=0.01),
+        Task(file="f", category="c", id=1, num=[1.264], den=[1, 12.731], tau=0.047,
+             phase_margin_min=37.9, settling_time_min=0.215, settling_time_max=2.1,
+             steadystate_error_max=0.01),
+        Task(file="f", category="c", id=2, num=[2.0, 3.0], den=[1, 3, 2, 0.5],
+             phase_margin_min=45, settling_time_min=1.0, settling_time_max=20.0,
+             steadystate_error_max=0.05),
+    ]  # fmt: skip
+    rng = np.random.default_rng(5)
+    compared = 0
+    for task in tasks:
+        kp, ki = 10 ** rng.uniform(-2, 1, 40), 10 ** rng.uniform(-2, 1.5, 40)
+        num, den = np.stack([kp, ki], 1), np.tile([1.0, 0.0], (40, 1))
+        batch = evaluate_designs(task, num, den)
+        spec = task.spec()
+        for i in range(40):
+            verdict = judge(task, num[i], den[i])
+            m = {k: float(v[i]) for k, v in batch.items()}
+            ts, window = (
+                verdict.metrics["settling_time"],
+                (task.settling_time_min, task.settling_time_max),
+            )
+            edge = math.isfinite(ts) and min(abs(ts - w) for w in window) < 0.02 * window[1]
+            if edge or abs(verdict.metrics["phase_margin"] - task.phase_margin_min) < 0.2:
+                continue
+            assert spec.met(m) == verdict.success, (task.id, i, m, verdict.metrics)
+            compared += 1
+    assert compared > 100
