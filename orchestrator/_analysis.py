@@ -3,6 +3,7 @@ analyses (Terminator), exploration statistics (Juror), the best-k list and the s
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -44,6 +45,7 @@ MAX_RELATIVE_MISS = 10.0
 MAX_ZERO_CROSSINGS = 5  #: the Terminator's "zero_crossings <= 5"
 
 
+@functools.lru_cache(maxsize=64)
 def success_spec(spec: Spec) -> Spec:
     """What the Terminator's success needs: the design spec, and zero crossings <= 5."""
     return spec.with_bounds(Bound.at_most("zero_crossings", MAX_ZERO_CROSSINGS))

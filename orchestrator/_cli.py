@@ -9,6 +9,7 @@ import sys
 import textwrap
 
 from acjax._errors import ConfigError
+from acjax._format import fmt
 from plants import list_plants
 
 
@@ -29,12 +30,6 @@ def _positive(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError("must be >= 1")
     return value
-
-
-def _num(value: float | None, digits: int) -> str:
-    if value is None or value != value or value in (float("inf"), float("-inf")):
-        return "inf" if value is None or value == float("inf") else str(value)
-    return f"{value:.{digits}f}"
 
 
 def _run_config(args: argparse.Namespace, *, model: str, seed: int, out: str | None):
@@ -161,12 +156,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         params = ", ".join(f"{k}={v:.4g}" for k, v in (s["best_params"] or {}).items())
         print(
             f"  scenario {s['id']} [{s['controller']}] {s['verdict']}: {params} | MSE "
-            f"{_num(m.get('mse'), 4)} Ts {_num(m.get('settling_time'), 2)} OS "
-            f"{_num(m.get('overshoot'), 2)}% | {s['iterations']} iterations"
+            f"{fmt(m.get('mse'), 4)} Ts {fmt(m.get('settling_time'), 2)} OS "
+            f"{fmt(m.get('overshoot'), 2)}% | {s['iterations']} iterations"
         )
         for miss in s["misses"]:
             print(
-                f"    missed: {miss['metric']} {_num(miss['value'], 4)} (needs "
+                f"    missed: {miss['metric']} {fmt(miss['value'], 4)} (needs "
                 f"{miss['relation']} {miss['limit']:g})"
             )
         if s["declared_success"] and not s["targets_met"]:
@@ -178,8 +173,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(
                 f"    reference {ref['design']} "
                 + ", ".join(f"{k}={v:.4g}" for k, v in ref["params"].items())
-                + f": MSE {_num(rm.get('mse'), 4)} Ts {_num(rm.get('settling_time'), 2)} "
-                f"OS {_num(rm.get('overshoot'), 2)}%, misses {missed}"
+                + f": MSE {fmt(rm.get('mse'), 4)} Ts {fmt(rm.get('settling_time'), 2)} "
+                f"OS {fmt(rm.get('overshoot'), 2)}%, misses {missed}"
             )
     print(
         f"  agent calls {summary['agent_calls']} (LLM {summary['llm_calls']}), tokens "

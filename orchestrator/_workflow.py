@@ -183,6 +183,7 @@ class DesignRun:
         #: every decision is judged with the noise band (see acjax.MetricProfile)
         self.profile = acjax.profile_named(config.profile).noise_robust()
         self._references: dict[str, dict | None] = {}
+        self._lqr_gains: dict[str, float] | None = None  # {} where LQR does not apply
         self.selector, self.scenarist = Selector(), Scenarist()
         self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
 
@@ -426,24 +427,32 @@ class DesignRun:
             )
         )
 
-    def reference(self, scenario: Scenario, spec: Spec) -> dict | None:
+    def _lqr_reference(self, scenario: Scenario, spec: Spec) -> dict | None:
         """LQR's design under the same Monte Carlo (a reference for what full-state feedback
-        reaches here), or None where LQR does not apply."""
-        if scenario.id not in self._references:
+        reaches here), or None where LQR does not apply. Blocking: run off the event loop."""
+        if self._lqr_gains is None:
             from acjax._lqr import lqr
 
             try:
-                gains = lqr(self.plant).gains
+                self._lqr_gains = lqr(self.plant).gains
             except AcjaxError:
-                self._references[scenario.id] = None
-            else:
-                means = self._monte_carlo("FSF", gains, scenario, record=False).means()
-                self._references[scenario.id] = {
-                    "design": "LQR",
-                    "params": gains,
-                    "metrics": means,
-                    "misses": [m.model_dump() for m in spec.misses(means)],
-                }
+                self._lqr_gains = {}
+        if not self._lqr_gains:
+            return None
+        means = self._monte_carlo("FSF", self._lqr_gains, scenario, record=False).means()
+        return {
+            "design": "LQR",
+            "params": self._lqr_gains,
+            "metrics": means,
+            "misses": [m.model_dump() for m in spec.misses(means)],
+        }
+
+    async def reference(self, scenario: Scenario, spec: Spec) -> dict | None:
+        """:meth:`_lqr_reference`, once per scenario, computed on a simulation worker."""
+        if scenario.id not in self._references:
+            self._references[scenario.id] = await simulate_off_loop(
+                self._lqr_reference, scenario, spec
+            )
         return self._references[scenario.id]
 
     # ---- the state machine -------------------------------------------------------------
@@ -559,7 +568,7 @@ class DesignRun:
                     continue
                 else:
                     verdict = "unreachable" if converged else "not converged"
-                result = self._record(
+                result = await self._record(
                     scenario, controller, best, iterations_used, verdict, declared, ctx.spec
                 )
                 if best is not None:
@@ -611,7 +620,7 @@ class DesignRun:
             )
         return line
 
-    def _record(
+    async def _record(
         self,
         scenario: Scenario,
         controller: str,
@@ -623,7 +632,7 @@ class DesignRun:
     ) -> ScenarioResult:
         misses = spec.misses(best.metrics) if best is not None else []
         met = best is not None and not misses
-        reference = None if met else self.reference(scenario, spec)
+        reference = None if met else await self.reference(scenario, spec)
         result = ScenarioResult(
             scenario.id, controller, best, met, iterations, met, verdict, declared, misses,
             reference,
