@@ -4,14 +4,19 @@ python-control (not the JAX metrics), applying ControlEval's rule with its defec
 
 from __future__ import annotations
 
+import functools
 import json
 import math
+import threading
 from pathlib import Path
 
+import jax
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from acjax._errors import ConfigError
+from acjax._loopcontrollers import LoopController
+from acjax._loops import loop_metrics, loop_tf
 from acjax._spec import Bound, Miss, Spec
 
 #: Order of the Pade approximation of a task's input delay (ControlEval's own).
@@ -41,6 +46,15 @@ class Task(BaseModel):
     overshoot_max: float | None = None
     scenario: str = ""
     metadata: str = ""
+
+    @model_validator(mode="after")
+    def _window(self) -> Task:
+        if not 0 <= self.settling_time_min <= self.settling_time_max:
+            raise ValueError(
+                f"the settling-time window [{self.settling_time_min}, "
+                f"{self.settling_time_max}] is empty or negative"
+            )
+        return self
 
     def spec(self, *, strict: bool = False) -> Spec:
         """ControlEval's rule as a Spec; ``strict`` adds the gain-margin (a ratio) and
@@ -92,8 +106,9 @@ def load_tasks(
             except ValidationError as exc:
                 first = exc.errors()[0]
                 field = ".".join(map(str, first["loc"]))
+                where = f"field {field}: " if field else ""
                 raise ConfigError(
-                    f"{f.name}, task {row.get('id')}: field {field}: {first['msg']}"
+                    f"{f.name}, task {row.get('id')}: {where}{first['msg']}"
                 ) from None
     return tasks
 
@@ -138,42 +153,108 @@ def judge(task: Task, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgement:
         "overshoot": math.inf,
     }
     if max_real < 0:
-        info = control.step_info(closed)
-        if not math.isfinite(info["SettlingTime"]):
+        info = _step_info(closed)
+        if info is None or not math.isfinite(info["SettlingTime"]):
             horizon = LONG_HORIZON_FACTOR * task.settling_time_max
             t = np.linspace(0.0, horizon, 20001)
-            info = control.step_info(closed, T=t)
-            if not info["SettlingTime"] < t[-1]:
+            info = _step_info(closed, T=t)
+            if info is not None and not info["SettlingTime"] < t[-1]:
                 info["SettlingTime"] = math.inf
-        metrics["settling_time"] = float(info["SettlingTime"])
-        metrics["overshoot"] = float(info["Overshoot"])
+        if info is not None:
+            metrics["settling_time"] = float(info["SettlingTime"])
+            metrics["overshoot"] = float(info["Overshoot"])
     misses = task.spec(strict=strict).misses(metrics)  # a NaN metric misses its bound
     return Judgement(success=not misses, metrics=metrics, misses=misses)
 
 
+def _step_info(closed, **kwargs) -> dict | None:
+    """``control.step_info``, or None where it fails: it raises IndexError on a response
+    that never reaches 90 % of its final value within the horizon (it has not settled)."""
+    import control
+
+    try:
+        return control.step_info(closed, **kwargs)
+    except IndexError:
+        return None
+
+
 #: Steps of the batched step response over twice the longest allowed settling time.
 STEP_POINTS = 4000
+#: The loop the default search ranges aim at crosses over at this many radians per second
+#: times 1 / (the longest allowed settling time) (about a 2 % settling time for good damping).
+CROSSOVER_TIMES_SETTLING = 4.0
+#: Candidate batches are padded to a multiple of this size: a search (its screens and
+#: CMA-ES generations have fixed sizes) compiles once per loop order and size, never per call.
+BATCH_MULTIPLE = 16
+
+
+def plant_coefficients(task: Task) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of the task's plant with its delay's Pade approximation (python-control's
+    own, as the judge uses)."""
+    plant = plant_tf(task)
+    return np.asarray(plant.num[0][0], float), np.asarray(plant.den[0][0], float)
+
+
+def default_ranges(task: Task, controller: LoopController) -> dict[str, tuple[float, float]]:
+    """Search ranges of ``controller``'s parameters on ``task``: around a loop crossing over
+    at ``CROSSOVER_TIMES_SETTLING / settling_time_max``."""
+    num, den = plant_coefficients(task)
+    w = CROSSOVER_TIMES_SETTLING / task.settling_time_max
+    gain = abs(np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
+    return controller.ranges(w, float(gain))
+
+
+#: One loop-metrics computation at a time in the process: two of them run concurrently from
+#: two Python threads on XLA's CPU client (its LAPACK eigenvalue and linear-solve kernels
+#: inside a compiled loop) can wait on each other's intra-op pool forever. Each call is
+#: short; the threads still overlap everything else (the search, the judge).
+_EXECUTION_LOCK = threading.Lock()
+
+
+class LoopEvaluator:
+    """The judge's metrics of batches of ``controller`` designs on ``task``, in JAX, one
+    compiled call a batch (:func:`acjax._loops.loop_metrics`): margins, the closed-loop pole
+    with the largest real part, and the unit-step response over twice the longest allowed
+    settling time (a response still outside the band then fails the window anyway)."""
+
+    def __init__(self, task: Task, controller: LoopController) -> None:
+        self.task, self.controller = task, controller
+        self.plant_num, self.plant_den = plant_coefficients(task)
+        self.dt = 2.0 * task.settling_time_max / STEP_POINTS
+        self.calls = 0
+
+    def __call__(self, values) -> dict[str, np.ndarray]:
+        """Metrics of the designs ``values`` [P, len(controller.params)], each an array [P]."""
+        values = np.atleast_2d(np.asarray(values, float))
+        n = values.shape[0]
+        size = -(-n // BATCH_MULTIPLE) * BATCH_MULTIPLE
+        padded = np.concatenate([values, np.repeat(values[:1], size - n, axis=0)])
+        with _EXECUTION_LOCK:
+            out = _evaluate(
+                padded, self.plant_num, self.plant_den, self.dt, self.controller, STEP_POINTS
+            )
+            out = {k: np.asarray(v)[:n] for k, v in out.items()}
+        self.calls += 1
+        return out
+
+    def transfer_function(self, params: dict[str, float]) -> tuple[list[float], list[float]]:
+        return self.controller.transfer_function(params, self.plant_num, self.plant_den)
+
+
+@functools.partial(jax.jit, static_argnums=(4, 5))
+def _evaluate(values, plant_num, plant_den, dt, controller: LoopController, n_steps: int):
+    ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
+    num, den = loop_tf(plant_num, plant_den, ctrl_num, ctrl_den)
+    return loop_metrics(num, den, dt, n_steps=n_steps)
 
 
 def evaluate_designs(task: Task, ctrl_num, ctrl_den) -> dict[str, np.ndarray]:
-    """The judge's metrics of a batch of controllers ``ctrl_num / ctrl_den`` ([P, k] each)
-    on ``task``, computed in JAX in one call per metric family (:mod:`acjax._loops`): margins,
-    the closed-loop pole with the largest real part, and the unit-step response over twice
-    the longest allowed settling time (a response still outside the band then fails the
-    window anyway)."""
-    from acjax._loops import closed_loop_poles, loop_tf, margins, step_metrics
-
-    plant = plant_tf(task)
+    """The judge's metrics of a batch of controllers given as ``ctrl_num / ctrl_den``
+    ([P, k] each) on ``task``, in JAX (see :class:`LoopEvaluator`)."""
+    plant_num, plant_den = plant_coefficients(task)
     num, den = loop_tf(
-        np.asarray(plant.num[0][0], float), np.asarray(plant.den[0][0], float),
+        plant_num, plant_den,
         np.atleast_2d(np.asarray(ctrl_num, float)), np.atleast_2d(np.asarray(ctrl_den, float)),
     )  # fmt: skip
-    out = {k: np.asarray(v) for k, v in margins(num, den).items()}
-    out["max_pole_real"] = np.asarray(closed_loop_poles(num, den)).real.max(axis=1)
     dt = 2.0 * task.settling_time_max / STEP_POINTS
-    step = step_metrics(num, den, dt, n_steps=STEP_POINTS)
-    stable = out["max_pole_real"] < 0
-    out["settling_time"] = np.where(stable, np.asarray(step["settling_time"]), np.inf)
-    out["overshoot"] = np.where(stable, np.asarray(step["overshoot"]), np.inf)
-    out["steady_state_error"] = np.asarray(step["steady_state_error"])
-    return out
+    return {k: np.asarray(v) for k, v in loop_metrics(num, den, dt, n_steps=STEP_POINTS).items()}

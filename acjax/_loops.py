@@ -1,8 +1,7 @@
 """Metrics of linear loops ``L(s) = num(s) / den(s)`` under unity feedback, batched over
-candidates: gain and phase margins (the loop gain on a log frequency grid, its crossings
-refined by bisection, python-control's conventions for which crossing counts), closed-loop
-poles, and the unit-step response with its settling time, overshoot and steady-state error
-(python-control's ``step_info`` definitions)."""
+candidates: gain and phase margins (the crossings as polynomial roots, python-control's
+method and conventions), closed-loop poles, and the unit-step response with its settling
+time, overshoot and steady-state error (python-control's ``step_info`` definitions)."""
 
 from __future__ import annotations
 
@@ -11,9 +10,6 @@ import functools
 import jax
 import jax.numpy as jnp
 from jax import Array
-
-#: The frequency grid, rad/s: log-spaced points, then each bracketed crossing is bisected.
-W_MIN, W_MAX, GRID_POINTS, BISECTIONS = 1e-6, 1e6, 6001, 48
 
 
 def polyval(coeffs: Array, s: Array) -> Array:
@@ -24,78 +20,87 @@ def polyval(coeffs: Array, s: Array) -> Array:
     return out
 
 
-def _bisect(f, lo: Array, hi: Array, n: int) -> Array:
-    """Roots of ``f`` (elementwise) in brackets [lo, hi] with a sign change, in log w."""
-    flo = f(lo)
-
-    def step(_, bracket):
-        a, b, fa = bracket
-        m = jnp.sqrt(a * b)
-        fm = f(m)
-        left = jnp.sign(fm) == jnp.sign(fa)
-        return jnp.where(left, m, a), jnp.where(left, b, m), jnp.where(left, fm, fa)
-
-    a, b, _ = jax.lax.fori_loop(0, n, step, (lo, hi, flo))
-    return jnp.sqrt(a * b)
+def _iw(p: Array) -> tuple[Array, Array]:
+    """Real and imaginary parts of ``p(j w)`` as real polynomials in ``w`` (exact: the powers
+    of j are +-1 or +-j)."""
+    power = jnp.arange(p.shape[-1] - 1, -1, -1) % 4
+    real = jnp.where(power == 0, 1.0, jnp.where(power == 2, -1.0, 0.0))
+    imag = jnp.where(power == 1, 1.0, jnp.where(power == 3, -1.0, 0.0))
+    return p * real, p * imag
 
 
-@functools.partial(jax.jit, static_argnames=("points", "bisections"))
-def margins(
-    num: Array, den: Array, *, points: int = GRID_POINTS, bisections: int = BISECTIONS
-) -> dict[str, Array]:
+def real_roots(p: Array) -> tuple[Array, Array]:
+    """The roots of the polynomials ``p`` [P, k] as ``numpy.roots`` finds them (eigenvalues of
+    the companion matrix of the polynomial stripped of leading and trailing zeros, LAPACK's
+    ``geev``): roots [P, k - 1] (complex) and which of them are real. The companion of the
+    stripped polynomial is the top-left block of a fixed [k - 1, k - 1] matrix whose other
+    eigenvalues are -1 (the filler, never flagged real)."""
+    k = p.shape[-1]
+    n = k - 1
+    nonzero = p != 0
+    any_nonzero = jnp.any(nonzero, axis=1)
+    lead = jnp.argmax(nonzero, axis=1)  # leading zeros
+    trail = jnp.argmax(nonzero[:, ::-1], axis=1)  # trailing zeros: roots at 0
+    degree = jnp.where(any_nonzero, n - lead - trail, 0)  # of the stripped polynomial
+    idx = jnp.arange(k)[None, :] + lead[:, None]
+    q = jnp.where(idx < k, jnp.take_along_axis(p, jnp.minimum(idx, k - 1), axis=1), 0.0)
+    q0 = jnp.where(any_nonzero[:, None], q[:, :1], 1.0)
+    col = jnp.arange(n)[None, :]
+    first = jnp.where(col < degree[:, None], -q[:, 1:] / q0, 0.0)
+    rows = jnp.arange(n)[:, None]
+    sub = (rows == col + 1) & (rows < degree[:, None, None])  # [P, n, n]: the shift
+    dummy = (rows == col) & (rows >= degree[:, None, None])
+    companion = jnp.where(sub, 1.0, 0.0) + jnp.where(dummy, -1.0, 0.0)
+    companion = companion.at[:, 0, :].add(jnp.where(degree[:, None] > 0, first, 0.0))
+    roots = jnp.linalg.eigvals(companion)
+    # the filler eigenvalues are exactly -1 and real: flagging every real -1 as not a root
+    # loses only negative roots, which no caller keeps
+    is_real = (jnp.imag(roots) == 0) & (jnp.real(roots) != -1.0)
+    return roots, is_real
+
+
+@jax.jit
+def margins(num: Array, den: Array) -> dict[str, Array]:
     """Gain and phase margins of the loops ``num[p] / den[p]`` ([P, k] and [P, m], highest
-    power first, zero-padded in front), as ``control.margin`` gives them: the phase margin
-    (degrees) at the gain crossover whose margin is smallest in magnitude, the gain margin at
-    the phase crossover (a negative real L) whose margin is closest to 1 in log, +inf where
-    there is no such crossover, and their frequencies (NaN where none). Crossovers are
-    looked for between :data:`W_MIN` and :data:`W_MAX` rad/s (and at w = 0)."""
+    power first, zero-padded in front), as ``control.margin`` computes them: the crossings
+    are the real positive roots of ``|num(jw)|^2 - |den(jw)|^2`` (|L| = 1) and of
+    ``Im(num(jw) conj(den(jw)))`` (L real), found as ``numpy.roots`` finds them; the phase
+    margin (degrees) at the gain crossover whose margin is smallest in magnitude, the gain
+    margin at the phase crossover (a negative real L, w = 0 included) whose margin is
+    closest to 1 in log, +inf where there is no such crossover, and their frequencies (NaN
+    where none)."""
     num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
-    w = jnp.logspace(jnp.log10(W_MIN), jnp.log10(W_MAX), points)[None, :]
+    width = max(num.shape[1], den.shape[1])
+    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[1], 0)))  # noqa: E731
+    num, den = pad(num), pad(den)
+    nr, ni = _iw(num)
+    dr, di = _iw(den)
+    gain_poly = polymul(nr, nr) + polymul(ni, ni) - polymul(dr, dr) - polymul(di, di)
+    phase_poly = polymul(ni, dr) - polymul(nr, di)
+    take = functools.partial(jnp.take_along_axis, axis=1)
 
-    def parts(wv):
-        n, d = polyval(num, 1j * wv), polyval(den, 1j * wv)
-        return n, d
+    def crossings(poly):
+        roots, is_real = real_roots(poly)
+        w = jnp.real(roots)
+        ok = is_real & (w > 0)
+        return jnp.where(ok, w, 1.0), ok
 
-    # crossings as zeros of pole-free functions: |num|^2 - |den|^2 (|L| = 1) and
-    # Im(num conj(den)) (L real), as python-control's polynomial method solves them
-    def gain_f(wv):
-        n, d = parts(wv)
-        return jnp.abs(n) ** 2 - jnp.abs(d) ** 2
-
-    def phase_f(wv):
-        n, d = parts(wv)
-        return jnp.imag(n * jnp.conj(d))
-
-    def crossings(f):
-        v = f(w)
-        bracket = jnp.sign(v[:, :-1]) * jnp.sign(v[:, 1:]) < 0
-        lo, hi = (
-            jnp.broadcast_to(w[:, :-1], bracket.shape),
-            jnp.broadcast_to(w[:, 1:], bracket.shape),
-        )
-        # a sample exactly on a zero: take it as the crossing
-        exact = (v[:, :-1] == 0) & (jnp.arange(points - 1) > 0)
-        root = _bisect(f, lo, jnp.where(bracket, hi, lo * 1.0001), bisections)
-        return jnp.where(exact, lo, root), bracket | exact
-
-    wgc, has_gc = crossings(gain_f)
-    n, d = parts(wgc)
-    pm = jnp.remainder(jnp.angle(n / d, deg=True), 360.0) - 180.0
+    wgc, has_gc = crossings(gain_poly)
+    resp = polyval(num, 1j * wgc) / polyval(den, 1j * wgc)
+    pm = jnp.remainder(jnp.angle(resp, deg=True), 360.0) - 180.0
     pm_key = jnp.where(has_gc, jnp.abs(pm), jnp.inf)
     i_gc = jnp.argmin(pm_key, axis=1)
     any_gc = jnp.any(has_gc, axis=1)
-    take = functools.partial(jnp.take_along_axis, axis=1)
     phase_margin = jnp.where(any_gc, take(pm, i_gc[:, None])[:, 0], jnp.inf)
     w_gc = jnp.where(any_gc, take(wgc, i_gc[:, None])[:, 0], jnp.nan)
 
-    wpc, has_pc = crossings(phase_f)
+    wpc, has_pc = crossings(phase_poly)
     # L(0) is real: a negative finite DC gain is a phase crossover at w = 0
     dc_num, dc_den = num[:, -1:], den[:, -1:]
     dc_negative = (dc_den != 0) & (dc_num * dc_den < 0)
     wpc = jnp.concatenate([jnp.zeros_like(dc_num), wpc], axis=1)
     has_pc = jnp.concatenate([dc_negative, has_pc], axis=1)
-    n, d = parts(wpc)
-    resp = n / d
+    resp = polyval(num, 1j * wpc) / polyval(den, 1j * wpc)
     negative = has_pc & (jnp.real(resp) <= 0)
     gm = 1.0 / jnp.abs(resp)
     gm_key = jnp.where(negative, jnp.abs(jnp.log(gm)), jnp.inf)
@@ -195,6 +200,21 @@ def step_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str
         "steady_state_error": jnp.abs(1.0 - final),
         "final_value": final,
     }
+
+
+@functools.partial(jax.jit, static_argnames=("n_steps",))
+def loop_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str, Array]:
+    """Everything ControlEval judges of the loops ``num / den`` in one compiled call: the
+    :func:`margins`, the closed-loop pole with the largest real part (``max_pole_real``) and
+    the :func:`step_metrics` (settling time and overshoot +inf where the loop is unstable)."""
+    out = margins(num, den)
+    out["max_pole_real"] = jnp.max(closed_loop_poles(num, den).real, axis=1)
+    step = step_metrics(num, den, dt, n_steps=n_steps)
+    stable = out["max_pole_real"] < 0
+    out["settling_time"] = jnp.where(stable, step["settling_time"], jnp.inf)
+    out["overshoot"] = jnp.where(stable, step["overshoot"], jnp.inf)
+    out["steady_state_error"] = step["steady_state_error"]
+    return out
 
 
 #: The derivative filter's time constant, relative to Kd / Kp (``Tf = FILTER_RATIO Kd / Kp``).

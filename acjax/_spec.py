@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from acjax._errors import ConfigError
@@ -121,6 +122,25 @@ class Spec(BaseModel):
 
     def met(self, metrics: Metrics) -> bool:
         return not self.misses(metrics)
+
+    def slacks(self, metrics: Mapping[str, np.ndarray]) -> np.ndarray:
+        """By how much each bound is met, relative to its limit, for arrays of metrics (a
+        batch of designs): [bounds (a window counts twice), ...]; negative where missed,
+        -inf for NaN. A design meets the spec exactly where every slack is >= 0 (as
+        :meth:`misses` says)."""
+        rows = []
+        for b in self.bounds:
+            value = np.asarray(metrics[b.metric], float)
+            for limit, sign in ((b.upper, 1.0), (b.lower, -1.0)):
+                if limit is None:
+                    continue
+                scale = abs(limit) if abs(limit) > 1e-9 else 1.0
+                with np.errstate(invalid="ignore"):
+                    slack = sign * (limit - value) / scale
+                rows.append(np.where(np.isnan(slack), -np.inf, slack))
+        if not rows:
+            return np.zeros((0,))
+        return np.stack(rows)
 
     def upper(self, metric: str) -> float:
         """The tightest upper limit on ``metric`` (+inf where there is none)."""

@@ -154,3 +154,24 @@ def exploration_statistics(history: list[Attempt], ranges: dict[str, tuple[float
         }
     stable_rate = float(np.mean([a.stable for a in history])) if history else 0.0
     return {"parameters": stats, "stable_rate": round(stable_rate, 4), "attempts": len(history)}
+
+
+#: A design that meets its spec scores minus its smallest relative slack, counted up to this
+#: much: among met designs the one farthest inside every bound wins (a margin against the
+#: independent judge's own sampling of the step response).
+MAX_SLACK = 1.0
+
+
+def loop_scores(metrics: dict[str, np.ndarray], spec: Spec) -> np.ndarray:
+    """Scores of a batch of loop designs (lower is better), the rule of :func:`score`
+    without an MSE: ``-min(smallest relative slack, MAX_SLACK)`` (in [-1, 0]) for a design
+    that meets ``spec``, else ``INFEASIBLE_PENALTY`` plus each missed bound's relative
+    distance (capped at ``MAX_RELATIVE_MISS``, as :func:`relative_miss`)."""
+    slacks = spec.slacks(metrics)
+    if slacks.shape[0] == 0:
+        return np.zeros(np.shape(next(iter(metrics.values()))))
+    met = np.all(slacks >= 0, axis=0)
+    shortfall = np.sum(np.minimum(np.maximum(-slacks, 0.0), MAX_RELATIVE_MISS), axis=0)
+    return np.where(
+        met, -np.minimum(np.min(slacks, axis=0), MAX_SLACK), INFEASIBLE_PENALTY + shortfall
+    )

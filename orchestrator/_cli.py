@@ -271,14 +271,69 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from orchestrator._controleval import is_controleval_dir, write_controleval_report
     from orchestrator._report import write_report
 
+    if is_controleval_dir(args.source):
+        paths = write_controleval_report(args.source, args.out)
+        print(open(paths["markdown"]).read())
+        print("written: " + ", ".join(str(p) for p in paths.values()))
+        return 0
     weights = tuple(float(w) for w in args.weights.split(","))
     if len(weights) != 3:
         raise ConfigError("--weights takes three numbers: MSE, overshoot, settling time")
     paths = write_report(args.source, args.out, weights=weights)
     print(open(paths["markdown"]).read())
     print("written: " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+def _comma_list(text: str) -> list[str]:
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError("needs a comma list of at least one name")
+    return items
+
+
+def _id_list(text: str) -> list[int]:
+    try:
+        return [int(x) for x in _comma_list(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"ids must be integers, got {text!r}") from None
+
+
+def cmd_controleval(args: argparse.Namespace) -> int:
+    from acjax.cli import emit_json
+    from orchestrator._controleval import (
+        ControlEvalConfig,
+        json_result,
+        run_controleval,
+        summary_table,
+    )
+
+    models = args.models or [args.model]
+    config = ControlEvalConfig(
+        paths=args.paths,
+        categories=args.categories,
+        ids=args.ids,
+        models=models,
+        models_file=args.models_file,
+        trials=args.trials,
+        max_iterations=args.max_iterations,
+        controllers=args.controllers,
+        strict=args.strict,
+        out=args.out,
+        concurrency=args.concurrency,
+    )
+    result = asyncio.run(run_controleval(config, show_progress=not args.quiet))
+    if args.json:
+        emit_json(json_result(result))
+        return 0
+    print(summary_table(result["summary"]))
+    print(
+        f"{len(result['tasks'])} task runs in {result['wall_s']:.1f} s; written: "
+        f"{args.out}/tasks.csv, {args.out}/summary.md, one MCAP per task under {args.out}/"
+    )
     return 0
 
 
@@ -355,10 +410,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     rep = sub.add_parser(
         "report",
-        help="paper-style tables and figures of a sweep or a run",
-        description="Table 4 layout (each model's best run by the weighted sum of MSE, "
-        "overshoot and settling time) plus the LQR row, per-model statistics over seeds, CSV, "
-        "Markdown and PNG figures like the paper's Fig. 6.",
+        help="paper-style tables and figures of a sweep or a run; a ControlEval study's table",
+        description="For a ControlEval directory (acjax controleval --out): per-model, "
+        "per-category ASR/AgSR tables. Otherwise: Table 4 layout (each model's best run by "
+        "the weighted sum of MSE, overshoot and settling time) plus the LQR row, per-model "
+        "statistics over seeds, CSV, Markdown and PNG figures like the paper's Fig. 6.",
     )
     rep.add_argument("source", help="a sweep directory or a run.mcap")
     rep.add_argument("--out", default=None, help="directory (default SOURCE/report)")
@@ -368,6 +424,76 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="weights of MSE, overshoot %%, settling time s (default 1,0.01,0.1)",
     )
     rep.set_defaults(handler=cmd_report)
+
+    ce = sub.add_parser(
+        "controleval",
+        help="design and judge ControlEval's tasks (the ControlAgent benchmark)",
+        description="Design a controller for every task of ControlEval's files with the agent "
+        "loop (Actor -> batched JAX loop metrics -> Critic -> Terminator; controller families "
+        "PI, then LEADLAG, then PID until one meets the task's spec), tasks concurrently. "
+        "Every final design is re-checked by an independent python-control judge applying "
+        "ControlEval's rule with its defects fixed; that verdict is the success. Prints ASR "
+        "and AgSR per category; writes tasks.csv, summary.md and one MCAP per task and trial "
+        "under --out. Rerunning the same command resumes: finished tasks are skipped.",
+        epilog=textwrap.dedent(
+            """\
+            examples:
+              acjax controleval ControlAgent/ControlEval
+              acjax controleval ControlEval/higher_order_data.json --ids 0,5,10 --json
+              acjax controleval ControlEval --categories first_order_w_delay --strict
+              acjax controleval ControlEval --models builtin,gpt-4o-mini --trials 5 \\
+                  --out controleval/compare
+              acjax report controleval/compare"""
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ce.add_argument("paths", nargs="+", metavar="PATH",
+                    help="ControlEval *_data.json files or folders of them")  # fmt: skip
+    ce.add_argument(
+        "--categories",
+        type=_comma_list,
+        help="only these categories (file names without _data.json), comma list",
+    )
+    ce.add_argument("--ids", type=_id_list, help="only these task ids, comma list")
+    ce.add_argument("--model", default="builtin", help="builtin or a name from the models file")
+    ce.add_argument(
+        "--models", type=_comma_list, help="compare several models (comma list); overrides --model"
+    )
+    ce.add_argument("--models-file", help="YAML file adding or overriding model endpoints")
+    ce.add_argument(
+        "--trials",
+        type=_positive,
+        default=1,
+        help="independent trials per task (ASR averages them; default 1)",
+    )
+    ce.add_argument(
+        "--max-iterations",
+        type=_positive,
+        default=10,
+        help="Actor iterations per controller family (default 10)",
+    )
+    ce.add_argument(
+        "--controllers",
+        type=_comma_list,
+        default=["PI", "LEADLAG", "PID"],
+        help="controller families in the order tried (PI, LEADLAG, PID; default PI,LEADLAG,PID)",
+    )
+    ce.add_argument(
+        "--strict",
+        action="store_true",
+        help="also require the gain-margin (a ratio) and overshoot bounds the "
+        "files carry but ControlEval does not check",
+    )
+    ce.add_argument(
+        "--concurrency",
+        type=_positive,
+        default=8,
+        help="tasks of one model designed at a time (default 8)",
+    )
+    ce.add_argument("--out", default="controleval/run", help="directory (controleval/run)")
+    ce.add_argument("--json", action="store_true", help="print the results as one JSON object")
+    ce.add_argument("--quiet", action="store_true", help="no progress lines")
+    ce.set_defaults(handler=cmd_controleval)
 
     local = sub.add_parser(
         "serve-local",

@@ -699,14 +699,24 @@ def recorded_calls(path: str | Path) -> list[AgentCall]:
 
 def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, list[str]]:
     """The live backend of ``config.model`` and the secrets its log must never contain."""
-    if config.model == "builtin":
+    return backend_for(
+        config.model, models_file=config.models_file, seed=config.seed, transport=transport
+    )
+
+
+def backend_for(
+    model: str, *, models_file: str | None = None, seed: int = 0, transport=None
+) -> tuple[AgentBackend, list[str]]:
+    """The live backend of ``model`` (``builtin`` or a models-file name) and the secrets its
+    logs must never contain."""
+    if model == "builtin":
         return BuiltinBackend(), []
-    spec = get_model(config.model, config.models_file)
+    spec = get_model(model, models_file)
     key = spec.api_key()
     if spec.api_key_env and not key:
-        raise acjax.ConfigError(f"model {config.model} needs an API key: set ${spec.api_key_env}")
-    client = LLMClient(spec, name=config.model, transport=transport, seed=config.seed)
-    return LLMBackend(config.model, client), [key or ""]
+        raise acjax.ConfigError(f"model {model} needs an API key: set ${spec.api_key_env}")
+    client = LLMClient(spec, name=model, transport=transport, seed=seed)
+    return LLMBackend(model, client), [key or ""]
 
 
 async def run_design(

@@ -127,3 +127,11 @@ def test_batched_metrics_agree_with_the_judge():
             assert spec.met(m) == verdict.success, (task.id, i, m, verdict.metrics)
             compared += 1
     assert compared > 100
+
+
+def test_an_empty_settling_window_is_a_clear_error(tmp_path):
+    folder = tmp_path / "bad"
+    folder.mkdir()
+    (folder / "x_data.json").write_text(json.dumps([{**TASK, "settling_time_min": 5.0}]))
+    with pytest.raises(ConfigError, match=r"task 3: .*settling-time window \[5.0, 3.0\]"):
+        load_tasks([folder])

@@ -1,6 +1,7 @@
 """End to end with a real local model: Gemma 3 270M behind llama-cpp-python's server on
-127.0.0.1, a two-seed sweep on the DC motor P controller. Its answers are often poor: bad or
-out-of-range answers are re-asked, clipped and counted, and every run still completes.
+127.0.0.1, a two-seed sweep on the DC motor P controller and two ControlEval tasks. Its
+answers are often poor: bad or out-of-range answers are re-asked, clipped and counted, and
+every run still completes.
 
 Needs the [local] extra (CI installs it); skipped with the reason when it is missing.
 """
@@ -8,6 +9,7 @@ Needs the [local] extra (CI installs it); skipped with the reason when it is mis
 from __future__ import annotations
 
 import asyncio
+import json
 import os
 import signal
 import socket
@@ -72,13 +74,13 @@ def local_server(tmp_path_factory):
         log.close()
 
 
-def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
+def _models_file(tmp_path, url: str):
     models = tmp_path / "models.yaml"
     models.write_text(
         textwrap.dedent(f"""\
         models:
           local-gemma:
-            base_url: {local_server}
+            base_url: {url}
             model: gemma-3-270m
             response_format: json_object_schema
             max_concurrency: 1
@@ -87,6 +89,11 @@ def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
             max_tokens: 256
         """)
     )
+    return models
+
+
+def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
+    models = _models_file(tmp_path, local_server)
     run = RunConfig(
         plant="dc_motor",
         controllers=["P"],
@@ -119,3 +126,35 @@ def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
             if c["fallback"] and c["attempts"] and c["attempts"][-1].get("raw_text") is None
         )
         assert rejected + failed_requests == summary["repairs"]  # every repair is in the log
+
+
+def test_local_gemma_designs_controleval_tasks(local_server, tmp_path):
+    """Two ControlEval tasks through Gemma: every answer it gives is validated, repaired or
+    replaced, each final design is judged by python-control, and nothing crashes."""
+    from acjax._controleval import judge, load_tasks
+    from orchestrator._controleval import ControlEvalConfig, run_controleval
+
+    folder = tmp_path / "ControlEval"
+    folder.mkdir()
+    extra = {"gain_margin_min": 2.0, "overshoot_max": 20.0, "scenario": "x", "metadata": ""}
+    rows = [
+        {"id": 0, "num": [19.95], "den": [1.0, 0.39], "phase_margin_min": 70.0,
+         "settling_time_min": 0.005, "settling_time_max": 3.7, "steadystate_error_max": 1e-4},
+        {"id": 5, "num": [1.287], "den": [1.0, 1.657], "tau": 0.251, "phase_margin_min": 35.8,
+         "settling_time_min": 1.03, "settling_time_max": 11.1, "steadystate_error_max": 0.01},
+    ]  # fmt: skip
+    (folder / "mixed_data.json").write_text(json.dumps([r | extra for r in rows]))
+    config = ControlEvalConfig(
+        paths=[str(folder)], models=["local-gemma"],
+        models_file=str(_models_file(tmp_path, local_server)), max_iterations=2,
+        controllers=["PI"], out=str(tmp_path / "ce"),
+    )  # fmt: skip
+    result = asyncio.run(run_controleval(config, show_progress=False))
+    tasks = {t.id: t for t in load_tasks([folder])}
+    assert len(result["tasks"]) == 2
+    for o in result["tasks"]:
+        assert o.llm_calls >= 2 and o.prompt_tokens > 0
+        assert set(o.controller.params) == {"Kp", "Ki"}
+        assert o.success == judge(tasks[o.id], o.controller.num, o.controller.den).success
+        messages, complete = read_log(o.mcap)
+        assert complete and any(m.topic == "/agent/call" for m in messages)

@@ -61,13 +61,14 @@ def test_margins_match_python_control_on_random_loops():
     for i, loop in enumerate(loops):
         gm, pm, wpc, wgc = control.margin(loop)
         if np.isfinite(pm):
-            assert abs(got["phase_margin"][i] - pm) < 0.1, (i, loop, got["phase_margin"][i], pm)
-            assert abs(got["gain_crossover"][i] / wgc - 1) < 1e-3
+            assert abs(got["phase_margin"][i] - pm) < 1e-6, (i, loop, got["phase_margin"][i], pm)
+            assert abs(got["gain_crossover"][i] / wgc - 1) < 1e-9
             checked_pm += 1
         else:
             assert np.isinf(got["phase_margin"][i]), i
         if np.isfinite(gm):
-            assert abs(got["gain_margin"][i] / gm - 1) < 0.01, (i, loop, got["gain_margin"][i], gm)
+            assert abs(got["gain_margin"][i] / gm - 1) < 1e-9, (i, loop, got["gain_margin"][i], gm)
+            assert np.isclose(got["phase_crossover"][i], wpc, rtol=1e-9, atol=0)
             checked_gm += 1
         else:
             assert np.isinf(got["gain_margin"][i]), i
@@ -134,3 +135,20 @@ def test_pid_loops_are_python_controls():
             )
         _, pm, _, _ = control.margin(loop)
         assert abs(float(got["phase_margin"][i]) - pm) < 0.1
+
+
+def test_two_gain_crossovers_close_together_are_both_found():
+    """A lightly damped resonance lifts |L| above 1 between 22.55 and 22.89 rad/s (less than
+    1 % apart): that crossing's phase margin (-58.9 deg) is the smallest in magnitude, so it
+    is the loop's, as python-control says."""
+    plant = control.tf([2311.8347248513264], [1.0, 19.452199178921468, 523.243494598562,
+                                              9861.9845778548, 0.0, 0.0])  # fmt: skip
+    ctrl = control.tf([92.09630788182669, 30.83183660040147, 2.187662755599089],
+                      [1.0, 16.773762445488316, 0.0])  # fmt: skip
+    loop = ctrl * plant
+    gm, pm, wpc, wgc = control.margin(loop)
+    num, den = _padded([loop])
+    got = {k: float(np.asarray(v)[0]) for k, v in margins(num, den).items()}
+    assert pm < -50 and abs(got["phase_margin"] - pm) < 1e-6
+    assert abs(got["gain_crossover"] - wgc) < 1e-6 * wgc
+    assert abs(got["gain_margin"] - gm) < 1e-6 * gm

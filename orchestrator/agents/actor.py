@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar, Protocol, final
 
 import cma
@@ -65,6 +65,74 @@ def clip_params(data: Any, ranges: Ranges) -> Params | None:
             return None
         out[name] = min(max(value, lo), hi)
     return out
+
+
+def check_params(data: Any, ranges: Ranges) -> Params:
+    """An Actor's answer ``{"Kp": 12.5, "reasoning": ...}`` -> the parameters, each present,
+    numeric, finite and in its range, or :class:`AnswerError` naming every problem."""
+    if not isinstance(data, dict):
+        raise AnswerError("the answer must be a JSON object")
+    problems, out = [], {}
+    for name, (lo, hi) in ranges.items():
+        if name not in data:
+            problems.append(f"missing key {name!r}")
+            continue
+        value = data[name]
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
+            problems.append(f"{name} must be a number, got {value!r}")
+            continue
+        try:
+            value = float(value)
+        except ValueError:
+            problems.append(f"{name} must be a number, got {value!r}")
+            continue
+        if not math.isfinite(value):
+            problems.append(f"{name} must be finite, got {value!r}")
+        elif not lo <= value <= hi:
+            problems.append(f"{name}={value:g} is outside its range [{lo:g}, {hi:g}]")
+        out[name] = value
+    if problems:
+        raise AnswerError("; ".join(problems))
+    return out
+
+
+def cma_search(
+    centre: np.ndarray,
+    sigma: float,
+    scores_of: Callable[[np.ndarray], Sequence[float]],
+    *,
+    seed: Sequence[int],
+    generations: int = GENERATIONS,
+    population: int = POPULATION,
+) -> tuple[np.ndarray | None, float, int]:
+    """CMA-ES (``cma``) in the unit cube from ``centre`` with step ``sigma``: each generation's
+    candidates [population, n] scored in one call of ``scores_of`` (lower is better). Returns
+    the best candidate seen, its score and the number of candidates scored. Seeded by
+    ``seed`` through a private generator: cma's default reseeds and draws from NumPy's global
+    one, which concurrent runs share."""
+    rng = np.random.default_rng(list(seed))
+    options = {
+        "bounds": [0.0, 1.0],
+        "popsize": population,
+        "randn": lambda *shape: rng.standard_normal(shape),
+        "seed": math.nan,  # the generator above is the seed
+        "verbose": -9,
+    }
+    if len(centre) == 1:
+        # cma caps each coordinate's step at a third of the bounds, which fails in one
+        # dimension (its per-coordinate scaling is not set up there); the bounds still hold
+        options["maxstd"] = 10.0
+    es = cma.CMAEvolutionStrategy(np.clip(centre, 0.0, 1.0).tolist(), sigma, options)
+    best, best_score, evaluations = None, math.inf, 0
+    for _ in range(generations):
+        units = np.clip(np.asarray(es.ask()), 0.0, 1.0)
+        scores = [float(v) for v in scores_of(units)]
+        evaluations += len(units)
+        es.tell(units.tolist(), scores)
+        i = int(np.argmin(scores))
+        if scores[i] < best_score:
+            best, best_score = units[i], scores[i]
+    return best, best_score, evaluations
 
 
 def _to_unit(params: Mapping[str, float], ranges: Ranges) -> np.ndarray:
@@ -146,30 +214,7 @@ class Actor(Agent[Params]):
 
     def validate(self, data: Any, ctx: PromptContext) -> Params:
         """``{"Kp": 12.5, "reasoning": ...}`` -> the parameters, each finite and in range."""
-        if not isinstance(data, dict):
-            raise AnswerError("the answer must be a JSON object")
-        problems, out = [], {}
-        for name, (lo, hi) in ctx.ranges.items():
-            if name not in data:
-                problems.append(f"missing key {name!r}")
-                continue
-            value = data[name]
-            if isinstance(value, bool) or not isinstance(value, int | float | str):
-                problems.append(f"{name} must be a number, got {value!r}")
-                continue
-            try:
-                value = float(value)
-            except ValueError:
-                problems.append(f"{name} must be a number, got {value!r}")
-                continue
-            if not math.isfinite(value):
-                problems.append(f"{name} must be finite, got {value!r}")
-            elif not lo <= value <= hi:
-                problems.append(f"{name}={value:g} is outside its range [{lo:g}, {hi:g}]")
-            out[name] = value
-        if problems:
-            raise AnswerError("; ".join(problems))
-        return out
+        return check_params(data, ctx.ranges)
 
     def fallback(self, ctx: PromptContext, error: str, data: Any) -> Params:
         """The last answer clipped into the ranges if it was numeric, else the last proposal
@@ -208,34 +253,18 @@ class Actor(Agent[Params]):
             sigma = max(EXPLOIT_SIGMA_MIN, EXPLOIT_SIGMA_START * (1.0 - progress))
         else:
             sigma = EXPLORE_SIGMA
-        # a private generator: cma's default reseeds and draws from NumPy's global one, which
-        # concurrent runs (a sweep's) share
-        rng = np.random.default_rng([ctx.seed, ctx.iteration, ctx.reconsiderations, 17])
-        options = {
-            "bounds": [0.0, 1.0],
-            "popsize": POPULATION,
-            "randn": lambda *shape: rng.standard_normal(shape),
-            "seed": math.nan,  # the generator above is the seed
-            "verbose": -9,
-        }
-        if len(ranges) == 1:
-            # cma caps each coordinate's step at a third of the bounds, which fails in one
-            # dimension (its per-coordinate scaling is not set up there); the bounds still hold
-            options["maxstd"] = 10.0
-        es = cma.CMAEvolutionStrategy(np.clip(centre, 0.0, 1.0).tolist(), sigma, options)
-        chosen, chosen_score, evaluations = None, math.inf, 0
+        chosen, chosen_score = None, math.inf
         if best is not None:  # the best so far stays the proposal unless something beats it
             chosen, chosen_score = dict(best.params), best.score
-        for _ in range(GENERATIONS):
-            units = np.clip(np.asarray(es.ask()), 0.0, 1.0)
-            candidates = [_from_unit(u, ranges) for u in units]
-            results = self.evaluator(candidates)
-            evaluations += len(candidates)
-            scores = [r.score for r in results]
-            es.tell(units.tolist(), scores)
-            i = int(np.argmin(scores))
-            if scores[i] < chosen_score:
-                chosen, chosen_score = candidates[i], scores[i]
+
+        def scores_of(units: np.ndarray) -> list[float]:
+            return [r.score for r in self.evaluator([_from_unit(u, ranges) for u in units])]
+
+        found, found_score, evaluations = cma_search(
+            centre, sigma, scores_of, seed=(ctx.seed, ctx.iteration, ctx.reconsiderations, 17)
+        )
+        if found is not None and found_score < chosen_score:
+            chosen, chosen_score = _from_unit(found, ranges), found_score
         assert chosen is not None
         reasoning = (
             f"Builtin actor: CMA-ES ({strategy}, initial step {sigma:.3f} of each range), "

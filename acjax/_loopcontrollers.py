@@ -1,0 +1,126 @@
+"""Controllers of a unity-feedback loop on a transfer-function plant, each a transfer function
+``C(s) = num / den`` of its parameters, batched: PI, PID with a filtered derivative, and the
+loop-shaping lead-lag compensator of ControlAgent (crossover, integral boost, lead)."""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar, final
+
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from acjax._errors import ConfigError
+from acjax._loops import FILTER_RATIO, pid_tf, polymul, polyval
+
+
+class LoopController(abc.ABC):
+    """A controller family: ``params`` names its parameters (every one positive, searched on
+    a log scale); :meth:`tf` gives ``C(s)`` of a batch ``[P, len(params)]`` of them on a plant
+    (some families set their gain from the plant)."""
+
+    name: ClassVar[str]
+    params: ClassVar[tuple[str, ...]]
+    description: ClassVar[str]
+
+    @abc.abstractmethod
+    def tf(self, values: Array, plant_num: Array, plant_den: Array) -> tuple[Array, Array]:
+        """(num, den) [P, k] of the controllers ``values`` [P, n] (highest power first)."""
+
+    @abc.abstractmethod
+    def ranges(self, crossover: float, gain: float) -> dict[str, tuple[float, float]]:
+        """Default search ranges for a loop meant to cross over near ``crossover`` rad/s on a
+        plant of gain ``gain`` = |G(j crossover)| there."""
+
+    def transfer_function(self, params: dict[str, float], plant_num, plant_den):
+        """(num, den) of one controller as lists of floats (for reports)."""
+        values = jnp.asarray([[float(params[n]) for n in self.params]], jnp.float64)
+        num, den = self.tf(values, jnp.asarray(plant_num, jnp.float64),
+                           jnp.asarray(plant_den, jnp.float64))  # fmt: skip
+        return np.asarray(num[0]).tolist(), np.asarray(den[0]).tolist()
+
+
+@final
+class PI(LoopController):
+    """``Kp + Ki / s``."""
+
+    name = "PI"
+    params = ("Kp", "Ki")
+    description = "C(s) = Kp + Ki/s"
+
+    def tf(self, values, plant_num, plant_den):
+        kp, ki = values[:, 0], values[:, 1]
+        num = jnp.stack([kp, ki], axis=-1)
+        den = jnp.broadcast_to(jnp.asarray([1.0, 0.0]), num.shape)
+        return num, den
+
+    def ranges(self, crossover, gain):
+        k = 1.0 / gain
+        return {"Kp": (k / 100, k * 100), "Ki": (k * crossover / 1000, k * crossover * 100)}
+
+
+@final
+class PID(LoopController):
+    """``Kp + Ki / s + Kd s / (Tf s + 1)``, ``Tf = FILTER_RATIO Kd / Kp``."""
+
+    name = "PID"
+    params = ("Kp", "Ki", "Kd")
+    description = f"C(s) = Kp + Ki/s + Kd*s/(Tf*s + 1), Tf = {FILTER_RATIO:g}*Kd/Kp"
+
+    def tf(self, values, plant_num, plant_den):
+        kp, ki, kd = values[:, 0], values[:, 1], values[:, 2]
+        return pid_tf(kp, ki, kd, FILTER_RATIO * kd / kp)
+
+    def ranges(self, crossover, gain):
+        k = 1.0 / gain
+        return {
+            "Kp": (k / 100, k * 100),
+            "Ki": (k * crossover / 1000, k * crossover * 100),
+            "Kd": (k / crossover / 1000, k / crossover * 10),
+        }
+
+
+@final
+class LeadLag(LoopController):
+    """Loop shaping: ``C(s) = K (beta_b s + w_L) / (s sqrt(1 + beta_b^2)) *
+    (beta_l s + w_L) / (s + beta_l w_L)``, ``K = 1 / |G(j w_L)|``: the loop crosses over at
+    ``w_L`` (both factors have unit gain there), an integral boost below it (its zero at
+    ``w_L / beta_b``) and a lead of ``asin((beta_l^2 - 1) / (beta_l^2 + 1))`` centred on it
+    (``beta_l = 1``: none)."""
+
+    name = "LEADLAG"
+    params = ("omega_L", "beta_b", "beta_l")
+    description = (
+        "C(s) = K*(beta_b*s + omega_L)/(s*sqrt(1 + beta_b^2)) * (beta_l*s + omega_L)/"
+        "(s + beta_l*omega_L), K = 1/|G(j*omega_L)|: the loop gain crosses 1 at omega_L"
+    )
+
+    def tf(self, values, plant_num, plant_den):
+        w, bb, bl = values[:, 0], values[:, 1], values[:, 2]
+        g = polyval(plant_num, 1j * w[:, None])[:, 0] / polyval(plant_den, 1j * w[:, None])[:, 0]
+        k = 1.0 / (jnp.abs(g) * jnp.sqrt(1.0 + bb**2))
+        boost = jnp.stack([k * bb, k * w], axis=-1)
+        lead = jnp.stack([bl, w], axis=-1)
+        num = polymul(boost, lead)
+        den = jnp.stack([jnp.ones_like(w), bl * w, jnp.zeros_like(w)], axis=-1)
+        return num, den
+
+    def ranges(self, crossover, gain):
+        return {
+            "omega_L": (crossover / 10, crossover * 100),
+            "beta_b": (1.0, 100.0),
+            "beta_l": (1.0, 30.0),
+        }
+
+
+LOOP_CONTROLLERS: dict[str, LoopController] = {c.name: c for c in (PI(), PID(), LeadLag())}
+
+
+def loop_controller_named(name: str) -> LoopController:
+    try:
+        return LOOP_CONTROLLERS[name.upper()]
+    except KeyError:
+        raise ConfigError(
+            f"unknown loop controller {name!r}; valid: {', '.join(LOOP_CONTROLLERS)}"
+        ) from None

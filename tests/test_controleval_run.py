@@ -1,0 +1,234 @@
+"""``acjax controleval`` end to end: loop controllers against python-control, the builtin
+agents designing tasks of every plant kind (each final design re-judged here), resume, an
+unreachable task, an LLM through a scripted OpenAI-compatible server, a multi-model report."""
+
+from __future__ import annotations
+
+import asyncio
+import csv
+import json
+import math
+import textwrap
+
+import control
+import numpy as np
+import pytest
+
+from acjax import Bound, Spec
+from acjax._controleval import LoopEvaluator, _evaluate, judge, load_tasks
+from acjax._loopcontrollers import LOOP_CONTROLLERS
+from acjax.cli import main
+from orchestrator._analysis import loop_scores
+from orchestrator._controleval import ControlEvalConfig, json_result, run_controleval
+from orchestrator._mcaplog import read_log
+from tests._fake_server import FakeOpenAI
+
+BASE = {"gain_margin_min": 2.0, "overshoot_max": 20.0, "scenario": "x", "metadata": ""}
+#: one task of each plant kind, in ControlEval's format (stable, unstable second order, delay,
+#: third order with a zero)
+TASKS = {
+    "first_order_stable_fast": [
+        {"id": 0, "num": [19.95], "den": [1.0, 0.39], "phase_margin_min": 70.0,
+         "settling_time_min": 0.005, "settling_time_max": 3.7, "steadystate_error_max": 1e-4},
+    ],
+    "second_order_unstable": [
+        {"id": 5, "num": [16.9], "den": [1.0, -0.47, -23.4], "phase_margin_min": 55.0,
+         "settling_time_min": 0.02, "settling_time_max": 0.9, "steadystate_error_max": 1e-4},
+    ],
+    "first_order_w_delay": [
+        {"id": 10, "num": [1.287], "den": [1.0, 1.657], "tau": 0.251, "phase_margin_min": 35.8,
+         "settling_time_min": 1.03, "settling_time_max": 11.1, "steadystate_error_max": 0.01},
+    ],
+    "higher_order": [
+        {"id": 15, "num": [2.0, 3.0], "den": [1.0, 6.0, 11.0, 6.0], "phase_margin_min": 60.0,
+         "settling_time_min": 0.1, "settling_time_max": 4.0, "steadystate_error_max": 1e-4},
+    ],
+}  # fmt: skip
+
+
+def _task_dir(tmp_path, tasks=TASKS):
+    folder = tmp_path / "ControlEval"
+    folder.mkdir()
+    for category, rows in tasks.items():
+        (folder / f"{category}_data.json").write_text(json.dumps([r | BASE for r in rows]))
+    return folder
+
+
+def _run(config: ControlEvalConfig, **kwargs) -> dict:
+    return asyncio.run(run_controleval(config, show_progress=False, **kwargs))
+
+
+def test_loop_controllers_are_their_transfer_functions(tmp_path):
+    (task,) = load_tasks([_task_dir(tmp_path)], categories=["higher_order"])
+    plant = control.tf(task.num, task.den)
+    values = {"PI": [2.0, 3.0], "PID": [2.0, 3.0, 0.5], "LEADLAG": [1.7, 8.0, 4.0]}
+    for name, v in values.items():
+        c = LOOP_CONTROLLERS[name]
+        num, den = c.transfer_function(dict(zip(c.params, v, strict=True)), task.num, task.den)
+        ctrl = control.tf(num, den)
+        if name == "PI":
+            want = control.tf([2.0, 3.0], [1.0, 0.0])
+        elif name == "PID":
+            tf = 0.1 * 0.5 / 2.0
+            want = control.tf([2.0, 3.0], [1.0, 0.0]) + control.tf([0.5, 0.0], [tf, 1.0])
+        else:
+            w, bb, bl = v
+            lead = control.tf([bl, w], [1.0, bl * w])
+            boost = control.tf([bb, w], [math.sqrt(1 + bb**2), 0.0])
+            want = boost * lead / abs(plant(1j * w))
+            loop = ctrl * plant
+            assert abs(loop(1j * w)) == pytest.approx(1.0, rel=1e-12)  # crosses over at w_L
+            lead_phase = np.degrees(np.angle(lead(1j * w)))
+            assert lead_phase == pytest.approx(np.degrees(np.arcsin((bl**2 - 1) / (bl**2 + 1))))
+        for s in (0.3j, 2.0j, 40.0j):
+            assert ctrl(s) == pytest.approx(want(s), rel=1e-12)
+
+
+def test_slacks_agree_with_misses_and_scores_rank_met_designs_first():
+    spec = Spec.of(Bound.at_least("a", 1.0), Bound.within("b", 0.5, 2.0), Bound.at_most("c", 0))
+    rng = np.random.default_rng(0)
+    metrics = {k: rng.uniform(-1, 3, 400) for k in "abc"}
+    metrics["a"][:5] = [np.nan, np.inf, -np.inf, 1.0, 0.999]
+    slacks = spec.slacks(metrics)
+    met = np.all(slacks >= 0, axis=0)
+    for i in range(400):
+        assert met[i] == spec.met({k: v[i] for k, v in metrics.items()}), i
+    scores = loop_scores(metrics, spec)
+    assert met.any() and (~met).any()
+    assert scores[met].max() <= 0 < scores[~met].min()
+
+
+def test_one_compilation_per_plant_order(tmp_path):
+    folder = _task_dir(
+        tmp_path,
+        {"second_order_stable_fast": [
+            TASKS["second_order_unstable"][0] | {"id": i, "den": [1.0, 0.5 + i, 2.0 + i]}
+            for i in range(3)
+        ]},
+    )  # fmt: skip
+    tasks = load_tasks([folder])
+    pi = LOOP_CONTROLLERS["PI"]
+    LoopEvaluator(tasks[0], pi)(np.ones((3, 2)))
+    before = _evaluate._cache_size()
+    for task in tasks[1:]:
+        out = LoopEvaluator(task, pi)(np.full((5, 2), 2.0))
+        assert out["phase_margin"].shape == (5,)
+    assert _evaluate._cache_size() == before
+
+
+def test_builtin_agents_solve_every_kind_judged_by_python_control(tmp_path):
+    folder = _task_dir(tmp_path)
+    out = tmp_path / "run"
+    config = ControlEvalConfig(paths=[str(folder)], out=str(out))
+    result = _run(config)
+    tasks = {t.category: t for t in load_tasks([folder])}
+    outcomes = {o.category: o for o in result["tasks"]}
+    assert set(outcomes) == set(TASKS)
+    for category, o in outcomes.items():
+        assert o.success and o.verdict == "met", (category, o.misses)
+        again = judge(tasks[category], o.controller.num, o.controller.den)  # re-judged here
+        assert again.success, (category, again.misses)
+        messages, complete = read_log(o.mcap)
+        topics = {m.topic for m in messages}
+        assert complete and {"/run/config", "/agent/call", "/eval/proposal"} <= topics
+    # a PI cannot stabilise s^2 - 0.47 s - 23.4 with margin: its search stalls, LEADLAG meets it
+    unstable = outcomes["second_order_unstable"]
+    assert unstable.controller.kind != "PI" and unstable.families.get("PI") == "stalled"
+    data = json_result(result)
+    assert set(data) >= {"tasks", "categories", "overall"}
+    assert data["overall"]["asr"] == data["overall"]["agsr"] == 1.0
+    row = data["tasks"][0]
+    assert set(row["controller"]) == {"kind", "params", "num", "den"} and row["success"]
+    json.dumps(data, allow_nan=False)  # strict JSON
+    with open(out / "tasks.csv") as f:
+        assert len(list(csv.DictReader(f))) == len(TASKS)
+    assert "| **overall** | 4 | 1 | 100.0% | 100.0% |" in (out / "summary.md").read_text()
+
+    # rerun: everything is resumed from tasks.jsonl, nothing is designed again
+    mtimes = {o.mcap: (tmp_path / o.mcap).stat().st_mtime_ns for o in result["tasks"]}
+    lines = (out / "tasks.jsonl").read_text().splitlines()
+    (out / "tasks.jsonl").write_text("\n".join(lines[:2]) + "\n" + lines[2][:40])  # a crash
+    again = _run(config)
+    assert [o.success for o in again["tasks"]] == [True] * len(TASKS)
+    redone = [m for m, t in mtimes.items() if (tmp_path / m).stat().st_mtime_ns != t]
+    assert len(redone) == len(TASKS) - 2
+
+
+def test_an_impossible_task_is_shown_unreachable(tmp_path):
+    # a 2 s input delay cannot settle within 1 s
+    impossible = TASKS["first_order_w_delay"][0] | {
+        "tau": 2.0, "settling_time_min": 0.1, "settling_time_max": 1.0
+    }  # fmt: skip
+    folder = _task_dir(tmp_path, {"first_order_w_delay": [impossible]})
+    out = tmp_path / "run"
+    result = _run(ControlEvalConfig(paths=[str(folder)], out=str(out), controllers=["PI"]))
+    (o,) = result["tasks"]
+    assert not o.success and o.verdict == "unreachable" and o.families == {"PI": "stalled"}
+    assert "settling_time" in [m["metric"] for m in o.misses]
+    assert (
+        "| first_order_w_delay#10 | 0 | unreachable | settling_time"
+        in (out / "summary.md").read_text()
+    )
+
+
+def _models_file(tmp_path, url: str) -> str:
+    path = tmp_path / "models.yaml"
+    path.write_text(
+        textwrap.dedent(f"""\
+        models:
+          scripted:
+            base_url: {url}
+            model: scripted
+            response_format: json_schema
+            timeout_s: 5
+            max_retries: 1
+            price_in_per_mtok: 1.0
+            price_out_per_mtok: 2.0
+        """)
+    )
+    return str(path)
+
+
+def test_llm_agents_through_a_scripted_server_and_a_two_model_report(tmp_path, capsys):
+    folder = _task_dir(tmp_path)
+    out = tmp_path / "compare"
+    faults = {2: "text", 5: "out_of_range", 9: "500"}
+    with FakeOpenAI(faults=faults) as server:
+        config = ControlEvalConfig(
+            paths=[str(folder)], categories=["first_order_stable_fast", "higher_order"],
+            models=["builtin", "scripted"], models_file=_models_file(tmp_path, server.base_url),
+            trials=2, max_iterations=2, out=str(out),
+        )  # fmt: skip
+        result = _run(config)
+        requests = list(server.requests)
+    llm = [o for o in result["tasks"] if o.model == "scripted"]
+    assert len(llm) == 4 and len(result["tasks"]) == 8
+    tasks = {t.category: t for t in load_tasks([folder])}
+    for o in llm:
+        assert o.llm_calls > 0 and o.prompt_tokens > 0 and o.cost_usd > 0
+        assert o.success == judge(tasks[o.category], o.controller.num, o.controller.den).success
+    assert sum(o.repairs for o in llm) >= 2  # the text and out-of-range answers
+    actor_prompt = next(
+        r["messages"] for r in requests if "You are the ACTOR" in r["messages"][0]["content"]
+    )
+    assert "PLANT: G(s) = (19.95) / (s + 0.39)" in actor_prompt[0]["content"]
+    assert "- Phase margin of at least 70 degrees" in actor_prompt[0]["content"]
+    assert "- 2% settling time between 0.005 s and 3.7 s" in actor_prompt[0]["content"]
+    data = json_result(result)
+    assert set(data["overall"]) == {"builtin", "scripted"}
+    assert data["overall"]["builtin"]["trials"] == 2
+    assert main(["report", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "### builtin" in table and "### scripted" in table
+
+
+def test_cli_errors_are_clear(tmp_path, capsys):
+    folder = _task_dir(tmp_path)
+    assert main(["controleval", str(tmp_path / "nope")]) == 2
+    assert "no ControlEval file or folder" in capsys.readouterr().err
+    assert main(["controleval", str(folder), "--categories", "nothing_data"]) == 2
+    assert "no task matches" in capsys.readouterr().err
+    assert main(["controleval", str(folder), "--controllers", "PI,LQG"]) == 2
+    assert "unknown loop controller 'LQG'" in capsys.readouterr().err
+    assert main(["controleval", str(folder), "--model", "nope"]) == 2
+    assert "unknown model 'nope'" in capsys.readouterr().err
