@@ -25,6 +25,7 @@ from orchestrator._prompts import (
 )
 from orchestrator._schemas import AnswerError
 from orchestrator.agents._base import Agent
+from orchestrator.agents.critic import CriticAnswer
 
 Params = dict[str, float]
 Ranges = Mapping[str, tuple[float, float]]
@@ -65,6 +66,38 @@ def clip_params(data: Any, ranges: Ranges) -> Params | None:
             return None
         out[name] = min(max(value, lo), hi)
     return out
+
+
+def params_schema(ranges: Ranges) -> dict:
+    """The JSON schema of an Actor's answer: each parameter a number in its range, and the
+    reasoning."""
+    props: dict[str, Any] = {
+        name: {"type": "number", "minimum": lo, "maximum": hi} for name, (lo, hi) in ranges.items()
+    }
+    props["reasoning"] = {"type": "string"}
+    return {
+        "type": "object",
+        "properties": props,
+        "required": [*ranges, "reasoning"],
+        "additionalProperties": False,
+    }
+
+
+def answer_format(ranges: Ranges) -> str:
+    """The JSON an Actor's prompt asks for."""
+    text = "{\n" + "".join(f'    "{n}": value,\n' for n in ranges)
+    return text + '    "reasoning": "Detailed explanation of parameter choices"\n}'
+
+
+def feedback_text(feedback: CriticAnswer | None) -> str:
+    """The Critic's latest answer as the Actor's prompt quotes it."""
+    if feedback is None:
+        return ""
+    suggestions = "\n".join(f"  * {s}" for s in feedback.suggested_improvements)
+    return (
+        f"LATEST FEEDBACK:\n- Strategy: {feedback.strategy}\n- Analysis: "
+        f"{feedback.result_analysis}\n- Suggestions:\n{suggestions}\n"
+    )
 
 
 def check_params(data: Any, ranges: Ranges) -> Params:
@@ -175,17 +208,8 @@ class Actor(Agent[Params]):
             history_block = "\n".join(lines) + "\n"
         else:
             history_block = ""
-        fb = ctx.feedback
-        if fb is not None:
-            suggestions = "\n".join(f"  * {s}" for s in fb.suggested_improvements)
-            feedback_block = (
-                f"LATEST FEEDBACK:\n- Strategy: {fb.strategy}\n- Analysis: "
-                f"{fb.result_analysis}\n- Suggestions:\n{suggestions}\n"
-            )
-        else:
-            feedback_block = ""
-        json_format = "{\n" + "".join(f'    "{n}": value,\n' for n in ctx.ranges)
-        json_format += '    "reasoning": "Detailed explanation of parameter choices"\n}'
+        feedback_block = feedback_text(ctx.feedback)
+        json_format = answer_format(ctx.ranges)
         user = {
             "controller_details": controller_details(ctx.plant, ctx.controller),
             "parameter_constraints": "\n".join(
@@ -200,17 +224,7 @@ class Actor(Agent[Params]):
         return messages(self.role, system_fields(ctx), user)
 
     def schema(self, ctx: PromptContext) -> dict:
-        props: dict[str, Any] = {
-            name: {"type": "number", "minimum": lo, "maximum": hi}
-            for name, (lo, hi) in ctx.ranges.items()
-        }
-        props["reasoning"] = {"type": "string"}
-        return {
-            "type": "object",
-            "properties": props,
-            "required": [*ctx.ranges, "reasoning"],
-            "additionalProperties": False,
-        }
+        return params_schema(ctx.ranges)
 
     def validate(self, data: Any, ctx: PromptContext) -> Params:
         """``{"Kp": 12.5, "reasoning": ...}`` -> the parameters, each finite and in range."""

@@ -26,10 +26,13 @@ from orchestrator.agents.actor import (
     EXPLORE_SIGMA,
     Params,
     Ranges,
+    answer_format,
     check_params,
     clip_params,
     cma_search,
+    feedback_text,
     in_ranges,
+    params_schema,
 )
 
 #: The builtin Actor's first screen: this many log-spaced values per parameter (the first
@@ -77,15 +80,6 @@ class LoopActor(Agent[Params]):
         self.evaluator = evaluator
 
     def messages(self, ctx: LoopContext) -> list[dict]:
-        fb = ctx.feedback
-        if fb is not None:
-            suggestions = "\n".join(f"  * {s}" for s in fb.suggested_improvements)
-            feedback_block = (
-                f"LATEST FEEDBACK:\n- Strategy: {fb.strategy}\n- Analysis: "
-                f"{fb.result_analysis}\n- Suggestions:\n{suggestions}\n"
-            )
-        else:
-            feedback_block = ""
         earlier = (
             "Controllers tried before this one, without meeting every requirement:\n"
             + "\n".join(f"- {line}" for line in ctx.earlier)
@@ -93,29 +87,17 @@ class LoopActor(Agent[Params]):
             if ctx.earlier
             else ""
         )
-        json_format = "{\n" + "".join(f'    "{n}": value,\n' for n in ctx.ranges)
-        json_format += '    "reasoning": "Detailed explanation of parameter choices"\n}'
         user = {
             "earlier_block": earlier,
             "parameter_constraints": ranges_text(ctx.ranges),
             "history_block": history_text(ctx),
-            "feedback_block": feedback_block,
-            "json_format": json_format,
+            "feedback_block": feedback_text(ctx.feedback),
+            "json_format": answer_format(ctx.ranges),
         }
         return messages("loop_actor", system_fields(ctx), user)
 
     def schema(self, ctx: LoopContext) -> dict:
-        props: dict[str, Any] = {
-            name: {"type": "number", "minimum": lo, "maximum": hi}
-            for name, (lo, hi) in ctx.ranges.items()
-        }
-        props["reasoning"] = {"type": "string"}
-        return {
-            "type": "object",
-            "properties": props,
-            "required": [*ctx.ranges, "reasoning"],
-            "additionalProperties": False,
-        }
+        return params_schema(ctx.ranges)
 
     def validate(self, data: Any, ctx: LoopContext) -> Params:
         return check_params(data, ctx.ranges)
