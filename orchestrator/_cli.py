@@ -22,6 +22,47 @@ def _controllers(text: str) -> list[str]:
     return items
 
 
+def _add_executor_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group(
+        "executor", "where the runs execute: this process (local) or a Ray cluster"
+    )
+    group.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local (default) or ray: each run a Ray task (needs the [ray] extra)",
+    )
+    group.add_argument(
+        "--ray-address",
+        default=None,
+        help="the cluster: auto (the one this machine is in) or HOST:PORT; "
+        "default: start a local one",
+    )
+    group.add_argument(
+        "--ray-results",
+        choices=("shared", "driver"),
+        default="shared",
+        help="shared: workers write each MCAP into --out (a directory every node "
+        "mounts); driver: sent back and written here (default shared)",
+    )
+    group.add_argument(
+        "--ray-retries",
+        type=int,
+        default=2,
+        help="retries of a run whose worker process died (default 2)",
+    )
+    group.add_argument("--ray-cpus-per-run", type=float, default=1.0,
+                       help="CPUs a run reserves on the cluster (default 1)")  # fmt: skip
+
+
+def _executor_options(args: argparse.Namespace):
+    from orchestrator._executors import ExecutorOptions
+
+    return ExecutorOptions(kind=args.executor, address=args.ray_address,
+                           results=args.ray_results, retries=args.ray_retries,
+                           cpus_per_run=args.ray_cpus_per_run)  # fmt: skip
+
+
 def _positive(text: str) -> int:
     try:
         value = int(text)
@@ -255,6 +296,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         out=args.out,
         concurrency_per_model=args.concurrency_per_model,
         replay=args.replay,
+        executor=_executor_options(args),
     )
     data = asyncio.run(run_sweep(config, show_progress=not args.quiet))
     runs = data["runs"].values()
@@ -324,6 +366,7 @@ def cmd_controleval(args: argparse.Namespace) -> int:
         strict=args.strict,
         out=args.out,
         concurrency=args.concurrency,
+        executor=_executor_options(args),
     )
     result = asyncio.run(run_controleval(config, show_progress=not args.quiet))
     if args.json:
@@ -390,6 +433,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                   --models deepseek-v3,deepseek-r1-70b,llama-4-17b,gpt-4o-mini,gemma2-27b \\
                   --seeds 10 --out sweeps/dip
               acjax sweep ... --out sweeps/dip-replay --replay sweeps/dip
+              acjax sweep ... --executor ray --ray-address auto --out /shared/sweeps/dip
               acjax report sweeps/dip"""
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -406,6 +450,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("--out", default="sweeps/run", help="directory (default sweeps/run)")
     sw.add_argument("--replay", metavar="DIR", help="answer from this recorded sweep")
     sw.add_argument("--quiet", action="store_true")
+    _add_executor_options(sw)
     sw.set_defaults(handler=cmd_sweep)
 
     rep = sub.add_parser(
@@ -493,6 +538,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ce.add_argument("--out", default="controleval/run", help="directory (controleval/run)")
     ce.add_argument("--json", action="store_true", help="print the results as one JSON object")
     ce.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_executor_options(ce)
     ce.set_defaults(handler=cmd_controleval)
 
     local = sub.add_parser(

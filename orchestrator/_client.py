@@ -3,8 +3,10 @@ Retry-After, a per-endpoint concurrency limit and requests-per-minute limit, usa
 
 from __future__ import annotations
 
+import abc
 import asyncio
 import email.utils
+import itertools
 import json
 import random
 import re
@@ -116,6 +118,82 @@ class RateLimiter:
             await asyncio.sleep(delay)
 
 
+class EndpointGate(abc.ABC):
+    """Who may send the next request to an endpoint: its ``max_concurrency`` permits, its
+    ``rpm`` spacing, and a back-off after a 429 that every request waits out. One gate per
+    endpoint per process (:class:`PermitGate`), or one for a whole cluster
+    (``orchestrator._ray.RayGate``)."""
+
+    @abc.abstractmethod
+    async def acquire(self) -> int:
+        """Wait for a permit; returns its token."""
+
+    @abc.abstractmethod
+    async def release(self, token: int) -> None: ...
+
+    @abc.abstractmethod
+    async def back_off(self, seconds: float) -> None:
+        """No permit is handed out for ``seconds`` from now (a 429's Retry-After)."""
+
+
+class PermitGate(EndpointGate):
+    """The gate of one process: ``max_concurrency`` permits, request starts spaced 60/rpm
+    seconds apart, and a shared back-off. ``lease_s``: a permit held longer is taken back
+    (its holder died mid-request: a worker process of a cluster); None: never."""
+
+    def __init__(
+        self, max_concurrency: int, rpm: float | None = None, *, lease_s: float | None = None
+    ) -> None:
+        self.max_concurrency = max_concurrency
+        self.lease_s = lease_s
+        self._limiter = RateLimiter(rpm)
+        self._held: dict[int, float] = {}  #: token -> when it was handed out
+        self._tokens = itertools.count(1)
+        self._not_before = 0.0
+        self._changed = asyncio.Condition()
+
+    def _reclaim(self, now: float) -> None:
+        if self.lease_s is not None:
+            for token, since in list(self._held.items()):
+                if now - since > self.lease_s:
+                    del self._held[token]
+
+    async def acquire(self) -> int:
+        async with self._changed:
+            while True:
+                now = time.monotonic()
+                self._reclaim(now)
+                if now < self._not_before:
+                    wait: float | None = self._not_before - now
+                elif len(self._held) < self.max_concurrency:
+                    break
+                else:  # wait for a release, or for the oldest lease to run out
+                    oldest = min(self._held.values())
+                    wait = None if self.lease_s is None else oldest + self.lease_s - now
+                try:
+                    await asyncio.wait_for(self._changed.wait(), wait)
+                except TimeoutError:
+                    pass
+            token = next(self._tokens)
+            self._held[token] = time.monotonic()
+        await self._limiter.wait()
+        return token
+
+    async def release(self, token: int) -> None:
+        async with self._changed:
+            self._held.pop(token, None)
+            self._changed.notify_all()
+
+    async def back_off(self, seconds: float) -> None:
+        async with self._changed:
+            self._not_before = max(self._not_before, time.monotonic() + seconds)
+            self._changed.notify_all()
+
+    @property
+    def in_use(self) -> int:
+        return len(self._held)
+
+
 def response_format_payload(spec: ModelSpec, name: str, schema: dict) -> dict | None:
     """Translate "answer with this JSON schema" into what the endpoint understands."""
     if spec.response_format == "json_schema":
@@ -138,13 +216,14 @@ class LLMClient:
         transport: httpx.AsyncBaseTransport | None = None,
         initial_backoff_s: float = INITIAL_BACKOFF_S,
         seed: int | None = None,
+        gate: EndpointGate | None = None,
     ) -> None:
         self.spec = spec
         self.name = name or spec.model
         self.seed = seed
         self._initial_backoff = initial_backoff_s
-        self._semaphore = asyncio.Semaphore(spec.max_concurrency)
-        self._limiter = RateLimiter(spec.rpm)
+        #: the endpoint's limits: this client's own, or a gate shared with other clients
+        self._gate = gate if gate is not None else PermitGate(spec.max_concurrency, spec.rpm)
         headers = {"Content-Type": "application/json"}
         key = spec.api_key()
         if key:
@@ -202,10 +281,9 @@ class LLMClient:
         started = time.monotonic()
         while True:
             delay: float | None = None
+            token = await self._gate.acquire()
             try:
-                await self._limiter.wait()
-                async with self._semaphore:
-                    response = await self._http.post("chat/completions", json=body)
+                response = await self._http.post("chat/completions", json=body)
             except httpx.TimeoutException:
                 error: LLMError = APITimeoutError(
                     f"model {self.name}: no answer within {self.spec.timeout_s:g} s",
@@ -226,16 +304,18 @@ class LLMClient:
                 if not (response.status_code in RETRYABLE_STATUS or response.status_code >= 500):
                     error.retries = attempt
                     raise error
+            finally:
+                await self._gate.release(token)
             faults.append(str(error))
             if attempt >= self.spec.max_retries:
                 error.retries = attempt
                 raise error
-            wait = (
-                delay
-                if delay is not None
-                else backoff_delay(attempt, initial=self._initial_backoff)
-            )
-            await asyncio.sleep(min(wait, MAX_RETRY_AFTER_S))
+            if delay is None:
+                delay = backoff_delay(attempt, initial=self._initial_backoff)
+            wait = min(delay, MAX_RETRY_AFTER_S)
+            if isinstance(error, RateLimitError):
+                await self._gate.back_off(wait)  # every request to the endpoint waits it out
+            await asyncio.sleep(wait)
             attempt += 1
 
     def _status_error(self, response: httpx.Response) -> tuple[APIStatusError, float | None]:

@@ -23,6 +23,7 @@ from acjax._controleval import LoopEvaluator, Task, default_ranges, judge, load_
 from acjax._errors import ConfigError
 from acjax._loopcontrollers import LOOP_CONTROLLERS, loop_controller_named
 from orchestrator._analysis import Attempt, best_k, loop_scores
+from orchestrator._executors import ExecutorOptions, make_executor
 from orchestrator._loopprompts import LoopContext, params_text
 from orchestrator._mcaplog import RunLog
 from orchestrator._offload import simulate_off_loop
@@ -56,6 +57,7 @@ class ControlEvalConfig:
     strict: bool = False
     out: str = "controleval/run"
     concurrency: int = DEFAULT_CONCURRENCY
+    executor: ExecutorOptions | None = None  #: None: local
 
     def __post_init__(self) -> None:
         self.controllers = [loop_controller_named(c).name for c in self.controllers]
@@ -132,10 +134,12 @@ async def design_task(
     backend: AgentBackend,
     config: ControlEvalConfig,
     secrets: list[str] | None = None,
+    path: str | Path | None = None,
 ) -> TaskOutcome:
-    """Design ``task`` with the agent loop and judge the final design."""
+    """Design ``task`` with the agent loop and judge the final design; the MCAP goes to
+    ``path`` (default :func:`task_path`)."""
     started = time.monotonic()
-    path = task_path(config.out, model, task, trial)
+    path = Path(path) if path is not None else task_path(config.out, model, task, trial)
     log = RunLog(path, secrets=secrets)
     stage: dict[str, str | None] = {"controller": None}
     scenario = f"{task.category}#{task.id}"
@@ -385,7 +389,6 @@ async def run_controleval(
     """Design (or resume) every task, trial and model; returns ``{"tasks": [...],
     "summary": {model: {"categories", "overall"}}, "wall_s"}``."""
     from orchestrator._models import load_models
-    from orchestrator._workflow import backend_for
 
     known = {"builtin", *load_models(config.models_file)}
     unknown = [m for m in config.models if m not in known]
@@ -400,7 +403,8 @@ async def run_controleval(
     results_file = open(out / RESULTS, "a")  # noqa: SIM115
     jobs = [(m, t, k) for m in config.models for t in tasks for k in range(config.trials)]
     outcomes: dict[tuple, TaskOutcome] = {}
-    backends: dict[str, tuple[AgentBackend, list[str]]] = {}
+    executor = make_executor(config.executor, models_file=config.models_file,
+                             transport=transport)  # fmt: skip
     semaphores = {m: asyncio.Semaphore(config.concurrency) for m in config.models}
     progress = {"done": 0, "solved": 0, "failed": 0, "shown": 0.0}
     started = time.monotonic()
@@ -423,14 +427,10 @@ async def run_controleval(
             outcomes[key] = done[key]
         else:
             async with semaphores[model]:
-                if model not in backends:
-                    backends[model] = backend_for(
-                        model, models_file=config.models_file, transport=transport
-                    )
-                backend, secrets = backends[model]
                 try:
-                    outcome = await design_task(task, trial=trial, model=model, backend=backend,
-                                                config=config, secrets=secrets)  # fmt: skip
+                    outcome = await executor.design_task(
+                        task, trial=trial, model=model, config=config
+                    )
                 except Exception as exc:  # one failed task never stops the others
                     progress["failed"] += 1
                     sys.stderr.write(f"controleval: {model} {task.category}#{task.id} trial "
@@ -447,8 +447,7 @@ async def run_controleval(
         await asyncio.gather(*(one(*job) for job in jobs))
     finally:
         results_file.close()
-        for backend, _ in backends.values():
-            await backend.aclose()
+        await executor.aclose()
     wall = time.monotonic() - started
     show(final=True)
     ordered = [outcomes[k] for k in sorted(outcomes)]

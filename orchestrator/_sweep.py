@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator._errors import LLMError
-from orchestrator._runner import AgentBackend
-from orchestrator._workflow import RunConfig, make_backend, run_design
+from orchestrator._executors import ExecutorOptions, make_executor
+from orchestrator._workflow import RunConfig
 
 MANIFEST = "manifest.json"
 DEFAULT_CONCURRENCY_PER_MODEL = 8
@@ -53,6 +53,7 @@ class SweepConfig:
     out: str = "sweeps/run"
     concurrency_per_model: int = DEFAULT_CONCURRENCY_PER_MODEL
     replay: str | None = None
+    executor: ExecutorOptions | None = None  #: None: local
 
     def run_config(self, model: str, seed: int) -> RunConfig:
         out = str(run_path(self.out, model, seed))
@@ -116,16 +117,10 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
     manifest = Manifest.load_or_create(out, config)
     manifest.save()
     progress = {m: ModelProgress(runs=config.seeds) for m in config.models}
-    backends: dict[str, AgentBackend] = {}
+    executor = make_executor(config.executor, models_file=config.run.models_file,
+                             transport=transport)  # fmt: skip
     semaphores = {m: asyncio.Semaphore(config.concurrency_per_model) for m in config.models}
     model_errors: dict[str, str] = {}
-
-    def backend_for(model: str) -> AgentBackend | None:
-        if config.replay or model in model_errors:
-            return None
-        if model not in backends:
-            backends[model], _ = make_backend(config.run_config(model, 0), transport=transport)
-        return backends[model]
 
     async def one(model: str, seed: int) -> None:
         p = progress[model]
@@ -146,12 +141,7 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
             try:
                 if model in model_errors:
                     raise RuntimeError(model_errors[model])
-                summary = await run_design(
-                    run_config,
-                    backend=backend_for(model),
-                    replay=replay,
-                    resume=not replay,
-                )
+                summary = await executor.run_design(run_config, replay=replay)
             except (LLMError, Exception) as exc:  # a failed run never stops the others
                 reason = f"{type(exc).__name__}: {exc}"
                 if isinstance(exc, LLMError) and getattr(exc, "status_code", 0) in (401, 402, 403):
@@ -190,8 +180,7 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
         stop.set()
         for task in watchers:
             task.cancel()
-        for backend in backends.values():
-            await backend.aclose()
+        await executor.aclose()
     wall = time.monotonic() - started
     manifest.data["last_sweep"] = {
         "wall_s": round(wall, 3),

@@ -705,17 +705,25 @@ def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, li
 
 
 def backend_for(
-    model: str, *, models_file: str | None = None, seed: int = 0, transport=None
+    model: str,
+    *,
+    models_file: str | None = None,
+    seed: int = 0,
+    transport=None,
+    gate=None,
+    spec=None,
 ) -> tuple[AgentBackend, list[str]]:
     """The live backend of ``model`` (``builtin`` or a models-file name) and the secrets its
-    logs must never contain."""
+    logs must never contain; ``gate``: the endpoint limits to share (see
+    :class:`~orchestrator._client.EndpointGate`), else the client's own; ``spec``: the
+    model's :class:`~orchestrator.ModelSpec` already read (else from the models file)."""
     if model == "builtin":
         return BuiltinBackend(), []
-    spec = get_model(model, models_file)
+    spec = spec or get_model(model, models_file)
     key = spec.api_key()
     if spec.api_key_env and not key:
         raise acjax.ConfigError(f"model {model} needs an API key: set ${spec.api_key_env}")
-    client = LLMClient(spec, name=model, transport=transport, seed=seed)
+    client = LLMClient(spec, name=model, transport=transport, seed=seed, gate=gate)
     return LLMBackend(model, client), [key or ""]
 
 

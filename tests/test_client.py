@@ -4,6 +4,7 @@ timeouts, dropped connections, errors that must not be retried, usage and cost."
 from __future__ import annotations
 
 import asyncio
+import time
 
 import httpx
 import pytest
@@ -160,3 +161,30 @@ def test_requests_per_minute_limit_spaces_requests():
         asyncio.run(three(server))
     gaps = [b - a for a, b in zip(server.arrivals, server.arrivals[1:], strict=False)]
     assert len(server.requests) == 3 and min(gaps) >= 0.45  # 120 rpm: 0.5 s apart
+
+
+def test_permit_gate_limits_backs_off_and_reclaims_a_dead_holders_lease():
+    from orchestrator._client import PermitGate
+
+    async def scenario():
+        gate = PermitGate(2, lease_s=0.3)
+        a, b = await gate.acquire(), await gate.acquire()
+        third = asyncio.create_task(gate.acquire())
+        await asyncio.sleep(0.05)
+        assert not third.done() and gate.in_use == 2  # the limit holds
+        await gate.release(a)
+        c = await asyncio.wait_for(third, 1)
+        # b's holder "dies": its lease runs out and the permit comes back
+        start = time.monotonic()
+        d = await asyncio.wait_for(gate.acquire(), 2)
+        assert 0.2 < time.monotonic() - start < 1.0 and gate.in_use == 2
+        await gate.release(c)
+        await gate.release(d)
+        await gate.release(b)  # released late: harmless
+        await gate.back_off(0.3)  # a 429: nobody starts for 0.3 s
+        start = time.monotonic()
+        e = await gate.acquire()
+        assert time.monotonic() - start >= 0.25
+        await gate.release(e)
+
+    asyncio.run(scenario())
