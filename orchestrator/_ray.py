@@ -219,7 +219,8 @@ class RayExecutor:
             raise (cause or RuntimeError(str(exc))) from None
         except WorkerCrashedError:
             raise RuntimeError(
-                f"its worker process died {self.retries + 1} times (--ray-retries {self.retries})"
+                f"its worker process died on each of {self.retries + 1} tries (raise "
+                f"--ray-retries, now {self.retries}, to try more)"
             ) from None
 
     async def run_design(self, config, *, replay: str | None) -> dict:

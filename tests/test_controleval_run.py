@@ -208,9 +208,11 @@ def test_llm_agents_through_a_scripted_server_and_a_two_model_report(tmp_path, c
         assert o.llm_calls > 0 and o.prompt_tokens > 0 and o.cost_usd > 0
         assert o.success == judge(tasks[o.category], o.controller.num, o.controller.den).success
     assert sum(o.repairs for o in llm) >= 2  # the text and out-of-range answers
-    actor_prompt = next(
-        r["messages"] for r in requests if "You are the ACTOR" in r["messages"][0]["content"]
-    )
+    actor_prompt = next(  # the first-order task's (the two tasks run concurrently)
+        r["messages"] for r in requests
+        if "You are the ACTOR" in r["messages"][0]["content"]
+        and "19.95" in r["messages"][0]["content"]
+    )  # fmt: skip
     assert "PLANT: G(s) = (19.95) / (s + 0.39)" in actor_prompt[0]["content"]
     assert "- Phase margin of at least 70 degrees" in actor_prompt[0]["content"]
     assert "- 2% settling time between 0.005 s and 3.7 s" in actor_prompt[0]["content"]

@@ -237,3 +237,21 @@ def test_controleval_on_ray_matches_local(cluster, tmp_path):
         local = outcomes["local"][i]
         assert o.success and o.controller == local.controller and o.metrics == local.metrics
         assert read_log(o.mcap)[1] and Path(o.mcap).parent.parent.parent == tmp_path / "ray"
+
+
+def test_a_run_whose_worker_dies_past_the_retries_is_marked_failed(cluster, tmp_path):
+    run = _run(None, max_iterations=8, min_iterations=8)
+    out = tmp_path / "no-retries"
+    executor = ExecutorOptions(kind="ray", address=cluster, retries=0)
+    config = SweepConfig(run=run, models=["builtin"], seeds=1, out=str(out), executor=executor)
+    killed: list[int] = []
+    partial = out / "builtin" / "seed0.mcap.part"
+    killer = threading.Thread(target=_kill_when, args=(partial, 2, "ray::_design_run", killed))
+    killer.start()
+    data = asyncio.run(run_sweep(config, show_progress=False))
+    killer.join()
+    assert killed
+    entry = data["runs"]["builtin/seed0"]
+    assert entry["status"] == "failed"
+    assert "worker process died on each of 1 tries" in entry["error"]
+    assert not (out / "builtin" / "seed0.mcap").exists()  # no finished file pretended
