@@ -27,18 +27,12 @@ os.environ.setdefault("RAY_AUTH_TOKEN", secrets.token_hex(16))
 
 import acjax  # noqa: E402
 from acjax._bench import machine_speed_probe_s  # noqa: E402
+from bench.bench_sweep import _serve  # noqa: E402  (the scripted server in its own process)
 from orchestrator import RunConfig  # noqa: E402
 from orchestrator._executors import ExecutorOptions  # noqa: E402
 from orchestrator._sweep import SweepConfig, run_sweep  # noqa: E402
-from tests._fake_server import FakeOpenAI  # noqa: E402
 
 acjax.configure()
-
-
-def _serve(latency: float, queue, stop) -> None:
-    with FakeOpenAI(latency_s=latency) as server:
-        queue.put(server.base_url)
-        stop.wait()
 
 
 def _timed(config: SweepConfig) -> float:
@@ -95,6 +89,7 @@ def main() -> None:
                          "ray_over_local": round(times["ray"] / times["local"], 2)})  # fmt: skip
     finally:
         stop.set()
+        queue.get(timeout=10)  # the server's peak in flight, sent as it stops
         proc.join(timeout=10)
         ray.shutdown()
     print(json.dumps({"rows": rows, "machine_speed_probe_s": machine_speed_probe_s()}, indent=2))

@@ -164,10 +164,10 @@ def _kill_when(path: Path, proposals: int, title: str, killed: list) -> None:
         time.sleep(0.05)
 
 
-def test_a_worker_killed_mid_run_is_retried_and_resumes(cluster, tmp_path):
+def _sweep_killing_its_worker(cluster, out: Path, retries: int) -> tuple[dict, RunConfig]:
+    """A one-run builtin sweep on Ray whose worker is killed once it has logged 2 proposals."""
     run = _run(None, max_iterations=8, min_iterations=8)
-    out = tmp_path / "killed"
-    executor = ExecutorOptions(kind="ray", address=cluster, results="shared", retries=2)
+    executor = ExecutorOptions(kind="ray", address=cluster, results="shared", retries=retries)
     config = SweepConfig(run=run, models=["builtin"], seeds=1, out=str(out), executor=executor)
     killed: list[int] = []
     partial = out / "builtin" / "seed0.mcap.part"
@@ -176,6 +176,13 @@ def test_a_worker_killed_mid_run_is_retried_and_resumes(cluster, tmp_path):
     data = asyncio.run(run_sweep(config, show_progress=False))
     killer.join()
     assert killed, "the worker was not found running"
+    return data, run
+
+
+def test_a_worker_killed_mid_run_is_retried_and_resumes(cluster, tmp_path):
+    out = tmp_path / "killed"
+    data, run = _sweep_killing_its_worker(cluster, out, retries=2)
+    partial = out / "builtin" / "seed0.mcap.part"
     summary = data["runs"]["builtin/seed0"]["summary"]
     assert data["runs"]["builtin/seed0"]["status"] == "done"
     assert summary["replayed_answers"] > 0  # resumed from the answers its first try recorded
@@ -240,17 +247,8 @@ def test_controleval_on_ray_matches_local(cluster, tmp_path):
 
 
 def test_a_run_whose_worker_dies_past_the_retries_is_marked_failed(cluster, tmp_path):
-    run = _run(None, max_iterations=8, min_iterations=8)
     out = tmp_path / "no-retries"
-    executor = ExecutorOptions(kind="ray", address=cluster, retries=0)
-    config = SweepConfig(run=run, models=["builtin"], seeds=1, out=str(out), executor=executor)
-    killed: list[int] = []
-    partial = out / "builtin" / "seed0.mcap.part"
-    killer = threading.Thread(target=_kill_when, args=(partial, 2, "ray::_design_run", killed))
-    killer.start()
-    data = asyncio.run(run_sweep(config, show_progress=False))
-    killer.join()
-    assert killed
+    data, _ = _sweep_killing_its_worker(cluster, out, retries=0)
     entry = data["runs"]["builtin/seed0"]
     assert entry["status"] == "failed"
     assert "worker process died on each of 1 tries" in entry["error"]
