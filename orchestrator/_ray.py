@@ -75,9 +75,14 @@ def _permits_actor(ray):
     return EndpointPermits
 
 
-def _place(part: Path, final: Path) -> None:
+def _finish(work: Path, final: Path, results: str) -> bytes | None:
+    """A finished run's MCAP renamed into place (shared storage), or its bytes for the
+    driver to write."""
+    if results == "driver":
+        return work.read_bytes()
     final.parent.mkdir(parents=True, exist_ok=True)
-    os.replace(part, final)
+    os.replace(work, final)
+    return None
 
 
 def _write_atomically(data: bytes, final: Path) -> None:
@@ -129,10 +134,7 @@ def _design_run(config, endpoint, results: str, replay: str | None) -> tuple[dic
     try:
         summary = asyncio.run(go())
         summary["mcap"] = str(final)
-        if results == "shared":
-            _place(work, final)
-            return summary, None
-        return summary, work.read_bytes()
+        return summary, _finish(work, final, results)
     finally:
         if scratch is not None:
             shutil.rmtree(scratch, ignore_errors=True)
@@ -158,10 +160,7 @@ def _design_task(task, trial: int, model: str, config, endpoint, results: str):
     try:
         outcome = asyncio.run(go())
         outcome.mcap = str(final)
-        if results == "shared":
-            _place(work, final)
-            return outcome, None
-        return outcome, work.read_bytes()
+        return outcome, _finish(work, final, results)
     finally:
         if scratch is not None:
             shutil.rmtree(scratch, ignore_errors=True)
