@@ -7,6 +7,8 @@ start-up for float64 and one XLA host device per core (the ``acjax`` command doe
 from __future__ import annotations
 
 from acjax._config import configure, require_x64
+from acjax._controleval import LoopEvaluator, judge, load_tasks
+from acjax._controleval import Task as ControlEvalTask
 from acjax._controllers import (
     CONTROLLER_KINDS,
     Controller,
@@ -15,6 +17,8 @@ from acjax._controllers import (
     make_controller,
 )
 from acjax._errors import AcjaxError, ConfigError, ScenarioError, SolverError
+from acjax._loopcontrollers import LOOP_CONTROLLERS, LoopController, loop_controller_named
+from acjax._loops import loop_metrics, margins
 from acjax._metrics import (
     METRIC_NAMES,
     PROFILES,
@@ -58,6 +62,15 @@ from acjax._solvers import (
 from acjax._spec import ALL_SAMPLES_STABLE, Bound, Miss, Spec
 
 __all__ = [
+    "LOOP_CONTROLLERS",
+    "ControlEvalTask",
+    "LoopController",
+    "LoopEvaluator",
+    "judge",
+    "load_tasks",
+    "loop_controller_named",
+    "loop_metrics",
+    "margins",
     "Euler",
     "MetricProfile",
     "PaperProfile",

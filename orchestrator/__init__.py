@@ -17,11 +17,14 @@ from orchestrator._client import (
     MAX_BACKOFF_S,
     MAX_RETRY_AFTER_S,
     ChatResult,
+    EndpointGate,
     LLMClient,
+    PermitGate,
     backoff_delay,
     parse_retry_after,
     strip_think,
 )
+from orchestrator._controleval import ControlEvalConfig, TaskOutcome, run_controleval
 from orchestrator._errors import (
     APIConnectionError,
     APIStatusError,
@@ -35,6 +38,8 @@ from orchestrator._errors import (
     ResponseFormatError,
     ServerError,
 )
+from orchestrator._executors import ExecutorOptions
+from orchestrator._loopprompts import LoopContext
 from orchestrator._mcaplog import RunLog, read_log, records
 from orchestrator._models import ModelSpec, get_model, load_models
 from orchestrator._prompts import PromptContext
@@ -67,6 +72,9 @@ from orchestrator.agents import (
     Evaluator,
     Juror,
     JurorAnswer,
+    LoopActor,
+    LoopCritic,
+    LoopTerminator,
     Scenarist,
     ScenaristAnswer,
     Selector,
@@ -76,6 +84,16 @@ from orchestrator.agents import (
 )
 
 __all__ = [
+    "ControlEvalConfig",
+    "EndpointGate",
+    "ExecutorOptions",
+    "LoopActor",
+    "LoopContext",
+    "LoopCritic",
+    "LoopTerminator",
+    "PermitGate",
+    "TaskOutcome",
+    "run_controleval",
     "AgentCall",
     "CallAttempt",
     "Proposal",
