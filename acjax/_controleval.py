@@ -238,7 +238,9 @@ class LoopEvaluator:
         return out
 
     def transfer_function(self, params: dict[str, float]) -> tuple[list[float], list[float]]:
-        return self.controller.transfer_function(params, self.plant_num, self.plant_den)
+        """(num, den) of the controller ``params`` as lists (what the results report)."""
+        with _EXECUTION_LOCK:
+            return self.controller.transfer_function(params, self.plant_num, self.plant_den)
 
 
 @functools.partial(jax.jit, static_argnums=(4, 5))

@@ -165,9 +165,11 @@ async def design_task(
         for name in config.controllers:
             controller = LOOP_CONTROLLERS[name]
             stage["controller"] = name
-            evaluator = LoopEvaluator(task, controller)
+            # python-control builds the plant (and its Pade delay): off the event loop
+            evaluator = await simulate_off_loop(LoopEvaluator, task, controller)
+            ranges = await simulate_off_loop(default_ranges, task, controller)
             ctx = LoopContext(
-                task=task, controller=controller, ranges=default_ranges(task, controller),
+                task=task, controller=controller, ranges=ranges,
                 spec=spec, max_iterations=config.max_iterations,
                 min_iterations=min(config.min_iterations, config.max_iterations), seed=trial,
                 earlier=list(earlier),
@@ -235,7 +237,7 @@ async def design_task(
             earlier.append(f"{name}: best {params_text(top.params)}; missed {missed}")
         assert best is not None
         attempt, evaluator = best
-        num, den = evaluator.transfer_function(attempt.params)
+        num, den = await simulate_off_loop(evaluator.transfer_function, attempt.params)
         judgement = await simulate_off_loop(judge, task, num, den, strict=config.strict)
         if judgement.success:
             verdict = "met"
