@@ -195,10 +195,13 @@ def plant_coefficients(task: Task) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(plant.num[0][0], float), np.asarray(plant.den[0][0], float)
 
 
-def default_ranges(task: Task, controller: LoopController) -> dict[str, tuple[float, float]]:
+def default_ranges(
+    task: Task, controller: LoopController, plant: tuple[np.ndarray, np.ndarray] | None = None
+) -> dict[str, tuple[float, float]]:
     """Search ranges of ``controller``'s parameters on ``task``: around a loop crossing over
-    at ``CROSSOVER_TIMES_SETTLING / settling_time_max``."""
-    num, den = plant_coefficients(task)
+    at ``CROSSOVER_TIMES_SETTLING / settling_time_max``; ``plant``: the task's
+    :func:`plant_coefficients` if already built."""
+    num, den = plant if plant is not None else plant_coefficients(task)
     w = CROSSOVER_TIMES_SETTLING / task.settling_time_max
     gain = abs(np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
     return controller.ranges(w, float(gain))
@@ -236,6 +239,10 @@ class LoopEvaluator:
             out = {k: np.asarray(v)[:n] for k, v in out.items()}
         self.calls += 1
         return out
+
+    def default_ranges(self) -> dict[str, tuple[float, float]]:
+        """:func:`default_ranges` of this task and controller, from the plant built here."""
+        return default_ranges(self.task, self.controller, (self.plant_num, self.plant_den))
 
     def transfer_function(self, params: dict[str, float]) -> tuple[list[float], list[float]]:
         """(num, den) of the controller ``params`` as lists (what the results report)."""

@@ -13,7 +13,6 @@ Usage: python bench/bench_controleval.py [TASKS_DIR] (default ../shared/controle
 
 from __future__ import annotations
 
-import itertools
 import json
 import subprocess
 import sys
@@ -25,30 +24,30 @@ import numpy as np
 
 import acjax
 from acjax._bench import machine_speed_probe_s
-from acjax._controleval import LoopEvaluator, default_ranges, judge, load_tasks
+from acjax._controleval import LoopEvaluator, judge, load_tasks
 from acjax._loopcontrollers import LOOP_CONTROLLERS
+from orchestrator.agents.loop_actor import from_unit
+from orchestrator.agents.loop_actor import screen as actor_screen
 
 acjax.configure()
 
 KINDS = ("first_order_stable_fast", "first_order_w_delay", "second_order_unstable",
          "higher_order")  # fmt: skip
-SCREEN = (24, 4, 6)  #: the builtin Actor's first lead-lag screen
 JUDGED_SAMPLE = 24  #: candidates the python-control judge times
 
 
-def screen(task):
-    controller = LOOP_CONTROLLERS["LEADLAG"]
-    ranges = default_ranges(task, controller)
-    axes = [np.geomspace(lo, hi, n) for (lo, hi), n in zip(ranges.values(), SCREEN, strict=True)]
-    return controller, np.array(list(itertools.product(*axes)))
+def screen(task) -> tuple[LoopEvaluator, np.ndarray]:
+    """The builtin Actor's first lead-lag screen on ``task`` (its own grid)."""
+    evaluator = LoopEvaluator(task, LOOP_CONTROLLERS["LEADLAG"])
+    return evaluator, from_unit(actor_screen(3), evaluator.default_ranges())
 
 
 def throughput(tasks) -> list[dict]:
     rows = []
     for kind in KINDS:
         task = next(t for t in tasks if t.category == kind)
-        controller, values = screen(task)
-        evaluator = LoopEvaluator(task, controller)
+        evaluator, values = screen(task)
+        controller = evaluator.controller
         evaluator(values)  # compile
         start = time.perf_counter()
         repeats = 5

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from acjax._controleval import LoopEvaluator, Task, default_ranges, judge, load_tasks
+from acjax._controleval import LoopEvaluator, Task, judge, load_tasks
 from acjax._errors import ConfigError
 from acjax._loopcontrollers import LOOP_CONTROLLERS, loop_controller_named
 from orchestrator._analysis import Attempt, best_k, loop_scores
@@ -103,6 +103,8 @@ class TaskOutcome(BaseModel):
     completion_tokens: int = 0
     cost_usd: float = 0.0
     repairs: int = 0
+    retries: int = 0
+    errors: int = 0
     evaluations: int = 0
     wall_s: float = 0.0
     mcap: str = ""
@@ -167,7 +169,7 @@ async def design_task(
             stage["controller"] = name
             # python-control builds the plant (and its Pade delay): off the event loop
             evaluator = await simulate_off_loop(LoopEvaluator, task, controller)
-            ranges = await simulate_off_loop(default_ranges, task, controller)
+            ranges = evaluator.default_ranges()
             ctx = LoopContext(
                 task=task, controller=controller, ranges=ranges,
                 spec=spec, max_iterations=config.max_iterations,
@@ -254,9 +256,7 @@ async def design_task(
             success=judgement.success, verdict=verdict, metrics=_finite(judgement.metrics),
             misses=[m.model_dump() for m in judgement.misses], iterations=iterations,
             families=families, claimed_success=claimed,
-            llm_calls=runner.calls if backend.is_llm else 0, agent_calls=runner.calls,
-            prompt_tokens=runner.prompt_tokens, completion_tokens=runner.completion_tokens,
-            cost_usd=runner.cost_usd, repairs=runner.repairs, evaluations=evaluations,
+            **runner.usage(), evaluations=evaluations,
             wall_s=round(time.monotonic() - started, 3), mcap=str(path),
         )  # fmt: skip
         log.write(WorkflowEvent(event="termination", scenario=scenario,

@@ -114,6 +114,20 @@ class AgentRunner:
         self.cost_usd = 0.0
         self._consecutive_failures = 0
 
+    def usage(self) -> dict:
+        """The run's counters as its summary reports them (LLM calls: none for the builtin
+        agents)."""
+        return {
+            "llm_calls": self.calls if self.backend.is_llm else 0,
+            "agent_calls": self.calls,
+            "prompt_tokens": self.prompt_tokens,
+            "completion_tokens": self.completion_tokens,
+            "cost_usd": round(self.cost_usd, 6),
+            "repairs": self.repairs,
+            "retries": self.retries,
+            "errors": self.errors,
+        }
+
     async def ask(self, agent: Agent[Answer], ctx: PromptContext) -> tuple[Answer, AgentCall]:
         request = AgentRequest(agent, agent.messages(ctx), agent.schema(ctx), ctx)
         record = AgentCall(

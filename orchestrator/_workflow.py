@@ -643,7 +643,6 @@ class DesignRun:
         return result
 
     def summary(self, success: bool, wall_s: float) -> dict:
-        r = self.runner
         return {
             "plant": self.plant.name,
             "model": self.config.model if self.backend.is_llm else f"builtin ({BUILTIN_NAME})",
@@ -653,14 +652,7 @@ class DesignRun:
                 c: {r.id: r.verdict for r in self.designs if r.controller == c}
                 for c in dict.fromkeys(r.controller for r in self.designs)
             },
-            "llm_calls": r.calls if self.backend.is_llm else 0,
-            "agent_calls": r.calls,
-            "prompt_tokens": r.prompt_tokens,
-            "completion_tokens": r.completion_tokens,
-            "cost_usd": round(r.cost_usd, 6),
-            "repairs": r.repairs,
-            "retries": r.retries,
-            "errors": r.errors,
+            **self.runner.usage(),
             "evaluations": self.evaluations,
             "wall_s": round(wall_s, 2),
             "mcap": str(self.log.path),
