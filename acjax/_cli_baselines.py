@@ -5,21 +5,16 @@ from __future__ import annotations
 import argparse
 import textwrap
 
+from acjax import _args
 from acjax._errors import ConfigError
 from acjax._format import fmt, table
-from acjax._montecarlo import evaluate
-from acjax._scenario import resolve_scenario
-from plants import get_plant, list_plants
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} must be comma-separated numbers") from None
+from plants import get_plant
 
 
 def _mc(plant, controller, params, args, **kw) -> dict:
+    from acjax._montecarlo import evaluate
+    from acjax._scenario import resolve_scenario
+
     scenario = resolve_scenario(args.scenario, plant.name)
     result = evaluate(
         plant, controller, params, scenario, samples=args.samples, seed=args.seed, **kw
@@ -127,6 +122,7 @@ def cmd_pidtune(args: argparse.Namespace) -> int:
 
 def cmd_grad(args: argparse.Namespace) -> int:
     from acjax._gradtune import gradtune
+    from acjax._scenario import resolve_scenario
 
     plant = get_plant(args.plant)
     scenario = resolve_scenario(args.scenario, plant.name)
@@ -174,17 +170,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     bsub = base.add_subparsers(dest="baseline_command", metavar="BASELINE")
 
     def common(p):
-        p.add_argument(
-            "--plant",
-            required=True,
-            choices=list_plants(),
-            metavar="PLANT",
-            help=", ".join(list_plants()),
-        )
-        p.add_argument("--scenario", default="nominal", help="for the MC metrics (default nominal)")
-        p.add_argument("--samples", type=int, default=100)
-        p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--json", action="store_true")
+        _args.add_plant(p)
+        _args.add_scenario(p)
+        _args.add_samples(p)
+        _args.add_seed(p)
+        _args.add_json(p)
 
     lq = bsub.add_parser(
         "lqr",
@@ -194,7 +184,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: acjax baseline lqr --plant double_pendulum --Q 1,1,10,10 --R 10 --json",
     )
     common(lq)
-    lq.add_argument("--Q", type=_floats, default=None, help="diagonal of Q (default: the paper's)")
+    lq.add_argument("--Q", type=_args.floats, default=None,
+                    help="diagonal of Q (default: the paper's)")  # fmt: skip
     lq.add_argument("--R", type=float, default=None, help="input weight (default: the paper's)")
     lq.set_defaults(handler=cmd_lqr)
 
@@ -223,75 +214,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: acjax baseline grad --plant double_pendulum --controller FSF --steps 200",
     )
     common(gr)
-    gr.add_argument("--controller", default="FSF", choices=("P", "PI", "PD", "PID", "FSF"))
+    _args.add_controller(gr, default="FSF")
     gr.add_argument("--steps", type=int, default=200)
     gr.add_argument("--learning-rate", type=float, default=0.05)
     gr.set_defaults(handler=cmd_grad)
     base.set_defaults(handler=lambda a: (base.print_help(), 2)[1])
-    register_compare(sub)
-
-
-def _run_best(path: str) -> dict[str, tuple[str, dict[str, float]]]:
-    from orchestrator import Proposal, RunSummary, read_log, records
-
-    messages, _ = read_log(path)
-    summaries = records(messages, RunSummary)
-    if summaries:
-        return {
-            s.id: (s.controller, s.best_params) for s in summaries[-1].scenarios if s.best_params
-        }
-    best: dict[str, tuple[float, str, dict]] = {}  # unfinished run: best proposal per scenario
-    for p in records(messages, Proposal):
-        if p.scenario not in best or p.score < best[p.scenario][0]:
-            best[p.scenario] = (p.score, p.controller, p.params)
-    return {k: (c, p) for k, (_, c, p) in best.items()}
-
-
-def cmd_compare(args: argparse.Namespace) -> int:
-    import sys
-
-    from acjax._compare import compare, markdown
-
-    plant = get_plant(args.plant)
-    scenarios = None if args.scenarios == "all" else args.scenarios.split(",")
-    run_best = _run_best(args.run) if args.run else None
-    report = compare(
-        plant,
-        samples=args.samples,
-        seed=args.seed,
-        scenarios=scenarios,
-        run_best=run_best,
-        grad_steps=args.grad_steps,
-        progress=None if args.json else (lambda s: print(s, file=sys.stderr, flush=True)),
-    )
-    text = markdown(report)
-    if args.markdown:
-        with open(args.markdown, "w") as f:
-            f.write(text)
-    if args.json:
-        from acjax.cli import emit_json
-
-        emit_json(report)
-    else:
-        print(text)
-    return 0
-
-
-def register_compare(sub: argparse._SubParsersAction) -> None:
-    cmp_ = sub.add_parser(
-        "compare",
-        help="the paper's tables: agents vs LQR vs PID tuner vs gradient tuner",
-        description="Evaluate, with the same seeds, the paper's AgenticControl parameters "
-        "(Tables 2-4), LQR, the PID tuner, the published PIDTuner gains, the gradient tuner "
-        "and (with --run) an agent run's best parameters; the paper's numbers beside ours.",
-        epilog="example: acjax compare --plant inverted_pendulum --markdown ip.md",
-    )
-    cmp_.add_argument("--plant", required=True, choices=list_plants(), metavar="PLANT")
-    cmp_.add_argument("--samples", type=int, default=100)
-    cmp_.add_argument("--seed", type=int, default=0)
-    cmp_.add_argument("--scenarios", default="all", help="all or a comma list of ladder ids")
-    cmp_.add_argument("--run", help="an agent run's .mcap: add its best parameters")
-    cmp_.add_argument("--grad-steps", type=int, default=100, help="gradient tuner steps (100)")
-    cmp_.add_argument("--markdown", help="also write the table to this Markdown file")
-    cmp_.add_argument("--json", action="store_true")
-    cmp_.set_defaults(handler=cmd_compare)

@@ -5,19 +5,16 @@ from __future__ import annotations
 import argparse
 import textwrap
 
+from acjax import _args
 from acjax._errors import ConfigError
 from acjax._format import summary_table, table
-from acjax._metrics import PROFILES
-from acjax._montecarlo import DEFAULT_SAMPLES, MAX_ABS_GAIN, evaluate
-from acjax._scenario import resolve_scenario
-from acjax._solvers import SOLVERS
 from plants import get_plant, list_plants
-
-MAX_SAMPLES = 100_000
 
 
 def parse_params(items: list[str], valid: tuple[str, ...], controller: str) -> dict[str, float]:
     """``["Kp=1.5", "Ki=2"]`` -> dict, with one-line errors listing the valid names."""
+    from acjax._montecarlo import MAX_ABS_GAIN
+
     out: dict[str, float] = {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -39,33 +36,13 @@ def parse_params(items: list[str], valid: tuple[str, ...], controller: str) -> d
     return out
 
 
-def _samples(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 1 <= value <= MAX_SAMPLES:
-        raise argparse.ArgumentTypeError(f"must be between 1 and {MAX_SAMPLES}")
-    return value
-
-
-def _plant_arg(text: str) -> str:
-    try:
-        get_plant(text)
-    except KeyError as exc:
-        raise argparse.ArgumentTypeError(exc.args[0]) from None
-    return text
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from acjax._controllers import CONTROLLER_KINDS, make_controller
+    from acjax._controllers import make_controller
+    from acjax._montecarlo import evaluate
+    from acjax._scenario import resolve_scenario
 
     plant = get_plant(args.plant)
-    kind = args.controller.upper()
-    if kind not in CONTROLLER_KINDS:
-        raise ConfigError(
-            f"unknown controller {args.controller!r}; valid: {', '.join(CONTROLLER_KINDS)}"
-        )
+    kind = args.controller
     controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter)
     params = parse_params(args.param, controller.param_names, kind)
     scenario = resolve_scenario(args.scenario, plant.name)
@@ -167,13 +144,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sim.add_argument(
-        "--plant",
-        required=True,
-        type=_plant_arg,
-        help=f"{', '.join(list_plants())} or module:ATTRIBUTE",
-    )
-    sim.add_argument("--controller", required=True, help="P, PI, PD, PID or FSF")
+    _args.add_plant(sim, builtin_only=False)
+    _args.add_controller(sim)
     sim.add_argument(
         "--param",
         action="append",
@@ -181,26 +153,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAME=VALUE",
         help="a controller parameter (repeat for each)",
     )
-    sim.add_argument("--scenario", default="nominal", help="nominal | ladder id | path.yaml")
-    sim.add_argument(
-        "--samples",
-        type=_samples,
-        default=DEFAULT_SAMPLES,
-        help=f"Monte Carlo samples (default {DEFAULT_SAMPLES})",
-    )
-    sim.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
-    sim.add_argument(
-        "--profile",
-        choices=PROFILES,
-        default="paper",
-        help="metric definitions: paper (reproduces the logs) or standard",
-    )
-    sim.add_argument(
-        "--solver",
-        choices=SOLVERS,
-        default=None,
-        help="integrator (default: the scenario's, euler for the paper)",
-    )
+    _args.add_scenario(sim)
+    _args.add_samples(sim)
+    _args.add_seed(sim)
+    _args.add_profile(sim)
+    _args.add_solver(sim)
     sim.add_argument(
         "--derivative-filter",
         type=float,
@@ -208,7 +165,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="TAU",
         help="PD/PID derivative filter time constant in s (default 0: raw)",
     )
-    sim.add_argument("--json", action="store_true", help="print one JSON object")
+    _args.add_json(sim)
     sim.add_argument("--plot", metavar="OUT.png", help="write a PNG of the MC trajectories")
     sim.set_defaults(handler=cmd_simulate)
 
@@ -221,9 +178,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "draws (same seed and scenario, as a design run's later proposals), a population call, "
         "and the same work as a per-sample NumPy loop and a solve_ivp loop, in one process.",
     )
-    mc.add_argument("--plant", required=True, type=_plant_arg)
-    mc.add_argument("--samples", type=_samples, default=100)
-    mc.add_argument("--population", type=_samples, default=64)
+    _args.add_plant(mc, builtin_only=False)
+    _args.add_samples(mc)
+    mc.add_argument("--population", type=_args.samples, default=64,
+                    help="candidates in the population call (default 64)")
     mc.add_argument("--solver", choices=("euler", "rk4"), default="euler")
     mc.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     mc.add_argument("--scenario", default="II", help="ladder id (default II: noise + disturbance)")
@@ -233,7 +191,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=21,
         help="timed calls per measure (default 21; the median is reported)",
     )
-    mc.add_argument("--json", action="store_true")
+    _args.add_json(mc)
     mc.set_defaults(handler=cmd_bench_mc)
     bench.set_defaults(handler=lambda a: (bench.print_help(), 2)[1])
 

@@ -9,7 +9,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
-CONTROLLER_KINDS = ("P", "PI", "PD", "PID", "FSF")
+from acjax._names import CONTROLLER_KINDS  # noqa: F401  (re-exported)
+
 _PID_PARAMS = {"P": ("Kp",), "PI": ("Kp", "Ki"), "PD": ("Kp", "Kd"), "PID": ("Kp", "Ki", "Kd")}
 
 

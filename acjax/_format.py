@@ -1,10 +1,9 @@
-"""Plain-text rendering shared by the CLI commands (tables and the paper's metric line)."""
+"""Plain-text rendering: the one number formatter (CLI, prompts, reports) and the CLI's
+tables."""
 
 from __future__ import annotations
 
 import math
-
-from acjax._metrics import METRIC_NAMES
 
 METRIC_LABELS = {
     "mse": "MSE",
@@ -20,16 +19,23 @@ METRIC_LABELS = {
 }
 
 
-def fmt(value: float, digits: int = 4) -> str:
+def fmt(value: float | None, digits: int = 4, *, style: str = "auto", unit: str = "") -> str:
+    """A number as text: ``inf``, ``-inf`` or ``nan`` where it is not finite (None, JSON's
+    null for a time that never happens, reads ``inf``), else ``digits`` after the point
+    (``style="f"``), ``digits`` significant digits (``"g"``) or, with ``"auto"``, fixed point
+    between 10^-digits and 1e5 and scientific outside; ``unit`` follows a finite number."""
     if value is None:
         return "inf"
+    value = float(value)
     if math.isinf(value):
         return "inf" if value > 0 else "-inf"
     if math.isnan(value):
         return "nan"
-    if value != 0 and (abs(value) >= 1e5 or abs(value) < 10.0**-digits):
-        return f"{value:.3e}"
-    return f"{value:.{digits}f}"
+    if style == "g":
+        return f"{value:.{digits}g}{unit}"
+    if style == "auto" and value != 0 and (abs(value) >= 1e5 or abs(value) < 10.0**-digits):
+        return f"{value:.3e}{unit}"
+    return f"{value:.{digits}f}{unit}"
 
 
 def table(headers: list[str], rows: list[list[str]]) -> str:
@@ -47,6 +53,8 @@ def table(headers: list[str], rows: list[list[str]]) -> str:
 
 
 def summary_table(summary: dict[str, dict[str, float]]) -> str:
+    from acjax._metrics import METRIC_NAMES
+
     stats = ("mean", "std", "p05", "p50", "p95", "worst")
     rows = [[METRIC_LABELS[n], *(fmt(summary[n][s]) for s in stats)] for n in METRIC_NAMES]
     return table(["metric", *stats], rows)

@@ -7,9 +7,10 @@ import math
 from collections.abc import Iterable, Mapping
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from acjax._errors import ConfigError
+from acjax._format import fmt
 
 Metrics = Mapping[str, float | None]
 
@@ -33,11 +34,20 @@ class Miss(BaseModel):
     limit: float
     by: float
 
-    def __str__(self) -> str:
-        def fmt(v: float) -> str:
-            return f"{v:.4g}" if math.isfinite(v) else str(v)
+    @field_validator("value", "by", mode="before")
+    @classmethod
+    def _null_is_inf(cls, v):  # JSON's null (a summary's non-finite value) reads as +inf
+        return math.inf if v is None else v
 
-        return f"{self.metric} {fmt(self.value)} (needs {self.relation} {fmt(self.limit)})"
+    @property
+    def requirement(self) -> str:
+        """The missed side of the bound: ``overshoot <= 5``."""
+        return f"{self.metric} {self.relation} {fmt(self.limit, 4, style='g')}"
+
+    def __str__(self) -> str:
+        """The one text form of a miss: ``overshoot 6.5 (needs <= 5)``."""
+        value = fmt(self.value, 4, style="g")
+        return f"{self.metric} {value} (needs {self.relation} {fmt(self.limit, 4, style='g')})"
 
 
 class Bound(BaseModel):
@@ -70,6 +80,15 @@ class Bound(BaseModel):
     @classmethod
     def within(cls, metric: str, lower: float, upper: float) -> Bound:
         return cls(metric=metric, lower=lower, upper=upper)
+
+    def __str__(self) -> str:
+        """The one text form of a bound: ``overshoot <= 5``, ``1 <= settling_time <= 4``."""
+        lower, upper = (fmt(v, 6, style="g") for v in (self.lower, self.upper))
+        if self.lower is not None and self.upper is not None:
+            return f"{lower} <= {self.metric} <= {upper}"
+        if self.upper is not None:
+            return f"{self.metric} <= {upper}"
+        return f"{self.metric} >= {lower}"
 
     def misses(self, metrics: Metrics) -> list[Miss]:
         value = _value(metrics, self.metric)
@@ -156,12 +175,4 @@ class Spec(BaseModel):
         return dict.fromkeys(b.metric for b in self.bounds)
 
     def describe(self) -> str:
-        parts = []
-        for b in self.bounds:
-            if b.lower is not None and b.upper is not None:
-                parts.append(f"{b.lower:g} <= {b.metric} <= {b.upper:g}")
-            elif b.upper is not None:
-                parts.append(f"{b.metric} <= {b.upper:g}")
-            else:
-                parts.append(f"{b.metric} >= {b.lower:g}")
-        return ", ".join(parts) or "no requirement"
+        return ", ".join(map(str, self.bounds)) or "no requirement"

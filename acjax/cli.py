@@ -1,4 +1,8 @@
-"""The ``acjax`` command line: simulate, bench, plants (and, from the orchestrator, run/log)."""
+"""The ``acjax`` command line. Its commands come from the Python entry points of group
+``acjax.commands`` (each a ``register(subparsers)`` function): the core's (simulate, bench,
+plants, baseline) and the orchestrator's (run, sweep, controleval, report, compare, log,
+serve-local). Parsing imports nothing heavy; jax and a command's modules are imported when
+that command runs."""
 
 from __future__ import annotations
 
@@ -13,7 +17,10 @@ from acjax._errors import AcjaxError, ConfigError
 EXIT_USAGE = 2
 
 Handler = Callable[[argparse.Namespace], int]
-_COMMAND_MODULES = ("acjax._cli_core", "acjax._cli_baselines", "orchestrator._cli")
+COMMANDS_GROUP = "acjax.commands"
+#: Where the core's own commands live, should the entry points not be installed (a source
+#: checkout on sys.path without ``pip install -e .``)
+_CORE_COMMANDS = ("acjax._cli_core:register", "acjax._cli_baselines:register")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -32,17 +39,23 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run 'acjax COMMAND --help' for each command's options and examples.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    import importlib
-
-    for name in _COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue
-        module.register(sub)
+    for register in command_registrars():
+        register(sub)
     return parser
+
+
+def command_registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
+    """Every installed ``acjax.commands`` entry point's ``register``, the core's first."""
+    import importlib
+    from importlib.metadata import entry_points
+
+    found = sorted(entry_points(group=COMMANDS_GROUP), key=lambda e: (e.name != "core", e.name))
+    targets = [e.value for e in found] or list(_CORE_COMMANDS)
+    registrars = []
+    for target in targets:
+        module, _, attribute = target.partition(":")
+        registrars.append(getattr(importlib.import_module(module), attribute))
+    return registrars
 
 
 def emit_json(obj) -> None:
@@ -61,9 +74,6 @@ def emit_json(obj) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from acjax._config import configure
-
-    configure()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -72,6 +82,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE
+    from acjax._config import configure
+
+    configure()  # before any command imports jax
     try:
         return int(args.handler(args) or 0)
     except (ConfigError, KeyError) as exc:

@@ -18,9 +18,10 @@ import numpy as np
 
 import acjax
 from acjax import Spec
-from orchestrator import Actor, Attempt, CriticAnswer, PromptContext, score
-from orchestrator._prompts import recommended_strategy
-from orchestrator.agents import actor as actor_module
+from orchestrator.design import search as actor_module
+from orchestrator.design.analysis import Attempt, score
+from orchestrator.design.answers import CriticAnswer, recommended_strategy
+from orchestrator.paper import Actor, PromptContext
 from plants import get_plant
 
 acjax.configure()
@@ -87,7 +88,8 @@ def run(problem, policy: str, budget: int, seed: int, samples: int) -> dict:
         else actor_module.POPULATION * actor_module.GENERATIONS
     )  # fmt: skip
     iterations = budget // per_iteration
-    ctx = PromptContext(plant, kind, plant.default_ranges(kind), spec, max_iterations=iterations,
+    ctx = PromptContext(plant=plant, controller=kind, ranges=plant.default_ranges(kind),
+                        spec=spec, max_iterations=iterations,
                         samples=samples, seed=seed)  # fmt: skip
     propose = (
         functools.partial(random_screen, evaluator) if policy == "random screen"

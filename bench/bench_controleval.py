@@ -26,8 +26,8 @@ import acjax
 from acjax._bench import machine_speed_probe_s
 from acjax._controleval import LoopEvaluator, judge, load_tasks
 from acjax._loopcontrollers import LOOP_CONTROLLERS
-from orchestrator.agents.loop_actor import from_unit
-from orchestrator.agents.loop_actor import screen as actor_screen
+from orchestrator.controleval.actor import from_unit
+from orchestrator.controleval.actor import screen as actor_screen
 
 acjax.configure()
 

@@ -29,8 +29,8 @@ import acjax  # noqa: E402
 from acjax._bench import machine_speed_probe_s  # noqa: E402
 from bench.bench_sweep import _serve  # noqa: E402  (the scripted server in its own process)
 from orchestrator import RunConfig  # noqa: E402
-from orchestrator._executors import ExecutorOptions  # noqa: E402
-from orchestrator._sweep import SweepConfig, run_sweep  # noqa: E402
+from orchestrator.studies.executors import ExecutorOptions  # noqa: E402
+from orchestrator.studies.sweep import SweepConfig, run_sweep  # noqa: E402
 
 acjax.configure()
 

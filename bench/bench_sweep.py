@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import acjax  # noqa: E402
 from acjax._bench import machine_speed_probe_s  # noqa: E402
 from orchestrator import RunConfig, run_design  # noqa: E402
-from orchestrator._sweep import SweepConfig, run_sweep  # noqa: E402
+from orchestrator.studies.sweep import SweepConfig, run_sweep  # noqa: E402
 from tests._fake_server import FakeOpenAI  # noqa: E402
 
 acjax.configure()

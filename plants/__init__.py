@@ -4,52 +4,60 @@ A user plant is any :class:`Plant` instance. Register it with :func:`register_pl
 it on the command line as ``package.module:ATTRIBUTE`` (the module must be importable).
 Vector fields should use :func:`sin` and :func:`cos` from here rather than ``jnp.sin``: on
 CPU they vectorise across Monte Carlo samples (see ``plants/_math.py``).
+
+The registry knows the shipped plants' names without importing them (nor jax), so listing
+them and checking a name on the command line is instant; a plant module is imported when
+its plant is first asked for.
 """
 
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING, Any
 
-from plants._base import FrozenRanges, Plant, Range, freeze_ranges
-from plants._math import cos, sin
-from plants.ball_beam import BALL_BEAM, BallBeam
-from plants.dc_motor import DC_MOTOR, DCMotor
-from plants.double_pendulum import DOUBLE_PENDULUM, DoublePendulum
-from plants.inverted_pendulum import INVERTED_PENDULUM, InvertedPendulum
-from plants.transfer_function import (
-    TransferFunctionPlant,
-    parse_transfer_function,
-    transfer_function,
-)
+if TYPE_CHECKING:
+    from plants._base import Plant
 
-__all__ = [
-    "Plant",
-    "Range",
-    "FrozenRanges",
-    "freeze_ranges",
-    "sin",
-    "cos",
-    "DCMotor",
-    "BallBeam",
-    "InvertedPendulum",
-    "DoublePendulum",
-    "DC_MOTOR",
-    "BALL_BEAM",
-    "INVERTED_PENDULUM",
-    "DOUBLE_PENDULUM",
-    "TransferFunctionPlant",
-    "parse_transfer_function",
-    "transfer_function",
-    "get_plant",
-    "list_plants",
-    "register_plant",
-]
+#: The shipped plants: name -> "module:ATTRIBUTE", imported on first use.
+BUILTIN_PLANTS = {
+    "dc_motor": "plants.dc_motor:DC_MOTOR",
+    "ball_beam": "plants.ball_beam:BALL_BEAM",
+    "inverted_pendulum": "plants.inverted_pendulum:INVERTED_PENDULUM",
+    "double_pendulum": "plants.double_pendulum:DOUBLE_PENDULUM",
+}
+_EXPORTS = {
+    "Plant": "plants._base", "Range": "plants._base", "FrozenRanges": "plants._base",
+    "freeze_ranges": "plants._base", "sin": "plants._math", "cos": "plants._math",
+    "DCMotor": "plants.dc_motor", "DC_MOTOR": "plants.dc_motor",
+    "BallBeam": "plants.ball_beam", "BALL_BEAM": "plants.ball_beam",
+    "InvertedPendulum": "plants.inverted_pendulum",
+    "INVERTED_PENDULUM": "plants.inverted_pendulum",
+    "DoublePendulum": "plants.double_pendulum", "DOUBLE_PENDULUM": "plants.double_pendulum",
+    "TransferFunctionPlant": "plants.transfer_function",
+    "parse_transfer_function": "plants.transfer_function",
+    "transfer_function": "plants.transfer_function",
+}  # fmt: skip
+__all__ = sorted([*_EXPORTS, "get_plant", "list_plants", "register_plant"])
 
 _REGISTRY: dict[str, Plant] = {}
 
 
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'plants' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__
+
+
 def register_plant(plant: Plant, *, replace: bool = False) -> Plant:
     """Add ``plant`` to the registry under ``plant.name`` (after validating it)."""
+    from plants._base import Plant
+
     if not isinstance(plant, Plant):
         raise TypeError(f"expected a plants.Plant instance, got {type(plant).__name__}")
     plant.check()
@@ -60,33 +68,44 @@ def register_plant(plant: Plant, *, replace: bool = False) -> Plant:
 
 
 def list_plants() -> tuple[str, ...]:
-    return tuple(_REGISTRY)
+    """The shipped plants' names, then those registered since."""
+    return tuple(dict.fromkeys([*BUILTIN_PLANTS, *_REGISTRY]))
+
+
+def _load(target: str) -> Any:
+    module_name, _, attr = target.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise KeyError(f"cannot import plant module {module_name!r}: {exc}") from None
+    return getattr(module, attr, None)
 
 
 def get_plant(name: str) -> Plant:
     """Look a plant up by registry name, or load ``module:ATTRIBUTE`` and register it."""
+    from plants._base import Plant
+
     if name in _REGISTRY:
         return _REGISTRY[name]
+    if name in BUILTIN_PLANTS:
+        return register_plant(_load(BUILTIN_PLANTS[name]))
     if name.startswith("tf:"):
+        from plants.transfer_function import parse_transfer_function
+
         try:
             return parse_transfer_function(name)
         except ValueError as exc:
             raise KeyError(str(exc)) from None
     if ":" in name:
-        module_name, _, attr = name.partition(":")
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as exc:
-            raise KeyError(f"cannot import plant module {module_name!r}: {exc}") from None
-        plant = getattr(module, attr, None)
+        plant = _load(name)
         if not isinstance(plant, Plant):
             raise KeyError(f"{name!r} is not a plants.Plant instance")
         return register_plant(plant, replace=True)
-    valid = ", ".join(_REGISTRY)
-    raise KeyError(
+    raise KeyError(unknown_plant_message(name))
+
+
+def unknown_plant_message(name: str) -> str:
+    valid = ", ".join(list_plants())
+    return (
         f"unknown plant {name!r}; valid: {valid} (or module:ATTRIBUTE, or tf:[NUM]/[DEN][@TAU])"
     )
-
-
-for _plant in (DC_MOTOR, BALL_BEAM, INVERTED_PENDULUM, DOUBLE_PENDULUM):
-    register_plant(_plant)

@@ -15,11 +15,8 @@ from orchestrator import (
     LLMClient,
     ModelSpec,
     ServerError,
-    backoff_delay,
-    parse_retry_after,
-    strip_think,
 )
-from orchestrator._client import MAX_BACKOFF_S
+from orchestrator.llm.client import MAX_BACKOFF_S, backoff_delay, parse_retry_after, strip_think
 from tests._fake_server import FakeOpenAI
 
 ACTOR_MESSAGES = [
@@ -164,7 +161,7 @@ def test_requests_per_minute_limit_spaces_requests():
 
 
 def test_permit_gate_limits_backs_off_and_reclaims_a_dead_holders_lease():
-    from orchestrator._client import PermitGate
+    from orchestrator.llm.client import PermitGate
 
     async def scenario():
         gate = PermitGate(2, lease_s=0.3)

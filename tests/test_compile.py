@@ -18,25 +18,25 @@ def test_no_recompile_for_new_gains_levels_and_seeds():
     ladder = acjax.load_ladder("ball_beam")
     gains = np.array([[5.0, 10.0, 50.0, 5.0], [6.0, 12.0, 45.0, 6.0]])
     acjax.evaluate("ball_beam", "FSF", gains, ladder[0], samples=8, seed=0)
-    before = acjax.trace_count()
+    before = _simulate.trace_count()
     for i, scenario in enumerate([ladder[1], ladder[2], ladder[0], ladder[1], ladder[2]]):
         tweaked = scenario.model_copy(
             update={"randomness_level": 0.01 * i, "initial_condition_range": (0.5, 1.0 + i)}
         )
         acjax.evaluate("ball_beam", "FSF", gains * (1 + 0.1 * i), tweaked, samples=8, seed=i)
-    assert acjax.trace_count() == before
+    assert _simulate.trace_count() == before
 
 
 def test_one_compile_per_population_size_and_sample_count():
     scenario = acjax.load_ladder("dc_motor")[0]
     acjax.evaluate("dc_motor", "P", {"Kp": 20.0}, scenario, samples=3)
-    before = acjax.trace_count()
+    before = _simulate.trace_count()
     acjax.evaluate("dc_motor", "P", [{"Kp": 20.0}, {"Kp": 30.0}], scenario, samples=3)
-    assert acjax.trace_count() == before + 1  # new P
+    assert _simulate.trace_count() == before + 1  # new P
     acjax.evaluate("dc_motor", "P", {"Kp": 20.0}, scenario, samples=4)
-    assert acjax.trace_count() == before + 3  # new N: the simulation and its draws
+    assert _simulate.trace_count() == before + 3  # new N: the simulation and its draws
     acjax.evaluate("dc_motor", "P", {"Kp": 25.0}, scenario, samples=4)
-    assert acjax.trace_count() == before + 3
+    assert _simulate.trace_count() == before + 3
 
 
 def _double_pendulum_fsf(*, n_steps: int, n_samples: int):
@@ -59,12 +59,12 @@ def test_an_int_seed_is_its_jax_key_and_shares_its_cached_draws():
     plant, fn = _double_pendulum_fsf(n_steps=40, n_samples=4)
     scen = acjax.ScenarioArrays.from_scenario(acjax.load_ladder("double_pendulum")[1])
     gains = np.array([[0.065, 10.97, 1.375, 2.124]])
-    acjax.clear_draw_cache()
+    _simulate.clear_draw_cache()
     by_seed = fn(gains, scen, 11, plant.dt, 0.0)
-    before = acjax.trace_count()
+    before = _simulate.trace_count()
     by_key = fn(gains, scen, jax.random.key(11), plant.dt, 0.0)
     by_raw = fn(gains, scen, jax.random.PRNGKey(11), plant.dt, 0.0)
-    assert acjax.trace_count() == before
+    assert _simulate.trace_count() == before
     assert len(_simulate._DRAWS) == 1
     for other in (by_key, by_raw):
         np.testing.assert_array_equal(np.asarray(other["metrics"]), np.asarray(by_seed["metrics"]))
@@ -84,7 +84,7 @@ def test_cached_draws_give_the_same_numbers_as_new_ones():
     new levels miss it, and the cache stays within its byte budget."""
     scenario = acjax.load_ladder("double_pendulum")[1]
     gains = {"K1": 0.065, "K2": 10.97, "K3": 1.375, "K4": 2.124}
-    acjax.clear_draw_cache()
+    _simulate.clear_draw_cache()
     fresh = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
     assert len(_simulate._DRAWS) == 1
     cached = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
@@ -99,7 +99,7 @@ def test_cached_draws_give_the_same_numbers_as_new_ones():
     budget = _simulate.DRAW_CACHE_BYTES
     try:
         _simulate.DRAW_CACHE_BYTES = 1  # nothing fits: every call draws anew, same numbers
-        acjax.clear_draw_cache()
+        _simulate.clear_draw_cache()
         again = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
         assert len(_simulate._DRAWS) == 0
         np.testing.assert_array_equal(again.per_sample["mse"], fresh.per_sample["mse"])

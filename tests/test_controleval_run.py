@@ -18,9 +18,9 @@ from acjax import Bound, Spec
 from acjax._controleval import LoopEvaluator, _evaluate, judge, load_tasks
 from acjax._loopcontrollers import LOOP_CONTROLLERS
 from acjax.cli import main
-from orchestrator._analysis import loop_scores
-from orchestrator._controleval import ControlEvalConfig, json_result, run_controleval
-from orchestrator._mcaplog import read_log
+from orchestrator.controleval.study import ControlEvalConfig, json_result, run_controleval
+from orchestrator.design.analysis import loop_scores
+from orchestrator.log.mcap import read_log
 from tests._fake_server import FakeOpenAI
 
 BASE = {"gain_margin_min": 2.0, "overshoot_max": 20.0, "scenario": "x", "metadata": ""}

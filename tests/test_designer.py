@@ -14,7 +14,9 @@ import acjax
 import plants
 from acjax import Spec, Targets
 from acjax._metrics import crossings, sign_changes
-from orchestrator import Actor, Attempt, CriticAnswer, PromptContext, RunConfig, run_design
+from orchestrator import Attempt, PromptContext, RunConfig, run_design
+from orchestrator.design.answers import CriticAnswer
+from orchestrator.paper import Actor
 
 
 def _count(x, h, chunks=1):
@@ -84,7 +86,8 @@ def test_noise_band_in_the_simulator():
 
 def _ctx(ranges, spec, history=(), strategy="EXPLORE", iteration=1):
     return PromptContext(
-        plants.DC_MOTOR, "P" if len(ranges) == 1 else "PD", dict(ranges), spec,
+        plant=plants.DC_MOTOR, controller="P" if len(ranges) == 1 else "PD",
+        ranges=dict(ranges), spec=spec,
         iteration=iteration, max_iterations=10, history=list(history),
         feedback=CriticAnswer(strategy=strategy, result_analysis="x"),
     )  # fmt: skip

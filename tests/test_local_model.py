@@ -27,7 +27,7 @@ pytest.importorskip(
 )
 
 from orchestrator import RunConfig, read_log  # noqa: E402
-from orchestrator._sweep import SweepConfig, run_sweep  # noqa: E402
+from orchestrator.studies.sweep import SweepConfig, run_sweep  # noqa: E402
 
 
 def _free_port() -> int:
@@ -132,7 +132,7 @@ def test_local_gemma_designs_controleval_tasks(local_server, tmp_path):
     """Two ControlEval tasks through Gemma: every answer it gives is validated, repaired or
     replaced, each final design is judged by python-control, and nothing crashes."""
     from acjax._controleval import judge, load_tasks
-    from orchestrator._controleval import ControlEvalConfig, run_controleval
+    from orchestrator.controleval.study import ControlEvalConfig, run_controleval
 
     folder = tmp_path / "ControlEval"
     folder.mkdir()

@@ -11,6 +11,7 @@ import pytest
 
 import acjax
 import plants
+from acjax import _montecarlo
 from tests._linear_plant import ESCAPE, HIDDEN_GROWTH, MASS_SPRING
 
 
@@ -108,12 +109,12 @@ def test_population_with_one_diverging_candidate_keeps_the_others():
 
 def test_summary_statistics():
     values = np.array([1.0, 2.0, 3.0, 4.0, np.inf])
-    stats = acjax.summarize("settling_time", values)
+    stats = _montecarlo.summarize("settling_time", values)
     assert stats["mean"] == np.inf and stats["worst"] == np.inf and stats["std"] == np.inf
     assert stats["p50"] == 3.0
-    finite = acjax.summarize("mse", np.arange(101.0))
+    finite = _montecarlo.summarize("mse", np.arange(101.0))
     assert finite["p05"] == pytest.approx(5.0) and finite["p95"] == pytest.approx(95.0)
-    assert acjax.summarize("stable", np.array([1.0, 0.0]))["worst"] == 0.0
+    assert _montecarlo.summarize("stable", np.array([1.0, 0.0]))["worst"] == 0.0
 
 
 def _run(plant_name, gains, scenario, *, samples, chunk, record=False):

@@ -10,20 +10,14 @@ import pytest
 
 import plants
 from acjax import Spec, Targets
-from orchestrator import (
-    Actor,
+from orchestrator.design.analysis import (
     Attempt,
-    Critic,
-    CriticAnswer,
-    Juror,
-    PromptContext,
-    Scenarist,
-    Selector,
-    Terminator,
     exploration_statistics,
     improvement_analysis,
     parameter_convergence,
 )
+from orchestrator.design.answers import CriticAnswer
+from orchestrator.paper import Actor, Critic, Juror, PromptContext, Scenarist, Selector, Terminator
 
 GOLDEN = Path(__file__).parent / "golden"
 

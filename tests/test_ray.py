@@ -26,9 +26,9 @@ from pathlib import Path
 import pytest
 
 from orchestrator import RunConfig, read_log
-from orchestrator._controleval import ControlEvalConfig, run_controleval
-from orchestrator._executors import ExecutorOptions
-from orchestrator._sweep import SweepConfig, run_sweep
+from orchestrator.controleval.study import ControlEvalConfig, run_controleval
+from orchestrator.studies.executors import ExecutorOptions
+from orchestrator.studies.sweep import SweepConfig, run_sweep
 from tests._fake_server import FakeOpenAI
 
 if importlib.util.find_spec("ray") is None:

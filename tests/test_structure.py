@@ -15,21 +15,10 @@ import pytest
 import acjax
 import plants
 from acjax import Spec, Targets
-from orchestrator import (
-    Actor,
-    Attempt,
-    Critic,
-    Juror,
-    PromptContext,
-    Proposal,
-    RunSummary,
-    Scenarist,
-    Selector,
-    Terminator,
-    read_log,
-    records,
-)
-from orchestrator._schemas import AnswerError
+from acjax._solvers import solver_named
+from orchestrator import Attempt, PromptContext, Proposal, RunSummary, read_log, records
+from orchestrator.design.schemas import AnswerError
+from orchestrator.paper import Actor, Critic, Juror, Scenarist, Selector, Terminator
 
 AGENTS = [Actor(lambda c: []), Critic(), Terminator(), Juror(), Selector(), Scenarist()]
 
@@ -37,21 +26,21 @@ AGENTS = [Actor(lambda c: []), Critic(), Terminator(), Juror(), Selector(), Scen
 @pytest.mark.parametrize("agent", AGENTS, ids=lambda a: a.role)
 def test_an_agent_is_one_module(agent):
     module = sys.modules[type(agent).__module__]
-    assert module.__name__ == f"orchestrator.agents.{agent.role}"
+    assert module.__name__ == f"orchestrator.paper.{agent.role}"
     for method in ("messages", "schema", "validate", "fallback", "policy"):
         assert getattr(type(agent), method).__module__ in (
             module.__name__,
-            "orchestrator.agents._base",
+            "orchestrator.design.agent",
         )
     assert (agent.answer_model is None) == (agent.role == "actor")
 
 
 def _ctx(**kw) -> PromptContext:
     return PromptContext(
-        plants.DC_MOTOR,
-        "P",
-        {"Kp": (10.0, 60.0)},
-        Spec.from_targets(Targets(mse=0.9, settling_time=3.0, overshoot=10.0)),
+        plant=plants.DC_MOTOR,
+        controller="P",
+        ranges={"Kp": (10.0, 60.0)},
+        spec=Spec.from_targets(Targets(mse=0.9, settling_time=3.0, overshoot=10.0)),
         **kw,
     )
 
@@ -64,7 +53,7 @@ def test_builtin_actor_screens_with_its_evaluator_and_proposes_the_best():
         # a known optimum at Kp = 20: the score is the distance to it
         return [Attempt(0, c, {"mse": 1.0}, 1.0, abs(c["Kp"] - 20.0)) for c in candidates]
 
-    from orchestrator.agents.actor import GENERATIONS, POPULATION
+    from orchestrator.design.search import GENERATIONS, POPULATION
 
     global_rng = np.random.get_state()[1].copy()
     answer = Actor(evaluator).policy(_ctx())
@@ -166,7 +155,7 @@ def test_solvers_and_profiles_are_objects_and_names_are_the_edge():
     )  # fmt: skip
     assert by_name.means() == by_object.means()
     assert (by_object.solver, by_object.profile) == ("rk4", "standard")
-    assert acjax.solver_named("tsit5") == acjax.Tsit5() != acjax.Tsit5(rtol=1e-6)
+    assert solver_named("tsit5") == acjax.Tsit5() != acjax.Tsit5(rtol=1e-6)
     with pytest.raises(acjax.ConfigError, match="valid: euler, rk4, tsit5"):
         acjax.evaluate("dc_motor", "P", {"Kp": 12.0}, scenario, samples=2, solver="heun")
     with pytest.raises(acjax.ConfigError, match="valid: paper, standard"):

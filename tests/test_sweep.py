@@ -12,7 +12,7 @@ import textwrap
 import time
 
 from orchestrator import RunConfig, read_log
-from orchestrator._sweep import SweepConfig, run_sweep
+from orchestrator.studies.sweep import SweepConfig, run_sweep
 from tests._fake_server import FakeOpenAI
 
 
@@ -59,7 +59,7 @@ def _sweep(tmp_path, out, models, models_file, replay=None):
 def test_offload_runs_at_most_two_simulations_at_once():
     import threading
 
-    from orchestrator._offload import SIMULATION_WORKERS, simulate_off_loop
+    from orchestrator.design.offload import SIMULATION_WORKERS, simulate_off_loop
 
     lock = threading.Lock()
     running, peak = [0], [0]
@@ -83,7 +83,7 @@ def test_offload_runs_at_most_two_simulations_at_once():
 def test_manifest_save_reflects_every_change(tmp_path):
     """The file always equals the data (also after an entry is replaced and for a manifest
     loaded from disk), and no temporary file is left beside it."""
-    from orchestrator._sweep import Manifest
+    from orchestrator.studies.sweep import Manifest
 
     config = SweepConfig(
         run=RunConfig(plant="dc_motor"), models=["a", "b"], seeds=2, out=str(tmp_path)
@@ -140,7 +140,7 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
             m.data for m in read_log(replayed / f"{key}.mcap")[0] if m.topic == "/eval/proposal"
         ]
         assert [p["metrics"] for p in recorded] == [p["metrics"] for p in again]
-    from orchestrator._report import write_report
+    from orchestrator.studies.report import write_report
 
     ra = write_report(out, tmp_path / "ra")
     write_report(replayed, tmp_path / "rb")
@@ -154,7 +154,7 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
 
 def test_replay_of_a_request_not_recorded_is_an_error(tmp_path):
     from orchestrator import RunConfig, run_design
-    from orchestrator._runner import ReplayError
+    from orchestrator.design.runner import ReplayError
 
     run = tmp_path / "a.mcap"
     asyncio.run(

@@ -1,0 +1,168 @@
+"""Every command-line option defined once: the argument types and the ``add_*`` helpers each
+``acjax`` command builds its parser from. Light on purpose: nothing here imports jax, so
+``--help`` and usage errors answer at once."""
+
+from __future__ import annotations
+
+import argparse
+
+from acjax._names import CONTROLLER_KINDS, PROFILE_NAMES, SOLVER_NAMES
+
+DEFAULT_SAMPLES = 100
+MAX_SAMPLES = 100_000
+
+
+def positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be >= 1")
+    return value
+
+
+def samples(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(f"must be between 1 and {MAX_SAMPLES}")
+    return value
+
+
+def comma_list(text: str) -> list[str]:
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError("needs a comma list of at least one name")
+    return items
+
+
+def id_list(text: str) -> list[int]:
+    try:
+        return [int(x) for x in comma_list(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"ids must be integers, got {text!r}") from None
+
+
+def floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} must be comma-separated numbers") from None
+
+
+def controllers(text: str) -> list[str]:
+    items = [c.strip().upper() for c in text.split(",") if c.strip()]
+    if not items or any(c not in CONTROLLER_KINDS for c in items):
+        raise argparse.ArgumentTypeError(
+            f"controllers must be a comma list of {', '.join(CONTROLLER_KINDS)}"
+        )
+    return items
+
+
+def plant_name(*, builtin_only: bool):
+    """The ``--plant`` type: a shipped plant's name, or (unless ``builtin_only``) a
+    ``module:ATTRIBUTE`` or ``tf:[NUM]/[DEN][@TAU]`` plant, loaded when the command runs."""
+    from plants import BUILTIN_PLANTS, unknown_plant_message
+
+    def check(text: str) -> str:
+        if text in BUILTIN_PLANTS or (not builtin_only and ":" in text):
+            return text
+        if builtin_only:
+            raise argparse.ArgumentTypeError(
+                f"unknown plant {text!r}; valid: {', '.join(BUILTIN_PLANTS)}"
+            )
+        raise argparse.ArgumentTypeError(unknown_plant_message(text))
+
+    return check
+
+
+def add_plant(parser: argparse.ArgumentParser, *, builtin_only: bool = True) -> None:
+    from plants import BUILTIN_PLANTS
+
+    names = ", ".join(BUILTIN_PLANTS)
+    parser.add_argument(
+        "--plant", required=True, type=plant_name(builtin_only=builtin_only), metavar="PLANT",
+        help=names if builtin_only else f"{names}, module:ATTRIBUTE or tf:[NUM]/[DEN][@TAU]",
+    )  # fmt: skip
+
+
+def add_samples(parser: argparse.ArgumentParser, default: int = DEFAULT_SAMPLES) -> None:
+    parser.add_argument("--samples", type=samples, default=default,
+                        help=f"Monte Carlo samples (default {default})")  # fmt: skip
+
+
+def add_seed(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+
+
+def add_scenario(parser: argparse.ArgumentParser, default: str = "nominal") -> None:
+    parser.add_argument("--scenario", default=default,
+                        help=f"nominal | ladder id (I, II, III) | path.yaml (default {default})")
+
+
+def add_profile(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", choices=PROFILE_NAMES, default="paper",
+                        help="metric definitions: paper (reproduces the logs) or standard")
+
+
+def add_solver(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--solver", choices=SOLVER_NAMES, default=None,
+                        help="integrator (default: the scenario's, euler for the paper)")
+
+
+def add_json(parser: argparse.ArgumentParser, what: str = "the result") -> None:
+    parser.add_argument("--json", action="store_true", help=f"print {what} as one JSON object")
+
+
+def add_quiet(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def add_models_file(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--models-file", help="YAML file adding or overriding model endpoints")
+
+
+def add_model(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", default="builtin",
+                        help="builtin (default: offline agents) or a name from the models file")
+
+
+def add_controllers(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--controllers", type=controllers, default=None,
+                        help=f"comma list in order (default {','.join(CONTROLLER_KINDS)})")
+
+
+def controller_kind(text: str) -> str:
+    kind = text.strip().upper()
+    if kind not in CONTROLLER_KINDS:
+        raise argparse.ArgumentTypeError(
+            f"unknown controller {text!r}; valid: {', '.join(CONTROLLER_KINDS)}"
+        )
+    return kind
+
+
+def add_controller(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    text = ", ".join(CONTROLLER_KINDS) + (f" (default {default})" if default else "")
+    parser.add_argument("--controller", type=controller_kind, required=default is None,
+                        default=default, help=text)  # fmt: skip
+
+
+def add_executor(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group(
+        "executor", "where the runs execute: this process (local) or a Ray cluster"
+    )
+    group.add_argument("--executor", choices=("local", "ray"), default="local",
+                       help="local (default) or ray: each run a Ray task (needs the [ray] extra)")
+    group.add_argument("--ray-address", default=None,
+                       help="the cluster: auto (the one this machine is in) or HOST:PORT; "
+                       "default: start a local one")
+    group.add_argument("--ray-results", choices=("shared", "driver"), default="shared",
+                       help="shared: workers write each MCAP into --out (a directory every node "
+                       "mounts); driver: sent back and written here (default shared)")
+    group.add_argument("--ray-retries", type=int, default=2,
+                       help="retries of a run whose worker process died (default 2)")
+    group.add_argument("--ray-cpus-per-run", type=float, default=1.0,
+                       help="CPUs a run reserves on the cluster (default 1)")

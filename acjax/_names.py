@@ -1,0 +1,11 @@
+"""The names the command line offers before anything heavy is imported: controller kinds,
+metric profiles, solvers and loop-controller families. The registries they name
+(``acjax._controllers``, ``acjax._metrics.PROFILES``, ``acjax._solvers.SOLVERS``,
+``acjax._loopcontrollers.LOOP_CONTROLLERS``) are keyed by exactly these (a test checks)."""
+
+from __future__ import annotations
+
+CONTROLLER_KINDS = ("P", "PI", "PD", "PID", "FSF")
+PROFILE_NAMES = ("paper", "standard")
+SOLVER_NAMES = ("euler", "rk4", "tsit5")
+LOOP_CONTROLLER_NAMES = ("PI", "PID", "LEADLAG")

@@ -1,0 +1,198 @@
+"""One ControlEval task designed by the design loop: controller families in order, each a
+round of Actor -> batched loop metrics -> Critic -> Terminator that stops as soon as the
+spec is met; the best design re-judged by the independent python-control judge."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from acjax import Spec
+from acjax._controleval import LoopEvaluator, Task, judge
+from acjax._loopcontrollers import LOOP_CONTROLLERS, LoopController
+from orchestrator.controleval.actor import LoopActor
+from orchestrator.controleval.context import LoopContext, params_text
+from orchestrator.controleval.critic import LoopCritic
+from orchestrator.controleval.outcome import ControllerReport, TaskOutcome
+from orchestrator.controleval.terminator import LoopTerminator
+from orchestrator.design.analysis import Attempt, best_k, loop_scores
+from orchestrator.design.loop import SearchProblem, StopPolicy, search
+from orchestrator.design.offload import simulate_off_loop
+from orchestrator.design.runner import AgentBackend, AgentRunner
+from orchestrator.log.mcap import RunLog
+from orchestrator.log.records import AgentCall, RunConfigRecord, WorkflowEvent
+
+#: How a family's round ended, as a task's ``families`` reports it
+FAMILY_ENDINGS = {
+    "MET": "met",
+    "TERMINATE_REDESIGN": "stalled",
+    "CONVERGED": "stalled",
+    "TERMINATE_SUCCESS": "stalled",
+    "MAX_ITERATIONS": "not converged",
+}
+
+
+@dataclass(frozen=True)
+class TaskOptions:
+    """The loop's options for every task of a study."""
+
+    controllers: tuple[str, ...]
+    max_iterations: int
+    min_iterations: int
+    strict: bool = False
+
+
+def plant_string(task: Task) -> str:
+    """The task's plant as ``acjax simulate --plant`` takes it."""
+    text = f"tf:{json.dumps(task.num)}/{json.dumps(task.den)}".replace(" ", "")
+    return text + (f"@{task.tau:g}" if task.tau > 0 else "")
+
+
+def task_label(task: Task) -> str:
+    return f"{task.category}#{task.id}"
+
+
+def _finite(metrics: dict[str, float]) -> dict[str, float | None]:
+    return {k: (float(v) if math.isfinite(v) else None) for k, v in metrics.items()}
+
+
+async def _evaluate(evaluator: LoopEvaluator, spec: Spec, params: dict[str, float]) -> Attempt:
+    """One proposal's loop metrics on a simulation worker, as an attempt."""
+    names = evaluator.controller.params
+    row = await simulate_off_loop(evaluator, np.array([[params[n] for n in names]]))
+    metrics = {k: float(v[0]) for k, v in row.items()}
+    return Attempt(
+        iteration=0, params=dict(params), metrics=metrics,
+        stable_fraction=1.0 if metrics["max_pole_real"] < 0 else 0.0,
+        score=float(loop_scores(row, spec)[0]),
+    )  # fmt: skip
+
+
+def proposal_line(attempt: Attempt, ctx: LoopContext) -> str:
+    missed = ", ".join(map(str, ctx.spec.misses(attempt.metrics))) or "none"
+    return (
+        f"#{attempt.iteration}/{ctx.max_iterations} | Type:{ctx.controller.name} | "
+        f"{params_text(attempt.params)} | missed: {missed}"
+    )
+
+
+@dataclass
+class FamilyResult:
+    ending: str
+    best: Attempt
+    evaluator: LoopEvaluator
+    iterations: int
+    declared: bool
+
+
+async def design_family(
+    task: Task, controller: LoopController, spec: Spec, options: TaskOptions,
+    runner: AgentRunner, log: RunLog, *, seed: int, earlier: list[str],
+) -> FamilyResult:  # fmt: skip
+    """One controller family's round of the design loop, and its verdict event."""
+    # python-control builds the plant (and its Pade delay): off the event loop
+    evaluator = await simulate_off_loop(LoopEvaluator, task, controller)
+    ctx = LoopContext(
+        task=task, controller=controller, ranges=evaluator.default_ranges(), spec=spec,
+        max_iterations=options.max_iterations,
+        min_iterations=min(options.min_iterations, options.max_iterations), seed=seed,
+        earlier=list(earlier),
+    )  # fmt: skip
+    problem = SearchProblem(
+        scenario=task_label(task), controller=controller.name, actor=LoopActor(evaluator),
+        critic=LoopCritic(), terminator=LoopTerminator(),
+        evaluate=lambda params: _evaluate(evaluator, spec, params), line=proposal_line,
+        policy=StopPolicy(until_met=True), samples=1,
+    )  # fmt: skip
+    end = await search(problem, ctx, runner, log.write)
+    top = best_k(ctx.history, 1)[0]
+    ending = FAMILY_ENDINGS[end.ending]
+    log.write(WorkflowEvent(
+        event="scenario_verdict", scenario=task_label(task), controller=controller.name,
+        iteration=ctx.iteration, verdict=ending, params=top.params,
+        misses=[m.model_dump() for m in spec.misses(top.metrics)],
+    ))  # fmt: skip
+    return FamilyResult(ending, top, evaluator, len(ctx.history), end.declared_success)
+
+
+def task_verdict(success: bool, best_met: bool, families: dict[str, str]) -> str:
+    """met (the judge agrees), rejected (the loop metrics met the spec, the judge did not),
+    unreachable (every family's search stalled short of the spec) or not converged."""
+    if success:
+        return "met"
+    if best_met:
+        return "rejected"
+    if all(v == "stalled" for v in families.values()):
+        return "unreachable"
+    return "not converged"
+
+
+async def design_task(
+    task: Task, *, trial: int, model: str, backend: AgentBackend, options: TaskOptions,
+    path: str | Path, secrets: list[str] | None = None,
+) -> TaskOutcome:  # fmt: skip
+    """Design ``task`` with the design loop, family by family until one meets the spec, and
+    judge the best design; its MCAP goes to ``path``."""
+    started = time.monotonic()
+    path = Path(path)
+    log = RunLog(path, secrets=secrets)
+    stage: dict[str, str | None] = {"controller": None}
+
+    def on_record(record: AgentCall) -> None:
+        record.scenario, record.controller = task_label(task), stage["controller"]
+        log.write(record)
+
+    runner = AgentRunner(backend, on_record)
+    spec = task.spec(strict=options.strict)
+    families: dict[str, str] = {}
+    best: FamilyResult | None = None
+    earlier: list[str] = []
+    iterations = evaluations = 0
+    claimed = False
+    try:
+        log.write(RunConfigRecord(plant=plant_string(task), model=model, seed=trial,
+                                  controllers=list(options.controllers), samples=1,
+                                  max_iterations=options.max_iterations,
+                                  min_iterations=options.min_iterations, out=str(path),
+                                  backend=backend.name))  # fmt: skip
+        for name in options.controllers:
+            stage["controller"] = name
+            family = await design_family(task, LOOP_CONTROLLERS[name], spec, options, runner,
+                                         log, seed=trial, earlier=earlier)  # fmt: skip
+            iterations += family.iterations
+            evaluations += family.evaluator.calls
+            claimed = claimed or family.declared
+            families[name] = family.ending
+            if best is None or family.best.score < best.best.score:
+                best = family
+            if family.ending == "met":
+                break
+            missed = ", ".join(map(str, spec.misses(family.best.metrics)))
+            earlier.append(f"{name}: best {params_text(family.best.params)}; missed {missed}")
+        assert best is not None
+        attempt, evaluator = best.best, best.evaluator
+        num, den = await simulate_off_loop(evaluator.transfer_function, attempt.params)
+        judgement = await simulate_off_loop(judge, task, num, den, strict=options.strict)
+        verdict = task_verdict(judgement.success, spec.met(attempt.metrics), families)
+        outcome = TaskOutcome(
+            model=model, file=task.file, id=task.id, trial=trial, category=task.category,
+            controller=ControllerReport(kind=evaluator.controller.name, params=attempt.params,
+                                        num=num, den=den),
+            success=judgement.success, verdict=verdict, metrics=_finite(judgement.metrics),
+            misses=[m.model_dump() for m in judgement.misses], iterations=iterations,
+            families=families, claimed_success=claimed,
+            **runner.usage().model_dump(), evaluations=evaluations,
+            wall_s=round(time.monotonic() - started, 3), mcap=str(path),
+        )  # fmt: skip
+        log.write(WorkflowEvent(event="termination", scenario=task_label(task),
+                                controller=evaluator.controller.name, verdict=verdict,
+                                params=attempt.params, misses=outcome.misses,
+                                declared_success=claimed))  # fmt: skip
+        return outcome
+    finally:
+        log.close()

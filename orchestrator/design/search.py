@@ -1,0 +1,65 @@
+"""The builtin Actors' optimiser: CMA-ES (``cma``) in the unit cube of the parameter ranges,
+each generation's candidates scored in one batched call."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import cma
+import numpy as np
+
+#: Candidates per generation, each generation one batched evaluation
+POPULATION = 16
+#: Generations per iteration (so POPULATION * GENERATIONS evaluations an iteration)
+GENERATIONS = 6
+#: The initial step of an EXPLORE iteration, in unit-cube coordinates ...
+EXPLORE_SIGMA = 0.3
+#: ... and the smallest step an EXPLOIT iteration shrinks to
+EXPLOIT_SIGMA_MIN = 0.02
+
+
+def exploit_sigma(start: float, iteration: int, max_iterations: int) -> float:
+    """An EXPLOIT iteration's step: ``start`` shrinking linearly with the iterations, never
+    below ``EXPLOIT_SIGMA_MIN``."""
+    progress = iteration / max(max_iterations, 1)
+    return max(EXPLOIT_SIGMA_MIN, start * (1.0 - progress))
+
+
+def cma_search(
+    centre: np.ndarray,
+    sigma: float,
+    scores_of: Callable[[np.ndarray], Sequence[float]],
+    *,
+    seed: Sequence[int],
+    generations: int = GENERATIONS,
+    population: int = POPULATION,
+) -> tuple[np.ndarray | None, float, int]:
+    """CMA-ES in the unit cube from ``centre`` with step ``sigma``: each generation's
+    candidates [population, n] scored in one call of ``scores_of`` (lower is better). Returns
+    the best candidate seen, its score and the number of candidates scored. Seeded by
+    ``seed`` through a private generator: cma's default reseeds and draws from NumPy's global
+    one, which concurrent runs share."""
+    rng = np.random.default_rng(list(seed))
+    options = {
+        "bounds": [0.0, 1.0],
+        "popsize": population,
+        "randn": lambda *shape: rng.standard_normal(shape),
+        "seed": math.nan,  # the generator above is the seed
+        "verbose": -9,
+    }
+    if len(centre) == 1:
+        # cma caps each coordinate's step at a third of the bounds, which fails in one
+        # dimension (its per-coordinate scaling is not set up there); the bounds still hold
+        options["maxstd"] = 10.0
+    es = cma.CMAEvolutionStrategy(np.clip(centre, 0.0, 1.0).tolist(), sigma, options)
+    best, best_score, evaluations = None, math.inf, 0
+    for _ in range(generations):
+        units = np.clip(np.asarray(es.ask()), 0.0, 1.0)
+        scores = [float(v) for v in scores_of(units)]
+        evaluations += len(units)
+        es.tell(units.tolist(), scores)
+        i = int(np.argmin(scores))
+        if scores[i] < best_score:
+            best, best_score = units[i], scores[i]
+    return best, best_score, evaluations

@@ -1,0 +1,29 @@
+"""LLM endpoints: the OpenAI-compatible client, gates, models file, errors, local server."""
+
+from __future__ import annotations
+
+from acjax._lazy import lazy_exports
+
+__all__, __getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "ChatResult": "orchestrator.llm.client",
+        "EndpointGate": "orchestrator.llm.client",
+        "LLMClient": "orchestrator.llm.client",
+        "PermitGate": "orchestrator.llm.client",
+        "APIConnectionError": "orchestrator.llm.errors",
+        "APIStatusError": "orchestrator.llm.errors",
+        "APITimeoutError": "orchestrator.llm.errors",
+        "AuthenticationError": "orchestrator.llm.errors",
+        "BadRequestError": "orchestrator.llm.errors",
+        "LLMError": "orchestrator.llm.errors",
+        "ModelsFileError": "orchestrator.llm.errors",
+        "PaymentRequiredError": "orchestrator.llm.errors",
+        "RateLimitError": "orchestrator.llm.errors",
+        "ResponseFormatError": "orchestrator.llm.errors",
+        "ServerError": "orchestrator.llm.errors",
+        "ModelSpec": "orchestrator.llm.models",
+        "get_model": "orchestrator.llm.models",
+        "load_models": "orchestrator.llm.models",
+    },
+)

@@ -1,0 +1,138 @@
+"""One MCAP file per run: the typed records of :mod:`orchestrator.log.records` as JSON messages,
+each channel with its record's JSON Schema, written unchunked and flushed after every message
+so that a killed run loses at most the message in flight; a reader that also recovers files
+that were never finished."""
+
+from __future__ import annotations
+
+import json
+import struct
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, TypeVar
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from orchestrator.log.records import BY_TOPIC, RECORD_TYPES, Record
+
+R = TypeVar("R", bound=Record)
+
+PROFILE = "acjax"
+TOPICS = {r.topic: r.description for r in RECORD_TYPES}
+
+
+def check_no_secrets(text: str, secrets: list[str]) -> None:
+    for secret in secrets:
+        if secret and secret in text:
+            raise ValueError("refusing to log a message that contains an API key")
+
+
+class RunLog:
+    """Writes the run's messages; thread-safe; call :meth:`close` at the end."""
+
+    def __init__(self, path: str | Path, *, secrets: list[str] | None = None) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115
+        self._writer = Writer(self._file, use_chunking=False, compression=CompressionType.NONE)
+        self._writer.start(profile=PROFILE, library="acjax")
+        self._channels: dict[str, int] = {}
+        self._seq = 0
+        self._lock = threading.Lock()
+        self._secrets = [s for s in (secrets or []) if s]
+        self._closed = False
+        for record_type in RECORD_TYPES:
+            schema = record_type.model_json_schema() | {"description": record_type.description}
+            sid = self._writer.register_schema(
+                name=record_type.topic.strip("/").replace("/", "."),
+                encoding="jsonschema",
+                data=json.dumps(schema).encode(),
+            )
+            self._channels[record_type.topic] = self._writer.register_channel(
+                topic=record_type.topic, message_encoding="json", schema_id=sid
+            )
+        self._file.flush()
+
+    def write(self, record: Record) -> None:
+        """Append ``record`` to its topic (non-finite numbers are written as null)."""
+        data = record.model_dump_json()
+        check_no_secrets(data, self._secrets)
+        with self._lock:
+            if self._closed:
+                return
+            now = time.time_ns()
+            self._seq += 1
+            self._writer.add_message(
+                channel_id=self._channels[record.topic],
+                log_time=now,
+                publish_time=now,
+                sequence=self._seq,
+                data=data.encode(),
+            )
+            self._file.flush()
+
+    def close(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._writer.finish()
+            self._file.close()
+
+
+@dataclass
+class LoggedMessage:
+    topic: str
+    log_time: int
+    sequence: int
+    data: dict
+
+    @property
+    def record(self) -> Record:
+        """The message as its topic's record (:mod:`orchestrator.log.records`)."""
+        return BY_TOPIC[self.topic].model_validate(self.data)
+
+
+def read_log(path: str | Path) -> tuple[list[LoggedMessage], bool]:
+    """All messages of an MCAP run log and whether the file was finished.
+
+    A file cut off mid-write (a killed run) is read up to its last complete record.
+    """
+    messages: list[LoggedMessage] = []
+    channels: dict[int, Channel] = {}
+    complete = False
+    with open(path, "rb") as f:
+        reader = StreamReader(f, skip_magic=False)
+        try:
+            for record in reader.records:
+                if isinstance(record, Schema):
+                    continue
+                if isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    channel = channels.get(record.channel_id)
+                    if channel is None:
+                        continue
+                    messages.append(
+                        LoggedMessage(
+                            channel.topic,
+                            record.log_time,
+                            record.sequence,
+                            json.loads(record.data),
+                        )
+                    )
+                elif type(record).__name__ == "Footer":
+                    complete = True
+        except (McapError, EOFError, ValueError, OSError, struct.error):
+            pass  # a truncated tail: keep every complete record before it
+    return messages, complete
+
+
+def records(messages: list[LoggedMessage], record_type: type[R]) -> list[R]:
+    """The messages of ``record_type``'s topic, parsed."""
+    return [record_type.model_validate(m.data) for m in messages if m.topic == record_type.topic]

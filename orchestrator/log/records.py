@@ -1,0 +1,236 @@
+"""The records of a run's MCAP log, one pydantic model per topic: the writer serialises
+them, every reader (report, compare, resume, ``acjax log show``) parses them, and their JSON
+Schemas are written into the file. Unknown fields are kept, so files written by other
+versions stay readable."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+#: a metric value; null where it never happens (a settling time of +inf) or is not finite
+MetricValue = float | None
+
+
+class Usage(BaseModel):
+    """What agents cost: calls (LLM calls: none for the builtin agents), tokens, dollars,
+    repairs (answers rejected and re-asked or replaced by a fallback), HTTP retries, failed
+    requests and seconds waited for answers. One record for a response, a run summary, a
+    ControlEval task outcome and a study's progress."""
+
+    llm_calls: int = 0
+    agent_calls: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    cost_usd: float = 0.0
+    repairs: int = 0
+    retries: int = 0
+    errors: int = 0
+    latency_s: float = 0.0
+
+    @property
+    def tokens(self) -> int:
+        return self.prompt_tokens + self.completion_tokens
+
+    def usage(self) -> Usage:
+        """Just the counters (of a summary or an outcome that carries them)."""
+        return Usage.model_validate({k: getattr(self, k) for k in Usage.model_fields})
+
+    @classmethod
+    def of(cls, data: dict) -> Usage:
+        """The counters in ``data`` (a summary's or an outcome's JSON; missing ones 0)."""
+        return cls.model_validate({k: data[k] for k in cls.model_fields if k in data})
+
+    def __add__(self, other: Usage) -> Usage:
+        return Usage.model_validate(
+            {k: getattr(self, k) + getattr(other, k) for k in Usage.model_fields}
+        )
+
+
+class Record(BaseModel):
+    """One message of a run log; ``topic`` names its MCAP channel."""
+
+    model_config = ConfigDict(extra="allow", ser_json_inf_nan="null")
+    topic: ClassVar[str]
+    description: ClassVar[str]
+
+
+class RunConfigRecord(Record):
+    topic: ClassVar[str] = "/run/config"
+    description: ClassVar[str] = "Run configuration (model, plant, scenarios); never secrets"
+    plant: str
+    model: str = "builtin"
+    seed: int = 0
+    samples: int = 100
+    controllers: list[str] | None = None
+    scenarios: list[str] | None = None
+    max_iterations: int | None = None
+    min_iterations: int | None = None
+    max_reconsiderations: int = 10
+    profile: str = "paper"
+    scenario_source: str = "ladder"
+    targets: dict[str, float] | None = None
+    on_unreachable: str = "continue"
+    models_file: str | None = None
+    out: str | None = None
+    backend: str | None = None
+    replay: str | None = None
+    endpoint: dict[str, Any] | None = None
+
+
+class CallAttempt(BaseModel):
+    """One try of an agent call: enough to replay it (``raw_text`` None: the request failed)."""
+
+    model_config = ConfigDict(extra="allow")
+    request_sha: str
+    error: str | None = None
+    raw_text: str | None = None
+    reasoning: str | None = None
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    cost_usd: float = 0.0
+    retries: int = 0
+    faults: list[str] = Field(default_factory=list)
+    latency_s: float = 0.0
+
+
+class AgentCall(Record):
+    """Everything about one agent call: the messages, each try, the answer used."""
+
+    topic: ClassVar[str] = "/agent/call"
+    description: ClassVar[str] = "One agent call: messages, raw text, parsed JSON, repairs, usage"
+    role: str
+    iteration: int
+    messages: list[dict[str, Any]]
+    attempts: list[CallAttempt] = Field(default_factory=list)
+    parsed: Any = None
+    repairs: list[str] = Field(default_factory=list)
+    fallback: str | None = None
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    latency_s: float = 0.0
+    retries: int = 0
+    cost_usd: float = 0.0
+    faults: list[str] = Field(default_factory=list)
+    scenario: str | None = None
+    controller: str | None = None
+
+
+class Proposal(Record):
+    """One evaluated proposal with the Monte Carlo mean of each metric."""
+
+    topic: ClassVar[str] = "/eval/proposal"
+    description: ClassVar[str] = "One evaluated proposal with its Monte Carlo metric summary"
+    scenario: str
+    controller: str
+    iteration: int
+    round: int = 0
+    params: dict[str, float]
+    metrics: dict[str, MetricValue]
+    stable_fraction: float
+    score: float
+    strategy: str = "UNKNOWN"
+    ranges: dict[str, list[float]] = Field(default_factory=dict)
+    line: str = ""
+    samples: int = 100
+
+
+class Trajectory(Record):
+    """The mean and 5-95 % band of a scenario's best design over time (downsampled)."""
+
+    topic: ClassVar[str] = "/eval/trajectory"
+    description: ClassVar[str] = "Downsampled mean trajectories of a scenario's best proposal"
+    scenario: str
+    controller: str
+    params: dict[str, float]
+    dt: float
+    output: str
+    y_mean: list[float]
+    y_p05: list[float]
+    y_p95: list[float]
+    u_mean: list[float]
+    u_p05: list[float]
+    u_p95: list[float]
+
+
+EventKind = Literal[
+    "controller_selected",
+    "scenario_start",
+    "terminator_overridden",
+    "termination",
+    "scenario_success",
+    "scenario_verdict",
+    "search_continued",
+    "juror_decision",
+    "controller_switch",
+]
+
+
+class WorkflowEvent(Record):
+    """A step of the workflow; which fields are set depends on ``event``."""
+
+    topic: ClassVar[str] = "/workflow/event"
+    description: ClassVar[str] = "Scenario start, termination, juror decision, controller switch"
+    event: EventKind | str
+    scenario: str | dict[str, Any] | None = None  #: an id; scenario_start: the whole scenario
+    controller: str | None = None
+    level: int | None = None
+    iteration: int | None = None
+    decision: str | None = None
+    reasoning: str | None = None
+    reason: str | None = None
+    remaining: list[str] | None = None
+    params: dict[str, float] | None = None
+    old_range: dict[str, list[float]] | None = None
+    new_range: dict[str, list[float]] | None = None
+    reconsiderations: int | None = None
+    next: str | None = None
+    verdict: str | None = None  #: met, unreachable or not converged
+    declared_success: bool | None = None
+    misses: list[dict[str, Any]] | None = None
+    reference: dict[str, Any] | None = None
+
+
+class ScenarioSummary(BaseModel):
+    model_config = ConfigDict(extra="allow", ser_json_inf_nan="null")
+    id: str
+    controller: str
+    best_params: dict[str, float] | None = None
+    best_metrics: dict[str, MetricValue] | None = None
+    stable_fraction: float | None = None
+    targets_met: bool = False
+    iterations: int = 0
+    success: bool = False
+    #: met, unreachable (the missed bounds in ``misses``) or not converged, judged by code
+    verdict: str | None = None
+    declared_success: bool = False  #: what the Terminator claimed
+    misses: list[dict[str, Any]] = Field(default_factory=list)
+    reference: dict[str, Any] | None = None  #: LQR under the same Monte Carlo
+
+
+class RunSummary(Record, Usage):
+    topic: ClassVar[str] = "/run/summary"
+    description: ClassVar[str] = "Final summary of the run"
+    plant: str
+    model: str
+    success: bool
+    scenarios: list[ScenarioSummary] = Field(default_factory=list)
+    #: controller -> scenario id -> verdict, for every controller tried
+    verdicts: dict[str, dict[str, str]] = Field(default_factory=dict)
+    iterations: int = 0  #: of every scenario's last search
+    evaluations: int = 0
+    wall_s: float = 0.0
+    mcap: str = ""
+    replayed_answers: int | None = None
+
+
+RECORD_TYPES: tuple[type[Record], ...] = (
+    RunConfigRecord,
+    AgentCall,
+    Proposal,
+    Trajectory,
+    WorkflowEvent,
+    RunSummary,
+)
+BY_TOPIC: dict[str, type[Record]] = {r.topic: r for r in RECORD_TYPES}

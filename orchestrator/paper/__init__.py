@@ -1,0 +1,24 @@
+"""The paper's Algorithm 1 (the workflow) and its six agents, one module each."""
+
+from __future__ import annotations
+
+from acjax._lazy import lazy_exports
+
+__all__, __getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "RunConfig": "orchestrator.paper.workflow",
+        "run_design": "orchestrator.paper.workflow",
+        "metric_line": "orchestrator.paper.workflow",
+        "PromptContext": "orchestrator.paper.context",
+        "Actor": "orchestrator.paper.actor",
+        "Critic": "orchestrator.paper.critic",
+        "Terminator": "orchestrator.paper.terminator",
+        "Juror": "orchestrator.paper.juror",
+        "JurorAnswer": "orchestrator.paper.juror",
+        "Selector": "orchestrator.paper.selector",
+        "SelectorAnswer": "orchestrator.paper.selector",
+        "Scenarist": "orchestrator.paper.scenarist",
+        "ScenaristAnswer": "orchestrator.paper.scenarist",
+    },
+)

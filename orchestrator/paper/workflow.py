@@ -1,0 +1,691 @@
+"""Algorithm 1 of the paper: select a controller, walk the scenario ladder, design each
+scenario with the design loop (Actor -> Monte Carlo -> Critic -> Terminator), ask the Juror
+when a round fails, switch controller after too many range reconsiderations. Each step is
+one method of :class:`DesignRun`."""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import acjax
+from acjax import AcjaxError, Miss, Scenario, Spec, Targets, evaluate, load_ladder
+from acjax._format import fmt
+from acjax._metrics import profile_named
+from orchestrator.design.analysis import (
+    ANALYSIS_WINDOW,
+    Attempt,
+    best_k,
+    improvement_analysis,
+    score,
+)
+from orchestrator.design.loop import SearchProblem, StopPolicy, proposals_converged, search
+from orchestrator.design.offload import simulate_off_loop
+from orchestrator.design.runner import (
+    BUILTIN_NAME,
+    AgentBackend,
+    AgentRunner,
+    LLMBackend,
+    ReplayBackend,
+    backend_for,
+)
+from orchestrator.log.mcap import RunLog, read_log, records
+from orchestrator.log.records import (
+    AgentCall,
+    RunConfigRecord,
+    RunSummary,
+    Trajectory,
+    WorkflowEvent,
+)
+from orchestrator.paper.actor import Actor
+from orchestrator.paper.context import PromptContext
+from orchestrator.paper.critic import Critic
+from orchestrator.paper.juror import Juror
+from orchestrator.paper.juror import can_help as juror_can_help
+from orchestrator.paper.scenarist import Scenarist, rung_fields
+from orchestrator.paper.selector import Selector
+from orchestrator.paper.terminator import STALLED_PERCENT, Terminator
+from plants import get_plant
+
+DEFAULT_MAX_RECONSIDERATIONS = 10
+TRAJECTORY_STRIDE = 10  #: keep every 10th step of the best proposal's trajectories
+ON_UNREACHABLE = ("continue", "stop")
+
+
+@dataclass
+class RunConfig:
+    plant: str
+    model: str = "builtin"
+    models_file: str | None = None
+    controllers: list[str] | None = None
+    scenarios: list[str] | None = None
+    max_iterations: int | None = None
+    min_iterations: int | None = None
+    samples: int = 100
+    seed: int = 0
+    out: str | None = None
+    max_reconsiderations: int = DEFAULT_MAX_RECONSIDERATIONS
+    profile: str = "paper"
+    scenario_source: str = "ladder"
+    targets: dict[str, float] | None = None  #: overrides of mse / settling_time / overshoot
+    #: a scenario whose spec the search cannot meet: "continue" the ladder with its best
+    #: design, or "stop" (the Juror until max_reconsiderations, then the next controller)
+    on_unreachable: str = "continue"
+
+    def public(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class ScenarioResult:
+    """How one scenario ended for one controller, judged by code (never by an agent's
+    claim): ``verdict`` is ``met``, ``unreachable`` (the search converged, or every useful
+    range was tried, and the best design misses ``misses``) or ``not converged``."""
+
+    id: str
+    controller: str
+    best: Attempt | None
+    targets_met: bool
+    iterations: int
+    success: bool  #: the spec is met by the best design
+    verdict: str = "not converged"
+    declared_success: bool = False  #: the Terminator declared success
+    misses: list[Miss] = field(default_factory=list)
+    reference: dict | None = None  #: LQR's design under the same Monte Carlo, for comparison
+
+    def to_json(self) -> dict:
+        return {
+            "id": self.id,
+            "controller": self.controller,
+            "best_params": self.best.params if self.best else None,
+            "best_metrics": self.best.metrics if self.best else None,
+            "stable_fraction": self.best.stable_fraction if self.best else None,
+            "targets_met": self.targets_met,
+            "iterations": self.iterations,
+            "success": self.success,
+            "verdict": self.verdict,
+            "declared_success": self.declared_success,
+            "misses": [m.model_dump() for m in self.misses],
+            "reference": self.reference,
+        }
+
+
+def metric_line(attempt: Attempt, max_iterations: int, controller: str) -> str:
+    """The paper's ``#i/N | Type:P | Kp:... | MSE:... | Ts:...`` line."""
+    m = attempt.metrics
+
+    def f(v: float, d: int = 2) -> str:
+        return fmt(v, d, style="f")
+
+    params = " | ".join(f"{k}:{v:.3f}" for k, v in attempt.params.items())
+    return (
+        f"#{attempt.iteration}/{max_iterations} | Type:{controller} | {params} | "
+        f"MSE:{f(m['mse'], 4)} | Ts:{f(m['settling_time'])} | Tr:{f(m['rise_time'])} | "
+        f"%OS:{f(m['overshoot'])} | ZC:{m['zero_crossings']:.0f} | "
+        f"CZC:{m['control_zero_crossings']:.0f} | CE:{f(m['control_effort'])} | "
+        f"e_ss:{f(m['steady_state_error'])} | isStb:{attempt.stable}"
+    )
+
+
+@dataclass
+class ScenarioSearch:
+    """One scenario's search for one controller, over its rounds: the run state the agents
+    see, every attempt of every round, and how the last round ended."""
+
+    scenario: Scenario
+    ctx: PromptContext
+    tried: list[Attempt] = field(default_factory=list)
+    best_before_round: float = math.inf  #: the best score before the Juror's last move
+    iterations: int = 0
+    declared: bool = False  #: a Terminator declared success in some round
+    ended: str = ""
+
+
+class DesignRun:
+    """One run of the workflow for one plant and one agent backend."""
+
+    def __init__(
+        self,
+        config: RunConfig,
+        backend: AgentBackend,
+        log: RunLog,
+        *,
+        progress: Callable[[str], None] | None = None,
+    ) -> None:
+        self.config = config
+        self.plant = get_plant(config.plant)
+        self.backend = backend
+        self.log = log
+        self.progress = progress or (lambda line: None)
+        self.runner = AgentRunner(backend, self._log_call)
+        self.ladder = self._ladder()
+        self.controllers = [c.upper() for c in (config.controllers or self.plant.controllers())]
+        for c in self.controllers:
+            self.plant.default_ranges(c)  # raises KeyError listing the valid ones
+        self.results: list[ScenarioResult] = []  #: the last result of each scenario
+        self.designs: list[ScenarioResult] = []  #: every (controller, scenario) result
+        self.evaluations = 0
+        self._stage: tuple[str | None, str | None] = (None, None)  #: (scenario, controller)
+        if config.on_unreachable not in ON_UNREACHABLE:
+            raise acjax.ConfigError(
+                f"on_unreachable must be one of {', '.join(ON_UNREACHABLE)}, "
+                f"got {config.on_unreachable!r}"
+            )
+        #: every decision is judged with the noise band (see acjax.MetricProfile)
+        self.profile = profile_named(config.profile).noise_robust()
+        self._references: dict[str, dict | None] = {}
+        self._lqr_gains: dict[str, float] | None = None  # {} where LQR does not apply
+        self.selector, self.scenarist = Selector(), Scenarist()
+        self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
+
+    # ---- helpers -----------------------------------------------------------------------
+    def _ladder(self) -> list[Scenario]:
+        ladder = load_ladder(self.plant.name)
+        if self.config.scenarios:
+            by_id = {s.id: s for s in ladder}
+            unknown = [s for s in self.config.scenarios if s not in by_id]
+            if unknown:
+                raise acjax.ConfigError(
+                    f"unknown scenario {unknown[0]!r}; valid: {', '.join(by_id)}"
+                )
+            ladder = [by_id[s] for s in self.config.scenarios]
+        return ladder
+
+    def _log_call(self, record: AgentCall) -> None:
+        record.scenario, record.controller = self._stage
+        self.log.write(record)
+
+    def event(self, kind: str, **data) -> None:
+        self.log.write(WorkflowEvent(event=kind, **data))
+
+    def _limits(self, scenario: Scenario) -> tuple[int, int, Spec]:
+        """The scenario's iteration limits and spec (after the run's overrides)."""
+        max_it = self.config.max_iterations or scenario.max_iterations
+        min_it = self.config.min_iterations
+        if min_it is None:
+            min_it = min(scenario.min_iterations, max_it)
+        targets = scenario.targets or Targets(
+            mse=math.inf, settling_time=math.inf, overshoot=math.inf
+        )
+        if self.config.targets:
+            targets = targets.model_copy(update=self.config.targets)
+        return max_it, min_it, Spec.from_targets(targets)
+
+    def _attempts(self, result, spec: Spec, iteration: int = 0) -> list[Attempt]:
+        out = []
+        for i in range(result.population):
+            means = result.means(i)
+            sf = result.stable_fraction(i)
+            out.append(Attempt(iteration, result.params_dict(i), means, sf, score(means, sf, spec)))
+        return out
+
+    def _evaluate(
+        self,
+        controller: str,
+        params: list[dict],
+        scenario: Scenario,
+        spec: Spec,
+        *,
+        record: bool = False,
+    ) -> list[Attempt]:
+        """Evaluate proposals; with ``record`` each attempt keeps its trajectory summary, so
+        logging the best one later needs no second simulation (in a sweep those arrive in a
+        burst as the runs finish and queue on the simulation worker)."""
+        result = self._monte_carlo(controller, params, scenario, record=record)
+        self.evaluations += len(params)
+        attempts = self._attempts(result, spec)
+        if record:
+            for i, attempt in enumerate(attempts):
+                attempt.trajectory = self._trajectory_summary(result, i)
+        return attempts
+
+    def _monte_carlo(self, controller: str, params, scenario: Scenario, *, record: bool):
+        """The run's Monte Carlo of ``params`` (its samples, seed and profile)."""
+        return evaluate(
+            self.plant,
+            controller,
+            params,
+            scenario,
+            samples=self.config.samples,
+            seed=self.config.seed,
+            profile=self.profile,
+            record=record,
+        )
+
+    def _trajectory_summary(self, result, index: int) -> dict:
+        y = result.y[index][:, ::TRAJECTORY_STRIDE]
+        u = result.u[index][:, ::TRAJECTORY_STRIDE]
+        y_p05, y_p95 = np.percentile(y, (5, 95), axis=0)
+        u_p05, u_p95 = np.percentile(u, (5, 95), axis=0)
+        return {
+            "dt": result.dt * TRAJECTORY_STRIDE,
+            "output": self.plant.output_name,
+            "y_mean": y.mean(0).tolist(),
+            "y_p05": y_p05.tolist(),
+            "y_p95": y_p95.tolist(),
+            "u_mean": u.mean(0).tolist(),
+            "u_p05": u_p05.tolist(),
+            "u_p95": u_p95.tolist(),
+        }
+
+    # ---- agents ------------------------------------------------------------------------
+    async def select_controller(self, remaining: list[str], spec: Spec, max_it: int) -> str:
+        ctx = PromptContext(
+            plant=self.plant,
+            controller=remaining[0],
+            ranges={},
+            spec=spec,
+            max_iterations=max_it,
+            available_controllers={c: self.plant.default_ranges(c) for c in remaining},
+            seed=self.config.seed,
+        )
+        answer, _ = await self.runner.ask(self.selector, ctx)
+        return answer.controller_type
+
+    async def design_scenario(
+        self, level: int, rung: Scenario, controller: str, ranges
+    ) -> Scenario:
+        if self.config.scenario_source != "agent":
+            return rung
+        ctx = PromptContext(
+            plant=self.plant,
+            controller=controller,
+            ranges=ranges,
+            spec=rung.spec(),
+            scenario_level=level,
+            n_levels=len(self.ladder),
+            ladder_rung=rung_fields(rung),
+        )
+        answer, _ = await self.runner.ask(self.scenarist, ctx)
+        return answer.apply(rung)
+
+    async def evaluate_one(self, scenario: Scenario, spec: Spec, controller: str,
+                           params: dict[str, float]) -> Attempt:  # fmt: skip
+        """One proposal's Monte Carlo on a simulation worker, its trajectory kept."""
+        attempts = await simulate_off_loop(
+            self._evaluate, controller, [params], scenario, spec, record=True
+        )
+        return attempts[0]
+
+    async def optimize(self, s: ScenarioSearch) -> None:
+        """One round of the design loop on ``s`` from a fresh history; whether the spec is
+        met is judged afterwards, by code."""
+        ctx, scenario = s.ctx, s.scenario
+        ctx.history, ctx.feedback = [], None
+        problem = SearchProblem(
+            scenario=scenario.id,
+            controller=ctx.controller,
+            actor=Actor(
+                functools.partial(self._evaluate, ctx.controller, scenario=scenario, spec=ctx.spec)
+            ),
+            critic=self.critic,
+            terminator=self.terminator,
+            evaluate=functools.partial(self.evaluate_one, scenario, ctx.spec, ctx.controller),
+            line=lambda a, c: metric_line(a, c.max_iterations, c.controller),
+            policy=StopPolicy(until_met=False),
+            samples=self.config.samples,
+            round=ctx.reconsiderations,
+        )
+        end = await search(problem, ctx, self.runner, self.log.write, progress=self.progress)
+        s.declared = s.declared or end.declared_success
+        s.iterations += len(ctx.history)
+        s.ended = end.ending
+
+    async def consult_juror(self, ctx: PromptContext) -> None:
+        answer, _ = await self.runner.ask(self.juror, ctx)
+        old = dict(ctx.ranges)
+        if answer.decision == "RECONSIDER_RANGE" and answer.new_range:
+            ctx.ranges = {
+                **ctx.ranges,
+                **{k: (float(lo), float(hi)) for k, (lo, hi) in answer.new_range.items()},
+            }
+        self.event(
+            "juror_decision",
+            decision=answer.decision,
+            old_range={k: list(v) for k, v in old.items()},
+            new_range={k: list(v) for k, v in ctx.ranges.items()},
+            reasoning=answer.reasoning,
+            reconsiderations=ctx.reconsiderations + 1,
+        )
+        self.progress(
+            f"juror: {answer.decision} -> "
+            + ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in ctx.ranges.items())
+        )
+
+    async def log_best_trajectory(self, controller: str, scenario: Scenario, best: Attempt) -> None:
+        trajectory = best.trajectory
+        if trajectory is None:  # e.g. a resumed run's attempt: simulate it again
+            result = await simulate_off_loop(
+                self._monte_carlo, controller, best.params, scenario, record=True
+            )
+            trajectory = self._trajectory_summary(result, 0)
+        self.log.write(
+            Trajectory(
+                scenario=scenario.id, controller=controller, params=best.params, **trajectory
+            )
+        )
+
+    def _lqr_reference(self, scenario: Scenario, spec: Spec) -> dict | None:
+        """LQR's design under the same Monte Carlo (a reference for what full-state feedback
+        reaches here), or None where LQR does not apply. Blocking: run off the event loop."""
+        if self._lqr_gains is None:
+            from acjax._lqr import lqr
+
+            try:
+                self._lqr_gains = lqr(self.plant).gains
+            except AcjaxError:
+                self._lqr_gains = {}
+        if not self._lqr_gains:
+            return None
+        means = self._monte_carlo("FSF", self._lqr_gains, scenario, record=False).means()
+        return {
+            "design": "LQR",
+            "params": self._lqr_gains,
+            "metrics": means,
+            "misses": [m.model_dump() for m in spec.misses(means)],
+        }
+
+    async def reference(self, scenario: Scenario, spec: Spec) -> dict | None:
+        """:meth:`_lqr_reference`, once per scenario, computed on a simulation worker."""
+        if scenario.id not in self._references:
+            self._references[scenario.id] = await simulate_off_loop(
+                self._lqr_reference, scenario, spec
+            )
+        return self._references[scenario.id]
+
+    # ---- the state machine, one step a method -------------------------------------------
+    async def run(self) -> dict:
+        """Controllers in the Selector's order until one meets every scenario."""
+        started = time.monotonic()
+        remaining = list(self.controllers)
+        success = False
+        while remaining and not success:
+            controller = await self.next_controller(remaining)
+            success = await self.walk_ladder(controller, remaining)
+        summary = self.summary(success, time.monotonic() - started)
+        self.log.write(RunSummary.model_validate(summary))
+        return summary
+
+    async def next_controller(self, remaining: list[str]) -> str:
+        """The Selector's pick among ``remaining`` (removed from it)."""
+        max_it, _, spec = self._limits(self.ladder[0])
+        self._stage = (None, None)
+        controller = await self.select_controller(remaining, spec, max_it)
+        remaining.remove(controller)
+        self.event("controller_selected", controller=controller, remaining=remaining)
+        self.progress(
+            f"controller {controller} "
+            f"({self.backend.name if self.backend.is_llm else BUILTIN_NAME})"
+        )
+        return controller
+
+    async def walk_ladder(self, controller: str, remaining: list[str]) -> bool:
+        """Design every rung for ``controller``, each starting from the last one's design;
+        True when every scenario is met."""
+        start: dict[str, float] | None = None  # where the next scenario's search starts
+        start_ranges: dict[str, tuple[float, float]] | None = None  # and within which ranges
+        verdicts: list[str] = []
+        for level, rung in enumerate(self.ladder):
+            s = await self.start_scenario(level, rung, controller, start, start_ranges)
+            verdict, best = await self.design(s)
+            await self.conclude(s, verdict, best)
+            verdicts.append(verdict)
+            if verdict != "met" and self.config.on_unreachable != "continue":
+                self.event(
+                    "controller_switch",
+                    controller=controller,
+                    scenario=s.scenario.id,
+                    reconsiderations=s.ctx.reconsiderations,
+                    next=remaining[0] if remaining else None,
+                )
+                return False
+            if best is not None:  # the next scenario starts from this design
+                start, start_ranges = dict(best.params), dict(s.ctx.ranges)
+        return all(v == "met" for v in verdicts)
+
+    async def start_scenario(
+        self,
+        level: int,
+        rung: Scenario,
+        controller: str,
+        start: dict[str, float] | None,
+        start_ranges: dict[str, tuple[float, float]] | None,
+    ) -> ScenarioSearch:
+        """The scenario of ``rung`` (the Scenarist's, if asked) and its search state: the
+        design continues from ``start`` within ``start_ranges`` (else the shipped ranges)."""
+        ranges = start_ranges or self.plant.default_ranges(controller)
+        self._stage = (rung.id, controller)
+        scenario = await self.design_scenario(level + 1, rung, controller, ranges)
+        max_it, min_it, spec = self._limits(scenario)
+        ctx = PromptContext(
+            plant=self.plant,
+            controller=controller,
+            ranges=ranges,
+            spec=spec,
+            max_iterations=max_it,
+            min_iterations=min_it,
+            samples=self.config.samples,
+            seed=self.config.seed,
+            scenario_level=level + 1,
+            n_levels=len(self.ladder),
+            start=start,
+        )
+        self.event(
+            "scenario_start", scenario=scenario.model_dump(), controller=controller,
+            level=level + 1,
+        )  # fmt: skip
+        self.progress(
+            f"scenario {scenario.id} ({level + 1}/{len(self.ladder)}): {scenario.description}"
+        )
+        return ScenarioSearch(scenario, ctx)
+
+    async def design(self, s: ScenarioSearch) -> tuple[str, Attempt | None]:
+        """Rounds of the design loop until the code reaches a verdict; between rounds the
+        Juror moves the ranges or the search continues from its best design."""
+        while True:
+            await self.optimize(s)
+            s.tried.extend(s.ctx.history)
+            best = best_k(s.tried, 1)[0] if s.tried else None
+            step = self.judge(s, best)
+            if step == "juror":
+                assert best is not None
+                s.best_before_round = best.score
+                await self.consult_juror(s.ctx)
+                s.ctx.reconsiderations += 1
+            elif step == "again":
+                assert best is not None
+                s.ctx.reconsiderations += 1
+                s.ctx.start = dict(best.params)
+                self.event(
+                    "search_continued",
+                    scenario=s.scenario.id,
+                    controller=s.ctx.controller,
+                    reconsiderations=s.ctx.reconsiderations,
+                    reason=f"the search had not converged ({s.ended})",
+                )
+            else:
+                return step, best
+
+    def judge(self, s: ScenarioSearch, best: Attempt | None) -> str:
+        """What follows a round, judged by code: ``met``; ``juror`` (a range move may help:
+        the best design sits on a boundary that can move and the last move helped, or
+        ``on_unreachable`` is stop); ``again`` (the search was still moving); else the verdict
+        ``unreachable`` (converged) or ``not converged``."""
+        ctx = s.ctx
+        if best is not None and ctx.spec.met(best.metrics):
+            return "met"
+        rounds_left = ctx.reconsiderations < self.config.max_reconsiderations
+        if best is None or not rounds_left:
+            return "unreachable" if search_converged(s.tried) else "not converged"
+        # a range move that brought no better design is not made again
+        if self.config.on_unreachable == "stop" or (
+            juror_can_help(ctx) and best.score < s.best_before_round
+        ):
+            return "juror"
+        if not search_converged(s.tried):
+            return "again"
+        return "unreachable"
+
+    async def conclude(self, s: ScenarioSearch, verdict: str, best: Attempt | None) -> None:
+        """Record the scenario's verdict: the summary's result, the best design's trajectory,
+        the event and the progress line."""
+        controller = s.ctx.controller
+        result = await self._record(
+            s.scenario, controller, best, s.iterations, verdict, s.declared, s.ctx.spec
+        )
+        if best is not None:
+            await self.log_best_trajectory(controller, s.scenario, best)
+        self.event(
+            "scenario_verdict",
+            scenario=s.scenario.id,
+            controller=controller,
+            verdict=verdict,
+            declared_success=s.declared,
+            params=best.params if best else None,
+            misses=[m.model_dump() for m in result.misses],
+            reference=result.reference,
+        )
+        self.progress(self._verdict_line(result))
+
+    def _verdict_line(self, r: ScenarioResult) -> str:
+        line = f"scenario {r.id} [{r.controller}]: {r.verdict}"
+        if r.misses:
+            line += " (" + "; ".join(map(str, r.misses)) + ")"
+        if r.reference is not None and r.verdict != "met":
+            ref = r.reference
+            missed = [m["metric"] for m in ref["misses"]]
+            line += f"; LQR here: MSE {ref['metrics']['mse']:.4f}" + (
+                f", misses {', '.join(missed)}" if missed else ", meets the spec"
+            )
+        return line
+
+    async def _record(
+        self,
+        scenario: Scenario,
+        controller: str,
+        best: Attempt | None,
+        iterations: int,
+        verdict: str,
+        declared: bool,
+        spec: Spec,
+    ) -> ScenarioResult:
+        misses = spec.misses(best.metrics) if best is not None else []
+        met = best is not None and not misses
+        reference = None if met else await self.reference(scenario, spec)
+        result = ScenarioResult(
+            scenario.id, controller, best, met, iterations, met, verdict, declared, misses,
+            reference,
+        )  # fmt: skip
+        self.results = [r for r in self.results if r.id != scenario.id]
+        self.results.append(result)
+        self.designs.append(result)
+        return result
+
+    def summary(self, success: bool, wall_s: float) -> dict:
+        return {
+            "plant": self.plant.name,
+            "model": self.config.model if self.backend.is_llm else f"builtin ({BUILTIN_NAME})",
+            "success": success,
+            "scenarios": [s.to_json() for s in self.results],
+            "verdicts": {
+                c: {r.id: r.verdict for r in self.designs if r.controller == c}
+                for c in dict.fromkeys(r.controller for r in self.designs)
+            },
+            "iterations": sum(r.iterations for r in self.results),
+            **self.runner.usage().model_dump(),
+            "evaluations": self.evaluations,
+            "wall_s": round(wall_s, 2),
+            "mcap": str(self.log.path),
+        }
+
+
+def search_converged(attempts: list[Attempt]) -> bool:
+    """Whether a search has converged: over its last full analysis window the parameters
+    stopped moving, or the MSE stopped improving (the Terminator's two criteria)."""
+    if len(attempts) < ANALYSIS_WINDOW:
+        return False
+    window = attempts[-ANALYSIS_WINDOW:]
+    return proposals_converged(attempts) or bool(
+        improvement_analysis(window)["mse_change"] < STALLED_PERCENT
+    )
+
+
+def default_out(config: RunConfig) -> str:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return str(Path("runs") / f"{config.plant}-{config.model}-seed{config.seed}-{stamp}.mcap")
+
+
+def recorded_calls(path: str | Path) -> list[AgentCall]:
+    """The agent calls of a (possibly unfinished) run log."""
+    messages, _ = read_log(path)
+    return records(messages, AgentCall)
+
+
+def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, list[str]]:
+    """The live backend of ``config.model`` and the secrets its log must never contain."""
+    return backend_for(
+        config.model, models_file=config.models_file, seed=config.seed, transport=transport
+    )
+
+
+async def run_design(
+    config: RunConfig,
+    *,
+    backend: AgentBackend | None = None,
+    secrets: list[str] | None = None,
+    transport=None,
+    progress: Callable[[str], None] | None = None,
+    replay: str | Path | None = None,
+    resume: bool = False,
+) -> dict:
+    """Run the workflow; writes the MCAP log and returns the summary dict.
+
+    ``backend``: share one (the caller closes it; ``secrets``: what its log must never
+    contain). ``replay``: answer every agent request
+    from that recorded run (no network; a request not in the recording is a ReplayError).
+    ``resume``: if ``config.out`` holds an unfinished run, replay its recorded answers and
+    continue live from where it stopped.
+    """
+    owned = backend is None
+    secrets = list(secrets or [])
+    is_llm = config.model != "builtin"
+    if replay is not None:
+        calls = await asyncio.to_thread(recorded_calls, replay)
+        backend = ReplayBackend(calls, source=str(replay), name=config.model, is_llm=is_llm)
+        owned = False
+    elif backend is None:
+        backend, secrets = make_backend(config, transport=transport)
+    live = backend
+    out = config.out or default_out(config)
+    if resume and Path(out).exists():
+        calls = await asyncio.to_thread(recorded_calls, out)
+        if calls:
+            backend = ReplayBackend(
+                calls, source=out, name=live.name, is_llm=live.is_llm, fallback=live
+            )
+    log = RunLog(out, secrets=secrets)
+    try:
+        public = config.public() | {
+            "out": out,
+            "backend": backend.name,
+            "replay": str(replay) if replay else None,
+        }
+        if isinstance(live, LLMBackend):
+            public["endpoint"] = live.client.spec.public()
+        log.write(RunConfigRecord.model_validate(public))
+        run = DesignRun(config, backend, log, progress=progress)
+        summary = await run.run()
+        if isinstance(backend, ReplayBackend):
+            summary["replayed_answers"] = backend.replayed
+        return summary
+    finally:
+        if owned:
+            await live.aclose()
+        log.close()

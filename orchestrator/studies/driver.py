@@ -1,0 +1,181 @@
+"""The one study driver: every run of a study (a sweep's models x seeds, a ControlEval
+study's models x tasks x trials) on an executor, with one resume rule, one progress
+reporter, one per-model failure rule and one output convention.
+
+A study directory holds ``tasks.jsonl`` (every status change of a run, one JSON line
+appended and flushed: what a rerun resumes from; a line cut by a crash is skipped, the last
+line of a run wins) and ``manifest.json`` (the study, and every run's status, MCAP, failure
+reason and result, rewritten atomically at most every ``MANIFEST_INTERVAL_S`` and at the
+end). A rerun skips every run whose last status is ``done``; the others run again (a
+design run resumes from its recorded answers)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import time
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from orchestrator.llm.errors import LLMError
+from orchestrator.studies.progress import Progress
+
+RESULTS = "tasks.jsonl"
+MANIFEST = "manifest.json"
+MANIFEST_INTERVAL_S = 2.0
+#: Statuses of an endpoint whose key or account is refused: every later run of that model
+#: fails at once with the same reason (the others carry on).
+MODEL_FATAL_STATUS = (401, 402, 403)
+
+#: A run's work: ``await work(backend, secrets, mcap_path)`` -> its JSON result. A module-level
+#: function (or a functools.partial of one), so that it travels to other processes.
+Work = Callable[[Any, list[str], Path], Awaitable[dict]]
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a study: its key (unique in the study), model, MCAP path, the labels its
+    manifest entry carries (seed; file, id, trial, category) and its work. ``needs_backend``
+    False: it answers from a recording (replay) and needs no endpoint."""
+
+    key: str
+    model: str
+    mcap: str
+    work: Work
+    labels: dict[str, Any] = field(default_factory=dict)
+    needs_backend: bool = True
+    seed: int = 0
+
+
+class Executor(Protocol):
+    async def run(self, run: Run) -> dict:
+        """Execute ``run`` (its MCAP ends at ``run.mcap``); its result."""
+
+    async def aclose(self) -> None: ...
+
+
+def read_entries(out: str | Path) -> dict[str, dict]:
+    """The last recorded entry of every run under ``out`` (from ``tasks.jsonl``)."""
+    path = Path(out) / RESULTS
+    entries: dict[str, dict] = {}
+    if not path.exists():
+        return entries
+    for line in path.read_text().splitlines():
+        try:
+            entry = json.loads(line)
+        except ValueError:
+            continue  # cut by a crash
+        if isinstance(entry, dict) and "key" in entry:
+            entries[entry["key"]] = entry
+    return entries
+
+
+def failure_reason(exc: BaseException) -> str:
+    """A failed run's reason as the manifest and the progress lines give it."""
+    return f"{type(exc).__name__}: {exc}"
+
+
+class StudyStore:
+    """``tasks.jsonl`` and ``manifest.json`` of one study directory."""
+
+    def __init__(self, out: Path, study: dict) -> None:
+        self.out = out
+        out.mkdir(parents=True, exist_ok=True)
+        self.entries = read_entries(out)
+        self.manifest: dict[str, Any] = {"study": study, "runs": {}}
+        self.manifest["runs"] = {k: self._public(e) for k, e in self.entries.items()}
+        self._file = open(out / RESULTS, "a")  # noqa: SIM115
+        self._saved = 0.0
+        self.save(force=True)
+
+    @staticmethod
+    def _public(entry: dict) -> dict:
+        return {k: v for k, v in entry.items() if k != "key"}
+
+    def set(self, run: Run, status: str, **data) -> None:
+        entry = {"key": run.key, "model": run.model, **run.labels, "status": status,
+                 "mcap": run.mcap, **data}  # fmt: skip
+        self.entries[run.key] = entry
+        self.manifest["runs"][run.key] = self._public(entry)
+        self._file.write(json.dumps(entry, default=str) + "\n")
+        self._file.flush()
+        self.save()
+
+    def save(self, *, force: bool = False) -> None:
+        """Write the manifest atomically (a temporary file, then a rename): a crash leaves
+        the old manifest or the new one, never half of one."""
+        now = time.monotonic()
+        if not force and now - self._saved < MANIFEST_INTERVAL_S:
+            return
+        self._saved = now
+        tmp = self.out / (MANIFEST + ".tmp")
+        tmp.write_text(json.dumps(self.manifest, indent=2, default=str) + "\n")
+        os.replace(tmp, self.out / MANIFEST)
+
+    def close(self) -> None:
+        self.save(force=True)
+        self._file.close()
+
+
+async def run_study(
+    out: str | Path,
+    study: dict,
+    runs: list[Run],
+    executor: Executor,
+    *,
+    concurrency: int,
+    resume: bool = True,
+    progress: Progress | None = None,
+) -> dict:
+    """Run (or resume) every run of ``runs``, ``concurrency`` of each model at a time, one
+    failing never stopping the others; returns the manifest (``study``, ``runs``,
+    ``last_run``)."""
+    store = StudyStore(Path(out), study)
+    models = dict.fromkeys(r.model for r in runs)
+    semaphores = {m: asyncio.Semaphore(concurrency) for m in models}
+    model_errors: dict[str, str] = {}
+    started = time.monotonic()
+
+    async def one(run: Run) -> None:
+        previous = store.entries.get(run.key, {})
+        if resume and previous.get("status") == "done":
+            if progress:
+                progress.finished(run.model, previous.get("result"))
+            return
+        async with semaphores[run.model]:
+            store.set(run, "running", started=time.time())
+            try:
+                if run.model in model_errors:
+                    raise RuntimeError(model_errors[run.model])
+                result = await executor.run(run)
+            except Exception as exc:  # one failed run never stops the others
+                reason = failure_reason(exc)
+                status = getattr(exc, "status_code", 0) if isinstance(exc, LLMError) else 0
+                if status in MODEL_FATAL_STATUS:
+                    model_errors.setdefault(run.model, reason)
+                store.set(run, "failed", error=reason)
+                if progress:
+                    progress.failed(run.model, f"{run.key}: {reason}")
+                return
+            result["mcap"] = run.mcap
+            store.set(run, "done", result=result)
+            if progress:
+                progress.finished(run.model, result)
+
+    if progress:
+        progress.start()
+    try:
+        await asyncio.gather(*(one(r) for r in runs))
+    finally:
+        await executor.aclose()
+        if progress:
+            progress.stop()
+        store.manifest["last_run"] = {
+            "wall_s": round(time.monotonic() - started, 3),
+            "model_errors": model_errors,
+        }
+        store.close()
+    return store.manifest

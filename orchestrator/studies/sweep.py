@@ -1,0 +1,89 @@
+"""``acjax sweep``: every (model, seed) design run of a study, one MCAP per run, through the
+study driver (concurrent runs, resume after a crash, replay without network, progress)."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+from acjax import ConfigError
+from orchestrator.paper.workflow import RunConfig, run_design
+from orchestrator.studies.driver import Run, run_study
+from orchestrator.studies.executors import ExecutorOptions, make_executor
+from orchestrator.studies.progress import Progress
+
+DEFAULT_CONCURRENCY_PER_MODEL = 8
+
+
+@dataclass
+class SweepConfig:
+    """A study: ``run`` (every option of a design run) for each model and seed; each run's
+    model, seed and log path are set by the sweep."""
+
+    run: RunConfig
+    models: list[str]
+    seeds: int = 10
+    out: str = "sweeps/run"
+    concurrency_per_model: int = DEFAULT_CONCURRENCY_PER_MODEL
+    replay: str | None = None
+    executor: ExecutorOptions | None = None  #: None: local
+
+    def run_config(self, model: str, seed: int) -> RunConfig:
+        out = str(run_path(self.out, model, seed))
+        return dataclasses.replace(self.run, model=model, seed=seed, out=out)
+
+    def study(self) -> dict:
+        """What the manifest says of the study."""
+        run = {k: v for k, v in self.run.public().items() if k not in ("model", "seed", "out")}
+        return {"kind": "sweep", "models": self.models, "seeds": self.seeds, **run}
+
+
+def run_path(out: str | Path, model: str, seed: int) -> Path:
+    return Path(out) / model / f"seed{seed}.mcap"
+
+
+async def design_run(config: RunConfig, replay: str | None, backend, secrets, path) -> dict:
+    """One sweep run (a study's work): the design run of ``config`` logged to ``path``,
+    replayed from ``replay``, or resumed from what ``path`` already records."""
+    config = dataclasses.replace(config, out=str(path))
+    if replay:
+        return await run_design(config, replay=replay)
+    return await run_design(config, backend=backend, secrets=secrets, resume=True)
+
+
+def check_models(models: list[str], models_file: str | None) -> None:
+    """A bad models file, an empty list or an unknown name fails before any run starts."""
+    from orchestrator.llm.models import load_models
+
+    if not models:
+        raise ConfigError("--models needs at least one name")
+    known = {"builtin", *load_models(models_file)}
+    unknown = [m for m in models if m not in known]
+    if unknown:
+        raise ConfigError(f"unknown model {unknown[0]!r}; valid: {', '.join(sorted(known))}")
+
+
+async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool = True) -> dict:
+    """Run (or resume, or replay) every (model, seed); returns the manifest."""
+    check_models(config.models, config.run.models_file)
+    runs = []
+    for model in config.models:
+        for seed in range(config.seeds):
+            replay = str(run_path(config.replay, model, seed)) if config.replay else None
+            runs.append(Run(
+                key=f"{model}/seed{seed}", model=model, mcap=str(run_path(config.out, model, seed)),
+                work=functools.partial(design_run, config.run_config(model, seed), replay),
+                labels={"seed": seed}, needs_backend=replay is None, seed=seed,
+            ))  # fmt: skip
+    executor = make_executor(config.executor, models_file=config.run.models_file,
+                             transport=transport)  # fmt: skip
+    progress = Progress({m: config.seeds for m in config.models}) if show_progress else None
+    manifest = await run_study(
+        config.out, config.study(), runs, executor,
+        concurrency=config.concurrency_per_model, resume=not config.replay, progress=progress,
+    )  # fmt: skip
+    manifest["last_run"]["replay"] = config.replay
+    return manifest
+
