@@ -32,7 +32,9 @@ _BB_FINAL = {"K1": 7.8, "K2": 7.5, "K3": 35.0, "K4": 6.8}
 _IP_TUNER = {"Kp": 1.18, "Ki": 1.94, "Kd": 0.18}
 #: Reported numbers of the paper's Tables 2-4 (and the DC motor's text). Table 2's metric
 #: columns belong to the design that passed all three scenarios, K = [7.8, 7.5, 35, 6.8]
-#: (NOTES.md); Table 4's scenario is not recoverable, so its rows sit under our scenario I.
+#: (its nominal run gives MSE 0.0498, Ts 3.83 s, overshoot 11.85 %, against the printed
+#: 11.87 %), not to the gains printed beside them; Table 4's scenario is not recoverable, so
+#: its rows sit under our scenario I.
 PAPER_ROWS: dict[str, list[PaperRow]] = {
     "dc_motor": [
         PaperRow("I", "P", "AgenticControl (paper)", {"Kp": 12.75}, _m(0.9103, 3.76, 10.98))

@@ -161,6 +161,28 @@ class Spec(BaseModel):
             return np.zeros((0,))
         return np.stack(rows)
 
+    def tightened(self, misses: Iterable[Miss], margin: float) -> Spec:
+        """The spec with each bound that ``misses`` names moved inward by the miss and a
+        ``margin`` (relative to the limit): what a design must meet for a judge that measures
+        those metrics otherwise to accept it."""
+        bounds = list(self.bounds)
+        for miss in misses:
+            step = abs(miss.by) + margin * max(abs(miss.limit), 1e-9)
+            if not math.isfinite(step):
+                continue
+            for i, b in enumerate(bounds):
+                if b.metric != miss.metric:
+                    continue
+                if miss.relation == "<=" and b.upper is not None:
+                    upper = b.upper - step
+                    lower = b.lower if b.lower is None or b.lower <= upper else upper
+                    bounds[i] = Bound(metric=b.metric, lower=lower, upper=upper)
+                elif miss.relation == ">=" and b.lower is not None:
+                    lower = b.lower + step
+                    upper = b.upper if b.upper is None or b.upper >= lower else lower
+                    bounds[i] = Bound(metric=b.metric, lower=lower, upper=upper)
+        return Spec(bounds=tuple(bounds))
+
     def upper(self, metric: str) -> float:
         """The tightest upper limit on ``metric`` (+inf where there is none)."""
         limits = [b.upper for b in self.bounds if b.metric == metric and b.upper is not None]

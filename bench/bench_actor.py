@@ -19,8 +19,9 @@ import numpy as np
 import acjax
 from acjax import Spec
 from orchestrator.design import search as actor_module
+from orchestrator.design.agent import recommended_strategy
 from orchestrator.design.analysis import Attempt, score
-from orchestrator.design.answers import CriticAnswer, recommended_strategy
+from orchestrator.design.answers import CriticAnswer
 from orchestrator.paper import Actor, PromptContext
 from plants import get_plant
 

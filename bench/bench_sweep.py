@@ -97,7 +97,7 @@ def main() -> None:
         data = asyncio.run(run_sweep(config, show_progress=False))
         wall = time.monotonic() - start
         requests = sum(
-            r["summary"]["agent_calls"] for r in data["runs"].values() if r["status"] == "done"
+            r["result"]["agent_calls"] for r in data["runs"].values() if r["status"] == "done"
         )
     finally:
         stop.set()

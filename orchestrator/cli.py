@@ -132,19 +132,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     for controller, verdicts in summary["verdicts"].items():
         if controller != (summary["scenarios"] or [{}])[-1].get("controller"):
             print(f"  {controller}: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
+    from orchestrator.paper.workflow import verdict_line
+    from plants import get_plant
+
+    u_max = get_plant(summary["plant"]).u_max
     for s in summary["scenarios"]:
         m = s["best_metrics"] or {}
         params = ", ".join(f"{k}={v:.4g}" for k, v in (s["best_params"] or {}).items())
-        print(
-            f"  scenario {s['id']} [{s['controller']}] {s['verdict']}: {params} | MSE "
-            f"{fmt(m.get('mse'), 4)} Ts {fmt(m.get('settling_time'), 2)} OS "
-            f"{fmt(m.get('overshoot'), 2)}% | {s['iterations']} iterations"
-        )
-        for miss in s["misses"]:
+        if params:
             print(
-                f"    missed: {miss['metric']} {fmt(miss['value'], 4)} (needs "
-                f"{miss['relation']} {miss['limit']:g})"
+                f"  scenario {s['id']} [{s['controller']}] {s['verdict']}: {params} | MSE "
+                f"{fmt(m.get('mse'), 4)} Ts {fmt(m.get('settling_time'), 2)} OS "
+                f"{fmt(m.get('overshoot'), 2)}% | {s['iterations']} iterations"
             )
+        if s["verdict"] != "met":
+            print("    " + verdict_line(s, u_max))
         if s["declared_success"] and not s["targets_met"]:
             print("    the Terminator declared success; the spec is not met")
         ref = s["reference"]

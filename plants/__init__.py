@@ -33,9 +33,9 @@ _EXPORTS = {
     "InvertedPendulum": "plants.inverted_pendulum",
     "INVERTED_PENDULUM": "plants.inverted_pendulum",
     "DoublePendulum": "plants.double_pendulum", "DOUBLE_PENDULUM": "plants.double_pendulum",
-    "TransferFunctionPlant": "plants.transfer_function",
-    "parse_transfer_function": "plants.transfer_function",
-    "transfer_function": "plants.transfer_function",
+    "TransferFunctionPlant": "plants._transfer_function",
+    "parse_transfer_function": "plants._transfer_function",
+    "transfer_function": "plants._transfer_function",
 }  # fmt: skip
 __all__ = sorted([*_EXPORTS, "get_plant", "list_plants", "register_plant"])
 
@@ -90,7 +90,7 @@ def get_plant(name: str) -> Plant:
     if name in BUILTIN_PLANTS:
         return register_plant(_load(BUILTIN_PLANTS[name]))
     if name.startswith("tf:"):
-        from plants.transfer_function import parse_transfer_function
+        from plants._transfer_function import parse_transfer_function
 
         try:
             return parse_transfer_function(name)

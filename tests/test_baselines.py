@@ -95,7 +95,7 @@ def test_lqr_cli_json():
     assert data["Q"] == [10.0, 0.0] and data["R"] == 0.1
     assert round(data["K"]["K1"], 2) == 10.50 and round(data["K"]["K2"], 2) == 0.63
     assert data["gradient_check"]["grad_norm_rel"] < 1e-8
-    assert data["metrics"]["mse"] == pytest.approx(0.2567, abs=5e-5)  # NOTES.md Table 3
+    assert data["metrics"]["mse"] == pytest.approx(0.2567, abs=5e-5)  # Table 3, re-computed
 
 
 def test_pidtune_margins_and_stability():

@@ -147,7 +147,9 @@ def test_builtin_agents_solve_every_kind_judged_by_python_control(tmp_path):
     # rerun: everything is resumed from tasks.jsonl, nothing is designed again
     mtimes = {o.mcap: (tmp_path / o.mcap).stat().st_mtime_ns for o in result["tasks"]}
     lines = (out / "tasks.jsonl").read_text().splitlines()
-    (out / "tasks.jsonl").write_text("\n".join(lines[:2]) + "\n" + lines[2][:40])  # a crash
+    second_done = [i for i, line in enumerate(lines) if '"status": "done"' in line][1]
+    cut = lines[second_done + 1][:40]  # a crash in the middle of the next line
+    (out / "tasks.jsonl").write_text("\n".join(lines[: second_done + 1]) + "\n" + cut)
     again = _run(config)
     assert [o.success for o in again["tasks"]] == [True] * len(TASKS)
     redone = [m for m, t in mtimes.items() if (tmp_path / m).stat().st_mtime_ns != t]
@@ -234,3 +236,55 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     assert "unknown loop controller 'LQG'" in capsys.readouterr().err
     assert main(["controleval", str(folder), "--model", "nope"]) == 2
     assert "unknown model 'nope'" in capsys.readouterr().err
+
+
+def test_a_design_the_judge_rejects_is_searched_again_with_the_bound_tightened(
+    tmp_path, monkeypatch
+):
+    """A judge that reads every settling time longer than the loop metrics do (by a factor
+    that puts the first design 5 % past the window's upper edge) rejects it; the search goes
+    on with that bound moved inward until the judge accepts."""
+    import orchestrator.controleval.task as task_module
+    from acjax import Miss
+
+    (task,) = load_tasks([_task_dir(tmp_path)], categories=["first_order_stable_fast"])
+    factor = {"value": 1.0}
+    calls = []
+
+    def strict_judge(task, num, den, *, strict=False):
+        verdict = judge(task, num, den, strict=strict)
+        ts = verdict.metrics["settling_time"] * factor["value"]
+        misses = [m for m in verdict.misses if m.metric != "settling_time"]
+        if ts > task.settling_time_max:
+            misses.append(Miss(metric="settling_time", value=ts, relation="<=",
+                               limit=task.settling_time_max, by=ts - task.settling_time_max))
+        calls.append(ts)
+        return verdict.model_copy(update={
+            "success": not misses, "metrics": verdict.metrics | {"settling_time": ts},
+            "misses": misses,
+        })  # fmt: skip
+
+    monkeypatch.setattr(task_module, "judge", strict_judge)
+
+    def run(out: str):
+        config = ControlEvalConfig(
+            paths=[str(tmp_path / "ControlEval")], controllers=["PI"],
+            categories=["first_order_stable_fast"], out=str(tmp_path / out),
+        )  # fmt: skip
+        return _run(config)["tasks"][0]
+
+    plain = run("plain")
+    assert plain.success and calls
+    factor["value"] = 1.05 * task.settling_time_max / calls[0]
+    monkeypatch.setattr(task_module, "MAX_TIGHTENINGS", 0)  # the rule off: rejected
+    calls.clear()
+    rejected = run("off")
+    assert not rejected.success and rejected.verdict == "rejected" and rejected.tightenings == 0
+    monkeypatch.setattr(task_module, "MAX_TIGHTENINGS", 4)  # the rule on
+    calls.clear()
+    again = run("on")
+    assert again.success and again.verdict == "met" and again.tightenings >= 1
+    assert calls[-1] <= task.settling_time_max < calls[0]
+    messages, _ = read_log(again.mcap)
+    events = [m.record for m in messages if m.topic == "/workflow/event"]
+    assert any(e.event == "spec_tightened" for e in events)

@@ -109,7 +109,7 @@ def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
     runs = list(data["runs"].values())
     assert [r["status"] for r in runs] == ["done", "done"], [r.get("error") for r in runs]
     for r in runs:
-        summary = r["summary"]
+        summary = r["result"]
         assert summary["llm_calls"] >= 7  # selector + 2 x (actor, critic, terminator)
         assert summary["prompt_tokens"] > 0 and summary["completion_tokens"] > 0
         messages, complete = read_log(r["mcap"])

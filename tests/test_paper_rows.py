@@ -76,7 +76,7 @@ def test_ball_beam_lost_ball_row_is_unstable_and_finite():
 @pytest.mark.parametrize(
     ("controller", "params", "expected"),
     [
-        # NOTES.md, Table 3 re-computed with theta0 = 2 pi / 3, T = 5 s
+        # Table 3 re-computed with theta0 = 2 pi / 3 (120 degrees), T = 5 s
         ("FSF", {"K1": 10.50, "K2": 0.63}, (0.2567, 0.60, 1.45)),
         ("FSF", {"K1": 4.40, "K2": 0.28}, (0.2570, 0.60, 4.31)),
         ("PID", {"Kp": 8.50, "Ki": 1.60, "Kd": 0.15}, (0.2736, 2.30, 23.81)),
@@ -93,7 +93,8 @@ def test_inverted_pendulum_table3_recomputed(controller, params, expected):
 
 
 def test_ball_beam_table2_final_design_nominal():
-    """NOTES.md: K = [7.8, 7.5, 35, 6.8] nominal -> 0.0498 / 3.83 / 11.85 (paper 11.87)."""
+    """Table 2's metrics belong to K = [7.8, 7.5, 35, 6.8], the design that passed every
+    scenario: nominal -> 0.0498 / 3.83 / 11.85 (paper 11.87)."""
     scenario = acjax.load_ladder("ball_beam")[0]
     m = acjax.evaluate(
         "ball_beam", "FSF", {"K1": 7.8, "K2": 7.5, "K3": 35.0, "K4": 6.8}, scenario, samples=1

@@ -138,7 +138,7 @@ def test_ray_sweep_matches_local_and_holds_each_model_limit(cluster, tmp_path):
             assert run["status"] == "failed" and "HTTP 401" in run["error"]
             continue
         assert run["status"] == "done"
-        assert _same(run["summary"]) == _same(local[key]["summary"]), key
+        assert _same(run["result"]) == _same(local[key]["result"]), key
         messages, complete = read_log(run["mcap"])  # written by the driver from the worker
         assert complete and any(m.topic == "/eval/proposal" for m in messages)
     # three scripted runs at once on the cluster (0.5 CPU each); the permits actor lets two
@@ -171,7 +171,7 @@ def _sweep_killing_its_worker(cluster, out: Path, retries: int) -> tuple[dict, R
     config = SweepConfig(run=run, models=["builtin"], seeds=1, out=str(out), executor=executor)
     killed: list[int] = []
     partial = out / "builtin" / "seed0.mcap.part"
-    killer = threading.Thread(target=_kill_when, args=(partial, 2, "ray::_design_run", killed))
+    killer = threading.Thread(target=_kill_when, args=(partial, 2, "ray::_execute", killed))
     killer.start()
     data = asyncio.run(run_sweep(config, show_progress=False))
     killer.join()
@@ -183,7 +183,7 @@ def test_a_worker_killed_mid_run_is_retried_and_resumes(cluster, tmp_path):
     out = tmp_path / "killed"
     data, run = _sweep_killing_its_worker(cluster, out, retries=2)
     partial = out / "builtin" / "seed0.mcap.part"
-    summary = data["runs"]["builtin/seed0"]["summary"]
+    summary = data["runs"]["builtin/seed0"]["result"]
     assert data["runs"]["builtin/seed0"]["status"] == "done"
     assert summary["replayed_answers"] > 0  # resumed from the answers its first try recorded
     assert not partial.exists() and read_log(out / "builtin" / "seed0.mcap")[1]
@@ -191,7 +191,7 @@ def test_a_worker_killed_mid_run_is_retried_and_resumes(cluster, tmp_path):
     other = asyncio.run(run_sweep(fresh, show_progress=False))["runs"]["builtin/seed0"]
     # the same designs as an uninterrupted run (the work counters include the lost attempt)
     for key in ("success", "scenarios", "verdicts"):
-        assert other["summary"][key] == summary[key]
+        assert other["result"][key] == summary[key]
 
 
 def test_the_driver_killed_and_restarted_redoes_no_finished_run(cluster, tmp_path):

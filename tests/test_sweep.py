@@ -80,29 +80,38 @@ def test_offload_runs_at_most_two_simulations_at_once():
     assert peak[0] == SIMULATION_WORKERS
 
 
-def test_manifest_save_reflects_every_change(tmp_path):
-    """The file always equals the data (also after an entry is replaced and for a manifest
-    loaded from disk), and no temporary file is left beside it."""
-    from orchestrator.studies.sweep import Manifest
+def test_study_store_keeps_every_change_and_reads_back_after_a_cut_line(tmp_path):
+    """The manifest always equals the data once saved (also after an entry is replaced and
+    for a store read back from disk), tasks.jsonl keeps every change and a line cut by a
+    crash is skipped, and no temporary file is left beside them."""
+    from orchestrator.studies.driver import RESULTS, Run, StudyStore, read_entries
 
-    config = SweepConfig(
-        run=RunConfig(plant="dc_motor"), models=["a", "b"], seeds=2, out=str(tmp_path)
-    )
-    manifest = Manifest.load_or_create(tmp_path, config)
-    manifest.set("a", 0, status="running", mcap="a0.mcap")
-    manifest.set("b", 1, status="running", mcap="b1.mcap")
-    manifest.set("a", 0, status="done", mcap="a0.mcap", summary={"cost_usd": 0.5})
-    on_disk = json.loads(manifest.path.read_text())
-    assert on_disk == json.loads(json.dumps(manifest.data))
+    def run(model: str, seed: int) -> Run:
+        return Run(key=f"{model}/seed{seed}", model=model, mcap=f"{model}{seed}.mcap",
+                   work=lambda *a: None, labels={"seed": seed})  # fmt: skip
+
+    store = StudyStore(tmp_path, {"kind": "sweep"})
+    store.set(run("a", 0), "running")
+    store.set(run("b", 1), "running")
+    store.set(run("a", 0), "done", result={"cost_usd": 0.5})
+    store.save()
+    on_disk = json.loads((tmp_path / "manifest.json").read_text())
+    assert on_disk == json.loads(json.dumps(store.manifest))
     assert on_disk["runs"]["a/seed0"]["status"] == "done"
     assert on_disk["runs"]["b/seed1"]["status"] == "running"
-    again = Manifest.load_or_create(tmp_path, config)
-    again.set("b", 1, status="failed", mcap="b1.mcap", error="HTTP 402")
-    on_disk = json.loads(again.path.read_text())
-    assert on_disk["runs"]["a/seed0"]["summary"] == {"cost_usd": 0.5}
+    store.close()
+    with open(tmp_path / RESULTS, "a") as f:
+        f.write('{"key": "b/seed1", "status": "do')  # a crash mid-line
+    again = StudyStore(tmp_path, {"kind": "sweep"})
+    assert again.entries["b/seed1"]["status"] == "running"
+    again.set(run("b", 1), "failed", error="HTTP 402")
+    again.close()
+    on_disk = json.loads((tmp_path / "manifest.json").read_text())
+    assert on_disk["runs"]["a/seed0"]["result"] == {"cost_usd": 0.5}
     assert on_disk["runs"]["b/seed1"] == {
         "model": "b", "seed": 1, "status": "failed", "mcap": "b1.mcap", "error": "HTTP 402"
     }  # fmt: skip
+    assert read_entries(tmp_path)["b/seed1"]["status"] == "failed"
     assert not list(tmp_path.glob("*.tmp"))
 
 
@@ -128,8 +137,8 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
     replayed = tmp_path / "replayed"
     data2 = _sweep(tmp_path, replayed, ["good", "other"], models_file, replay=str(out))
     for key in ("good/seed0", "good/seed1", "other/seed0", "other/seed1"):
-        a = data["runs"][key]["summary"]
-        b = data2["runs"][key]["summary"]
+        a = data["runs"][key]["result"]
+        b = data2["runs"][key]["result"]
         assert b["replayed_answers"] == a["agent_calls"]
         strip = {"wall_s", "mcap", "replayed_answers"}
         assert {k: v for k, v in a.items() if k not in strip} == {
@@ -243,7 +252,7 @@ def test_sweep_resumes_after_kill_9(tmp_path):
     assert done.returncode == 0, done.stderr
     manifest = json.loads((out / "manifest.json").read_text())
     assert all(r["status"] == "done" for r in manifest["runs"].values())
-    resumed = manifest["runs"]["builtin/seed0"]["summary"]
+    resumed = manifest["runs"]["builtin/seed0"]["result"]
     assert resumed["replayed_answers"] > 0
     messages, complete = read_log(target)
     proposals = sum(m.topic == "/eval/proposal" for m in messages)
@@ -253,7 +262,7 @@ def test_sweep_resumes_after_kill_9(tmp_path):
     subprocess.run(
         [*cmd[:-3], "--out", str(fresh), "--quiet"], check=True, timeout=300, capture_output=True
     )
-    other = json.loads((fresh / "manifest.json").read_text())["runs"]["builtin/seed0"]["summary"]
+    other = json.loads((fresh / "manifest.json").read_text())["runs"]["builtin/seed0"]["result"]
     assert other["scenarios"] == resumed["scenarios"]
 
 

@@ -9,7 +9,7 @@ import pytest
 
 import acjax
 from plants import get_plant, parse_transfer_function, transfer_function
-from plants.transfer_function import balanced_form, observable_form, pade
+from plants._transfer_function import balanced_form, observable_form, pade
 
 
 @pytest.mark.parametrize(

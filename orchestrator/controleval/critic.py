@@ -15,8 +15,8 @@ from orchestrator.controleval.context import (
     ranges_text,
     system_fields,
 )
-from orchestrator.design.agent import Agent
-from orchestrator.design.answers import CriticAnswer, recommended_strategy
+from orchestrator.design.agent import Agent, recommended_strategy
+from orchestrator.design.answers import CriticAnswer
 
 #: What to change for each missed requirement, per controller family: (too low, too high)
 _ADVICE = {

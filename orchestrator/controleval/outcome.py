@@ -37,6 +37,8 @@ class TaskOutcome(Usage):
     iterations: int
     families: dict[str, str] = Field(default_factory=dict)  #: family -> how its search ended
     claimed_success: bool = False  #: a Terminator declared success the code did not find
+    #: times the judge rejected a design and the search went on with the missed bounds tighter
+    tightenings: int = 0
     evaluations: int = 0
     wall_s: float = 0.0
     mcap: str = ""

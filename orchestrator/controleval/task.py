@@ -37,6 +37,13 @@ FAMILY_ENDINGS = {
 }
 
 
+#: A design the judge rejects is searched for again with each missed bound moved inward by
+#: the judge's miss and this fraction of the limit ...
+TIGHTEN_MARGIN = 0.01
+#: ... at most this many times
+MAX_TIGHTENINGS = 4
+
+
 @dataclass(frozen=True)
 class TaskOptions:
     """The loop's options for every task of a study."""
@@ -132,12 +139,80 @@ def task_verdict(success: bool, best_met: bool, families: dict[str, str]) -> str
     return "not converged"
 
 
+@dataclass
+class TaskSearch:
+    """A task's search so far, over its families and tightenings."""
+
+    families: dict[str, str]
+    earlier: list[str]
+    best: FamilyResult | None = None
+    iterations: int = 0
+    evaluations: int = 0
+    claimed: bool = False
+    tightenings: int = 0
+
+
+async def search_families(
+    task: Task, names: list[str], spec: Spec, options: TaskOptions, runner: AgentRunner,
+    log: RunLog, stage: dict, state: TaskSearch, *, seed: int,
+) -> FamilyResult | None:  # fmt: skip
+    """Families ``names`` in order until one meets ``spec``; the best design of them."""
+    best: FamilyResult | None = None
+    for name in names:
+        stage["controller"] = name
+        family = await design_family(task, LOOP_CONTROLLERS[name], spec, options, runner, log,
+                                     seed=seed, earlier=state.earlier)  # fmt: skip
+        state.iterations += family.iterations
+        state.evaluations += family.evaluator.calls
+        state.claimed = state.claimed or family.declared
+        state.families[name] = family.ending
+        if best is None or family.best.score < best.best.score:
+            best = family
+        if family.ending == "met":
+            break
+        missed = ", ".join(map(str, spec.misses(family.best.metrics)))
+        state.earlier.append(f"{name}: best {params_text(family.best.params)}; missed {missed}")
+    return best
+
+
+async def judged_design(
+    task: Task, options: TaskOptions, runner: AgentRunner, log: RunLog, stage: dict,
+    state: TaskSearch, *, seed: int,
+):  # fmt: skip
+    """The best design and the judge's verdict on it. A design that meets the loop metrics'
+    spec and that the judge rejects is searched for again, from its family on, with each
+    bound the judge found missed tightened (:meth:`acjax.Spec.tightened`), until the judge
+    accepts or every family stalls."""
+    spec = task.spec(strict=options.strict)
+    names = list(options.controllers)
+    while True:
+        state.best = await search_families(task, names, spec, options, runner, log, stage,
+                                           state, seed=seed)  # fmt: skip
+        assert state.best is not None
+        attempt, evaluator = state.best.best, state.best.evaluator
+        num, den = await simulate_off_loop(evaluator.transfer_function, attempt.params)
+        judgement = await simulate_off_loop(judge, task, num, den, strict=options.strict)
+        rejected = not judgement.success and spec.met(attempt.metrics)
+        if not rejected or state.tightenings >= MAX_TIGHTENINGS:
+            return attempt, evaluator, num, den, judgement, spec
+        spec = spec.tightened(judgement.misses, TIGHTEN_MARGIN)
+        state.tightenings += 1
+        names = names[names.index(evaluator.controller.name):]
+        log.write(WorkflowEvent(
+            event="spec_tightened", scenario=task_label(task),
+            controller=evaluator.controller.name, verdict="rejected",
+            misses=[m.model_dump() for m in judgement.misses],
+            reason=f"the judge rejected the design; searching again for {spec.describe()}",
+        ))  # fmt: skip
+
+
 async def design_task(
     task: Task, *, trial: int, model: str, backend: AgentBackend, options: TaskOptions,
     path: str | Path, secrets: list[str] | None = None,
 ) -> TaskOutcome:  # fmt: skip
     """Design ``task`` with the design loop, family by family until one meets the spec, and
-    judge the best design; its MCAP goes to ``path``."""
+    judge the best design (searching again for one the judge rejects); its MCAP goes to
+    ``path``."""
     started = time.monotonic()
     path = Path(path)
     log = RunLog(path, secrets=secrets)
@@ -148,51 +223,32 @@ async def design_task(
         log.write(record)
 
     runner = AgentRunner(backend, on_record)
-    spec = task.spec(strict=options.strict)
-    families: dict[str, str] = {}
-    best: FamilyResult | None = None
-    earlier: list[str] = []
-    iterations = evaluations = 0
-    claimed = False
+    state = TaskSearch(families={}, earlier=[])
     try:
         log.write(RunConfigRecord(plant=plant_string(task), model=model, seed=trial,
                                   controllers=list(options.controllers), samples=1,
                                   max_iterations=options.max_iterations,
                                   min_iterations=options.min_iterations, out=str(path),
                                   backend=backend.name))  # fmt: skip
-        for name in options.controllers:
-            stage["controller"] = name
-            family = await design_family(task, LOOP_CONTROLLERS[name], spec, options, runner,
-                                         log, seed=trial, earlier=earlier)  # fmt: skip
-            iterations += family.iterations
-            evaluations += family.evaluator.calls
-            claimed = claimed or family.declared
-            families[name] = family.ending
-            if best is None or family.best.score < best.best.score:
-                best = family
-            if family.ending == "met":
-                break
-            missed = ", ".join(map(str, spec.misses(family.best.metrics)))
-            earlier.append(f"{name}: best {params_text(family.best.params)}; missed {missed}")
-        assert best is not None
-        attempt, evaluator = best.best, best.evaluator
-        num, den = await simulate_off_loop(evaluator.transfer_function, attempt.params)
-        judgement = await simulate_off_loop(judge, task, num, den, strict=options.strict)
+        attempt, evaluator, num, den, judgement, spec = await judged_design(
+            task, options, runner, log, stage, state, seed=trial
+        )
+        families = state.families
         verdict = task_verdict(judgement.success, spec.met(attempt.metrics), families)
         outcome = TaskOutcome(
             model=model, file=task.file, id=task.id, trial=trial, category=task.category,
             controller=ControllerReport(kind=evaluator.controller.name, params=attempt.params,
                                         num=num, den=den),
             success=judgement.success, verdict=verdict, metrics=_finite(judgement.metrics),
-            misses=[m.model_dump() for m in judgement.misses], iterations=iterations,
-            families=families, claimed_success=claimed,
-            **runner.usage().model_dump(), evaluations=evaluations,
+            misses=[m.model_dump() for m in judgement.misses], iterations=state.iterations,
+            families=families, claimed_success=state.claimed, tightenings=state.tightenings,
+            **runner.usage().model_dump(), evaluations=state.evaluations,
             wall_s=round(time.monotonic() - started, 3), mcap=str(path),
         )  # fmt: skip
         log.write(WorkflowEvent(event="termination", scenario=task_label(task),
                                 controller=evaluator.controller.name, verdict=verdict,
                                 params=attempt.params, misses=outcome.misses,
-                                declared_success=claimed))  # fmt: skip
+                                declared_success=state.claimed))  # fmt: skip
         return outcome
     finally:
         log.close()

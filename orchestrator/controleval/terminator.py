@@ -13,9 +13,9 @@ from orchestrator.controleval.context import (
     params_text,
     system_fields,
 )
-from orchestrator.design.agent import Agent
+from orchestrator.design.agent import Agent, critic_strategy
 from orchestrator.design.analysis import best_k
-from orchestrator.design.answers import TerminatorAnswer, critic_strategy
+from orchestrator.design.answers import TerminatorAnswer
 
 #: The search has stalled when the best score has not improved over this many iterations.
 STALLED_ITERATIONS = 2

@@ -1,11 +1,13 @@
-"""The abstract agent and the run state every agent sees: what each role defines in its own
-module (prompt, answer model, validation, documented fallback, builtin policy)."""
+"""The abstract agent and the run state every agent sees (what each role defines in its own
+module: prompt, answer model, validation, documented fallback, builtin policy), and the
+Critic's strategy schedule over that state."""
 
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Generic, TypeVar, cast
+from typing import Any, ClassVar, Generic, Literal, TypeVar, cast
 
 from pydantic import BaseModel
 
@@ -15,6 +17,8 @@ from orchestrator.design.answers import CriticAnswer
 from orchestrator.design.schemas import model_schema, validate_model
 
 Ranges = dict[str, tuple[float, float]]
+#: "Early in the process (first 30% of iterations) ... EXPLORE"
+EXPLORE_FRACTION = 0.3
 
 
 @dataclass(kw_only=True)
@@ -32,6 +36,19 @@ class DesignContext:
     current: Attempt | None = None
     feedback: CriticAnswer | None = None  #: the Critic's latest answer
     seed: int = 0
+
+
+def recommended_strategy(ctx: DesignContext) -> Literal["EXPLORE", "EXPLOIT"]:
+    """The prompts' schedule: EXPLORE in the first 30 % of the iterations or while the latest
+    design is unstable, else EXPLOIT."""
+    early = ctx.iteration <= math.ceil(EXPLORE_FRACTION * ctx.max_iterations)
+    poor = ctx.current is not None and not ctx.current.stable
+    return "EXPLORE" if early or poor else "EXPLOIT"
+
+
+def critic_strategy(ctx: DesignContext) -> str:
+    """The strategy of the Critic's latest answer (EXPLORE before its first)."""
+    return ctx.feedback.strategy if ctx.feedback is not None else "EXPLORE"
 
 
 Context = TypeVar("Context", bound=DesignContext)

@@ -8,9 +8,9 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, Generic
 
-from orchestrator.design.agent import Agent, Context
+from orchestrator.design.agent import Agent, Context, critic_strategy
 from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k, parameter_convergence
-from orchestrator.design.answers import CriticAnswer, TerminatorAnswer, critic_strategy
+from orchestrator.design.answers import CriticAnswer, TerminatorAnswer
 from orchestrator.design.params import Params
 from orchestrator.design.runner import AgentRunner
 from orchestrator.log.records import Proposal, WorkflowEvent

@@ -190,6 +190,9 @@ class WorkflowEvent(Record):
     declared_success: bool | None = None
     misses: list[dict[str, Any]] | None = None
     reference: dict[str, Any] | None = None
+    limit: dict[str, Any] | None = None  #: the best input within the actuator limit
+    certificate: dict[str, Any] | None = None  #: not stabilizable: why (no search ran)
+    iterations: int | None = None
 
 
 class ScenarioSummary(BaseModel):
@@ -207,6 +210,10 @@ class ScenarioSummary(BaseModel):
     declared_success: bool = False  #: what the Terminator claimed
     misses: list[dict[str, Any]] = Field(default_factory=list)
     reference: dict[str, Any] | None = None  #: LQR under the same Monte Carlo
+    #: the best input within the actuator limit under the same Monte Carlo
+    limit: dict[str, Any] | None = None
+    #: why no gains of the family make the linearised loop Hurwitz (no search ran)
+    certificate: dict[str, Any] | None = None
 
 
 class RunSummary(Record, Usage):

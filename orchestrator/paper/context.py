@@ -1,5 +1,6 @@
-"""The run state the agents see (:class:`PromptContext`) and the pieces every role's prompt
-is built from: the paper's templates (``prompts/*.txt``) and their shared blocks."""
+"""The run state the paper's agents see (:class:`PromptContext`, a
+:class:`~orchestrator.design.agent.DesignContext`) and the blocks their prompts are built
+from, filled into the paper's templates (``templates/*.txt``)."""
 
 from __future__ import annotations
 

@@ -6,13 +6,13 @@ from __future__ import annotations
 import json
 from typing import Any, ClassVar, final
 
-from orchestrator.design.agent import Agent
+from orchestrator.design.agent import Agent, critic_strategy
 from orchestrator.design.analysis import (
     improvement_analysis,
     parameter_convergence,
     success_spec,
 )
-from orchestrator.design.answers import TerminatorAnswer, critic_strategy
+from orchestrator.design.answers import TerminatorAnswer
 from orchestrator.paper.context import PromptContext, messages, num, stable_text, trend, window
 
 #: "MSE improvement < 5 %" over the window: the search has stalled

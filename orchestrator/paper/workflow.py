@@ -17,7 +17,9 @@ import numpy as np
 
 import acjax
 from acjax import AcjaxError, Miss, Scenario, Spec, Targets, evaluate, load_ladder
+from acjax._certify import Certificate, certify
 from acjax._format import fmt
+from acjax._limit import best_input
 from acjax._metrics import profile_named
 from orchestrator.design.analysis import (
     ANALYSIS_WINDOW,
@@ -78,6 +80,8 @@ class RunConfig:
     #: a scenario whose spec the search cannot meet: "continue" the ladder with its best
     #: design, or "stop" (the Juror until max_reconsiderations, then the next controller)
     on_unreachable: str = "continue"
+    #: compute the best input within the actuator limit for every scenario not met
+    limit: bool = True
 
     def public(self) -> dict:
         return dict(self.__dict__)
@@ -99,6 +103,10 @@ class ScenarioResult:
     declared_success: bool = False  #: the Terminator declared success
     misses: list[Miss] = field(default_factory=list)
     reference: dict | None = None  #: LQR's design under the same Monte Carlo, for comparison
+    #: the best input within the actuator limit under the same Monte Carlo (acjax._limit)
+    limit: dict | None = None
+    #: why no gains of the family make the linearised loop Hurwitz (then no search ran)
+    certificate: dict | None = None
 
     def to_json(self) -> dict:
         return {
@@ -114,6 +122,8 @@ class ScenarioResult:
             "declared_success": self.declared_success,
             "misses": [m.model_dump() for m in self.misses],
             "reference": self.reference,
+            "limit": self.limit,
+            "certificate": self.certificate,
         }
 
 
@@ -181,6 +191,7 @@ class DesignRun:
         #: every decision is judged with the noise band (see acjax.MetricProfile)
         self.profile = profile_named(config.profile).noise_robust()
         self._references: dict[str, dict | None] = {}
+        self._input_limits: dict[str, dict] = {}
         self._lqr_gains: dict[str, float] | None = None  # {} where LQR does not apply
         self.selector, self.scenarist = Selector(), Scenarist()
         self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
@@ -400,6 +411,29 @@ class DesignRun:
             )
         return self._references[scenario.id]
 
+    async def limit(self, scenario: Scenario, controller: str, best: Attempt | None) -> dict:
+        """The best input within the actuator limit in this scenario's Monte Carlo
+        (:func:`acjax._limit.best_input`), once per scenario, started from the best design's
+        own input; found again from a later design that beats it, so it never exceeds a
+        design's MSE."""
+        known = self._input_limits.get(scenario.id)
+        beaten = best is not None and known is not None and (
+            best.metrics["mse"] < known["metrics"]["mse"]
+        )
+        if known is None or beaten:
+            design_input = None
+            if best is not None:
+                result = await simulate_off_loop(
+                    self._monte_carlo, controller, best.params, scenario, record=True
+                )
+                design_input = result.u[0]
+            known = await simulate_off_loop(
+                best_input, self.plant, scenario, samples=self.config.samples,
+                seed=self.config.seed, profile=self.profile, design_input=design_input,
+            )  # fmt: skip
+            self._input_limits[scenario.id] = known
+        return known
+
     # ---- the state machine, one step a method -------------------------------------------
     async def run(self) -> dict:
         """Controllers in the Selector's order until one meets every scenario."""
@@ -432,6 +466,10 @@ class DesignRun:
         start: dict[str, float] | None = None  # where the next scenario's search starts
         start_ranges: dict[str, tuple[float, float]] | None = None  # and within which ranges
         verdicts: list[str] = []
+        certificate = await simulate_off_loop(certify, self.plant, controller)
+        if certificate is not None:
+            await self.certified(controller, certificate)
+            return False
         for level, rung in enumerate(self.ladder):
             s = await self.start_scenario(level, rung, controller, start, start_ranges)
             verdict, best = await self.design(s)
@@ -449,6 +487,22 @@ class DesignRun:
             if best is not None:  # the next scenario starts from this design
                 start, start_ranges = dict(best.params), dict(s.ctx.ranges)
         return all(v == "met" for v in verdicts)
+
+    async def certified(self, controller: str, certificate: Certificate) -> None:
+        """Every rung ``unreachable`` for ``controller`` at once, with the certificate that no
+        gains of it make the linearised loop Hurwitz: nothing is searched."""
+        self.progress(f"{controller}: not stabilizable: {certificate.reason}")
+        for level, rung in enumerate(self.ladder):
+            self._stage = (rung.id, controller)
+            _, _, spec = self._limits(rung)
+            result = await self._record(rung, controller, None, 0, "unreachable", False, spec,
+                                        certificate=certificate.to_json())  # fmt: skip
+            self.event(
+                "scenario_verdict", scenario=rung.id, controller=controller, level=level + 1,
+                verdict="unreachable", iterations=0, certificate=result.certificate,
+                reference=result.reference,
+            )  # fmt: skip
+            self.progress(self._verdict_line(result))
 
     async def start_scenario(
         self,
@@ -551,20 +605,12 @@ class DesignRun:
             params=best.params if best else None,
             misses=[m.model_dump() for m in result.misses],
             reference=result.reference,
+            limit=result.limit,
         )
         self.progress(self._verdict_line(result))
 
     def _verdict_line(self, r: ScenarioResult) -> str:
-        line = f"scenario {r.id} [{r.controller}]: {r.verdict}"
-        if r.misses:
-            line += " (" + "; ".join(map(str, r.misses)) + ")"
-        if r.reference is not None and r.verdict != "met":
-            ref = r.reference
-            missed = [m["metric"] for m in ref["misses"]]
-            line += f"; LQR here: MSE {ref['metrics']['mse']:.4f}" + (
-                f", misses {', '.join(missed)}" if missed else ", meets the spec"
-            )
-        return line
+        return verdict_line(r.to_json(), self.plant.u_max)
 
     async def _record(
         self,
@@ -575,13 +621,19 @@ class DesignRun:
         verdict: str,
         declared: bool,
         spec: Spec,
+        *,
+        certificate: dict | None = None,
     ) -> ScenarioResult:
         misses = spec.misses(best.metrics) if best is not None else []
         met = best is not None and not misses
         reference = None if met else await self.reference(scenario, spec)
+        limit = None
+        if not met and certificate is None and self.config.limit:
+            limit = dict(await self.limit(scenario, controller, best))
+            limit["misses"] = [m.model_dump() for m in spec.misses(limit["metrics"])]
         result = ScenarioResult(
             scenario.id, controller, best, met, iterations, met, verdict, declared, misses,
-            reference,
+            reference, limit, certificate,
         )  # fmt: skip
         self.results = [r for r in self.results if r.id != scenario.id]
         self.results.append(result)
@@ -604,6 +656,36 @@ class DesignRun:
             "wall_s": round(wall_s, 2),
             "mcap": str(self.log.path),
         }
+
+
+def verdict_line(result: dict, u_max: float) -> str:
+    """A scenario's verdict (a summary's ``scenarios`` entry) in one line, one clause per
+    missed bound: ``scenario I [FSF]: unreachable: mse <= 0.25 missed: best 0.2567 (FSF);
+    LQR 0.2567; best input within |u| <= 1: 0.2567``."""
+    line = f"scenario {result['id']} [{result['controller']}]: {result['verdict']}"
+    certificate, reference, limit = (result.get(k) for k in ("certificate", "reference", "limit"))
+    if certificate:
+        line += f" (not stabilizable: {certificate['reason']})"
+    clauses = []
+    for miss in map(Miss.model_validate, result["misses"]):
+        value = fmt(miss.value, 4, style="g")
+        clause = f"{miss.requirement} missed: best {value} ({result['controller']})"
+        if reference:
+            clause += f"; LQR {fmt(reference['metrics'].get(miss.metric), 4, style='g')}"
+        if limit:
+            value = fmt(limit["metrics"].get(miss.metric), 4, style="g")
+            clause += f"; best input within |u| <= {u_max:g}: {value}"
+            if miss.metric not in {m["metric"] for m in limit.get("misses", [])}:
+                clause += " (the actuator allows it: another structure may reach it)"
+        clauses.append(clause)
+    if clauses:
+        return line + ": " + "; ".join(clauses)
+    if reference and result["verdict"] != "met":
+        missed = [m["metric"] for m in reference["misses"]]
+        line += f"; LQR here: MSE {fmt(reference['metrics']['mse'], 4, style='f')}" + (
+            f", misses {', '.join(missed)}" if missed else ", meets the spec"
+        )
+    return line
 
 
 def search_converged(attempts: list[Attempt]) -> bool:

@@ -5,8 +5,8 @@ reporter, one per-model failure rule and one output convention.
 A study directory holds ``tasks.jsonl`` (every status change of a run, one JSON line
 appended and flushed: what a rerun resumes from; a line cut by a crash is skipped, the last
 line of a run wins) and ``manifest.json`` (the study, and every run's status, MCAP, failure
-reason and result, rewritten atomically at most every ``MANIFEST_INTERVAL_S`` and at the
-end). A rerun skips every run whose last status is ``done``; the others run again (a
+reason and result, rewritten atomically within ``MANIFEST_INTERVAL_S`` of a change and at
+the end). A rerun skips every run whose last status is ``done``; the others run again (a
 design run resumes from its recorded answers)."""
 
 from __future__ import annotations
@@ -88,8 +88,10 @@ class StudyStore:
         self.manifest: dict[str, Any] = {"study": study, "runs": {}}
         self.manifest["runs"] = {k: self._public(e) for k, e in self.entries.items()}
         self._file = open(out / RESULTS, "a")  # noqa: SIM115
-        self._saved = 0.0
-        self.save(force=True)
+        if self._file.tell() and not (out / RESULTS).read_bytes().endswith(b"\n"):
+            self._file.write("\n")  # end a line a crash cut, or the next would join it
+        self.dirty = False
+        self.save()
 
     @staticmethod
     def _public(entry: dict) -> dict:
@@ -102,21 +104,25 @@ class StudyStore:
         self.manifest["runs"][run.key] = self._public(entry)
         self._file.write(json.dumps(entry, default=str) + "\n")
         self._file.flush()
-        self.save()
+        self.dirty = True
 
-    def save(self, *, force: bool = False) -> None:
+    def save(self) -> None:
         """Write the manifest atomically (a temporary file, then a rename): a crash leaves
         the old manifest or the new one, never half of one."""
-        now = time.monotonic()
-        if not force and now - self._saved < MANIFEST_INTERVAL_S:
-            return
-        self._saved = now
+        self.dirty = False
         tmp = self.out / (MANIFEST + ".tmp")
         tmp.write_text(json.dumps(self.manifest, indent=2, default=str) + "\n")
         os.replace(tmp, self.out / MANIFEST)
 
+    async def keep_saved(self) -> None:
+        """Rewrite the manifest every ``MANIFEST_INTERVAL_S`` while it has changed."""
+        while True:
+            await asyncio.sleep(MANIFEST_INTERVAL_S)
+            if self.dirty:
+                self.save()
+
     def close(self) -> None:
-        self.save(force=True)
+        self.save()
         self._file.close()
 
 
@@ -167,9 +173,11 @@ async def run_study(
 
     if progress:
         progress.start()
+    saver = asyncio.get_running_loop().create_task(store.keep_saved())
     try:
         await asyncio.gather(*(one(r) for r in runs))
     finally:
+        saver.cancel()
         await executor.aclose()
         if progress:
             progress.stop()

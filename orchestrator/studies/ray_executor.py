@@ -1,6 +1,6 @@
-"""Runs of any study as Ray tasks (``--executor ray``): each model's
-endpoint limits held for the whole cluster by one Ray actor that hands out permits, each
-run's MCAP written atomically where the driver expects it, a worker that dies retried.
+"""Runs of any study as Ray tasks (``--executor ray``): each model's endpoint limits held for
+the whole cluster by one Ray actor that hands out permits, each run's MCAP written
+atomically where the driver expects it, a worker that dies retried.
 
 Needs the ``[ray]`` extra; importing this module does not import Ray."""
 

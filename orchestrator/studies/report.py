@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from acjax import Spec
+from acjax._format import fmt
 from orchestrator.log.mcap import read_log, records
 from orchestrator.log.records import AgentCall, Proposal, RunConfigRecord, RunSummary
 
@@ -84,102 +85,57 @@ def _spec_for(plant: str, scenario: str) -> Spec | None:
 
 
 def _fmt(v, d=4) -> str:
-    if v is None:
-        return "—"
-    return "inf" if isinstance(v, float) and not math.isfinite(v) else f"{v:.{d}f}"
+    return "—" if v is None else fmt(v, d, style="f")
 
 
-def write_report(
-    source: str | Path, out: str | Path | None = None, *, weights=DEFAULT_WEIGHTS
-) -> dict:
-    runs = load_runs(source)
-    if not runs:
-        raise FileNotFoundError(f"no run logs found in {source}")
-    source = Path(source)
-    out = Path(out) if out else (source.parent if source.is_file() else source) / "report"
-    out.mkdir(parents=True, exist_ok=True)
-    plant = runs[0].config.plant if runs[0].config else None
-    by_model: dict[str, list[RunData]] = defaultdict(list)
+def _best_row(model: str, runs: list[RunData], weights) -> dict | None:
+    """Table 4's row of ``model``: its best run's best proposal by the weighted sum."""
+    candidates = [(best_proposal(r, weights), r) for r in runs]
+    candidates = [(p, r) for p, r in candidates if p is not None]
+    if not candidates:
+        return None
+    p, r = min(candidates, key=lambda pr: weighted(pr[0].metrics, weights))
+    m = p.metrics
+    return {
+        "method": model, **p.params, "MSE": m["mse"], "Mp": m["overshoot"],
+        "Ts": m["settling_time"], "Effort": m["control_effort"], "seed": r.seed,
+        "iteration": p.iteration, "weighted": weighted(p.metrics, weights),
+    }  # fmt: skip
+
+
+def _mean(values, default=0.0):
+    return float(np.mean(values)) if len(values) else default
+
+
+def _stats_row(model: str, runs: list[RunData], plant: str | None) -> dict:
+    """A model's statistics over its runs (seeds)."""
+    iters_to_target = []
     for r in runs:
-        by_model[r.model].append(r)
-
-    table_rows, stats_rows = [], []
-    param_names: list[str] = []
-    for model, model_runs in by_model.items():
-        candidates = [(best_proposal(r, weights), r) for r in model_runs]
-        candidates = [(p, r) for p, r in candidates if p is not None]
-        if candidates:
-            p, r = min(candidates, key=lambda pr: weighted(pr[0].metrics, weights))
-            param_names = param_names or list(p.params)
-            m = p.metrics
-            table_rows.append(
-                {
-                    "method": model,
-                    **p.params,
-                    "MSE": m["mse"],
-                    "Mp": m["overshoot"],
-                    "Ts": m["settling_time"],
-                    "Effort": m["control_effort"],
-                    "seed": r.seed,
-                    "iteration": p.iteration,
-                    "weighted": weighted(p.metrics, weights),
-                }
-            )
-        iters_to_target = []
-        for r in model_runs:
-            for i, p in enumerate(r.proposals, 1):
-                spec = _spec_for(plant, p.scenario)
-                if spec is not None and spec.met(p.metrics):
-                    iters_to_target.append(i)
-                    break
-        llm_calls = [c for r in model_runs for c in r.calls]
-        latencies = [c.latency_s for c in llm_calls if c.latency_s]
-        summaries = [r.summary for r in model_runs if r.summary]
-        stats_rows.append(
-            {
-                "model": model,
-                "runs": len(model_runs),
-                "finished": len(summaries),
-                "success_rate": float(np.mean([s.success for s in summaries]))
-                if summaries
-                else 0.0,
-                "reached_target": len(iters_to_target),
-                "iterations_to_target_mean": float(np.mean(iters_to_target))
-                if iters_to_target
-                else None,
-                "iterations_mean": float(np.mean([len(r.proposals) for r in model_runs])),
-                "tokens_mean": float(
-                    np.mean([s.prompt_tokens + s.completion_tokens for s in summaries])
-                )
-                if summaries
-                else 0.0,
-                "cost_usd_total": float(sum(s.cost_usd for s in summaries)),
-                "latency_s_mean": float(np.mean(latencies)) if latencies else 0.0,
-                "repairs_total": int(sum(s.repairs for s in summaries)),
-            }
-        )
-    lqr_row = _lqr_row(plant, runs[0], weights)
-    if lqr_row and set(param_names) <= set(lqr_row):  # an FSF study: LQR is comparable
-        table_rows.append(lqr_row)
-
-    paths = {
-        "table_csv": out / "table4.csv",
-        "stats_csv": out / "stats.csv",
-        "markdown": out / "report.md",
+        for i, p in enumerate(r.proposals, 1):
+            spec = _spec_for(plant, p.scenario)
+            if spec is not None and spec.met(p.metrics):
+                iters_to_target.append(i)
+                break
+    latencies = [c.latency_s for r in runs for c in r.calls if c.latency_s]
+    summaries = [r.summary for r in runs if r.summary]
+    return {
+        "model": model,
+        "runs": len(runs),
+        "finished": len(summaries),
+        "success_rate": _mean([s.success for s in summaries]),
+        "reached_target": len(iters_to_target),
+        "iterations_to_target_mean": _mean(iters_to_target, None),
+        "iterations_mean": _mean([len(r.proposals) for r in runs]),
+        "tokens_mean": _mean([s.tokens for s in summaries]),
+        "cost_usd_total": float(sum(s.cost_usd for s in summaries)),
+        "latency_s_mean": _mean(latencies),
+        "repairs_total": int(sum(s.repairs for s in summaries)),
     }
-    cols = ["method", *param_names, "MSE", "Mp", "Ts", "Effort"]
-    with open(paths["table_csv"], "w", newline="") as f:
-        w = csv.DictWriter(
-            f, fieldnames=[*cols, "seed", "iteration", "weighted"], extrasaction="ignore"
-        )
-        w.writeheader()
-        w.writerows(table_rows)
-    with open(paths["stats_csv"], "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(stats_rows[0]))
-        w.writeheader()
-        w.writerows(stats_rows)
+
+
+def _markdown(title: str, weights, cols, param_names, table_rows, stats_rows) -> str:
     lines = [
-        f"# {plant}: {len(runs)} runs, {len(by_model)} models",
+        title,
         "",
         f"Best run per model by the weighted sum {weights[0]:g} MSE + {weights[1]:g} Mp(%) + "
         f"{weights[2]:g} Ts(s) (stable proposals first).",
@@ -210,9 +166,56 @@ def write_report(
             f"{s['iterations_mean']:.1f} | {s['tokens_mean']:.0f} | {s['cost_usd_total']:.4f} | "
             f"{s['latency_s_mean']:.3f} | {s['repairs_total']} |"
         )
-    paths["markdown"].write_text("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(
+    source: str | Path, out: str | Path | None = None, *, weights=DEFAULT_WEIGHTS
+) -> dict:
+    """``table4.csv``, ``stats.csv``, ``report.md`` and the figures of a sweep directory or
+    one run, under ``out`` (default SOURCE/report)."""
+    runs = load_runs(source)
+    if not runs:
+        raise FileNotFoundError(f"no run logs found in {source}")
+    source = Path(source)
+    out = Path(out) if out else (source.parent if source.is_file() else source) / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    plant = runs[0].config.plant if runs[0].config else None
+    by_model: dict[str, list[RunData]] = defaultdict(list)
+    for r in runs:
+        by_model[r.model].append(r)
+    table_rows = [row for m, rs in by_model.items() if (row := _best_row(m, rs, weights))]
+    stats_rows = [_stats_row(m, rs, plant) for m, rs in by_model.items()]
+    param_names = [k for k in table_rows[0] if k not in _ROW_FIELDS] if table_rows else []
+    lqr_row = _lqr_row(plant, runs[0], weights)
+    if lqr_row and set(param_names) <= set(lqr_row):  # an FSF study: LQR is comparable
+        table_rows.append(lqr_row)
+    paths = {
+        "table_csv": out / "table4.csv",
+        "stats_csv": out / "stats.csv",
+        "markdown": out / "report.md",
+    }
+    cols = ["method", *param_names, "MSE", "Mp", "Ts", "Effort"]
+    with open(paths["table_csv"], "w", newline="") as f:
+        w = csv.DictWriter(
+            f, fieldnames=[*cols, "seed", "iteration", "weighted"], extrasaction="ignore"
+        )
+        w.writeheader()
+        w.writerows(table_rows)
+    with open(paths["stats_csv"], "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(stats_rows[0]))
+        w.writeheader()
+        w.writerows(stats_rows)
+    title = f"# {plant}: {len(runs)} runs, {len(by_model)} models"
+    paths["markdown"].write_text(
+        _markdown(title, weights, cols, param_names, table_rows, stats_rows)
+    )
     paths.update(_figures(by_model, param_names, out))
     return paths
+
+
+#: The columns of a Table 4 row that are not the design's parameters
+_ROW_FIELDS = ("method", "MSE", "Mp", "Ts", "Effort", "seed", "iteration", "weighted")
 
 
 def _lqr_row(plant: str, run: RunData, weights) -> dict | None:

@@ -1,0 +1,190 @@
+"""The shape of the code: no import cycle between the project's modules (every import
+statement read, function-level ones included), the core (acjax, plants) independent of the
+orchestrator, curated public APIs documented in the README, short functions, and a command
+line that parses without importing jax."""
+
+from __future__ import annotations
+
+import ast
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("acjax", "orchestrator", "plants", "scenarios")
+MAX_FUNCTION_LINES = 100
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for package in PACKAGES:
+        for path in (ROOT / package).rglob("*.py"):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _lazy_map(tree: ast.Module) -> dict[str, str]:
+    """A package's lazily exported names -> the module that defines each (the dict literal
+    of its ``lazy_exports`` call or its ``_EXPORTS``)."""
+    out: dict[str, str] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values, strict=True):
+                if isinstance(key, ast.Constant) and isinstance(value, ast.Constant):
+                    target = str(value.value).partition(":")[0]
+                    if target in MODULES:
+                        out[str(key.value)] = target
+    return out
+
+
+def _edges() -> dict[str, set[str]]:
+    trees = {name: ast.parse(path.read_text()) for name, path in MODULES.items()}
+    lazy = {n: _lazy_map(t) for n, t in trees.items() if MODULES[n].stem == "__init__"}
+    edges: dict[str, set[str]] = {name: set() for name in MODULES}
+    for name, tree in trees.items():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                edges[name] |= {a.name for a in node.names if a.name in MODULES}
+            elif isinstance(node, ast.ImportFrom) and node.module in MODULES:
+                for alias in node.names:
+                    sub = f"{node.module}.{alias.name}"
+                    if sub in MODULES:
+                        edges[name].add(sub)
+                    elif alias.name in lazy.get(node.module, {}):
+                        edges[name] |= {node.module, lazy[node.module][alias.name]}
+                    else:
+                        edges[name].add(node.module)
+    for package, names in lazy.items():
+        edges[package] |= set(names.values()) - {package}
+    return {k: v - {k} for k, v in edges.items()}
+
+
+def _cycle(edges: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(edges[node]):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(edges):
+        if node not in state and (found := visit(node)):
+            return found
+    return None
+
+
+def test_no_import_cycle_between_the_projects_modules():
+    edges = _edges()
+    assert sum(map(len, edges.values())) > 200  # the graph was read
+    assert _cycle(edges) is None, " -> ".join(_cycle(edges) or [])
+
+
+def test_the_cycle_check_finds_a_cycle():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_the_core_imports_nothing_from_the_orchestrator():
+    edges = _edges()
+    for name, targets in edges.items():
+        if name.split(".")[0] in ("acjax", "plants", "scenarios"):
+            assert not [t for t in targets if t.startswith("orchestrator")], name
+    text = "\n".join(p.read_text() for n, p in MODULES.items() if not n.startswith("orch"))
+    assert not re.search(r"^\s*(from|import) orchestrator", text, re.M)
+
+
+@pytest.mark.parametrize("package", ["acjax", "orchestrator", "plants"])
+def test_public_api_is_curated_sorted_and_resolves(package):
+    module = __import__(package)
+    names = module.__all__
+    assert len(names) <= 40 and names == sorted(names)
+    for name in names:
+        assert getattr(module, name) is not None, name
+
+
+def test_every_public_name_is_documented_in_the_readme():
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("## Python API"):]
+    section = section[: section.index("\n## ", 4)] if "\n## " in section[4:] else section
+    import acjax
+    import orchestrator
+
+    missing = [n for n in (*acjax.__all__, *orchestrator.__all__) if f"`{n}`" not in section]
+    assert not missing
+
+
+def test_every_subpackage_has_a_one_line_docstring():
+    for name, path in MODULES.items():
+        if name.startswith("orchestrator.") and path.stem == "__init__":
+            doc = ast.get_docstring(ast.parse(path.read_text()))
+            assert doc and "\n" not in doc, name
+
+
+def test_no_orchestrator_function_is_longer_than_a_screen():
+    long = []
+    for name, path in MODULES.items():
+        if not name.startswith("orchestrator"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                lines = node.end_lineno - node.lineno + 1
+                argparse_registration = node.name.startswith("register")
+                if lines > MAX_FUNCTION_LINES and not argparse_registration:
+                    long.append(f"{name}.{node.name}: {lines} lines")
+    assert not long
+
+
+def test_the_cli_names_agree_with_the_registries():
+    from acjax._controllers import CONTROLLER_KINDS
+    from acjax._loopcontrollers import LOOP_CONTROLLERS
+    from acjax._metrics import PROFILES
+    from acjax._names import LOOP_CONTROLLER_NAMES, PROFILE_NAMES, SOLVER_NAMES
+    from acjax._solvers import SOLVERS
+
+    assert CONTROLLER_KINDS == ("P", "PI", "PD", "PID", "FSF")
+    assert tuple(PROFILES) == PROFILE_NAMES and tuple(SOLVERS) == SOLVER_NAMES
+    assert tuple(LOOP_CONTROLLERS) == LOOP_CONTROLLER_NAMES
+
+
+@pytest.mark.parametrize(
+    ("argv", "code"),
+    [(["--help"], 0), (["run", "--help"], 0), (["controleval", "--help"], 0),
+     (["run", "--plant", "nosuch"], 2), (["simulate", "--plant", "dc_motor"], 2)],
+)  # fmt: skip
+def test_help_and_usage_errors_import_no_jax(argv, code):
+    script = (
+        "import sys\nfrom acjax.cli import main\n"
+        f"rc = main({argv!r})\n"
+        "heavy = [m for m in ('jax', 'numpy', 'httpx', 'orchestrator.paper') if m in sys.modules]\n"
+        "print('HEAVY', heavy, file=sys.stderr)\nsys.exit(rc)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, cwd=ROOT)  # fmt: skip
+    assert proc.returncode == code, proc.stderr
+    assert "HEAVY []" in proc.stderr
+
+
+def test_every_command_comes_from_an_entry_point():
+    from acjax.cli import build_parser
+
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    for name in ("simulate", "bench", "plants", "baseline", "run", "sweep", "controleval",
+                 "report", "compare", "log", "serve-local"):  # fmt: skip
+        assert name in commands
