@@ -125,6 +125,28 @@ def cmd_plants(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_cache(args: argparse.Namespace) -> int:
+    from acjax import _cache
+
+    if args.cache_command == "clear":
+        removed = _cache.clear()
+        print(f"removed {removed} files from {_cache.cache_dir() or 'no cache (it is off)'}")
+        return 0
+    state = _cache.info()
+    if args.json:
+        from acjax.cli import emit_json
+
+        emit_json(state)
+        return 0
+    if not state["enabled"]:
+        print(f"the compilation cache is off (${_cache.CACHE_DIR_ENV})")
+        return 0
+    print(f"compilation cache: {state['path']}")
+    print(f"  {state['entries']} programs, {state['bytes'] / 2**20:.1f} MB of at most "
+          f"{state['max_bytes'] / 2**20:.0f} MB (${_cache.CACHE_MAX_MB_ENV})")  # fmt: skip
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     sim = sub.add_parser(
         "simulate",
@@ -194,6 +216,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     _args.add_json(mc)
     mc.set_defaults(handler=cmd_bench_mc)
     bench.set_defaults(handler=lambda a: (bench.print_help(), 2)[1])
+
+    cache = sub.add_parser(
+        "cache",
+        help="the persistent compilation cache: where it is, how big; clear it",
+        description="Every command keeps the programs it compiles in JAX's persistent "
+        "compilation cache, so that the next command starts warm. It lives in "
+        "$ACJAX_CACHE_DIR (default: the user cache directory's acjax; off turns it off), "
+        "bounded by $ACJAX_CACHE_MAX_MB (default 1024; the least recently used programs are "
+        "evicted). Results are the same with or without it.",
+    )
+    cache_sub = cache.add_subparsers(dest="cache_command", metavar="ACTION")
+    info = cache_sub.add_parser("info", help="where the cache is and how big",
+                                description="Print the cache's location, size and bound.")
+    _args.add_json(info)
+    info.set_defaults(handler=cmd_cache)
+    clear = cache_sub.add_parser("clear", help="remove every cached program",
+                                 description="Remove every cached program.")
+    clear.set_defaults(handler=cmd_cache)
+    cache.set_defaults(handler=lambda a: (cache.print_help(), 2)[1])
 
     plants_cmd = sub.add_parser(
         "plants",

@@ -11,7 +11,7 @@ from acjax._errors import ConfigError
 HOST_DEVICES_ENV = "ACJAX_HOST_DEVICES"
 
 
-def configure(*, x64: bool = True, host_devices: int | None = None) -> None:
+def configure(*, x64: bool = True, host_devices: int | None = None, cache: bool = True) -> None:
     """Set JAX up the way acjax's numbers are made; call once, before the first computation.
 
     - ``x64``: enable float64 (``jax_enable_x64``). The paper's figures are float64; without
@@ -21,8 +21,20 @@ def configure(*, x64: bool = True, host_devices: int | None = None) -> None:
       Carlo call's samples run on every core: XLA runs a ``lax.scan`` on one thread per
       device. It takes effect only if JAX's CPU backend has not started yet; a count already
       chosen by the user (``jax_num_cpu_devices`` or ``XLA_FLAGS``) is kept.
+    - ``cache``: JAX's persistent compilation cache in ``$ACJAX_CACHE_DIR`` (default the
+      user cache directory's ``acjax``; ``off`` turns it off), bounded by
+      ``$ACJAX_CACHE_MAX_MB`` (see :mod:`acjax._cache`). Results are the same with or
+      without it; a second process compiles nothing it already compiled.
     """
     import jax
+
+    from acjax import _cache
+
+    path = _cache.cache_dir() if cache else None
+    if path is not None:
+        _cache.enable(path)
+    elif not cache:
+        _cache.disable()
 
     jax.config.update("jax_enable_x64", bool(x64))
     if host_devices is None:

@@ -9,6 +9,7 @@ import json
 import math
 import threading
 from pathlib import Path
+from typing import Annotated
 
 import jax
 import numpy as np
@@ -28,30 +29,48 @@ MAX_POLE_REAL = -0.01
 LONG_HORIZON_FACTOR = 20.0
 
 
+#: A number of a task file: finite (JSON's NaN and Infinity are refused)
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
 class Task(BaseModel):
-    """One ControlEval task; ``category`` is its file's name without ``_data.json``."""
+    """One ControlEval task; ``category`` is its file's name without ``_data.json``. Refused
+    at load: a coefficient that is not finite, a denominator whose leading coefficient is
+    zero, an improper plant (a numerator of higher degree than the denominator), a delay that
+    is negative, and an empty settling-time window."""
 
     model_config = ConfigDict(extra="ignore")
     file: str
     category: str
     id: int
-    num: list[float] = Field(min_length=1)
-    den: list[float] = Field(min_length=2)
-    tau: float = Field(default=0.0, ge=0.0)
-    phase_margin_min: float
-    settling_time_min: float
-    settling_time_max: float
-    steadystate_error_max: float
-    gain_margin_min: float | None = None
-    overshoot_max: float | None = None
+    num: list[Finite] = Field(min_length=1)
+    den: list[Finite] = Field(min_length=2)
+    tau: Finite = Field(default=0.0, ge=0.0)
+    phase_margin_min: Finite
+    settling_time_min: Finite
+    settling_time_max: Finite
+    steadystate_error_max: Finite
+    gain_margin_min: Finite | None = None
+    overshoot_max: Finite | None = None
     scenario: str = ""
     metadata: str = ""
 
     @model_validator(mode="after")
-    def _window(self) -> Task:
+    def _plant_and_window(self) -> Task:
+        if self.den[0] == 0:
+            raise ValueError("den: the leading coefficient is zero (write den from its highest "
+                             "nonzero power)")  # fmt: skip
+        num = np.trim_zeros(np.asarray(self.num), "f")
+        if num.size == 0:
+            raise ValueError("num: every coefficient is zero (the plant is G = 0)")
+        if num.size > len(self.den):
+            raise ValueError(
+                f"num: the plant is improper (a numerator of degree {num.size - 1} over a "
+                f"denominator of degree {len(self.den) - 1}); a physical plant is proper"
+            )
         if not 0 <= self.settling_time_min <= self.settling_time_max:
             raise ValueError(
-                f"the settling-time window [{self.settling_time_min}, "
+                f"settling_time_min: the settling-time window [{self.settling_time_min}, "
                 f"{self.settling_time_max}] is empty or negative"
             )
         return self
@@ -101,15 +120,16 @@ def load_tasks(
         for row in rows:
             if ids is not None and row.get("id") not in ids:
                 continue
+            if not isinstance(row, dict):
+                raise ConfigError(f"{f}: every task must be a JSON object, got {row!r:.60}")
             try:
                 tasks.append(Task.model_validate({**row, "file": f.name, "category": category}))
             except ValidationError as exc:
                 first = exc.errors()[0]
                 field = ".".join(map(str, first["loc"]))
                 where = f"field {field}: " if field else ""
-                raise ConfigError(
-                    f"{f.name}, task {row.get('id')}: {where}{first['msg']}"
-                ) from None
+                message = first["msg"].removeprefix("Value error, ")
+                raise ConfigError(f"{f}, task {row.get('id')}: {where}{message}") from None
     return tasks
 
 

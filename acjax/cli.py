@@ -24,6 +24,17 @@ _CORE_COMMANDS = ("acjax._cli_core:register", "acjax._cli_baselines:register")
 
 
 class _Parser(argparse.ArgumentParser):
+    """Every parser of the command line: one-line usage errors, and ``--no-cache`` wherever
+    it is typed (before or after the command)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.add_argument(
+            "--no-cache", action="store_true", default=argparse.SUPPRESS,
+            help="do not use the persistent compilation cache ($ACJAX_CACHE_DIR=off does the "
+            "same; 'acjax cache info' shows where it is)",
+        )  # fmt: skip
+
     def error(self, message: str):  # one line, exit 2 (argparse's default prints usage too)
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
@@ -84,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     from acjax._config import configure
 
-    configure()  # before any command imports jax
+    configure(cache=not getattr(args, "no_cache", False))  # before any command imports jax
     try:
         return int(args.handler(args) or 0)
     except (ConfigError, KeyError) as exc:

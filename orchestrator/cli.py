@@ -51,6 +51,7 @@ def _run_config(args: argparse.Namespace, *, model: str, seed: int, out: str | N
         scenario_source=args.scenario_source,
         targets=targets or None,
         on_unreachable=args.on_unreachable,
+        limit=args.limit,
     )
 
 
@@ -91,6 +92,11 @@ def _add_design_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target-mse", type=float, help="override the scenarios' MSE target")
     parser.add_argument("--target-ts", type=float, help="override the settling-time target [s]")
     parser.add_argument("--target-os", type=float, help="override the overshoot target [%%]")
+    parser.add_argument(
+        "--no-limit", dest="limit", action="store_false",
+        help="skip the best input within the actuator limit (trajectory optimisation, about "
+        "10 s a scenario) that a scenario not met reports beside LQR",
+    )  # fmt: skip
     parser.add_argument(
         "--on-unreachable",
         choices=("continue", "stop"),
@@ -246,7 +252,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for r in failed:
         print(f"  {r['model']} seed {r['seed']}: {r['error']}")
     print(f"manifest: {args.out}/manifest.json; report: acjax report {args.out}")
-    return 0
+    return 1 if failed and not done else 0  # every run failed
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -294,14 +300,27 @@ def cmd_controleval(args: argparse.Namespace) -> int:
         executor=_executor_options(args),
     )
     result = asyncio.run(run_controleval(config, show_progress=not args.quiet))
+    failed = result["failed"]
+    code = 1 if failed and not result["tasks"] else 0  # every run failed
     if args.json:
         emit_json(json_result(result))
-        return 0
+        return code
     print(summary_table(result["summary"]))
-    print(
-        f"{len(result['tasks'])} task runs in {result['wall_s']:.1f} s; written: "
-        f"{args.out}/tasks.csv, {args.out}/summary.md, one MCAP per task under {args.out}/"
-    )
+    for f in failed:
+        print(f"failed: {f['key']}: {f['error']}")
+    last = f"{len(result['tasks'])} task runs in {result['wall_s']:.1f} s"
+    if failed:
+        last += f", {len(failed)} failed ({', '.join(f['key'] for f in failed)})"
+    print(f"{last}; written: {args.out}/tasks.csv, {args.out}/summary.md, one MCAP per task "
+          f"under {args.out}/")  # fmt: skip
+    return code
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from orchestrator.studies.plot import plot_log
+
+    for path in plot_log(args.file, args.out):
+        print(path)
     return 0
 
 
@@ -534,6 +553,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     _args.add_quiet(ce)
     _args.add_executor(ce)
     ce.set_defaults(handler=cmd_controleval)
+
+    plot = sub.add_parser(
+        "plot",
+        help="PNG pictures of a design from its MCAP log",
+        description="Draw a run's or a ControlEval task's MCAP as PNG files and print their "
+        "paths. A design run: per scenario, the final design's output and command (mean and "
+        "5-95 %% band over the Monte Carlo samples) with the settling band and the overshoot "
+        "target; per iteration, the parameters and metrics with scenario boundaries and "
+        "target lines. A ControlEval task: the closed loop's step response with the "
+        "settling-time window and the steady-state bound, and the Bode plot of C G with its "
+        "gain and phase margins.",
+        epilog=textwrap.dedent(
+            """\
+            examples:
+              acjax plot bb.mcap                       # writes bb/scenario-I-FSF.png, ...
+              acjax plot controleval/run/builtin/higher_order/15-trial0.mcap --out pics"""
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    plot.add_argument("file", help="a run's or a ControlEval task's .mcap")
+    plot.add_argument("--out", help="directory (default: beside the log, named after it)")
+    plot.set_defaults(handler=cmd_plot)
 
     local = sub.add_parser(
         "serve-local",

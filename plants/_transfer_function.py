@@ -137,6 +137,12 @@ def transfer_function(
 
 def parse_transfer_function(spec: str) -> TransferFunctionPlant:
     """``tf:[NUM]/[DEN]`` or ``tf:[NUM]/[DEN]@TAU`` (coefficients from the highest power)."""
+    num, den, delay = parse_transfer_function_text(spec)
+    return transfer_function(num, den, tau=delay)
+
+
+def parse_transfer_function_text(spec: str) -> tuple[list[float], list[float], float]:
+    """(num, den, tau) of ``tf:[NUM]/[DEN][@TAU]``."""
     body = spec.removeprefix("tf:")
     body, _, tau = body.partition("@")
     num_text, sep, den_text = body.partition("]/[")
@@ -150,4 +156,4 @@ def parse_transfer_function(spec: str) -> TransferFunctionPlant:
         raise ValueError(
             f"transfer function {spec!r}: coefficients must be numbers, e.g. tf:[19.95]/[1,0.39]"
         ) from None
-    return transfer_function(num, den, tau=delay)
+    return num, den, delay

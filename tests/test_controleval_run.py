@@ -9,6 +9,7 @@ import csv
 import json
 import math
 import textwrap
+import time
 
 import control
 import numpy as np
@@ -288,3 +289,53 @@ def test_a_design_the_judge_rejects_is_searched_again_with_the_bound_tightened(
     messages, _ = read_log(again.mcap)
     events = [m.record for m in messages if m.topic == "/workflow/event"]
     assert any(e.event == "spec_tightened" for e in events)
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "says"),
+    [
+        ({"num": [float("nan")]}, "num", "finite"),
+        ({"den": [0.0, 0.0]}, "den", "leading coefficient is zero"),
+        ({"num": [1.0, 2.0, 3.0]}, "num", "improper"),
+        ({"tau": -0.5}, "tau", "greater than or equal to 0"),
+        ({"tau": float("inf")}, "tau", "finite"),
+        ({"settling_time_min": 5.0, "settling_time_max": 1.0}, "settling_time_min", "empty"),
+    ],
+)  # fmt: skip
+def test_a_bad_task_file_is_refused_at_load_naming_file_task_and_field(
+    tmp_path, capsys, change, field, says
+):
+    row = TASKS["first_order_stable_fast"][0] | change
+    folder = _task_dir(tmp_path, {"first_order_stable_fast": [row]})
+    started = time.monotonic()
+    assert main(["controleval", str(folder), "--out", str(tmp_path / "o")]) == 2
+    assert time.monotonic() - started < 10  # refused before any design starts
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and says in err and field in err
+    assert "first_order_stable_fast_data.json, task 0" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_failed_runs_are_named_and_a_study_that_only_failed_exits_1(tmp_path, capsys):
+    folder = _task_dir(tmp_path, {"first_order_stable_fast": TASKS["first_order_stable_fast"]})
+    models = tmp_path / "down.yaml"  # an endpoint nothing listens on
+    models.write_text(textwrap.dedent("""\
+        models:
+          down:
+            base_url: http://127.0.0.1:9/v1
+            model: nothing
+            api_key_env: null
+            response_format: none
+            max_retries: 0
+            timeout_s: 2
+        """))  # fmt: skip
+    base = ["controleval", str(folder), "--models-file", str(models), "--quiet"]
+    assert main([*base, "--model", "down", "--out", str(tmp_path / "a")]) == 1
+    out = capsys.readouterr().out
+    assert "failed: down/first_order_stable_fast_data.json/0/trial0:" in out
+    assert "Error:" not in out.splitlines()[-1]  # a sentence, not an exception class name
+    assert main([*base, "--models", "builtin,down", "--out", str(tmp_path / "b")]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "1 failed (down/first_order_stable_fast_data.json/0/trial0)" in last
+    summary = (tmp_path / "b" / "summary.md").read_text()
+    assert "## Failed" in summary and "down/first_order_stable_fast_data.json/0/trial0" in summary

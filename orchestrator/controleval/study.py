@@ -157,8 +157,10 @@ def summary_table(summary: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def write_outputs(out: str | Path, outcomes: list[TaskOutcome], summary: dict, wall_s: float):
-    """``tasks.csv`` (one row per task and trial) and ``summary.md``."""
+def write_outputs(out: str | Path, outcomes: list[TaskOutcome], summary: dict, wall_s: float,
+                  failures: list[dict] | None = None):  # fmt: skip
+    """``tasks.csv`` (one row per task and trial) and ``summary.md`` (with the runs that
+    failed, each with its reason)."""
     out = Path(out)
     metric_names = sorted({k for o in outcomes for k in o.metrics})
     with open(out / "tasks.csv", "w", newline="") as f:
@@ -193,6 +195,9 @@ def write_outputs(out: str | Path, outcomes: list[TaskOutcome], summary: dict, w
             missed = "; ".join(str(Miss.model_validate(m)) for m in o.misses)
             text.append(f"| {o.model} | {o.category}#{o.id} | {o.trial} | {o.verdict} | "
                         f"{missed} |")  # fmt: skip
+    if failures:
+        text += ["", "## Failed", "", "| run | reason |", "|---|---|"]
+        text += [f"| {f['key']} | {f['error']} |" for f in failures]
     (out / "summary.md").write_text("\n".join(text) + "\n")
 
 
@@ -228,7 +233,7 @@ async def run_controleval(
               if e["status"] != "done"]  # fmt: skip
     wall = manifest["last_run"]["wall_s"]
     summary = summarize(ordered)
-    write_outputs(Path(config.out), ordered, summary, wall)
+    write_outputs(Path(config.out), ordered, summary, wall, failed)
     return {"tasks": ordered, "summary": summary, "wall_s": wall, "failed": failed}
 
 
@@ -268,7 +273,7 @@ def json_result(result: dict) -> dict:
         categories = {m: s["categories"] for m, s in summary.items()}
         overall = {m: s["overall"] for m, s in summary.items()}
     return {"tasks": tasks, "categories": categories, "overall": overall,
-            "wall_s": result["wall_s"]}  # fmt: skip
+            "failed": result.get("failed", []), "wall_s": result["wall_s"]}  # fmt: skip
 
 
 def is_controleval_dir(source: str | Path) -> bool:

@@ -229,7 +229,9 @@ async def design_task(
                                   controllers=list(options.controllers), samples=1,
                                   max_iterations=options.max_iterations,
                                   min_iterations=options.min_iterations, out=str(path),
-                                  backend=backend.name))  # fmt: skip
+                                  backend=backend.name,
+                                  spec=[b.model_dump() for b in task.spec(
+                                      strict=options.strict).bounds]))  # fmt: skip
         attempt, evaluator, num, den, judgement, spec = await judged_design(
             task, options, runner, log, stage, state, seed=trial
         )

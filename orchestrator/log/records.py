@@ -77,6 +77,8 @@ class RunConfigRecord(Record):
     backend: str | None = None
     replay: str | None = None
     endpoint: dict[str, Any] | None = None
+    #: a ControlEval task's spec: its bounds (metric, lower, upper)
+    spec: list[dict[str, Any]] | None = None
 
 
 class CallAttempt(BaseModel):
@@ -222,7 +224,9 @@ class RunSummary(Record, Usage):
     plant: str
     model: str
     success: bool
-    scenarios: list[ScenarioSummary] = Field(default_factory=list)
+    scenarios: list[ScenarioSummary] = Field(default_factory=list)  #: each one's last design
+    #: every (controller, scenario) verdict in the order reached, certified ones included
+    designs: list[ScenarioSummary] = Field(default_factory=list)
     #: controller -> scenario id -> verdict, for every controller tried
     verdicts: dict[str, dict[str, str]] = Field(default_factory=dict)
     iterations: int = 0  #: of every scenario's last search

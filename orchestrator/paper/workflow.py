@@ -500,7 +500,6 @@ class DesignRun:
             self.event(
                 "scenario_verdict", scenario=rung.id, controller=controller, level=level + 1,
                 verdict="unreachable", iterations=0, certificate=result.certificate,
-                reference=result.reference,
             )  # fmt: skip
             self.progress(self._verdict_line(result))
 
@@ -626,7 +625,8 @@ class DesignRun:
     ) -> ScenarioResult:
         misses = spec.misses(best.metrics) if best is not None else []
         met = best is not None and not misses
-        reference = None if met else await self.reference(scenario, spec)
+        # a certificate is the stronger statement: no reference is computed beside it
+        reference = None if met or certificate else await self.reference(scenario, spec)
         limit = None
         if not met and certificate is None and self.config.limit:
             limit = dict(await self.limit(scenario, controller, best))
@@ -646,6 +646,7 @@ class DesignRun:
             "model": self.config.model if self.backend.is_llm else f"builtin ({BUILTIN_NAME})",
             "success": success,
             "scenarios": [s.to_json() for s in self.results],
+            "designs": [s.to_json() for s in self.designs],
             "verdicts": {
                 c: {r.id: r.verdict for r in self.designs if r.controller == c}
                 for c in dict.fromkeys(r.controller for r in self.designs)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import re
 import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
@@ -74,8 +75,14 @@ def read_entries(out: str | Path) -> dict[str, dict]:
 
 
 def failure_reason(exc: BaseException) -> str:
-    """A failed run's reason as the manifest and the progress lines give it."""
-    return f"{type(exc).__name__}: {exc}"
+    """A failed run's reason in a sentence, as the manifest, the tables and the progress
+    lines give it: the error's own message (which says what to do), else what kind of error
+    it was in words."""
+    message = str(exc).strip()
+    if not message:
+        words = re.sub(r"(?<!^)(?=[A-Z])", " ", type(exc).__name__).lower()
+        message = f"an unexpected {words} with no message"
+    return message[0].upper() + message[1:] + ("" if message.endswith(".") else ".")
 
 
 class StudyStore:

@@ -211,7 +211,21 @@ def write_report(
         _markdown(title, weights, cols, param_names, table_rows, stats_rows)
     )
     paths.update(_figures(by_model, param_names, out))
+    paths.update(_best_run_pictures(by_model, table_rows, out))
     return paths
+
+
+def _best_run_pictures(by_model: dict[str, list[RunData]], table_rows, out: Path) -> dict:
+    """``acjax plot``'s figures of each model's best run (Table 4's), under best-MODEL/."""
+    from orchestrator.studies.plot import plot_log
+
+    pictures = {}
+    for row in table_rows:
+        runs = [r for r in by_model.get(row["method"], []) if r.seed == row.get("seed")]
+        if runs:
+            for i, path in enumerate(plot_log(runs[0].path, out / f"best-{row['method']}")):
+                pictures[f"best_{row['method']}_{i}"] = path
+    return pictures
 
 
 #: The columns of a Table 4 row that are not the design's parameters

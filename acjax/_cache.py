@@ -1,0 +1,93 @@
+"""The persistent compilation cache: JAX's own, on by default for the command line and for
+:func:`acjax.configure`, so that a second command starts warm.
+
+Where: ``$ACJAX_CACHE_DIR``, else the platform's user cache directory (``$XDG_CACHE_HOME``
+or ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS, ``%LOCALAPPDATA%`` on Windows)
+with ``acjax`` below it. ``ACJAX_CACHE_DIR=off`` (or ``--no-cache``) turns it off. Its size is
+bounded by ``$ACJAX_CACHE_MAX_MB`` (default 1024): JAX evicts the least recently used
+entries beyond it, under a file lock, so concurrent processes share one cache safely."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from acjax._errors import ConfigError
+
+CACHE_DIR_ENV = "ACJAX_CACHE_DIR"
+CACHE_MAX_MB_ENV = "ACJAX_CACHE_MAX_MB"
+DEFAULT_MAX_MB = 1024
+OFF = ("off", "none", "0", "false", "no")
+#: Programs that compile faster than this are not worth a file (JAX's default is 1 s, which
+#: would leave out most of a short command's programs)
+MIN_COMPILE_TIME_S = 0.05
+#: The files JAX's cache writes: entries, their access times, the eviction lock
+_CACHE_FILES = ("*-cache", "*-atime", ".lockfile")
+
+
+def user_cache_root() -> Path:
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Caches"
+    if os.name == "nt":
+        return Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+
+
+def cache_dir() -> Path | None:
+    """Where the cache lives, or None when ``$ACJAX_CACHE_DIR`` turns it off."""
+    text = os.environ.get(CACHE_DIR_ENV)
+    if text is not None and text.strip().lower() in OFF:
+        return None
+    return Path(text).expanduser() if text else user_cache_root() / "acjax"
+
+
+def max_bytes() -> int:
+    text = os.environ.get(CACHE_MAX_MB_ENV) or str(DEFAULT_MAX_MB)
+    if not text.isdigit() or int(text) < 1:
+        raise ConfigError(f"${CACHE_MAX_MB_ENV} must be a positive number of MB, got {text!r}")
+    return int(text) * 2**20
+
+
+def enable(path: Path) -> None:
+    """Point JAX's persistent compilation cache at ``path`` (made if missing)."""
+    import jax
+
+    path.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_TIME_S)
+    jax.config.update("jax_compilation_cache_max_size", max_bytes())
+
+
+def disable() -> None:
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", None)
+
+
+def entries(path: Path) -> list[Path]:
+    return [p for pattern in _CACHE_FILES for p in path.glob(pattern) if p.is_file()]
+
+
+def info() -> dict:
+    """Where the cache is, whether it is on, its size and its bound."""
+    path = cache_dir()
+    files = entries(path) if path is not None and path.is_dir() else []
+    return {
+        "enabled": path is not None,
+        "path": str(path) if path is not None else None,
+        "entries": sum(p.name.endswith("-cache") for p in files),
+        "bytes": sum(p.stat().st_size for p in files),
+        "max_bytes": max_bytes(),
+    }
+
+
+def clear() -> int:
+    """Remove every cache file (only the files JAX's cache writes); how many."""
+    path = cache_dir()
+    if path is None or not path.is_dir():
+        return 0
+    files = entries(path)
+    for p in files:
+        p.unlink(missing_ok=True)
+    return len(files)
