@@ -130,6 +130,12 @@ def add_model(parser: argparse.ArgumentParser) -> None:
                         help="builtin (default: offline agents) or a name from the models file")
 
 
+def add_models(parser: argparse.ArgumentParser, *, required: bool, also: str = "") -> None:
+    parser.add_argument("--models", type=comma_list, required=required,
+                        help="comma list of model names (builtin, or names from the models "
+                        f"file){also}")  # fmt: skip
+
+
 def add_controllers(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--controllers", type=controllers, default=None,
                         help=f"comma list in order (default {','.join(CONTROLLER_KINDS)})")

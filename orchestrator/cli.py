@@ -230,7 +230,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     from orchestrator.studies.sweep import SweepConfig, check_models, run_sweep
 
-    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    models = args.models
     check_models(models, args.models_file)
     config = SweepConfig(
         run=_run_config(args, model="builtin", seed=0, out=None),
@@ -451,7 +451,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _add_design_options(sw)
-    sw.add_argument("--models", required=True, help="comma list of model names (or builtin)")
+    _args.add_models(sw, required=True)
     sw.add_argument("--seeds", type=_args.positive, default=10, help="seeds 0..N-1 per model (10)")
     sw.add_argument(
         "--concurrency-per-model",
@@ -513,10 +513,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     ce.add_argument("--ids", type=_args.id_list, help="only these task ids, comma list")
     _args.add_model(ce)
-    ce.add_argument(
-        "--models", type=_args.comma_list,
-        help="compare several models (comma list); overrides --model",
-    )  # fmt: skip
+    _args.add_models(ce, required=False, also="; overrides --model")
     _args.add_models_file(ce)
     ce.add_argument(
         "--trials",

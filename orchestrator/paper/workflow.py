@@ -130,14 +130,12 @@ class ScenarioResult:
 def metric_line(attempt: Attempt, max_iterations: int, controller: str) -> str:
     """The paper's ``#i/N | Type:P | Kp:... | MSE:... | Ts:...`` line."""
     m = attempt.metrics
-
-    def f(v: float, d: int = 2) -> str:
-        return fmt(v, d, style="f")
+    f = functools.partial(fmt, digits=2, style="f")
 
     params = " | ".join(f"{k}:{v:.3f}" for k, v in attempt.params.items())
     return (
         f"#{attempt.iteration}/{max_iterations} | Type:{controller} | {params} | "
-        f"MSE:{f(m['mse'], 4)} | Ts:{f(m['settling_time'])} | Tr:{f(m['rise_time'])} | "
+        f"MSE:{f(m['mse'], digits=4)} | Ts:{f(m['settling_time'])} | Tr:{f(m['rise_time'])} | "
         f"%OS:{f(m['overshoot'])} | ZC:{m['zero_crossings']:.0f} | "
         f"CZC:{m['control_zero_crossings']:.0f} | CE:{f(m['control_effort'])} | "
         f"e_ss:{f(m['steady_state_error'])} | isStb:{attempt.stable}"
