@@ -230,10 +230,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     info = cache_sub.add_parser("info", help="where the cache is and how big",
                                 description="Print the cache's location, size and bound.")
     _args.add_json(info)
-    info.set_defaults(handler=cmd_cache)
+    info.set_defaults(handler=cmd_cache, uses_jax=False)
     clear = cache_sub.add_parser("clear", help="remove every cached program",
                                  description="Remove every cached program.")
-    clear.set_defaults(handler=cmd_cache)
+    clear.set_defaults(handler=cmd_cache, uses_jax=False)
     cache.set_defaults(handler=lambda a: (cache.print_help(), 2)[1])
 
     plants_cmd = sub.add_parser(

@@ -93,9 +93,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE
-    from acjax._config import configure
+    if getattr(args, "uses_jax", True):  # a command that computes nothing skips jax's start
+        from acjax._config import configure
 
-    configure(cache=not getattr(args, "no_cache", False))  # before any command imports jax
+        configure(cache=not getattr(args, "no_cache", False))  # before it imports jax
     try:
         return int(args.handler(args) or 0)
     except (ConfigError, KeyError) as exc:

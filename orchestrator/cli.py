@@ -135,13 +135,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{'every scenario met' if summary['success'] else 'not every scenario met'}"
         f" ({summary['wall_s']:.0f} s)"
     )
-    for controller, verdicts in summary["verdicts"].items():
-        if controller != (summary["scenarios"] or [{}])[-1].get("controller"):
-            print(f"  {controller}: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
     from orchestrator.paper.workflow import verdict_line
     from plants import get_plant
 
     u_max = get_plant(summary["plant"]).u_max
+    last = (summary["scenarios"] or [{}])[-1].get("controller")
+    for controller, verdicts in summary["verdicts"].items():
+        if controller == last:
+            continue
+        print(f"  {controller}: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
+        designs = [d for d in summary.get("designs", []) if d["controller"] == controller]
+        certificate = next((d["certificate"] for d in designs if d.get("certificate")), None)
+        if certificate:
+            print(f"    not stabilizable: {certificate['reason']}")
     for s in summary["scenarios"]:
         m = s["best_metrics"] or {}
         params = ", ".join(f"{k}={v:.4g}" for k, v in (s["best_params"] or {}).items())
