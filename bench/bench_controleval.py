@@ -14,6 +14,7 @@ Usage: python bench/bench_controleval.py [TASKS_DIR] (default ../shared/controle
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -71,12 +72,14 @@ def throughput(tasks) -> list[dict]:
 
 
 def full_run(folder: Path) -> tuple[float, dict]:
-    out = Path(tempfile.mkdtemp()) / "run"
+    """The command in a fresh process, cold: a new output and an empty compilation cache."""
+    work = Path(tempfile.mkdtemp())
+    env = {**os.environ, "ACJAX_CACHE_DIR": str(work / "cache")}
     start = time.perf_counter()
     done = subprocess.run(
-        [sys.executable, "-m", "acjax.cli", "controleval", str(folder), "--out", str(out),
-         "--json", "--quiet"],
-        capture_output=True, text=True, check=True,
+        [sys.executable, "-m", "acjax.cli", "controleval", str(folder), "--out",
+         str(work / "run"), "--json", "--quiet"],
+        capture_output=True, text=True, check=True, env=env,
     )  # fmt: skip
     wall = time.perf_counter() - start
     return wall, json.loads(done.stdout)
