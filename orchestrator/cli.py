@@ -354,8 +354,6 @@ def _run_best(path: str) -> dict[str, tuple[str, dict[str, float]]]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    import sys
-
     from acjax._compare import compare, markdown
     from plants import get_plant
 
