@@ -234,10 +234,9 @@ def cmd_log_show(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     import asyncio
 
-    from orchestrator.studies.sweep import SweepConfig, check_models, run_sweep
+    from orchestrator.studies.sweep import SweepConfig, run_sweep
 
     models = args.models
-    check_models(models, args.models_file)
     config = SweepConfig(
         run=_run_config(args, model="builtin", seed=0, out=None),
         models=models,

@@ -21,10 +21,10 @@ from acjax._errors import ConfigError
 from acjax._loopcontrollers import loop_controller_named
 from orchestrator.controleval.outcome import TaskOutcome
 from orchestrator.controleval.task import TaskOptions, design_task
+from orchestrator.llm.models import check_model_names
 from orchestrator.studies.driver import MANIFEST, Run, read_entries, run_study
 from orchestrator.studies.executors import ExecutorOptions, make_executor
 from orchestrator.studies.progress import Progress
-from orchestrator.studies.sweep import check_models
 
 #: Controller families tried in this order until one meets the task's spec.
 DEFAULT_CONTROLLERS = ("PI", "LEADLAG", "PID")
@@ -206,7 +206,7 @@ async def run_controleval(
 ) -> dict:
     """Design (or resume) every task, trial and model; returns ``{"tasks": [...],
     "summary": {model: {"categories", "overall"}}, "wall_s", "failed": [...]}``."""
-    check_models(config.models, config.models_file)
+    check_model_names(config.models, config.models_file)
     tasks = load_tasks(config.paths, categories=config.categories, ids=config.ids)
     if not tasks:
         raise ConfigError("no task matches the --categories / --ids given")

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
-from typing import Any, Generic
+from typing import Any, Generic, Literal
 
 from orchestrator.design.agent import Agent, Context, critic_strategy
 from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k, parameter_convergence
@@ -17,7 +17,7 @@ from orchestrator.log.records import Proposal, WorkflowEvent
 
 #: How a search round ends: the spec met (a problem that stops there), the Terminator's
 #: decision, the proposals converged on a design that misses the spec, or the iteration limit
-ENDINGS = ("MET", "TERMINATE_SUCCESS", "TERMINATE_REDESIGN", "CONVERGED", "MAX_ITERATIONS")
+Ending = Literal["MET", "TERMINATE_SUCCESS", "TERMINATE_REDESIGN", "CONVERGED", "MAX_ITERATIONS"]
 
 
 @dataclass(frozen=True)
@@ -56,10 +56,10 @@ class SearchProblem(Generic[Context]):
 
 @dataclass
 class SearchEnd:
-    """How a round ended (one of :data:`ENDINGS`) and whether a Terminator declared success
-    (a claim: the spec is judged by code)."""
+    """How a round ended and whether a Terminator declared success (a claim: the spec is
+    judged by code)."""
 
-    ending: str
+    ending: Ending
     declared_success: bool = False
 
 

@@ -104,3 +104,15 @@ def get_model(name: str, models_file: str | Path | None = None) -> ModelSpec:
             f"unknown model {name!r}; valid: builtin, {', '.join(models)} (or --models-file)"
         )
     return models[name]
+
+
+def check_model_names(models: list[str], models_file: str | None = None) -> None:
+    """A bad models file, an empty list or an unknown name fails before any run starts."""
+    from acjax import ConfigError
+
+    if not models:
+        raise ConfigError("--models needs at least one name")
+    known = {"builtin", *load_models(models_file)}
+    unknown = [m for m in models if m not in known]
+    if unknown:
+        raise ConfigError(f"unknown model {unknown[0]!r}; valid: {', '.join(sorted(known))}")

@@ -33,10 +33,6 @@ class Usage(BaseModel):
     def tokens(self) -> int:
         return self.prompt_tokens + self.completion_tokens
 
-    def usage(self) -> Usage:
-        """Just the counters (of a summary or an outcome that carries them)."""
-        return Usage.model_validate({k: getattr(self, k) for k in Usage.model_fields})
-
     @classmethod
     def of(cls, data: dict) -> Usage:
         """The counters in ``data`` (a summary's or an outcome's JSON; missing ones 0)."""

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from acjax import ConfigError
+from acjax import Bound, ConfigError, Spec
 from orchestrator.log.mcap import read_log, records
 from orchestrator.log.records import Proposal, RunConfigRecord, Trajectory, WorkflowEvent
 
@@ -160,11 +160,9 @@ def _loop(plant: tuple, c_num, c_den):
     return control.tf(c_num, c_den) * g
 
 
-def _bound(spec: list[dict], metric: str) -> tuple[float | None, float | None]:
-    for b in spec:
-        if b["metric"] == metric:
-            return b.get("lower"), b.get("upper")
-    return None, None
+def _spec(config: RunConfigRecord) -> Spec:
+    """The task's spec as its log records it."""
+    return Spec(bounds=tuple(Bound.model_validate(b) for b in config.spec or []))
 
 
 def step_figure(messages, config: RunConfigRecord, title: str):
@@ -175,21 +173,22 @@ def step_figure(messages, config: RunConfigRecord, title: str):
     plt = _pyplot()
     plant, params, kind, c_num, c_den = _task_design(messages, config)
     closed = control.feedback(_loop(plant, c_num, c_den), 1)
-    ts_lo, ts_hi = _bound(config.spec or [], "settling_time")
-    horizon = 1.5 * (ts_hi or 10.0)
+    spec = _spec(config)
+    ts_lo, ts_hi = max(spec.lower("settling_time"), 0.0), spec.upper("settling_time")
+    horizon = 1.5 * (ts_hi if math.isfinite(ts_hi) else 10.0)
     t = np.linspace(0.0, horizon, 2000)
     response = control.step_response(closed, T=t)
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.plot(response.time, np.squeeze(response.outputs), lw=1.5, label="y(t), unit step")
     ax.axhline(1.0, color="k", lw=0.6)
-    _, ess = _bound(config.spec or [], "steady_state_error")
-    if ess is not None:
+    ess = spec.upper("steady_state_error")
+    if math.isfinite(ess):
         ax.axhspan(1 - ess, 1 + ess, color="tab:green", alpha=0.3,
                    label=f"steady-state error <= {ess:g}")  # fmt: skip
     ax.axhspan(0.98, 1.02, color="tab:green", alpha=0.1, label="2 % settling band")
-    if ts_hi is not None:
-        ax.axvspan(ts_lo or 0.0, ts_hi, color="tab:orange", alpha=0.12,
-                   label=f"settling window [{ts_lo or 0:.3g}, {ts_hi:.3g}] s")  # fmt: skip
+    if math.isfinite(ts_hi):
+        ax.axvspan(ts_lo, ts_hi, color="tab:orange", alpha=0.12,
+                   label=f"settling window [{ts_lo:.3g}, {ts_hi:.3g}] s")  # fmt: skip
     settled = control.step_info(closed, T=t, SettlingTimeThreshold=0.02)["SettlingTime"]
     if np.isfinite(settled):
         ax.axvline(settled, color="tab:orange", lw=1.2, label=f"2 % settling time {settled:.3g} s")

@@ -8,7 +8,7 @@ import functools
 from dataclasses import dataclass
 from pathlib import Path
 
-from acjax import ConfigError
+from orchestrator.llm.models import check_model_names
 from orchestrator.paper.workflow import RunConfig, run_design
 from orchestrator.studies.driver import Run, run_study
 from orchestrator.studies.executors import ExecutorOptions, make_executor
@@ -53,21 +53,9 @@ async def design_run(config: RunConfig, replay: str | None, backend, secrets, pa
     return await run_design(config, backend=backend, secrets=secrets, resume=True)
 
 
-def check_models(models: list[str], models_file: str | None) -> None:
-    """A bad models file, an empty list or an unknown name fails before any run starts."""
-    from orchestrator.llm.models import load_models
-
-    if not models:
-        raise ConfigError("--models needs at least one name")
-    known = {"builtin", *load_models(models_file)}
-    unknown = [m for m in models if m not in known]
-    if unknown:
-        raise ConfigError(f"unknown model {unknown[0]!r}; valid: {', '.join(sorted(known))}")
-
-
 async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool = True) -> dict:
     """Run (or resume, or replay) every (model, seed); returns the manifest."""
-    check_models(config.models, config.run.models_file)
+    check_model_names(config.models, config.run.models_file)
     runs = []
     for model in config.models:
         for seed in range(config.seeds):
