@@ -9,6 +9,10 @@ from __future__ import annotations
 
 from acjax._lazy import lazy_exports
 
+#: The public submodules, one per area (each with its own ``__all__``)
+SUBMODULES = ("baselines", "commandline", "controleval", "errors", "io", "lazy", "limits",
+              "loops", "metrics", "text")  # fmt: skip
+
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
     {
@@ -53,4 +57,5 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "make_controller": "acjax._controllers",
         "resolve_scenario": "acjax._scenario",
     },
+    submodules=SUBMODULES,
 )

@@ -156,6 +156,15 @@ def add_controller(parser: argparse.ArgumentParser, default: str | None = None) 
                         default=default, help=text)  # fmt: skip
 
 
+def add_fresh(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--fresh", action="store_true",
+        help="start afresh: move the results already in --out aside (to OUT.old-TIME) "
+        "instead of resuming them; without it, an --out holding a study of other options is "
+        "refused, naming the options that differ",
+    )  # fmt: skip
+
+
 def add_executor(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group(
         "executor", "where the runs execute: this process (local) or a Ray cluster"

@@ -141,14 +141,20 @@ class Judgement(BaseModel):
     misses: list[Miss]
 
 
-def plant_tf(task: Task):
-    """The task's plant with its whole numerator and, for a delay, the Pade approximation."""
+def delayed_plant(num, den, tau: float = 0.0):
+    """``num / den`` as a python-control transfer function, times the Pade approximation
+    (order :data:`PADE_ORDER`) of a delay ``tau`` > 0."""
     import control
 
-    plant = control.tf(task.num, task.den)
-    if task.tau > 0:
-        plant = plant * control.tf(*control.pade(task.tau, PADE_ORDER))
+    plant = control.tf(num, den)
+    if tau > 0:
+        plant = plant * control.tf(*control.pade(tau, PADE_ORDER))
     return plant
+
+
+def plant_tf(task: Task):
+    """The task's plant with its whole numerator and, for a delay, the Pade approximation."""
+    return delayed_plant(task.num, task.den, task.tau)
 
 
 def judge(task: Task, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgement:

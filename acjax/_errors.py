@@ -17,3 +17,17 @@ class ConfigError(AcjaxError, ValueError):
 
 class SolverError(AcjaxError, RuntimeError):
     """The ODE solver reported failure inside the compiled simulation."""
+
+
+def validation_text(error, word: str = "field") -> str:
+    """A pydantic ``ValidationError`` in one line: ``field a.b: message; field c: ...`` (the
+    whole input where the location is empty), with the allowed values where known."""
+    parts = []
+    for item in error.errors():
+        loc = ".".join(str(p) for p in item["loc"])
+        msg = item["msg"]
+        expected = (item.get("ctx") or {}).get("expected")
+        if expected:
+            msg += f" (allowed: {expected})"
+        parts.append(f"{word} {loc}: {msg}" if loc else f"the whole file: {msg}")
+    return "; ".join(parts)

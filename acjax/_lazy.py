@@ -9,12 +9,15 @@ from typing import Any
 
 
 def lazy_exports(
-    package: str, exports: Mapping[str, str]
+    package: str, exports: Mapping[str, str], submodules: tuple[str, ...] = ()
 ) -> tuple[list[str], Callable[[str], Any], Callable[[], list[str]]]:
     """``__all__``, ``__getattr__`` and ``__dir__`` for ``package``, whose public names map to
-    ``"module"`` (the same name there) or ``"module:attribute"``."""
+    ``"module"`` (the same name there) or ``"module:attribute"``; ``submodules``: its public
+    submodules, imported on first use as attributes (``package.name``)."""
 
     def __getattr__(name: str) -> Any:
+        if name in submodules:
+            return importlib.import_module(f"{package}.{name}")  # binds the attribute too
         target = exports.get(name)
         if target is None:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
@@ -24,6 +27,6 @@ def lazy_exports(
         return value
 
     def __dir__() -> list[str]:
-        return sorted(exports)
+        return sorted([*exports, *submodules])
 
     return sorted(exports), __getattr__, __dir__

@@ -3,15 +3,25 @@ state, parameters and noise known in advance, the input sequence within +-u_max 
 minimises the output's MSE, found by trajectory optimisation (optax Adam) through the
 differentiable simulator. No causal controller judged by the same Monte Carlo can beat the
 true optimum of that problem; local optimisation finds an upper bound of it, which is why
-the result is "best found" and starts from the best design's own input as well.
+the result is "best found", and why every input a controller applied in that Monte Carlo
+(LQR's, each design's) is a start and a candidate too: the limit is never above any of them.
 
 The input optimised is the one applied to the plant (after the actuator's disturbance and
 saturation): a controller's command is unbounded before saturation, so any applied sequence
-within +-u_max is one some command produces, and the disturbance changes nothing."""
+within +-u_max is one some command produces, and the disturbance changes nothing.
+
+An open-loop input through an unstable plant is badly conditioned: a step that moves every
+u_k a little lets the state run away, and Adam (which moves every coordinate by about its
+rate) then never improves on a good start. So the sequence is parametrised around each
+start's own trajectory x_ref: u_k = clip(a_k - K (x_k - x_ref,k)), with K a stabilising
+state feedback (LQR's, where it applies). At a = the start's input the trajectory is the
+start's; any a still gives one input sequence per sample, the one judged."""
 
 from __future__ import annotations
 
 import functools
+import hashlib
+from dataclasses import dataclass
 from typing import final
 
 import equinox as eqx
@@ -30,8 +40,8 @@ from acjax._solvers import make_step, solver_named
 #: Adam's steps and rate (a fraction of u_max a step), each step projected onto +-u_max
 STEPS = 300
 LEARNING_RATE = 0.02
-#: Starts besides the design's input and its bang-bang version (u_max times its sign): no
-#: input, and full input either way
+#: Starts besides the inputs controllers applied (and their bang-bang versions): no input,
+#: and full input either way
 CONSTANT_STARTS = (0.0, 1.0, -1.0)
 NOTE = "best found by local optimisation"
 
@@ -64,6 +74,38 @@ def without_disturbance(scenario: Scenario) -> Scenario:
     return scenario.model_copy(update={"disturbance_level": 0.0})
 
 
+@dataclass(frozen=True)
+class InputLimit:
+    """The best input found for each sample of one Monte Carlo: its metrics per sample
+    (``per_sample[name]``: [N]) and the input applied (``inputs``: [N, T])."""
+
+    per_sample: dict[str, np.ndarray]
+    inputs: np.ndarray
+
+    def means(self) -> dict[str, float]:
+        return {name: float(np.mean(self.per_sample[name])) for name in METRIC_NAMES}
+
+    def to_json(self) -> dict:
+        """``{"design": "optimal input", "metrics": the means over samples, "note": ...}``"""
+        return {"design": "optimal input", "metrics": self.means(), "note": NOTE}
+
+    def beaten_by(self, design: MonteCarloResult) -> np.ndarray:
+        """The samples on which ``design`` (one candidate, recorded) has the lower MSE."""
+        return design.per_sample["mse"][0] < self.per_sample["mse"]
+
+    def with_design(self, design: MonteCarloResult) -> InputLimit:
+        """Each sample's better of this input and ``design``'s (one candidate, recorded):
+        a limit that is at most the design's MSE, sample for sample."""
+        better = self.beaten_by(design)
+        if not better.any():
+            return self
+        per_sample = {name: np.where(better, design.per_sample[name][0], self.per_sample[name])
+                      for name in METRIC_NAMES}  # fmt: skip
+        assert design.u is not None
+        inputs = np.where(better[:, None], np.asarray(design.u[0], float), self.inputs)
+        return InputLimit(per_sample, inputs)
+
+
 @functools.cache
 def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
     step = make_step(plant, solver)
@@ -71,45 +113,83 @@ def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
     u_max = plant.u_max
     optimiser = optax.adam(learning_rate * u_max)
 
-    def mse(a, x0, p, noise_out, sigma, dt, target):  # one sample, one input sequence
+    def rollout(a, x_ref, k, x0, p, noise_out, sigma, dt, target):
+        """One sample's squared errors, applied inputs and states under u = clip(a - k (x -
+        x_ref))."""
+
         def body(x, inputs):
-            k, a_k, n_k = inputs
-            e = target - (x[out] + sigma * n_k)
-            x_next, _ = step(k * dt, tuple(x[i] for i in range(x.shape[0])), a_k, p, dt)
-            return jnp.stack(x_next), e * e
+            i, a_i, x_ref_i, n_i = inputs
+            u = jnp.clip(a_i - jnp.dot(k, x - x_ref_i), -u_max, u_max)
+            e = target - (x[out] + sigma * n_i)
+            x_next, _ = step(i * dt, tuple(x[j] for j in range(x.shape[0])), u, p, dt)
+            return jnp.stack(x_next), (e * e, u, x)
 
-        _, e2 = jax.lax.scan(body, x0, (jnp.arange(n_steps, dtype=x0.dtype), a, noise_out))
-        return jnp.mean(e2)
+        steps_ = jnp.arange(n_steps, dtype=x0.dtype)
+        _, (e2, u, xs) = jax.lax.scan(body, x0, (steps_, a, x_ref, noise_out))
+        return e2, u, xs
 
-    batched = jax.vmap(mse, in_axes=(0, 0, 0, 0, None, None, None))
+    def mse(a, x_ref, k, *args):
+        return jnp.mean(rollout(a, x_ref, k, *args)[0])
 
-    def total(w, *args):
-        losses = batched(w, *args)
+    samples = (0, 0, None, 0, 0, 0, None, None, None)
+    batched_rollout = jax.vmap(rollout, in_axes=samples)
+    batched = jax.vmap(mse, in_axes=samples)
+
+    def total(a, *args):
+        losses = batched(a, *args)
         return jnp.sum(losses), losses
 
     grad = jax.value_and_grad(total, has_aux=True)
 
     @jax.jit
-    def run(w, x0, p, noise_out, sigma, dt, target):
-        state = optimiser.init(w)
+    def run(a, k, x0, p, noise_out, sigma, dt, target):
+        """The best of Adam's iterates from each start ``a`` (the starts' own trajectories
+        are the references): its applied inputs and loss."""
+        args = (x0, p, noise_out, sigma, dt, target)
+        x_ref = batched_rollout(a, jnp.zeros(a.shape + x0.shape[-1:], a.dtype),
+                                jnp.zeros_like(k), *args)[2]  # fmt: skip
+        state = optimiser.init(a)
 
         def body(carry, _):
-            w, state, best_w, best = carry
-            (_, losses), g = grad(w, x0, p, noise_out, sigma, dt, target)
+            a, state, best_a, best = carry
+            (_, losses), g = grad(a, x_ref, k, *args)
             better = losses < best
-            best_w = jnp.where(better[:, None], w, best_w)
+            best_a = jnp.where(better[:, None], a, best_a)
             best = jnp.minimum(losses, best)
-            updates, state = optimiser.update(g, state, w)
-            w = jnp.clip(optax.apply_updates(w, updates), -u_max, u_max)  # the projection
-            return (w, state, best_w, best), None
+            updates, state = optimiser.update(g, state, a)
+            a = jnp.clip(optax.apply_updates(a, updates), -u_max, u_max)  # the projection
+            return (a, state, best_a, best), None
 
-        inf = jnp.full(w.shape[0], jnp.inf, w.dtype)
-        (w, _, best_w, best), _ = jax.lax.scan(body, (w, state, w, inf), None, length=steps)
-        losses = batched(w, x0, p, noise_out, sigma, dt, target)
-        better = losses < best
-        return jnp.where(better[:, None], w, best_w), jnp.minimum(losses, best)
+        inf = jnp.full(a.shape[0], jnp.inf, a.dtype)
+        (a, _, best_a, best), _ = jax.lax.scan(body, (a, state, a, inf), None, length=steps)
+        losses = batched(a, x_ref, k, *args)
+        best_a = jnp.where((losses < best)[:, None], a, best_a)
+        return batched_rollout(best_a, x_ref, k, *args)[1], jnp.minimum(losses, best)
 
     return run
+
+
+#: The fields of a scenario that change no simulated number
+_UNSIMULATED = {"id", "description", "targets", "max_iterations", "min_iterations"}
+
+
+def monte_carlo_fingerprint(plant, scenario: Scenario, *, samples: int, seed: int,
+                            profile: MetricProfile | str) -> str:  # fmt: skip
+    """A key that two Monte Carlos share exactly when they judge every controller alike:
+    the plant, the scenario's simulated fields, the metric profile and the draws themselves
+    (initial states, parameters, noise, disturbance), so seeds that draw the same numbers (a
+    nominal scenario's) share it."""
+    dt = scenario.dt or plant.dt
+    n_steps = int(round((scenario.horizon or plant.horizon) / dt))
+    sim = batch_simulator(plant, OpenLoopInput(n_steps), solver=solver_named(scenario.solver),
+                          profile=profile_named(profile), n_steps=n_steps,
+                          n_samples=samples)  # fmt: skip
+    digest = hashlib.sha256()
+    fields = scenario.model_dump(mode="json", exclude=_UNSIMULATED)
+    digest.update(f"{plant!r}|{profile_named(profile)!r}|{samples}|{fields}".encode())
+    for array in sim.draws(ScenarioArrays.from_scenario(scenario), seed, np.float64):
+        digest.update(np.ascontiguousarray(np.asarray(array)).tobytes())
+    return digest.hexdigest()[:24]
 
 
 def best_input(
@@ -119,15 +199,17 @@ def best_input(
     samples: int,
     seed: int,
     profile: MetricProfile | str,
-    design_input: np.ndarray | None = None,
+    starts: list[np.ndarray] = (),
+    feedback: np.ndarray | None = None,
     steps: int = STEPS,
     learning_rate: float = LEARNING_RATE,
-) -> dict:
+) -> InputLimit:
     """The best input found within +-u_max for each sample of the Monte Carlo (``samples``,
-    ``seed``) of ``scenario``, judged by that Monte Carlo's own metrics: ``{"design":
-    "optimal input", "metrics": the means over samples, "note": ...}``. ``design_input``: the
-    best design's applied input per sample [samples, n_steps] (``MonteCarloResult.u``), a
-    start whose own metrics the result never exceeds."""
+    ``seed``) of ``scenario``, judged by that Monte Carlo's own metrics. ``starts``: inputs
+    that controllers applied in it, one [samples, n_steps] array each
+    (``MonteCarloResult.u``), each a start whose own MSE the result never exceeds on any
+    sample; ``feedback``: the gain K (u = -K x) that stabilises the search (none: a pure
+    open-loop search)."""
     profile = profile_named(profile)
     solver = solver_named(scenario.solver)
     dt = scenario.dt or plant.dt
@@ -139,38 +221,29 @@ def best_input(
     x0, params = np.asarray(x0).T, np.asarray(params).T  # [N, n], [N, p]
     noise_out = np.asarray(noise)[:, plant.output_index, :].T.astype(np.float64)  # [N, T]
     u_max = plant.u_max
-    starts = [np.full((samples, n_steps), c * u_max) for c in CONSTANT_STARTS]
-    if design_input is not None:
-        design = np.clip(np.asarray(design_input, float), -u_max, u_max)
-        starts += [u_max * np.sign(design), design]
-    w0 = np.concatenate(starts)
-    rep = len(starts)
+    applied = [np.clip(np.asarray(u, float), -u_max, u_max) for u in starts]
+    initial = [np.full((samples, n_steps), c * u_max) for c in CONSTANT_STARTS]
+    initial += [u for a in applied for u in (u_max * np.sign(a), a)]
+    rep = len(initial)
+    k = np.zeros(plant.n_states) if feedback is None else np.asarray(feedback, float)
     run = _optimiser(plant, solver, n_steps, steps, learning_rate)
-    w, losses = run(
-        jnp.asarray(w0), jnp.asarray(np.tile(x0, (rep, 1))), jnp.asarray(np.tile(params, (rep, 1))),
+    found, losses = run(
+        jnp.asarray(np.concatenate(initial)), jnp.asarray(k),
+        jnp.asarray(np.tile(x0, (rep, 1))), jnp.asarray(np.tile(params, (rep, 1))),
         jnp.asarray(np.tile(noise_out, (rep, 1))), quiet.randomness_level, dt, 0.0,
     )  # fmt: skip
     losses = np.asarray(losses).reshape(rep, samples)
-    found = np.asarray(w).reshape(rep, samples, n_steps)
+    found = np.asarray(found).reshape(rep, samples, n_steps)
     best = found[np.argmin(losses, axis=0), np.arange(samples)]  # [N, T]
-    candidates = best if design_input is None else np.concatenate([best, starts[-1]])
+    candidates = np.concatenate([best, *applied])  # judged by the simulator itself
     result = evaluate(plant, OpenLoopInput(n_steps), candidates, quiet, samples=samples,
                       seed=seed, profile=profile, solver=solver)  # fmt: skip
-    per_sample = _diagonal_best(result, samples)
-    means = MonteCarloResult(
-        plant=plant.name, controller="OPEN_LOOP", param_names=(), params=np.zeros((1, 0)),
-        scenario=scenario, samples=samples, seed=seed, profile=profile.name,
-        solver=solver.name, dt=dt, per_sample=per_sample,
-    ).means()  # fmt: skip
-    return {"design": "optimal input", "metrics": means, "note": NOTE}
-
-
-def _diagonal_best(result: MonteCarloResult, samples: int) -> dict[str, np.ndarray]:
-    """Each sample's metrics under its own input (candidate j on sample j; with the design's
-    inputs after them, the one of the two with the lower MSE), as [1, N] arrays."""
+    # each sample's metrics under its own input (candidate c * N + j on sample j), the
+    # candidate of the lowest MSE
     idx = np.arange(samples)
-    rows = result.per_sample
-    pick = np.zeros(samples, dtype=int)
-    if rows["mse"].shape[0] == 2 * samples:
-        pick = np.where(rows["mse"][samples + idx, idx] < rows["mse"][idx, idx], samples, 0)
-    return {name: rows[name][pick + idx, idx][None, :] for name in METRIC_NAMES}
+    rows = {name: result.per_sample[name].reshape(-1, samples, samples)[:, idx, idx]
+            for name in METRIC_NAMES}  # fmt: skip
+    pick = np.argmin(rows["mse"], axis=0)
+    per_sample = {name: rows[name][pick, idx] for name in METRIC_NAMES}
+    inputs = candidates.reshape(-1, samples, n_steps)[pick, idx]
+    return InputLimit(per_sample, inputs)

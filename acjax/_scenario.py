@@ -12,9 +12,9 @@ from typing import Annotated, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from acjax._errors import ScenarioError
+from acjax._errors import ScenarioError, validation_text
 from acjax._spec import Spec
-from acjax._yaml import safe_load
+from acjax._yaml import safe_load, yaml_problem
 
 DISTURBANCE_MODELS = ("sine", "gaussian", "sine+gaussian")
 
@@ -80,22 +80,15 @@ class Ladder(BaseModel):
 
 
 def _format_validation(error: ValidationError, source: str) -> str:
-    lines = [f"invalid scenario file {source}:"]
-    for item in error.errors():
-        loc = ".".join(str(p) for p in item["loc"])
-        msg = item["msg"]
-        ctx = item.get("ctx") or {}
-        if "expected" in ctx:
-            msg += f" (allowed: {ctx['expected']})"
-        lines.append(f"  field {loc}: {msg}")
-    return "\n".join(lines)
+    return f"invalid scenario file {source}: {validation_text(error)}"
 
 
 def _parse_ladder(text: str, source: str) -> Ladder:
     try:
         data = safe_load(text)
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"scenario file {source} is not valid YAML: {exc}") from None
+        problem = yaml_problem(exc)
+        raise ScenarioError(f"scenario file {source} is not valid YAML: {problem}") from None
     if isinstance(data, dict) and "scenarios" not in data and "id" in data:
         data = {"plant": data.pop("plant", ""), "scenarios": [data]}
     try:

@@ -327,7 +327,8 @@ def sample_mesh(n_samples: int, n_candidates: int = 1) -> Mesh | None:
     or None to stay on one device: for calls of at least :data:`SHARD_MIN_SAMPLES` samples
     or :data:`SHARD_MIN_TRAJECTORIES` trajectories, when the samples divide evenly. Each
     device then runs its share of the time loop on its own thread. Small calls stay on one
-    device: several of them run concurrently (a sweep's, orchestrator/_offload.py)."""
+    device: several of them run concurrently (the runs of a sweep, each on a simulation
+    worker thread of the orchestrator)."""
     devices = jax.devices()
     n = len(devices)
     if n < 2 or n_samples % n:

@@ -12,7 +12,7 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 
-from acjax._errors import AcjaxError, ConfigError
+from acjax._errors import AcjaxError
 
 EXIT_USAGE = 2
 
@@ -99,11 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         configure(cache=not getattr(args, "no_cache", False))  # before it imports jax
     try:
         return int(args.handler(args) or 0)
-    except (ConfigError, KeyError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"acjax: error: {message}", file=sys.stderr)
-        return EXIT_USAGE
-    except AcjaxError as exc:
+    except AcjaxError as exc:  # bad input (a genuine bug keeps its traceback)
         print(f"acjax: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -3,8 +3,11 @@
 same sweep measured in the same process.
 
 Usage: python bench/bench_sweep.py [--models 5] [--seeds 4] [--latency 0.2] [--iterations 3]
+    [--samples 10] [--no-limit]
 Prints the sweep's wall time, the single-run baseline, their ratio (target <= 1.2), the
-requests per second and the peak number of requests the server had in flight.
+requests per second and the peak number of requests the server had in flight. The scenario
+is not met, so every run reports the best input within the actuator limit (unless
+``--no-limit``): a sweep computes each distinct one once (one per seed), a run alone its own.
 """
 
 from __future__ import annotations
@@ -44,6 +47,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--latency", type=float, default=0.2)
     parser.add_argument("--iterations", type=int, default=3)
+    parser.add_argument("--samples", type=int, default=10)
+    parser.add_argument("--no-limit", dest="limit", action="store_false")
     args = parser.parse_args()
     os.environ["ACJAX_BENCH_KEY"] = "sk-bench"
     tmp = Path(tempfile.mkdtemp(prefix="acjax-bench-sweep-"))
@@ -70,11 +75,13 @@ def main() -> None:
             max_iterations=args.iterations,
             min_iterations=1,
             max_reconsiderations=0,
-            samples=10,
+            samples=args.samples,
+            limit=args.limit,
             models_file=str(models),
         )
         # warm-up (compile), then the baseline: runs of the sweep, each alone (first and last
-        # model and seed; every run makes the same number of requests to the scripted server)
+        # model and seed; every run makes the same number of requests to the scripted server),
+        # each computing its own references (a folder of its own: nothing shared)
         warm = RunConfig(model=names[0], seed=99, out=str(tmp / "w.mcap"), **common)
         asyncio.run(run_design(warm))
         singles = []
@@ -82,7 +89,8 @@ def main() -> None:
             start = time.monotonic()
             asyncio.run(
                 run_design(
-                    RunConfig(model=model, seed=seed, out=str(tmp / f"s{seed}.mcap"), **common)
+                    RunConfig(model=model, seed=seed, out=str(tmp / f"s{seed}.mcap"),
+                              shared_dir=str(tmp / f"alone{seed}"), **common)  # fmt: skip
                 )
             )
             singles.append(time.monotonic() - start)
@@ -105,8 +113,13 @@ def main() -> None:
         proc.join(timeout=10)
     single = max(singles)
     done = sum(r["status"] == "done" for r in data["runs"].values())
+    limits = {json.dumps(r["result"]["scenarios"][0]["limit"], sort_keys=True)
+              for r in data["runs"].values() if r["status"] == "done" and args.limit}  # fmt: skip
     row = {
         "runs": args.models * args.seeds,
+        "samples": args.samples,
+        "limit": args.limit,
+        "distinct_limits": len(limits),
         "runs_done": done,
         "latency_s": args.latency,
         "sweep_wall_s": round(wall, 2),

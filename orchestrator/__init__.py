@@ -11,7 +11,7 @@ imports none of them: each public name is loaded on first use.
 
 from __future__ import annotations
 
-from acjax._lazy import lazy_exports
+from acjax.lazy import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,

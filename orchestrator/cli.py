@@ -1,5 +1,5 @@
 """The orchestrator's commands of ``acjax`` (run, sweep, report, controleval, compare,
-serve-local, log): their options (from :mod:`acjax._args`) and handlers, which import what
+serve-local, log): their options (from :mod:`acjax.commandline`) and handlers, which import what
 they run only when called."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import json
 import sys
 import textwrap
 
-from acjax import _args
-from acjax._errors import ConfigError
-from acjax._format import fmt
+from acjax import commandline
+from acjax.errors import ConfigError
+from acjax.text import fmt
 
 
 def _executor_options(args: argparse.Namespace):
@@ -57,15 +57,15 @@ def _run_config(args: argparse.Namespace, *, model: str, seed: int, out: str | N
 
 def _add_design_options(parser: argparse.ArgumentParser) -> None:
     """The options of one design run (``acjax run`` and every run of ``acjax sweep``)."""
-    _args.add_plant(parser)
-    _args.add_models_file(parser)
-    _args.add_controllers(parser)
+    commandline.add_plant(parser)
+    commandline.add_models_file(parser)
+    commandline.add_controllers(parser)
     parser.add_argument(
         "--scenarios", default=None, help="ladder ids to run, e.g. I,II (default all)"
     )
     parser.add_argument(
         "--max-iterations",
-        type=_args.positive,
+        type=commandline.positive,
         default=None,
         help="per scenario round (default: the scenario file's)",
     )
@@ -81,8 +81,8 @@ def _add_design_options(parser: argparse.ArgumentParser) -> None:
         default=10,
         help="Juror rounds before switching controller (default 10)",
     )
-    _args.add_samples(parser)
-    _args.add_profile(parser)
+    commandline.add_samples(parser)
+    commandline.add_profile(parser)
     parser.add_argument(
         "--scenario-source",
         choices=("ladder", "agent"),
@@ -159,7 +159,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
         if s["verdict"] != "met":
             print("    " + verdict_line(s, u_max))
-        if s["declared_success"] and not s["targets_met"]:
+        if s["declared_success"] and not s["success"]:
             print("    the Terminator declared success; the spec is not met")
         ref = s["reference"]
         if ref is not None and s["verdict"] != "met":
@@ -182,7 +182,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_log_show(args: argparse.Namespace) -> int:
-    from orchestrator.log.mcap import read_log
+    from orchestrator.log.mcap import read_run_log
     from orchestrator.log.records import (
         BY_TOPIC,
         AgentCall,
@@ -192,10 +192,7 @@ def cmd_log_show(args: argparse.Namespace) -> int:
         WorkflowEvent,
     )
 
-    try:
-        messages, complete = read_log(args.file)
-    except OSError as exc:
-        raise ConfigError(f"cannot read {args.file}: {exc.strerror}") from None
+    messages, complete = read_run_log(args.file)
     role = args.role.lower() if args.role else None
     for m in messages:
         if m.topic not in BY_TOPIC:
@@ -245,6 +242,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         concurrency_per_model=args.concurrency_per_model,
         replay=args.replay,
         executor=_executor_options(args),
+        fresh=args.fresh,
     )
     data = asyncio.run(run_sweep(config, show_progress=not args.quiet))
     runs = data["runs"].values()
@@ -261,10 +259,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from orchestrator.controleval.study import is_controleval_dir, write_controleval_report
     from orchestrator.studies.report import write_report
 
-    if is_controleval_dir(args.source):
+    if not Path(args.source).is_file() and is_controleval_dir(args.source):
         paths = write_controleval_report(args.source, args.out)
         print(open(paths["markdown"]).read())
         print("written: " + ", ".join(str(p) for p in paths.values()))
@@ -303,6 +303,7 @@ def cmd_controleval(args: argparse.Namespace) -> int:
         out=args.out,
         concurrency=args.concurrency,
         executor=_executor_options(args),
+        fresh=args.fresh,
     )
     result = asyncio.run(run_controleval(config, show_progress=not args.quiet))
     failed = result["failed"]
@@ -335,11 +336,18 @@ def cmd_serve_local(args: argparse.Namespace) -> int:
     return serve_local(args.port, cache_dir=args.cache_dir, n_ctx=args.n_ctx)
 
 
-def _run_best(path: str) -> dict[str, tuple[str, dict[str, float]]]:
-    from orchestrator.log.mcap import read_log, records
-    from orchestrator.log.records import Proposal, RunSummary
+def _run_best(path: str, plant: str) -> dict[str, tuple[str, dict[str, float]]]:
+    """Each scenario's best design in the run log ``path``, which must be a design run of
+    ``plant`` that reached at least one proposal."""
+    from orchestrator.log.mcap import LogError, read_run_log, records
+    from orchestrator.log.records import Proposal, RunConfigRecord, RunSummary
 
-    messages, _ = read_log(path)
+    messages, _ = read_run_log(path)
+    configs = records(messages, RunConfigRecord)
+    if configs and configs[0].plant != plant:
+        raise ConfigError(f"{path} is a run of {configs[0].plant}, not of --plant {plant}")
+    if not records(messages, Proposal):
+        raise LogError(f"{path} holds no evaluated design (its run stopped before one)")
     summaries = records(messages, RunSummary)
     if summaries:
         return {
@@ -353,12 +361,12 @@ def _run_best(path: str) -> dict[str, tuple[str, dict[str, float]]]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from acjax._compare import compare, markdown
+    from acjax.baselines import compare, markdown
     from plants import get_plant
 
     plant = get_plant(args.plant)
     scenarios = None if args.scenarios == "all" else args.scenarios.split(",")
-    run_best = _run_best(args.run) if args.run else None
+    run_best = _run_best(args.run, plant.name) if args.run else None
     report = compare(
         plant,
         samples=args.samples,
@@ -390,14 +398,14 @@ def register_compare(sub: argparse._SubParsersAction) -> None:
         "and (with --run) an agent run's best parameters; the paper's numbers beside ours.",
         epilog="example: acjax compare --plant inverted_pendulum --markdown ip.md",
     )
-    _args.add_plant(cmp_)
-    _args.add_samples(cmp_)
-    _args.add_seed(cmp_)
+    commandline.add_plant(cmp_)
+    commandline.add_samples(cmp_)
+    commandline.add_seed(cmp_)
     cmp_.add_argument("--scenarios", default="all", help="all or a comma list of ladder ids")
     cmp_.add_argument("--run", help="an agent run's .mcap: add its best parameters")
     cmp_.add_argument("--grad-steps", type=int, default=100, help="gradient tuner steps (100)")
     cmp_.add_argument("--markdown", help="also write the table to this Markdown file")
-    _args.add_json(cmp_)
+    commandline.add_json(cmp_)
     cmp_.set_defaults(handler=cmd_compare)
 
 
@@ -419,8 +427,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _add_design_options(run)
-    _args.add_model(run)
-    _args.add_seed(run)
+    commandline.add_model(run)
+    commandline.add_seed(run)
     run.add_argument(
         "--out", help="MCAP log path (default runs/<plant>-<model>-seed<N>-<time>.mcap)"
     )
@@ -429,8 +437,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="RUN.mcap",
         help="answer every agent request from this recorded run (no network)",
     )
-    _args.add_json(run, "the summary")
-    _args.add_quiet(run)
+    commandline.add_json(run, "the summary")
+    commandline.add_quiet(run)
     run.set_defaults(handler=cmd_run)
 
     sw = sub.add_parser(
@@ -454,18 +462,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _add_design_options(sw)
-    _args.add_models(sw, required=True)
-    sw.add_argument("--seeds", type=_args.positive, default=10, help="seeds 0..N-1 per model (10)")
+    commandline.add_models(sw, required=True)
+    sw.add_argument(
+        "--seeds", type=commandline.positive, default=10, help="seeds 0..N-1 per model (10)"
+    )
     sw.add_argument(
         "--concurrency-per-model",
-        type=_args.positive,
+        type=commandline.positive,
         default=8,
         help="runs of one model at a time (default 8)",
     )
     sw.add_argument("--out", default="sweeps/run", help="directory (default sweeps/run)")
     sw.add_argument("--replay", metavar="DIR", help="answer from this recorded sweep")
-    _args.add_quiet(sw)
-    _args.add_executor(sw)
+    commandline.add_quiet(sw)
+    commandline.add_fresh(sw)
+    commandline.add_executor(sw)
     sw.set_defaults(handler=cmd_sweep)
 
     rep = sub.add_parser(
@@ -511,28 +522,28 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="ControlEval *_data.json files or folders of them")  # fmt: skip
     ce.add_argument(
         "--categories",
-        type=_args.comma_list,
+        type=commandline.comma_list,
         help="only these categories (file names without _data.json), comma list",
     )
-    ce.add_argument("--ids", type=_args.id_list, help="only these task ids, comma list")
-    _args.add_model(ce)
-    _args.add_models(ce, required=False, also="; overrides --model")
-    _args.add_models_file(ce)
+    ce.add_argument("--ids", type=commandline.id_list, help="only these task ids, comma list")
+    commandline.add_model(ce)
+    commandline.add_models(ce, required=False, also="; overrides --model")
+    commandline.add_models_file(ce)
     ce.add_argument(
         "--trials",
-        type=_args.positive,
+        type=commandline.positive,
         default=1,
         help="independent trials per task (ASR averages them; default 1)",
     )
     ce.add_argument(
         "--max-iterations",
-        type=_args.positive,
+        type=commandline.positive,
         default=10,
         help="Actor iterations per controller family (default 10)",
     )
     ce.add_argument(
         "--controllers",
-        type=_args.comma_list,
+        type=commandline.comma_list,
         default=["PI", "LEADLAG", "PID"],
         help="controller families in the order tried (PI, LEADLAG, PID; default PI,LEADLAG,PID)",
     )
@@ -544,14 +555,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     ce.add_argument(
         "--concurrency",
-        type=_args.positive,
+        type=commandline.positive,
         default=8,
         help="tasks of one model designed at a time (default 8)",
     )
     ce.add_argument("--out", default="controleval/run", help="directory (controleval/run)")
-    _args.add_json(ce, "the results")
-    _args.add_quiet(ce)
-    _args.add_executor(ce)
+    commandline.add_json(ce, "the results")
+    commandline.add_quiet(ce)
+    commandline.add_fresh(ce)
+    commandline.add_executor(ce)
     ce.set_defaults(handler=cmd_controleval)
 
     plot = sub.add_parser(

@@ -15,6 +15,9 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from acjax.errors import ConfigError
+from acjax.lazy import lazy_exports
+
 if TYPE_CHECKING:
     from plants._base import Plant
 
@@ -35,19 +38,13 @@ _EXPORTS = {
     "DoublePendulum": "plants.double_pendulum", "DOUBLE_PENDULUM": "plants.double_pendulum",
     "TransferFunctionPlant": "plants._transfer_function",
     "parse_transfer_function": "plants._transfer_function",
+    "parse_transfer_function_text": "plants._transfer_function",
     "transfer_function": "plants._transfer_function",
 }  # fmt: skip
-__all__ = sorted([*_EXPORTS, "get_plant", "list_plants", "register_plant"])
+_names, __getattr__, _ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted([*_names, "get_plant", "list_plants", "register_plant"])
 
 _REGISTRY: dict[str, Plant] = {}
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module 'plants' has no attribute {name!r}")
-    value = getattr(importlib.import_module(_EXPORTS[name]), name)
-    globals()[name] = value
-    return value
 
 
 def __dir__() -> list[str]:
@@ -77,7 +74,7 @@ def _load(target: str) -> Any:
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
-        raise KeyError(f"cannot import plant module {module_name!r}: {exc}") from None
+        raise ConfigError(f"cannot import plant module {module_name!r}: {exc}") from None
     return getattr(module, attr, None)
 
 
@@ -95,13 +92,13 @@ def get_plant(name: str) -> Plant:
         try:
             return parse_transfer_function(name)
         except ValueError as exc:
-            raise KeyError(str(exc)) from None
+            raise ConfigError(str(exc)) from None
     if ":" in name:
         plant = _load(name)
         if not isinstance(plant, Plant):
-            raise KeyError(f"{name!r} is not a plants.Plant instance")
+            raise ConfigError(f"{name!r} is not a plants.Plant instance")
         return register_plant(plant, replace=True)
-    raise KeyError(unknown_plant_message(name))
+    raise ConfigError(unknown_plant_message(name))
 
 
 def unknown_plant_message(name: str) -> str:

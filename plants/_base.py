@@ -10,6 +10,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
+from acjax.errors import ConfigError
+
 Range = tuple[float, float]
 #: Any state beyond this magnitude counts as diverged, whatever the plant's own bounds; it
 #: keeps the frozen state (and so every metric) finite.
@@ -94,7 +96,9 @@ class Plant(eqx.Module):
             if ctrl == controller:
                 return dict(params)
         valid = ", ".join(self.controllers())
-        raise KeyError(f"plant {self.name!r} has no controller {controller!r}; valid: {valid}")
+        raise ConfigError(
+            f"plant {self.name!r} has no controller {controller!r}; valid: {valid}"
+        )
 
     def check(self) -> None:
         """Validate the static description; raises ValueError naming the bad field."""

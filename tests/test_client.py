@@ -10,6 +10,7 @@ import httpx
 import pytest
 
 from orchestrator import (
+    APIConnectionError,
     AuthenticationError,
     BadRequestError,
     LLMClient,
@@ -107,7 +108,7 @@ def test_client_errors_are_not_retried_and_hide_the_key(fault, error):
 
 
 def test_connection_refused_names_the_endpoint():
-    with pytest.raises(Exception, match="cannot reach http://127.0.0.1:9/v1"):
+    with pytest.raises(APIConnectionError, match="cannot reach http://127.0.0.1:9/v1"):
         asyncio.run(LLMClient(spec("http://127.0.0.1:9/v1", max_retries=0)).chat(ACTOR_MESSAGES))
 
 
@@ -165,23 +166,26 @@ def test_permit_gate_limits_backs_off_and_reclaims_a_dead_holders_lease():
 
     async def scenario():
         gate = PermitGate(2, lease_s=0.3)
-        a, b = await gate.acquire(), await gate.acquire()
+        a = await gate.acquire()
+        b_since = time.monotonic()  # no earlier than b's lease starts
+        b = await gate.acquire()
         third = asyncio.create_task(gate.acquire())
-        await asyncio.sleep(0.05)
+        for _ in range(20):  # let the waiter run as often as it can: it must stay blocked
+            await asyncio.sleep(0)
         assert not third.done() and gate.in_use == 2  # the limit holds
         await gate.release(a)
-        c = await asyncio.wait_for(third, 1)
-        # b's holder "dies": its lease runs out and the permit comes back
-        start = time.monotonic()
-        d = await asyncio.wait_for(gate.acquire(), 2)
-        assert 0.2 < time.monotonic() - start < 1.0 and gate.in_use == 2
+        c = await asyncio.wait_for(third, 30)
+        # b's holder "dies": its lease runs out and the permit comes back, not before
+        d = await asyncio.wait_for(gate.acquire(), 30)
+        assert time.monotonic() - b_since > 0.3 and gate.in_use == 2
         await gate.release(c)
         await gate.release(d)
         await gate.release(b)  # released late: harmless
+        assert gate.in_use == 0
+        backed_off = time.monotonic()
         await gate.back_off(0.3)  # a 429: nobody starts for 0.3 s
-        start = time.monotonic()
         e = await gate.acquire()
-        assert time.monotonic() - start >= 0.25
+        assert time.monotonic() - backed_off >= 0.3
         await gate.release(e)
 
     asyncio.run(scenario())

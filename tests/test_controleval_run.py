@@ -9,7 +9,6 @@ import csv
 import json
 import math
 import textwrap
-import time
 
 import control
 import numpy as np
@@ -20,8 +19,10 @@ from acjax._controleval import LoopEvaluator, _evaluate, judge, load_tasks
 from acjax._loopcontrollers import LOOP_CONTROLLERS
 from acjax.cli import main
 from orchestrator.controleval.study import ControlEvalConfig, json_result, run_controleval
+from orchestrator.controleval.task import trial_seed
 from orchestrator.design.analysis import loop_scores
-from orchestrator.log.mcap import read_log
+from orchestrator.log.mcap import read_log, records
+from orchestrator.log.records import RunConfigRecord
 from tests._fake_server import FakeOpenAI
 
 BASE = {"gain_margin_min": 2.0, "overshoot_max": 20.0, "scenario": "x", "metadata": ""}
@@ -207,6 +208,12 @@ def test_llm_agents_through_a_scripted_server_and_a_two_model_report(tmp_path, c
     llm = [o for o in result["tasks"] if o.model == "scripted"]
     assert len(llm) == 4 and len(result["tasks"]) == 8
     tasks = {t.category: t for t in load_tasks([folder])}
+    # every trial of every task asks with a seed of its own (trial_seed's rule)
+    expected = {trial_seed(t, k) for t in tasks.values() for k in (0, 1)}
+    assert len(expected) == 4 and {r["seed"] for r in requests} == expected
+    for o in llm:
+        config_record = records(read_log(o.mcap)[0], RunConfigRecord)[0]
+        assert config_record.seed == trial_seed(tasks[o.category], o.trial)
     for o in llm:
         assert o.llm_calls > 0 and o.prompt_tokens > 0 and o.cost_usd > 0
         assert o.success == judge(tasks[o.category], o.controller.num, o.controller.den).success
@@ -303,13 +310,17 @@ def test_a_design_the_judge_rejects_is_searched_again_with_the_bound_tightened(
     ],
 )  # fmt: skip
 def test_a_bad_task_file_is_refused_at_load_naming_file_task_and_field(
-    tmp_path, capsys, change, field, says
+    tmp_path, capsys, monkeypatch, change, field, says
 ):
+    import orchestrator.controleval.study as study
+
+    def no_design(*args, **kwargs):
+        raise AssertionError("a design started")
+
+    monkeypatch.setattr(study, "task_work", no_design)  # refused before any design starts
     row = TASKS["first_order_stable_fast"][0] | change
     folder = _task_dir(tmp_path, {"first_order_stable_fast": [row]})
-    started = time.monotonic()
     assert main(["controleval", str(folder), "--out", str(tmp_path / "o")]) == 2
-    assert time.monotonic() - started < 10  # refused before any design starts
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and says in err and field in err
     assert "first_order_stable_fast_data.json, task 0" in err
@@ -339,3 +350,16 @@ def test_failed_runs_are_named_and_a_study_that_only_failed_exits_1(tmp_path, ca
     assert "1 failed (down/first_order_stable_fast_data.json/0/trial0)" in last
     summary = (tmp_path / "b" / "summary.md").read_text()
     assert "## Failed" in summary and "down/first_order_stable_fast_data.json/0/trial0" in summary
+
+
+def test_a_rerun_with_other_loop_options_is_refused_naming_them(tmp_path, capsys):
+    folder = _task_dir(tmp_path, {"first_order_stable_fast": TASKS["first_order_stable_fast"][:1]})
+    out = str(tmp_path / "o")
+    assert main(["controleval", str(folder), "--out", out, "--max-iterations", "3"]) == 0
+    capsys.readouterr()
+    assert main(["controleval", str(folder), "--out", out, "--max-iterations", "4",
+                 "--strict"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "max_iterations: 3 -> 4" in err and "strict: false -> true" in err
+    assert main(["controleval", str(folder), "--out", out, "--max-iterations", "3"]) == 0

@@ -139,7 +139,7 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
     )  # fmt: skip
     summary = asyncio.run(run_design(config))
     (s,) = summary["scenarios"]
-    assert s["verdict"] == "unreachable" and not s["targets_met"] and not summary["success"]
+    assert s["verdict"] == "unreachable" and not s["success"] and not summary["success"]
     assert summary["verdicts"] == {"P": {"I": "unreachable"}}
     assert s["misses"] and {m["metric"] for m in s["misses"]} <= {
         "mse",
@@ -159,5 +159,44 @@ def test_the_offline_designer_meets_the_ball_and_beam_ladder(tmp_path):
     }
     for s in summary["scenarios"]:
         m = s["best_metrics"]
-        assert s["verdict"] == "met" and s["targets_met"]
+        assert s["verdict"] == "met" and s["success"]
         assert m["mse"] <= 0.2 and m["settling_time"] <= 6.0 and m["overshoot"] <= 5.0
+    # one LQR reference: the report's LQR row is the workflow's, judged with the run's
+    # noise-robust profile under the run's Monte Carlo (met scenarios carry it too)
+    from orchestrator.studies.report import write_report
+
+    first = summary["scenarios"][0]
+    reference = first["reference"]
+    scenario = acjax.load_ladder("ball_beam")[0]
+    profile = acjax.profile_named("paper").noise_robust()
+    again = acjax.evaluate(plants.get_plant("ball_beam"), "FSF", reference["params"], scenario,
+                           samples=100, seed=0, profile=profile).means()  # fmt: skip
+    assert reference["metrics"]["mse"] == pytest.approx(again["mse"], rel=1e-12)
+    paths = write_report(tmp_path / "bb.mcap", tmp_path / "report")
+    rows = paths["table_csv"].read_text().splitlines()
+    lqr = next(r for r in rows if r.startswith("LQR,")).split(",")
+    header = rows[0].split(",")
+    assert float(lqr[header.index("MSE")]) == pytest.approx(reference["metrics"]["mse"])
+
+
+def test_the_pendulums_limit_is_at_most_lqr_the_same_for_every_family_and_below_worse_designs(
+    tmp_path,
+):
+    config = RunConfig(
+        plant="inverted_pendulum", controllers=["P", "PD"], scenarios=["I", "III"],
+        samples=20, max_iterations=5, min_iterations=5, max_reconsiderations=0,
+        out=str(tmp_path / "ip.mcap"),
+    )  # fmt: skip
+    summary = asyncio.run(run_design(config))
+    designs = summary["designs"]
+    assert {d["controller"] for d in designs} == {"P", "PD"}
+    for scenario in ("I", "III"):
+        rows = [d for d in designs if d["id"] == scenario]
+        assert len(rows) == 2 and all(d["verdict"] != "met" for d in rows)
+        limits = [d["limit"]["metrics"]["mse"] for d in rows]
+        assert limits[0] == limits[1]  # one limit per Monte Carlo, whatever the family
+        lqr_mse = rows[0]["reference"]["metrics"]["mse"]
+        assert limits[0] <= lqr_mse
+        for d in rows:
+            if d["best_metrics"]["mse"] > lqr_mse:
+                assert limits[0] < d["best_metrics"]["mse"]

@@ -1,7 +1,8 @@
 """The best input within the actuator limit: an open-loop replay of a design's applied input
-reproduces the design sample for sample, the optimiser improves on its starts, and the limit
-never exceeds the design's own MSE (the inverted pendulum at about 0.257, the DC motor below
-the 0.9 that P control cannot reach)."""
+reproduces the design sample for sample, the optimiser improves on its starts (on the
+unstable pendulum too, through the stabilising feedback around each start), and the limit
+never exceeds any input it started from (the inverted pendulum at most LQR's 0.2567, the DC
+motor below the 0.9 that P control cannot reach)."""
 
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ import pytest
 import acjax
 import plants
 from acjax import evaluate, load_ladder
-from acjax._limit import OpenLoopInput, best_input, without_disturbance
-from acjax._lqr import lqr
-from acjax._metrics import PaperProfile
+from acjax.baselines import lqr
+from acjax.limits import OpenLoopInput, best_input, without_disturbance
+from acjax.metrics import PaperProfile
 
 PROFILE = PaperProfile().noise_robust()
 
@@ -35,27 +36,48 @@ def test_an_open_loop_replay_of_the_applied_input_is_the_design():
         assert np.allclose(np.diag(replay.per_sample[name]), design.per_sample[name][0]), name
 
 
-def test_the_inverted_pendulums_limit_is_lqrs_and_never_above_the_design():
-    plant = plants.get_plant("inverted_pendulum")
-    scenario = load_ladder("inverted_pendulum")[0]
-    design = evaluate(plant, "FSF", lqr(plant).gains, scenario, samples=100, seed=0,
-                      profile=PROFILE, record=True)  # fmt: skip
+def _runs(name: str, index: int, samples: int, design: tuple[str, dict]):
+    plant = plants.get_plant(name)
+    scenario = load_ladder(name)[index]
+    kw = {"samples": samples, "seed": 0, "profile": PROFILE, "record": True}
+    lqr_run = evaluate(plant, "FSF", lqr(plant).gains, scenario, **kw)
+    return plant, scenario, lqr_run, evaluate(plant, *design, scenario, **kw)
+
+
+def test_the_inverted_pendulums_limit_is_at_most_lqr_and_below_a_worse_design():
+    plant, scenario, lqr_run, p_run = _runs("inverted_pendulum", 0, 100, ("P", {"Kp": 5.0}))
     limit = best_input(plant, scenario, samples=100, seed=0, profile=PROFILE,
-                       design_input=design.u[0])  # fmt: skip
-    assert limit["design"] == "optimal input" and "local optimisation" in limit["note"]
-    assert limit["metrics"]["mse"] <= design.means()["mse"]
-    assert limit["metrics"]["mse"] == pytest.approx(0.257, abs=0.002)
-    assert limit["metrics"]["stable"] == 1.0
+                       starts=[lqr_run.u[0]], feedback=lqr(plant).k)  # fmt: skip
+    report = limit.to_json()
+    assert report["design"] == "optimal input" and "local optimisation" in report["note"]
+    mse = limit.per_sample["mse"]
+    assert np.all(mse <= lqr_run.per_sample["mse"][0])  # sample for sample
+    assert limit.means()["mse"] == pytest.approx(0.2567, abs=5e-4)
+    assert limit.means()["stable"] == 1.0
+    assert p_run.means()["mse"] > lqr_run.means()["mse"] > 0
+    combined = limit.with_design(p_run)
+    assert combined.means()["mse"] < p_run.means()["mse"]
+    assert np.all(combined.per_sample["mse"] <= p_run.per_sample["mse"][0])
+
+
+def test_the_stabilising_feedback_lets_the_search_improve_an_unstable_plants_design():
+    # open loop, every step of Adam (about its rate on every u_k) makes the upright pendulum
+    # fall over, so the search never leaves a good start; around the start's trajectory
+    # with LQR's gain it does
+    plant, scenario, _, p_run = _runs("inverted_pendulum", 0, 8, ("P", {"Kp": 5.0}))
+    kw = {"samples": 8, "seed": 0, "profile": PROFILE, "starts": [p_run.u[0]]}
+    open_loop = best_input(plant, scenario, **kw)
+    stabilised = best_input(plant, scenario, **kw, feedback=lqr(plant).k)
+    design = p_run.means()["mse"]
+    assert open_loop.means()["mse"] == pytest.approx(design, rel=1e-9)
+    assert stabilised.means()["mse"] < design - 1e-3
 
 
 def test_the_dc_motors_limit_is_below_what_p_control_reaches():
-    plant = plants.get_plant("dc_motor")
-    scenario = load_ladder("dc_motor")[0]
-    design = evaluate(plant, "P", {"Kp": 8.63}, scenario, samples=100, seed=0, profile=PROFILE,
-                      record=True)  # fmt: skip
+    plant, scenario, _, design = _runs("dc_motor", 0, 100, ("P", {"Kp": 8.63}))
     limit = best_input(plant, scenario, samples=100, seed=0, profile=PROFILE,
-                       design_input=design.u[0])  # fmt: skip
-    assert design.means()["mse"] > 0.9 > limit["metrics"]["mse"]
+                       starts=[design.u[0]])  # fmt: skip
+    assert design.means()["mse"] > 0.9 > limit.means()["mse"]
 
 
 def test_the_optimiser_improves_on_its_starts():
@@ -65,4 +87,4 @@ def test_the_optimiser_improves_on_its_starts():
     idle = evaluate(plant, OpenLoopInput(n_steps), np.zeros((1, n_steps)), scenario, samples=4,
                     profile=PROFILE)  # fmt: skip
     limit = best_input(plant, scenario, samples=4, seed=0, profile=PROFILE, steps=100)
-    assert limit["metrics"]["mse"] < 0.5 * idle.means()["mse"]
+    assert limit.means()["mse"] < 0.5 * idle.means()["mse"]

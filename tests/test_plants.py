@@ -11,6 +11,7 @@ import scipy.linalg
 
 import acjax
 import plants
+from acjax.errors import ConfigError
 
 
 def _lqr(plant: plants.Plant, q, r):
@@ -60,9 +61,9 @@ def test_registry_and_errors():
         "inverted_pendulum",
         "double_pendulum",
     )
-    with pytest.raises(KeyError, match="valid: dc_motor, ball_beam"):
+    with pytest.raises(ConfigError, match="valid: dc_motor, ball_beam"):
         plants.get_plant("segway")
-    with pytest.raises(KeyError, match="valid: P, PI, PD, PID, FSF"):
+    with pytest.raises(ConfigError, match="valid: P, PI, PD, PID, FSF"):
         plants.DC_MOTOR.default_ranges("LQG")
     assert plants.DC_MOTOR.default_ranges("P") == {"Kp": (10.0, 60.0)}
     assert plants.BALL_BEAM.default_ranges("FSF")["K1"] == (0.01, 12.495)

@@ -129,8 +129,10 @@ def test_ray_sweep_matches_local_and_holds_each_model_limit(cluster, tmp_path):
             config = SweepConfig(run=_run(models_file), models=["scripted", "builtin", "bad"],
                                  seeds=3, out=str(tmp_path / name), executor=executor)  # fmt: skip
             data = asyncio.run(run_sweep(config, show_progress=False))
-            results[name] = (data["runs"], good.peak_in_flight)
+            results[name] = (data["runs"], good.peak_in_flight, _seeds_sent(good.requests))
     local, ray_runs = results["local"][0], results["ray"][0]
+    # each run sends its own seed, on either executor: seeds 0, 1, 2, every request seeded
+    assert results["local"][2] == results["ray"][2] == {0, 1, 2}
     statuses = {k: r["status"] for k, r in ray_runs.items()}
     assert statuses == {k: r["status"] for k, r in local.items()}
     for key, run in ray_runs.items():
@@ -145,6 +147,11 @@ def test_ray_sweep_matches_local_and_holds_each_model_limit(cluster, tmp_path):
     # requests be in flight, as max_concurrency says, across every worker
     assert results["ray"][1] == 2
     assert not list((tmp_path / "ray").rglob("*.part"))
+
+
+def _seeds_sent(requests: list[dict]) -> set:
+    assert all("seed" in r for r in requests)
+    return {r["seed"] for r in requests}
 
 
 def _kill_when(path: Path, proposals: int, title: str, killed: list) -> None:

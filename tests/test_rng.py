@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from jax.extend.random import threefry_2x32
 
-import acjax  # noqa: F401  (float64)
 from acjax._rng import (
     erfinv_float32,
     fused_threefry_key,

@@ -11,7 +11,7 @@ import sys
 import textwrap
 import time
 
-from orchestrator import RunConfig, read_log
+from orchestrator import RunConfig, read_log, run_design
 from orchestrator.studies.sweep import SweepConfig, run_sweep
 from tests._fake_server import FakeOpenAI
 
@@ -63,20 +63,23 @@ def test_offload_runs_at_most_two_simulations_at_once():
 
     lock = threading.Lock()
     running, peak = [0], [0]
+    # every simulation waits for a partner: one worker alone would break the barrier
+    together = threading.Barrier(SIMULATION_WORKERS, timeout=60)
 
     def work(i: int) -> int:
         with lock:
             running[0] += 1
             peak[0] = max(peak[0], running[0])
-        time.sleep(0.02)
+        together.wait()
         with lock:
             running[0] -= 1
         return i
 
     async def main() -> list[int]:
-        return list(await asyncio.gather(*(simulate_off_loop(work, i) for i in range(6))))
+        n = 3 * SIMULATION_WORKERS
+        return list(await asyncio.gather(*(simulate_off_loop(work, i) for i in range(n))))
 
-    assert asyncio.run(main()) == list(range(6))
+    assert asyncio.run(main()) == list(range(3 * SIMULATION_WORKERS))
     assert peak[0] == SIMULATION_WORKERS
 
 
@@ -121,7 +124,14 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
     with FakeOpenAI() as good, FakeOpenAI(faults={i: "401" for i in range(1, 50)}) as bad:
         models_file = _models_file(tmp_path, good.base_url, bad.base_url)
         data = _sweep(tmp_path, out, ["good", "other", "bad"], models_file)
+        sent = [r["seed"] for r in good.requests]
     runs = data["runs"]
+    # each run sends its own seed through the one client its model shares: as many requests
+    # carry seed s as the runs of seed s made calls
+    for seed in (0, 1):
+        calls = sum(runs[f"{m}/seed{seed}"]["result"]["agent_calls"] for m in ("good", "other"))
+        assert sent.count(seed) == calls > 0
+    assert len(sent) == len(good.requests)
     assert {k: v["status"] for k, v in runs.items()} == {
         "good/seed0": "done",
         "good/seed1": "done",
@@ -282,3 +292,54 @@ def test_every_run_of_a_sweep_takes_every_run_option(tmp_path):
         "standard", "agent", {"overshoot": 3.0}, 7
     )  # fmt: skip
     assert run.model == "builtin" and run.out is None  # the study's own config is untouched
+
+
+def test_a_rerun_of_another_study_into_the_same_folder_is_refused_or_started_afresh(
+    tmp_path, capsys
+):
+    from acjax.cli import main
+
+    out = tmp_path / "mix"
+    common = ["--models", "builtin", "--seeds", "1", "--scenarios", "I", "--samples", "4",
+              "--max-iterations", "2", "--min-iterations", "1", "--max-reconsiderations", "0",
+              "--no-limit", "--quiet", "--out", str(out)]  # fmt: skip
+    dc = ["sweep", "--plant", "dc_motor", "--controllers", "P", *common]
+    ip = ["sweep", "--plant", "inverted_pendulum", "--controllers", "FSF", *common]
+    assert main(dc) == 0
+    first = json.loads((out / "manifest.json").read_text())
+    assert first["definition"]["plant"] == "dc_motor"
+    capsys.readouterr()
+    assert main(dc) == 0  # the same study resumes: nothing is redone
+    assert "1 runs done" in capsys.readouterr().out
+    first = json.loads((out / "manifest.json").read_text())
+    assert main(ip) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--fresh" in err
+    assert '"dc_motor" -> "inverted_pendulum"' in err and '["P"] -> ["FSF"]' in err
+    assert json.loads((out / "manifest.json").read_text()) == first  # untouched
+    assert main([*ip, "--fresh"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    (entry,) = manifest["runs"].values()
+    assert entry["result"]["plant"] == "inverted_pendulum"
+    (aside,) = tmp_path.glob("mix.old-*")  # the old results moved aside, not deleted
+    assert json.loads((aside / "manifest.json").read_text()) == first
+    assert (aside / "builtin" / "seed0.mcap").exists()
+
+
+def test_a_sweep_computes_each_distinct_limit_once_and_every_run_gets_its_own(tmp_path):
+    run = RunConfig(plant="dc_motor", controllers=["P"], scenarios=["I", "II"], samples=8,
+                    max_iterations=2, min_iterations=1, max_reconsiderations=0)  # fmt: skip
+    config = SweepConfig(run=run, models=["builtin"], seeds=2, out=str(tmp_path / "s"))
+    data = asyncio.run(run_sweep(config, show_progress=False))
+    shared = tmp_path / "s" / "shared"
+    # scenario I draws the same numbers for every seed (one limit), II does not (two)
+    assert len(list(shared.glob("limit-*.npz"))) == 3
+    assert len(list(shared.glob("lqr-*.json"))) == 3
+    for seed in (0, 1):
+        alone = RunConfig(**{**run.__dict__, "seed": seed, "out": str(tmp_path / f"{seed}.mcap"),
+                             "shared_dir": str(tmp_path / f"alone{seed}")})  # fmt: skip
+        summary = asyncio.run(run_design(alone))
+        result = data["runs"][f"builtin/seed{seed}"]["result"]
+        for mine, theirs in zip(result["scenarios"], summary["scenarios"], strict=True):
+            assert mine["limit"] == theirs["limit"] and mine["limit"] is not None
+            assert mine["reference"] == theirs["reference"]

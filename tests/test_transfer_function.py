@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import acjax
+from acjax.errors import ConfigError
 from plants import get_plant, parse_transfer_function, transfer_function
 from plants._transfer_function import balanced_form, observable_form, pade
 
@@ -79,9 +80,9 @@ def test_closed_loop_matches_python_control(spec):
 
 
 def test_bad_transfer_functions_are_clear_errors():
-    with pytest.raises(KeyError, match="tf:\\[b0,b1,...\\]"):
+    with pytest.raises(ConfigError, match="tf:\\[b0,b1,...\\]"):
         get_plant("tf:19.95/1,0.39")
-    with pytest.raises(KeyError, match="strictly proper"):
+    with pytest.raises(ConfigError, match="strictly proper"):
         get_plant("tf:[1,2]/[1,3]")
     with pytest.raises(ValueError, match="tau"):
         transfer_function([1.0], [1.0, 1.0], tau=-1)

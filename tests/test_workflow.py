@@ -49,7 +49,7 @@ def test_builtin_ball_beam_fsf_meets_nominal_targets(tmp_path):
     summary = asyncio.run(run_design(config))
     best = summary["scenarios"][0]
     assert best["best_metrics"]["mse"] < 0.2 and best["best_metrics"]["settling_time"] < 6.0
-    assert best["targets_met"] and summary["success"]
+    assert best["success"] and summary["success"]
 
 
 def _models_file(tmp_path, url: str, **extra) -> str:
@@ -123,6 +123,12 @@ def test_faults_are_survived_and_counted(tmp_path, monkeypatch, faults, retries,
         repaired = [c for c in calls if c["repairs"]]
         assert len(repaired) == 1 and repaired[0]["fallback"] is None
         assert len(repaired[0]["attempts"]) == 2  # the bad answer and the re-asked one
+
+
+def test_the_run_seed_travels_with_every_request(tmp_path, monkeypatch):
+    summary, _, server = _llm_run(tmp_path, {}, monkeypatch, seed=7)
+    assert len(server.requests) == summary["agent_calls"]
+    assert {r.get("seed") for r in server.requests} == {7}
 
 
 def test_out_of_range_every_time_is_clipped(tmp_path, monkeypatch):
@@ -311,5 +317,5 @@ def test_a_terminator_claiming_success_is_recorded_as_a_claim(tmp_path, monkeypa
         )  # fmt: skip
         summary = asyncio.run(run_design(config))
     (s,) = summary["scenarios"]
-    assert s["declared_success"] and not s["targets_met"] and not summary["success"]
+    assert s["declared_success"] and not s["success"] and not summary["success"]
     assert s["verdict"] in ("unreachable", "not converged") and s["misses"]

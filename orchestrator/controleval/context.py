@@ -7,9 +7,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from acjax import Spec
-from acjax._controleval import Task
-from acjax._format import fmt
-from acjax._loopcontrollers import LoopController
+from acjax.controleval import Task
+from acjax.loops import LoopController
+from acjax.text import fmt
 from orchestrator.design.agent import DesignContext
 from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k
 from orchestrator.design.templates import render

@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from acjax import Miss
-from acjax._controleval import Task, load_tasks
-from acjax._errors import ConfigError
-from acjax._loopcontrollers import loop_controller_named
+from acjax.controleval import Task, load_tasks
+from acjax.errors import ConfigError
+from acjax.loops import loop_controller_named
 from orchestrator.controleval.outcome import TaskOutcome
 from orchestrator.controleval.task import TaskOptions, design_task
 from orchestrator.llm.models import check_model_names
-from orchestrator.studies.driver import MANIFEST, Run, read_entries, run_study
+from orchestrator.studies.driver import Run, read_entries, read_manifest, run_study
 from orchestrator.studies.executors import ExecutorOptions, make_executor
 from orchestrator.studies.progress import Progress
 
@@ -51,6 +51,8 @@ class ControlEvalConfig:
     out: str = "controleval/run"
     concurrency: int = DEFAULT_CONCURRENCY
     executor: ExecutorOptions | None = None  #: None: local
+    #: move the results already in ``out`` aside and start afresh (else they are resumed)
+    fresh: bool = False
 
     def __post_init__(self) -> None:
         self.controllers = [loop_controller_named(c).name for c in self.controllers]
@@ -70,7 +72,12 @@ class ControlEvalConfig:
         """What the manifest says of the study."""
         return {"kind": "controleval", "paths": self.paths, "categories": self.categories,
                 "ids": self.ids, "models": self.models, "trials": self.trials,
-                **{k: v for k, v in self.options().__dict__.items()}}  # fmt: skip
+                **self.definition()}  # fmt: skip
+
+    def definition(self) -> dict:
+        """What defines each task's result: the loop's options (the task files, ids, models
+        and trials pick the runs)."""
+        return {"kind": "controleval", **self.options().__dict__}
 
 
 def task_path(out: str | Path, model: str, task: Task, trial: int) -> Path:
@@ -222,7 +229,8 @@ async def run_controleval(
     per_model = len(tasks) * config.trials
     progress = Progress({m: per_model for m in config.models}) if show_progress else None
     manifest = await run_study(config.out, config.study(), runs, executor,
-                               concurrency=config.concurrency, progress=progress)  # fmt: skip
+                               concurrency=config.concurrency, definition=config.definition(),
+                               fresh=config.fresh, progress=progress)  # fmt: skip
     keys = {r.key for r in runs}
     entries = {k: e for k, e in manifest["runs"].items() if k in keys}
     ordered = sorted(
@@ -277,10 +285,10 @@ def json_result(result: dict) -> dict:
 
 
 def is_controleval_dir(source: str | Path) -> bool:
-    path = Path(source) / MANIFEST
-    if not path.is_file():
-        return False
-    return json.loads(path.read_text()).get("study", {}).get("kind") == "controleval"
+    """Whether ``source`` is a ControlEval study's folder (a ConfigError where it is no
+    study folder at all: :func:`~orchestrator.studies.driver.read_manifest`)."""
+    study = read_manifest(source).get("study")
+    return isinstance(study, dict) and study.get("kind") == "controleval"
 
 
 def write_controleval_report(source: str | Path, out: str | Path | None = None) -> dict:

@@ -4,6 +4,7 @@ spec is met; the best design re-judged by the independent python-control judge."
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -13,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from acjax import Spec
-from acjax._controleval import LoopEvaluator, Task, judge
-from acjax._loopcontrollers import LOOP_CONTROLLERS, LoopController
+from acjax.controleval import LoopEvaluator, Task, judge
+from acjax.loops import LOOP_CONTROLLERS, LoopController
 from orchestrator.controleval.actor import LoopActor
 from orchestrator.controleval.context import LoopContext, params_text
 from orchestrator.controleval.critic import LoopCritic
@@ -62,6 +63,14 @@ def plant_string(task: Task) -> str:
 
 def task_label(task: Task) -> str:
     return f"{task.category}#{task.id}"
+
+
+def trial_seed(task: Task, trial: int) -> int:
+    """The sampling seed a trial's requests carry: the first 31 bits of the SHA-256 of
+    ``FILE:ID:TRIAL`` (the task's file name, id and trial number), so that every trial of
+    every task asks the model for its own sample and a rerun asks for the same one."""
+    digest = hashlib.sha256(f"{task.file}:{task.id}:{trial}".encode()).digest()
+    return int.from_bytes(digest[:4], "big") & 0x7FFFFFFF
 
 
 def _finite(metrics: dict[str, float]) -> dict[str, float | None]:
@@ -222,10 +231,11 @@ async def design_task(
         record.scenario, record.controller = task_label(task), stage["controller"]
         log.write(record)
 
-    runner = AgentRunner(backend, on_record)
+    seed = trial_seed(task, trial)
+    runner = AgentRunner(backend, on_record, seed=seed)
     state = TaskSearch(families={}, earlier=[])
     try:
-        log.write(RunConfigRecord(plant=plant_string(task), model=model, seed=trial,
+        log.write(RunConfigRecord(plant=plant_string(task), model=model, seed=seed, trial=trial,
                                   controllers=list(options.controllers), samples=1,
                                   max_iterations=options.max_iterations,
                                   min_iterations=options.min_iterations, out=str(path),

@@ -40,12 +40,13 @@ BUILTIN_NAME = "builtin agents, no LLM"
 @dataclass
 class AgentRequest:
     """One request to a backend: the agent asked, its messages (with any re-ask turns), the
-    answer's JSON schema and the run state."""
+    answer's JSON schema, the run state and the run's sampling seed (sent to the model)."""
 
     agent: Agent[Any, Any]
     messages: list[dict]
     schema: dict
     context: DesignContext
+    seed: int | None = None
 
     @property
     def role(self) -> str:
@@ -74,8 +75,9 @@ class LLMBackend(AgentBackend):
 
     async def complete(self, request: AgentRequest) -> ChatResult:
         return await self.client.chat(
-            request.messages, schema=request.schema, schema_name=f"{request.role}_answer"
-        )
+            request.messages, schema=request.schema, schema_name=f"{request.role}_answer",
+            seed=request.seed,
+        )  # fmt: skip
 
     async def aclose(self) -> None:
         await self.client.aclose()
@@ -100,11 +102,20 @@ class AgentRunner:
     The agent's ``validate`` turns parsed JSON into the answer or raises AnswerError; its
     ``fallback`` gives the documented default. Every rejected answer counts as one repair
     (re-asked, or replaced by the fallback), and so does a fallback after failed requests.
+    ``seed``: the run's sampling seed, sent with every request (a backend is shared by the
+    runs of a study, each with its own seed).
     """
 
-    def __init__(self, backend: AgentBackend, on_record: Callable[[AgentCall], None]) -> None:
+    def __init__(
+        self,
+        backend: AgentBackend,
+        on_record: Callable[[AgentCall], None],
+        *,
+        seed: int | None = None,
+    ) -> None:
         self.backend = backend
         self.on_record = on_record
+        self.seed = seed
         self._usage = Usage()
         self._consecutive_failures = 0
 
@@ -118,7 +129,7 @@ class AgentRunner:
         )  # fmt: skip
 
     async def ask(self, agent: Agent[Context, Answer], ctx: Context) -> tuple[Answer, AgentCall]:
-        request = AgentRequest(agent, agent.messages(ctx), agent.schema(ctx), ctx)
+        request = AgentRequest(agent, agent.messages(ctx), agent.schema(ctx), ctx, self.seed)
         record = AgentCall(
             role=agent.role, iteration=ctx.iteration, messages=list(request.messages)
         )
@@ -130,7 +141,7 @@ class AgentRunner:
             usage.agent_calls += 1
             try:
                 result = await self.backend.complete(
-                    AgentRequest(agent, messages, request.schema, ctx)
+                    AgentRequest(agent, messages, request.schema, ctx, self.seed)
                 )
             except FATAL_ERRORS:
                 usage.errors += 1
@@ -287,7 +298,6 @@ def backend_for(
     model: str,
     *,
     models_file: str | None = None,
-    seed: int = 0,
     transport=None,
     gate=None,
     spec=None,
@@ -302,5 +312,5 @@ def backend_for(
     key = spec.api_key()
     if spec.api_key_env and not key:
         raise ConfigError(f"model {model} needs an API key: set ${spec.api_key_env}")
-    client = LLMClient(spec, name=model, transport=transport, seed=seed, gate=gate)
+    client = LLMClient(spec, name=model, transport=transport, gate=gate)
     return LLMBackend(model, client), [key or ""]

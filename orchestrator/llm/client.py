@@ -210,12 +210,10 @@ class LLMClient:
         name: str = "",
         transport: httpx.AsyncBaseTransport | None = None,
         initial_backoff_s: float = INITIAL_BACKOFF_S,
-        seed: int | None = None,
         gate: EndpointGate | None = None,
     ) -> None:
         self.spec = spec
         self.name = name or spec.model
-        self.seed = seed
         self._initial_backoff = initial_backoff_s
         #: the endpoint's limits: this client's own, or a gate shared with other clients
         self._gate = gate if gate is not None else PermitGate(spec.max_concurrency, spec.rpm)
@@ -223,7 +221,7 @@ class LLMClient:
         key = spec.api_key()
         if key:
             headers["Authorization"] = f"Bearer {key}"
-        # one connection per request in flight: the semaphore below bounds them
+        # one connection per request in flight: the gate's permits bound them
         limits = httpx.Limits(
             max_connections=spec.max_concurrency, max_keepalive_connections=spec.max_concurrency
         )
@@ -250,7 +248,11 @@ class LLMClient:
             + usage.completion_tokens * self.spec.price_out_per_mtok
         ) / 1e6
 
-    def payload(self, messages: list[dict], schema: dict | None, schema_name: str) -> dict:
+    def payload(
+        self, messages: list[dict], schema: dict | None, schema_name: str, seed: int | None = None
+    ) -> dict:
+        """The request body; ``seed`` is sent when given (one client serves many runs, so the
+        seed belongs to the request, not to the client)."""
         body: dict[str, Any] = {
             "model": self.spec.model,
             "messages": messages,
@@ -258,8 +260,8 @@ class LLMClient:
         }
         if self.spec.max_tokens:
             body["max_tokens"] = self.spec.max_tokens
-        if self.seed is not None:
-            body["seed"] = self.seed
+        if seed is not None:
+            body["seed"] = seed
         if schema is not None:
             fmt = response_format_payload(self.spec, schema_name, schema)
             if fmt is not None:
@@ -267,10 +269,16 @@ class LLMClient:
         return body
 
     async def chat(
-        self, messages: list[dict], *, schema: dict | None = None, schema_name: str = "answer"
+        self,
+        messages: list[dict],
+        *,
+        schema: dict | None = None,
+        schema_name: str = "answer",
+        seed: int | None = None,
     ) -> ChatResult:
-        """Send one chat request, retrying what is worth retrying; raises an LLMError."""
-        body = self.payload(messages, schema, schema_name)
+        """Send one chat request, retrying what is worth retrying; raises an LLMError.
+        ``seed``: the sampling seed of the run this request belongs to."""
+        body = self.payload(messages, schema, schema_name, seed)
         faults: list[str] = []
         attempt = 0
         started = time.monotonic()

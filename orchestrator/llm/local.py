@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from acjax._errors import ConfigError
+from acjax.errors import ConfigError
 
 DEFAULT_PORT = 8765
 INSTALL_HINT = (

@@ -12,7 +12,8 @@ from typing import Annotated, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from acjax._yaml import safe_load
+from acjax.errors import validation_text
+from acjax.io import safe_load, yaml_problem
 from orchestrator.llm.errors import ModelsFileError
 
 ResponseFormat = Literal["json_schema", "json_object", "json_object_schema", "none"]
@@ -57,15 +58,13 @@ def _parse(text: str, source: str) -> dict[str, ModelSpec]:
     try:
         data = safe_load(text)
     except yaml.YAMLError as exc:
-        raise ModelsFileError(f"models file {source} is not valid YAML: {exc}") from None
+        problem = yaml_problem(exc)
+        raise ModelsFileError(f"models file {source} is not valid YAML: {problem}") from None
     try:
         return _ModelsFile.model_validate(data).models
     except ValidationError as exc:
-        lines = [f"invalid models file {source}:"]
-        for err in exc.errors():
-            loc = ".".join(str(p) for p in err["loc"])
-            lines.append(f"  key {loc}: {err['msg']}")
-        raise ModelsFileError("\n".join(lines)) from None
+        problems = validation_text(exc, "key")
+        raise ModelsFileError(f"invalid models file {source}: {problems}") from None
 
 
 @functools.lru_cache(maxsize=1)

@@ -18,12 +18,20 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from acjax.errors import AcjaxError
 from orchestrator.log.records import BY_TOPIC, RECORD_TYPES, Record
 
 R = TypeVar("R", bound=Record)
 
 PROFILE = "acjax"
 TOPICS = {r.topic: r.description for r in RECORD_TYPES}
+#: The bytes every MCAP file starts with
+MAGIC = b"\x89MCAP0\r\n"
+
+
+class LogError(AcjaxError):
+    """A run log that cannot be read: missing, a folder, empty, not MCAP, or holding no
+    record of what the reader needs (the message names the file and says which)."""
 
 
 def check_no_secrets(text: str, secrets: list[str]) -> None:
@@ -101,12 +109,28 @@ class LoggedMessage:
 def read_log(path: str | Path) -> tuple[list[LoggedMessage], bool]:
     """All messages of an MCAP run log and whether the file was finished.
 
-    A file cut off mid-write (a killed run) is read up to its last complete record.
+    A file cut off mid-write (a killed run) is read up to its last complete record. A path
+    that is missing, a folder, empty or not an MCAP file is a :class:`LogError`.
     """
     messages: list[LoggedMessage] = []
     channels: dict[int, Channel] = {}
     complete = False
-    with open(path, "rb") as f:
+    path = Path(path)
+    try:
+        f = open(path, "rb")  # noqa: SIM115 - closed by the with below
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such file (give a run's .mcap log)") from None
+    except IsADirectoryError:
+        raise LogError(f"{path} is a folder, not a run's .mcap log") from None
+    except OSError as exc:
+        raise LogError(f"cannot read {path}: {exc.strerror}") from None
+    with f:
+        head = f.read(len(MAGIC))
+        if not head:
+            raise LogError(f"{path} is empty, not a run's .mcap log")
+        if head != MAGIC[: len(head)] or len(head) < len(MAGIC):
+            raise LogError(f"{path} is not an MCAP file (give a run's .mcap log)")
+        f.seek(0)
         reader = StreamReader(f, skip_magic=False)
         try:
             for record in reader.records:
@@ -130,6 +154,16 @@ def read_log(path: str | Path) -> tuple[list[LoggedMessage], bool]:
                     complete = True
         except (McapError, EOFError, ValueError, OSError, struct.error):
             pass  # a truncated tail: keep every complete record before it
+    return messages, complete
+
+
+def read_run_log(path: str | Path) -> tuple[list[LoggedMessage], bool]:
+    """:func:`read_log` of a file that must hold a run: a :class:`LogError` when it holds no
+    acjax record (an MCAP file of another tool, or one cut before its first record)."""
+    messages, complete = read_log(path)
+    if not any(m.topic in BY_TOPIC for m in messages):
+        why = "was cut before its first record" if not complete else "holds no acjax run"
+        raise LogError(f"{path} {why}: nothing to read")
     return messages, complete
 
 

@@ -152,17 +152,20 @@ class Trajectory(Record):
     u_p95: list[float]
 
 
+#: The events a run writes
 EventKind = Literal[
     "controller_selected",
     "scenario_start",
     "terminator_overridden",
     "termination",
-    "scenario_success",
     "scenario_verdict",
     "search_continued",
     "juror_decision",
     "controller_switch",
+    "spec_tightened",
 ]
+#: Events that logs of older versions hold: read, never written
+LegacyEventKind = Literal["scenario_success"]
 
 
 class WorkflowEvent(Record):
@@ -170,7 +173,7 @@ class WorkflowEvent(Record):
 
     topic: ClassVar[str] = "/workflow/event"
     description: ClassVar[str] = "Scenario start, termination, juror decision, controller switch"
-    event: EventKind | str
+    event: EventKind | LegacyEventKind
     scenario: str | dict[str, Any] | None = None  #: an id; scenario_start: the whole scenario
     controller: str | None = None
     level: int | None = None
@@ -200,7 +203,6 @@ class ScenarioSummary(BaseModel):
     best_params: dict[str, float] | None = None
     best_metrics: dict[str, MetricValue] | None = None
     stable_fraction: float | None = None
-    targets_met: bool = False
     iterations: int = 0
     success: bool = False
     #: met, unreachable (the missed bounds in ``misses``) or not converged, judged by code

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from acjax._format import fmt
+from acjax.text import fmt
 from orchestrator.design.agent import DesignContext
 from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k
 from orchestrator.design.templates import render

@@ -16,11 +16,10 @@ from pathlib import Path
 import numpy as np
 
 import acjax
-from acjax import AcjaxError, Miss, Scenario, Spec, Targets, evaluate, load_ladder
-from acjax._certify import Certificate, certify
-from acjax._format import fmt
-from acjax._limit import best_input
-from acjax._metrics import profile_named
+from acjax import Miss, Scenario, Spec, Targets, evaluate, load_ladder
+from acjax.limits import Certificate, certify
+from acjax.metrics import profile_named
+from acjax.text import fmt
 from orchestrator.design.analysis import (
     ANALYSIS_WINDOW,
     Attempt,
@@ -51,6 +50,7 @@ from orchestrator.paper.context import PromptContext
 from orchestrator.paper.critic import Critic
 from orchestrator.paper.juror import Juror
 from orchestrator.paper.juror import can_help as juror_can_help
+from orchestrator.paper.references import ScenarioReferences, shared_references
 from orchestrator.paper.scenarist import Scenarist, rung_fields
 from orchestrator.paper.selector import Selector
 from orchestrator.paper.terminator import STALLED_PERCENT, Terminator
@@ -82,12 +82,15 @@ class RunConfig:
     on_unreachable: str = "continue"
     #: compute the best input within the actuator limit for every scenario not met
     limit: bool = True
+    #: a folder where the runs of a study share each scenario's LQR reference and best
+    #: input (None: shared by the runs of this process only)
+    shared_dir: str | None = None
 
     def public(self) -> dict:
         return dict(self.__dict__)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ScenarioResult:
     """How one scenario ended for one controller, judged by code (never by an agent's
     claim): ``verdict`` is ``met``, ``unreachable`` (the search converged, or every useful
@@ -96,14 +99,13 @@ class ScenarioResult:
     id: str
     controller: str
     best: Attempt | None
-    targets_met: bool
     iterations: int
     success: bool  #: the spec is met by the best design
     verdict: str = "not converged"
     declared_success: bool = False  #: the Terminator declared success
     misses: list[Miss] = field(default_factory=list)
     reference: dict | None = None  #: LQR's design under the same Monte Carlo, for comparison
-    #: the best input within the actuator limit under the same Monte Carlo (acjax._limit)
+    #: the best input within the actuator limit under the same Monte Carlo (acjax.limits)
     limit: dict | None = None
     #: why no gains of the family make the linearised loop Hurwitz (then no search ran)
     certificate: dict | None = None
@@ -115,7 +117,6 @@ class ScenarioResult:
             "best_params": self.best.params if self.best else None,
             "best_metrics": self.best.metrics if self.best else None,
             "stable_fraction": self.best.stable_fraction if self.best else None,
-            "targets_met": self.targets_met,
             "iterations": self.iterations,
             "success": self.success,
             "verdict": self.verdict,
@@ -172,11 +173,11 @@ class DesignRun:
         self.backend = backend
         self.log = log
         self.progress = progress or (lambda line: None)
-        self.runner = AgentRunner(backend, self._log_call)
+        self.runner = AgentRunner(backend, self._log_call, seed=config.seed)
         self.ladder = self._ladder()
         self.controllers = [c.upper() for c in (config.controllers or self.plant.controllers())]
         for c in self.controllers:
-            self.plant.default_ranges(c)  # raises KeyError listing the valid ones
+            self.plant.default_ranges(c)  # a ConfigError lists the valid ones
         self.results: list[ScenarioResult] = []  #: the last result of each scenario
         self.designs: list[ScenarioResult] = []  #: every (controller, scenario) result
         self.evaluations = 0
@@ -188,9 +189,12 @@ class DesignRun:
             )
         #: every decision is judged with the noise band (see acjax.MetricProfile)
         self.profile = profile_named(config.profile).noise_robust()
-        self._references: dict[str, dict | None] = {}
-        self._input_limits: dict[str, dict] = {}
-        self._lqr_gains: dict[str, float] | None = None  # {} where LQR does not apply
+        self.references = ScenarioReferences(
+            shared_references(config.shared_dir), config.samples, config.seed, self.profile,
+            self.plant,
+        )  # fmt: skip
+        #: the results that carry each Monte Carlo's limit (the same for every family)
+        self._limited: dict[str, list[ScenarioResult]] = {}
         self.selector, self.scenarist = Selector(), Scenarist()
         self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
 
@@ -381,56 +385,17 @@ class DesignRun:
             )
         )
 
-    def _lqr_reference(self, scenario: Scenario, spec: Spec) -> dict | None:
-        """LQR's design under the same Monte Carlo (a reference for what full-state feedback
-        reaches here), or None where LQR does not apply. Blocking: run off the event loop."""
-        if self._lqr_gains is None:
-            from acjax._lqr import lqr
-
-            try:
-                self._lqr_gains = lqr(self.plant).gains
-            except AcjaxError:
-                self._lqr_gains = {}
-        if not self._lqr_gains:
-            return None
-        means = self._monte_carlo("FSF", self._lqr_gains, scenario, record=False).means()
-        return {
-            "design": "LQR",
-            "params": self._lqr_gains,
-            "metrics": means,
-            "misses": [m.model_dump() for m in spec.misses(means)],
-        }
-
-    async def reference(self, scenario: Scenario, spec: Spec) -> dict | None:
-        """:meth:`_lqr_reference`, once per scenario, computed on a simulation worker."""
-        if scenario.id not in self._references:
-            self._references[scenario.id] = await simulate_off_loop(
-                self._lqr_reference, scenario, spec
-            )
-        return self._references[scenario.id]
-
     async def limit(self, scenario: Scenario, controller: str, best: Attempt | None) -> dict:
-        """The best input within the actuator limit in this scenario's Monte Carlo
-        (:func:`acjax._limit.best_input`), once per scenario, started from the best design's
-        own input; found again from a later design that beats it, so it never exceeds a
-        design's MSE."""
-        known = self._input_limits.get(scenario.id)
-        beaten = best is not None and known is not None and (
-            best.metrics["mse"] < known["metrics"]["mse"]
-        )
-        if known is None or beaten:
-            design_input = None
-            if best is not None:
-                result = await simulate_off_loop(
-                    self._monte_carlo, controller, best.params, scenario, record=True
-                )
-                design_input = result.u[0]
-            known = await simulate_off_loop(
-                best_input, self.plant, scenario, samples=self.config.samples,
-                seed=self.config.seed, profile=self.profile, design_input=design_input,
-            )  # fmt: skip
-            self._input_limits[scenario.id] = known
-        return known
+        """The best input within the actuator limit in this scenario's Monte Carlo, at most
+        every design reached in it (:class:`~orchestrator.paper.references.ScenarioReferences`);
+        every result of that Monte Carlo takes the latest."""
+        design = None
+        if best is not None:
+            design = await simulate_off_loop(
+                self._monte_carlo, controller, best.params, scenario, record=True
+            )
+        found = await self.references.limit(scenario, design)
+        return found.to_json()
 
     # ---- the state machine, one step a method -------------------------------------------
     async def run(self) -> dict:
@@ -624,15 +589,22 @@ class DesignRun:
         misses = spec.misses(best.metrics) if best is not None else []
         met = best is not None and not misses
         # a certificate is the stronger statement: no reference is computed beside it
-        reference = None if met or certificate else await self.reference(scenario, spec)
+        reference = None if certificate else await self.references.reference(scenario, spec)
         limit = None
         if not met and certificate is None and self.config.limit:
-            limit = dict(await self.limit(scenario, controller, best))
+            limit = await self.limit(scenario, controller, best)
             limit["misses"] = [m.model_dump() for m in spec.misses(limit["metrics"])]
         result = ScenarioResult(
-            scenario.id, controller, best, met, iterations, met, verdict, declared, misses,
-            reference, limit, certificate,
+            id=scenario.id, controller=controller, best=best, iterations=iterations,
+            success=met, verdict=verdict, declared_success=declared, misses=misses,
+            reference=reference, limit=limit, certificate=certificate,
         )  # fmt: skip
+        if limit is not None:
+            key = await simulate_off_loop(self.references.draws(scenario).key, "limit")
+            same = self._limited.setdefault(key, [])
+            same.append(result)
+            for earlier in same:  # the limit of a Monte Carlo is the same for every family
+                earlier.limit = limit
         self.results = [r for r in self.results if r.id != scenario.id]
         self.results.append(result)
         self.designs.append(result)
@@ -711,9 +683,7 @@ def recorded_calls(path: str | Path) -> list[AgentCall]:
 
 def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, list[str]]:
     """The live backend of ``config.model`` and the secrets its log must never contain."""
-    return backend_for(
-        config.model, models_file=config.models_file, seed=config.seed, transport=transport
-    )
+    return backend_for(config.model, models_file=config.models_file, transport=transport)
 
 
 async def run_design(

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from acjax.errors import ConfigError
 from orchestrator.llm.errors import LLMError
 from orchestrator.studies.progress import Progress
 
@@ -48,7 +49,6 @@ class Run:
     work: Work
     labels: dict[str, Any] = field(default_factory=dict)
     needs_backend: bool = True
-    seed: int = 0
 
 
 class Executor(Protocol):
@@ -56,6 +56,29 @@ class Executor(Protocol):
         """Execute ``run`` (its MCAP ends at ``run.mcap``); its result."""
 
     async def aclose(self) -> None: ...
+
+
+def read_manifest(out: str | Path) -> dict:
+    """The manifest of the study folder ``out``; a ConfigError that names what is wrong when
+    ``out`` is missing, not a folder, not a study's, or its manifest is damaged."""
+    folder = Path(out)
+    if not folder.exists():
+        raise ConfigError(f"{folder}: no such folder (give a study's --out folder)")
+    if not folder.is_dir():
+        raise ConfigError(f"{folder} is not a folder (give a study's --out folder)")
+    path = folder / MANIFEST
+    if not path.is_file():
+        raise ConfigError(
+            f"{folder} is not a study folder: it has no {MANIFEST} (give the --out folder of "
+            "'acjax sweep' or 'acjax controleval')"
+        )
+    try:
+        data = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError):
+        data = None
+    if not isinstance(data, dict) or not isinstance(data.get("runs"), dict):
+        raise ConfigError(f"{path} is not a study manifest (damaged: rerun the study)")
+    return data
 
 
 def read_entries(out: str | Path) -> dict[str, dict]:
@@ -85,14 +108,57 @@ def failure_reason(exc: BaseException) -> str:
     return message[0].upper() + message[1:] + ("" if message.endswith(".") else ".")
 
 
-class StudyStore:
-    """``tasks.jsonl`` and ``manifest.json`` of one study directory."""
+def _as_json(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=str))
 
-    def __init__(self, out: Path, study: dict) -> None:
+
+def definition_changes(out: str | Path, definition: dict) -> list[str]:
+    """The fields of ``definition`` (what defines a study's results) that differ from those
+    the study in ``out`` recorded, as ``field: old -> new``; none for a new folder. A
+    manifest of a version that recorded no definition is compared by its study's fields."""
+    path = Path(out) / MANIFEST
+    if not path.is_file():
+        return []
+    manifest = read_manifest(out)
+    old = manifest.get("definition") or manifest.get("study") or {}
+    new = _as_json(definition)
+    keys = [k for k in new if k in old] if "definition" not in manifest else {**old, **new}
+    return [f"{k}: {json.dumps(old.get(k))} -> {json.dumps(new.get(k))}"
+            for k in keys if old.get(k) != new.get(k)]  # fmt: skip
+
+
+def prepare_study_dir(out: str | Path, definition: dict, *, fresh: bool = False) -> None:
+    """Make ``out`` ready for the study ``definition``: a new or matching folder is resumed;
+    with ``fresh`` an existing one is moved aside to ``OUT.old-TIME`` (nothing is deleted);
+    else a folder holding another study's results is a ConfigError naming what differs."""
+    folder = Path(out)
+    if fresh and folder.exists() and any(folder.iterdir()):
+        aside = folder.with_name(f"{folder.name}.old-{time.strftime('%Y%m%d-%H%M%S')}")
+        n = 1
+        while aside.exists():
+            n += 1
+            aside = aside.with_name(f"{folder.name}.old-{time.strftime('%Y%m%d-%H%M%S')}-{n}")
+        folder.rename(aside)
+        return
+    changes = definition_changes(folder, definition)
+    if changes:
+        raise ConfigError(
+            f"{folder} holds the results of another study ({'; '.join(changes)}): choose "
+            "another --out, or pass --fresh to move the old results aside and start afresh"
+        )
+
+
+class StudyStore:
+    """``tasks.jsonl`` and ``manifest.json`` of one study directory; ``definition``: what
+    defines its runs' results (a rerun resumes only a study of the same definition)."""
+
+    def __init__(self, out: Path, study: dict, definition: dict | None = None) -> None:
         self.out = out
         out.mkdir(parents=True, exist_ok=True)
         self.entries = read_entries(out)
         self.manifest: dict[str, Any] = {"study": study, "runs": {}}
+        if definition is not None:
+            self.manifest["definition"] = _as_json(definition)
         self.manifest["runs"] = {k: self._public(e) for k, e in self.entries.items()}
         self._file = open(out / RESULTS, "a")  # noqa: SIM115
         if self._file.tell() and not (out / RESULTS).read_bytes().endswith(b"\n"):
@@ -140,13 +206,23 @@ async def run_study(
     executor: Executor,
     *,
     concurrency: int,
+    definition: dict | None = None,
+    fresh: bool = False,
     resume: bool = True,
     progress: Progress | None = None,
 ) -> dict:
     """Run (or resume) every run of ``runs``, ``concurrency`` of each model at a time, one
-    failing never stopping the others; returns the manifest (``study``, ``runs``,
-    ``last_run``)."""
-    store = StudyStore(Path(out), study)
+    failing never stopping the others; returns the manifest (``study``, ``definition``,
+    ``runs``, ``last_run``). ``definition``: what defines the runs' results; a folder holding
+    a study of another definition is refused, or with ``fresh`` moved aside
+    (:func:`prepare_study_dir`)."""
+    try:
+        if definition is not None:
+            prepare_study_dir(out, definition, fresh=fresh)
+        store = StudyStore(Path(out), study, definition)
+    except BaseException:
+        await executor.aclose()
+        raise
     models = dict.fromkeys(r.model for r in runs)
     semaphores = {m: asyncio.Semaphore(concurrency) for m in models}
     model_errors: dict[str, str] = {}

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from acjax import Bound, ConfigError, Spec
-from orchestrator.log.mcap import read_log, records
+from orchestrator.log.mcap import read_run_log, records
 from orchestrator.log.records import Proposal, RunConfigRecord, Trajectory, WorkflowEvent
 
 DPI = 100
@@ -34,10 +34,7 @@ def _pyplot():
 
 
 def _log(path: str | Path) -> tuple[list, RunConfigRecord]:
-    try:
-        messages, _ = read_log(path)
-    except OSError as exc:
-        raise ConfigError(f"cannot read {path}: {exc.strerror or exc}") from None
+    messages, _ = read_run_log(path)
     configs = records(messages, RunConfigRecord)
     if not configs:
         raise ConfigError(f"{path} holds no run configuration: not an acjax run log")
@@ -135,8 +132,8 @@ def iterations_figure(proposals: list[Proposal], scenarios: dict[str, dict], tit
 
 def _task_design(messages, config: RunConfigRecord) -> tuple[Any, dict, str, list, list]:
     """The task's plant (num, den, tau) and its final controller (kind, params, num, den)."""
-    from acjax._loopcontrollers import LOOP_CONTROLLERS
-    from plants._transfer_function import parse_transfer_function_text
+    from acjax.loops import LOOP_CONTROLLERS
+    from plants import parse_transfer_function_text
 
     num, den, tau = parse_transfer_function_text(config.plant)
     final = [e for e in records(messages, WorkflowEvent) if e.event == "termination"
@@ -151,13 +148,9 @@ def _task_design(messages, config: RunConfigRecord) -> tuple[Any, dict, str, lis
 def _loop(plant: tuple, c_num, c_den):
     import control
 
-    from acjax._controleval import PADE_ORDER
+    from acjax.controleval import delayed_plant
 
-    num, den, tau = plant
-    g = control.tf(num, den)
-    if tau > 0:
-        g = g * control.tf(*control.pade(tau, PADE_ORDER))
-    return control.tf(c_num, c_den) * g
+    return control.tf(c_num, c_den) * delayed_plant(*plant)
 
 
 def _spec(config: RunConfigRecord) -> Spec:
@@ -253,7 +246,7 @@ def _save(fig, path: Path) -> Path:
 def plot_log(source: str | Path, out: str | Path | None = None) -> list[Path]:
     """Every figure of one MCAP log as PNG files under ``out`` (default: beside the log, in
     a folder named after it); their paths."""
-    from acjax._metrics import profile_named
+    from acjax.metrics import profile_named
     from plants import get_plant
 
     source = Path(source)

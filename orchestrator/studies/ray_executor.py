@@ -101,7 +101,7 @@ def _work_path(final: Path, results: str) -> tuple[Path, Path | None]:
     return scratch / final.name, scratch
 
 
-def _backend(model: str, endpoint: tuple | None, seed: int):
+def _backend(model: str, endpoint: tuple | None):
     """The run's backend on a worker: the model's spec (read by the driver: no models file is
     needed on the nodes; API keys come from each node's environment) and its permits."""
     from orchestrator.design.runner import backend_for
@@ -109,7 +109,7 @@ def _backend(model: str, endpoint: tuple | None, seed: int):
     if endpoint is None:
         return backend_for(model)
     spec, gate_actor = endpoint
-    return backend_for(model, seed=seed, gate=RayGate(gate_actor), spec=spec)
+    return backend_for(model, gate=RayGate(gate_actor), spec=spec)
 
 
 def _execute(run, endpoint, results: str) -> tuple[dict, bytes | None]:
@@ -125,7 +125,7 @@ def _execute(run, endpoint, results: str) -> tuple[dict, bytes | None]:
     async def go() -> dict:
         if not run.needs_backend:
             return await run.work(None, [], work)
-        backend, secrets = _backend(run.model, endpoint, run.seed)
+        backend, secrets = _backend(run.model, endpoint)
         try:
             return await run.work(backend, secrets, work)
         finally:

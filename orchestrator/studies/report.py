@@ -4,7 +4,6 @@ Markdown tables, and PNG figures like its Fig. 6, from a sweep directory or one 
 from __future__ import annotations
 
 import csv
-import json
 import math
 from collections import defaultdict
 from dataclasses import dataclass
@@ -13,9 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from acjax import Spec
-from acjax._format import fmt
-from orchestrator.log.mcap import read_log, records
+from acjax.errors import ConfigError
+from acjax.text import fmt
+from orchestrator.log.mcap import read_run_log, records
 from orchestrator.log.records import AgentCall, Proposal, RunConfigRecord, RunSummary
+from orchestrator.studies.driver import read_manifest
 
 DEFAULT_WEIGHTS = (1.0, 0.01, 0.1)  #: MSE, overshoot (%), settling time (s)
 
@@ -32,7 +33,7 @@ class RunData:
 
 
 def load_run(path: Path, model: str | None = None, seed: int | None = None) -> RunData:
-    messages, _ = read_log(path)
+    messages, _ = read_run_log(path)
     configs = records(messages, RunConfigRecord)
     config = configs[0] if configs else None
     summaries = records(messages, RunSummary)
@@ -48,10 +49,11 @@ def load_run(path: Path, model: str | None = None, seed: int | None = None) -> R
 
 
 def load_runs(source: str | Path) -> list[RunData]:
+    """The runs of a sweep folder (through its manifest) or the one run of an MCAP file."""
     source = Path(source)
     if source.is_file():
         return [load_run(source)]
-    manifest = json.loads((source / "manifest.json").read_text())
+    manifest = read_manifest(source)
     runs = []
     for entry in manifest["runs"].values():
         path = Path(entry["mcap"])
@@ -176,7 +178,9 @@ def write_report(
     one run, under ``out`` (default SOURCE/report)."""
     runs = load_runs(source)
     if not runs:
-        raise FileNotFoundError(f"no run logs found in {source}")
+        raise ConfigError(f"{source}: the study has no finished run log yet")
+    if not any(r.proposals for r in runs):
+        raise ConfigError(f"{source}: no run log holds a proposal (nothing to report)")
     source = Path(source)
     out = Path(out) if out else (source.parent if source.is_file() else source) / "report"
     out.mkdir(parents=True, exist_ok=True)
@@ -187,7 +191,7 @@ def write_report(
     table_rows = [row for m, rs in by_model.items() if (row := _best_row(m, rs, weights))]
     stats_rows = [_stats_row(m, rs, plant) for m, rs in by_model.items()]
     param_names = [k for k in table_rows[0] if k not in _ROW_FIELDS] if table_rows else []
-    lqr_row = _lqr_row(plant, runs[0], weights)
+    lqr_row = _lqr_row(runs[0], weights)
     if lqr_row and set(param_names) <= set(lqr_row):  # an FSF study: LQR is comparable
         table_rows.append(lqr_row)
     paths = {
@@ -232,22 +236,24 @@ def _best_run_pictures(by_model: dict[str, list[RunData]], table_rows, out: Path
 _ROW_FIELDS = ("method", "MSE", "Mp", "Ts", "Effort", "seed", "iteration", "weighted")
 
 
-def _lqr_row(plant: str, run: RunData, weights) -> dict | None:
-    import acjax
-    from acjax._lqr import lqr
-    from plants import get_plant
-
-    p = get_plant(plant)
-    if "FSF" not in p.controllers() or not run.proposals:
+def _lqr_row(run: RunData, weights) -> dict | None:
+    """LQR's row: the reference the run's workflow evaluated under the run's own Monte Carlo
+    and profile, for the scenario of the run's first proposal (none where the run carries no
+    reference: LQR does not apply, or a log of a version that kept none for met scenarios)."""
+    if run.summary is None or not run.proposals:
         return None
-    gains = lqr(p).gains
     scenario_id = run.proposals[0].scenario
-    scenario = next(s for s in acjax.load_ladder(plant) if s.id == scenario_id)
-    samples = run.config.samples if run.config else 100
-    m = acjax.evaluate(p, "FSF", gains, scenario, samples=samples, seed=run.seed).means()
+    reference = next(
+        (s.reference for s in run.summary.designs or run.summary.scenarios
+         if s.id == scenario_id and s.reference),
+        None,
+    )  # fmt: skip
+    if reference is None:
+        return None
+    m = reference["metrics"]
     row = {
         "method": "LQR",
-        **gains,
+        **reference["params"],
         "MSE": m["mse"],
         "Mp": m["overshoot"],
         "Ts": m["settling_time"],

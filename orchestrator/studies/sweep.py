@@ -10,7 +10,7 @@ from pathlib import Path
 
 from orchestrator.llm.models import check_model_names
 from orchestrator.paper.workflow import RunConfig, run_design
-from orchestrator.studies.driver import Run, run_study
+from orchestrator.studies.driver import Run, read_manifest, run_study
 from orchestrator.studies.executors import ExecutorOptions, make_executor
 from orchestrator.studies.progress import Progress
 
@@ -29,15 +29,34 @@ class SweepConfig:
     concurrency_per_model: int = DEFAULT_CONCURRENCY_PER_MODEL
     replay: str | None = None
     executor: ExecutorOptions | None = None  #: None: local
+    #: move the results already in ``out`` aside and start afresh (else they are resumed)
+    fresh: bool = False
 
     def run_config(self, model: str, seed: int) -> RunConfig:
         out = str(run_path(self.out, model, seed))
-        return dataclasses.replace(self.run, model=model, seed=seed, out=out)
+        return dataclasses.replace(self.run, model=model, seed=seed, out=out,
+                                   shared_dir=self.shared_dir())  # fmt: skip
+
+    def shared_dir(self) -> str | None:
+        """Where the runs share each scenario's LQR reference and best input: the study's
+        ``shared`` folder, unless they run on Ray nodes that send their results back (no
+        shared storage: each worker process then shares among the runs it executes)."""
+        executor = self.executor
+        if executor is not None and executor.kind == "ray" and executor.results == "driver":
+            return None
+        return str((Path(self.out) / "shared").resolve())
 
     def study(self) -> dict:
         """What the manifest says of the study."""
-        run = {k: v for k, v in self.run.public().items() if k not in ("model", "seed", "out")}
-        return {"kind": "sweep", "models": self.models, "seeds": self.seeds, **run}
+        return {"kind": "sweep", "models": self.models, "seeds": self.seeds,
+                **self.definition()}  # fmt: skip
+
+    def definition(self) -> dict:
+        """What defines each run's result: every run option but the model, seed and log
+        path (which pick the run) and the models file (which says where a model is)."""
+        run = {k: v for k, v in self.run.public().items()
+               if k not in ("model", "seed", "out", "models_file", "shared_dir")}  # fmt: skip
+        return {"kind": "sweep", **run}
 
 
 def run_path(out: str | Path, model: str, seed: int) -> Path:
@@ -56,6 +75,8 @@ async def design_run(config: RunConfig, replay: str | None, backend, secrets, pa
 async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool = True) -> dict:
     """Run (or resume, or replay) every (model, seed); returns the manifest."""
     check_model_names(config.models, config.run.models_file)
+    if config.replay:
+        read_manifest(config.replay)  # a study folder, or a ConfigError saying what it is not
     runs = []
     for model in config.models:
         for seed in range(config.seeds):
@@ -63,14 +84,15 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
             runs.append(Run(
                 key=f"{model}/seed{seed}", model=model, mcap=str(run_path(config.out, model, seed)),
                 work=functools.partial(design_run, config.run_config(model, seed), replay),
-                labels={"seed": seed}, needs_backend=replay is None, seed=seed,
+                labels={"seed": seed}, needs_backend=replay is None,
             ))  # fmt: skip
     executor = make_executor(config.executor, models_file=config.run.models_file,
                              transport=transport)  # fmt: skip
     progress = Progress({m: config.seeds for m in config.models}) if show_progress else None
     manifest = await run_study(
         config.out, config.study(), runs, executor,
-        concurrency=config.concurrency_per_model, resume=not config.replay, progress=progress,
+        concurrency=config.concurrency_per_model, definition=config.definition(),
+        fresh=config.fresh, resume=not config.replay, progress=progress,
     )  # fmt: skip
     manifest["last_run"]["replay"] = config.replay
     return manifest

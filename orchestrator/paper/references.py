@@ -1,0 +1,216 @@
+"""What a scenario's verdict is compared with: LQR's design and the best input within the
+actuator limit under the run's Monte Carlo. Both depend on the plant, the scenario and its
+draws (samples, seed, metric profile) only, so every run of a process, and with a shared
+folder every run of a study, computes each distinct one once (:class:`SharedReferences`);
+each run then takes every sample's best of that input and of its own designs'."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from acjax import AcjaxError, Scenario, Spec, evaluate
+from acjax.limits import STEPS, InputLimit, best_input, monte_carlo_fingerprint
+from acjax.metrics import METRIC_NAMES, MetricProfile
+from orchestrator.design.offload import simulate_off_loop
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Draws:
+    """A scenario's Monte Carlo: what the references depend on, and their key."""
+
+    plant: Any
+    scenario: Scenario
+    samples: int
+    seed: int
+    profile: MetricProfile
+
+    def key(self, kind: str) -> str:
+        """``kind`` of reference and the Monte Carlo's fingerprint (the draws themselves,
+        not the seed that drew them). Blocking (it may draw them)."""
+        fingerprint = monte_carlo_fingerprint(self.plant, self.scenario, samples=self.samples,
+                                              seed=self.seed, profile=self.profile)  # fmt: skip
+        return f"{kind}-{STEPS}-{fingerprint}"
+
+
+def _lqr_gain(plant) -> tuple[dict[str, float], np.ndarray] | None:
+    from acjax.baselines import lqr
+
+    try:
+        result = lqr(plant)
+    except AcjaxError:
+        return None  # LQR does not apply (no FSF, or no stabilising solution)
+    return result.gains, result.k
+
+
+def lqr_reference(draws: Draws) -> dict | None:
+    """LQR's design under ``draws``: ``{"design": "LQR", "params", "metrics"}``, or None
+    where LQR does not apply. Blocking."""
+    gain = _lqr_gain(draws.plant)
+    if gain is None or "FSF" not in draws.plant.controllers():
+        return None
+    means = evaluate(draws.plant, "FSF", gain[0], draws.scenario, samples=draws.samples,
+                     seed=draws.seed, profile=draws.profile).means()  # fmt: skip
+    return {"design": "LQR", "params": gain[0], "metrics": means}
+
+
+def input_limit(draws: Draws) -> InputLimit:
+    """The best input found under ``draws``, started from LQR's applied input and searched
+    with LQR's gain as the stabilising feedback, where LQR applies. Blocking."""
+    gain = _lqr_gain(draws.plant)
+    starts, feedback = [], None
+    if gain is not None:
+        lqr_run = evaluate(draws.plant, "FSF", gain[0], draws.scenario, samples=draws.samples,
+                           seed=draws.seed, profile=draws.profile, record=True)  # fmt: skip
+        starts, feedback = [lqr_run.u[0]], gain[1]
+    return best_input(draws.plant, draws.scenario, samples=draws.samples, seed=draws.seed,
+                      profile=draws.profile, starts=starts, feedback=feedback)  # fmt: skip
+
+
+def _save_limit(path: Path, limit: InputLimit) -> None:
+    with open(path, "wb") as f:
+        np.savez(f, inputs=limit.inputs, **limit.per_sample)
+
+
+def _load_limit(path: Path) -> InputLimit:
+    with np.load(path) as data:
+        return InputLimit({n: data[n] for n in METRIC_NAMES}, data["inputs"])
+
+
+def _save_json(path: Path, value: dict | None) -> None:
+    path.write_text(json.dumps(value))
+
+
+def _load_json(path: Path) -> dict | None:
+    return json.loads(path.read_text())
+
+
+class SharedReferences:
+    """Each distinct reference computed once: in this process (concurrent runs that ask for
+    the same one wait for the one computation), and across processes through ``folder``
+    (one file per reference, written under a file lock) when one is given."""
+
+    def __init__(self, folder: str | Path | None = None) -> None:
+        self.folder = Path(folder) if folder else None
+        self._done: dict[str, Any] = {}
+        self._pending: dict[str, asyncio.Future] = {}
+
+    async def reference(self, draws: Draws) -> dict | None:
+        key = await simulate_off_loop(draws.key, "lqr")
+        return await self._get(key, ".json", lambda: lqr_reference(draws),
+                               _save_json, _load_json)  # fmt: skip
+
+    async def limit(self, draws: Draws) -> InputLimit:
+        key = await simulate_off_loop(draws.key, "limit")
+        return await self._get(key, ".npz", lambda: input_limit(draws),
+                               _save_limit, _load_limit)  # fmt: skip
+
+    async def _get(self, key: str, suffix: str, compute: Callable[[], T],
+                   save: Callable[[Path, T], None], load: Callable[[Path], T]) -> T:  # fmt: skip
+        if key in self._done:
+            return self._done[key]
+        pending = self._pending.get(key)
+        if pending is not None and pending.get_loop() is asyncio.get_running_loop():
+            return await asyncio.shield(pending)
+        future = asyncio.get_running_loop().create_future()
+        self._pending[key] = future
+        try:
+            value = await simulate_off_loop(self._compute, key + suffix, compute, save, load)
+        except BaseException as exc:
+            future.set_exception(exc)
+            future.exception()  # retrieved: a waiter re-raises it, none is fine
+            raise
+        finally:
+            del self._pending[key]
+        self._done[key] = value
+        future.set_result(value)
+        return value
+
+    def _compute(self, name: str, compute: Callable[[], T], save, load) -> T:
+        if self.folder is None:
+            return compute()
+        from filelock import FileLock
+
+        self.folder.mkdir(parents=True, exist_ok=True)
+        path = self.folder / name
+        with FileLock(str(path) + ".lock"):
+            if path.exists():
+                return load(path)
+            value = compute()
+            tmp = path.with_name(path.name + ".tmp")
+            save(tmp, value)
+            os.replace(tmp, path)  # readers see a whole file or none
+            return value
+
+
+#: The references of every run in this process that names no shared folder
+PROCESS_REFERENCES = SharedReferences()
+_BY_FOLDER: dict[str, SharedReferences] = {}
+
+
+def shared_references(folder: str | Path | None) -> SharedReferences:
+    """The process's references, shared through ``folder`` when one is given."""
+    if folder is None:
+        return PROCESS_REFERENCES
+    key = str(Path(folder).resolve())
+    if key not in _BY_FOLDER:
+        _BY_FOLDER[key] = SharedReferences(folder)
+    return _BY_FOLDER[key]
+
+
+@dataclass
+class ScenarioReferences:
+    """One run's comparisons for each scenario: the shared references, and every sample's
+    best of the shared input and of each design reached in that scenario (of every family),
+    so that a scenario's limit is the same for every family and at most each design."""
+
+    shared: SharedReferences
+    samples: int
+    seed: int
+    profile: MetricProfile
+    plant: Any
+    #: scenario id -> its limit so far
+    limits: dict[str, InputLimit] = field(default_factory=dict)
+
+    def draws(self, scenario: Scenario) -> Draws:
+        return Draws(self.plant, scenario, self.samples, self.seed, self.profile)
+
+    async def reference(self, scenario: Scenario, spec: Spec) -> dict | None:
+        """LQR's design with the misses of ``spec`` (None where LQR does not apply)."""
+        reference = await self.shared.reference(self.draws(scenario))
+        if reference is None:
+            return None
+        return {**reference, "misses": [m.model_dump() for m in spec.misses(reference["metrics"])]}
+
+    async def limit(self, scenario: Scenario, design) -> InputLimit:
+        """The scenario's limit after ``design`` (its recorded Monte Carlo, or None): the
+        shared best input, each sample's better of it and of every design so far, searched
+        again from the designs' inputs when one beats it on some sample."""
+        limit = self.limits.get(scenario.id) or await self.shared.limit(self.draws(scenario))
+        if design is not None and limit.beaten_by(design).any():
+            refined = await simulate_off_loop(
+                best_input, self.plant, scenario, samples=self.samples, seed=self.seed,
+                profile=self.profile, starts=[design.u[0], limit.inputs],
+                feedback=(_lqr_gain(self.plant) or (None, None))[1],
+            )  # fmt: skip
+            limit = _better(limit, refined).with_design(design)
+        self.limits[scenario.id] = limit
+        return limit
+
+
+def _better(a: InputLimit, b: InputLimit) -> InputLimit:
+    """Each sample's better of two limits."""
+    better = b.per_sample["mse"] < a.per_sample["mse"]
+    return InputLimit(
+        {n: np.where(better, b.per_sample[n], a.per_sample[n]) for n in METRIC_NAMES},
+        np.where(better[:, None], b.inputs, a.inputs),
+    )
