@@ -163,6 +163,24 @@ def closed_loop_input(
     return error, jnp.clip(u_cmd + disturbance, -u_max, u_max), cstate_next
 
 
+# The layout of simulate_batch, for XLA's CPU backend (see bench/README.md): time is the
+# outer ``lax.scan`` and one step is the per-trajectory code ``vmap``-ed over samples and
+# candidates, so every row of the carry is one contiguous [P, N] array and the step fuses
+# into loops vectorised across samples. The loop runs in chunks of ``metric_chunk`` steps
+# and each chunk's errors and commands are folded into the metrics at once.
+#
+# The loop body is kept to at most 8 kernels (SEQUENTIAL_MAX_KERNELS): XLA's CPU runtime
+# runs a body that small one kernel after another on the calling thread, and a larger one
+# through its concurrent scheduler, at a fixed cost per step (tests/test_compile.py checks
+# the count). Hence:
+# - the carry is two stacks, each updated by one kernel: the state, and the rest (the
+#   controller's memory, alive, and this step's error and command, plus the output
+#   entering it when recording);
+# - the time loop's only output is that second stack as carried, so its rows are not
+#   computed a second time in kernels of their own;
+# - a state is checked against the failure bounds at the step after the one that reached
+#   it, so the alive flag depends on the carried state only and does not pull the whole
+#   next state into its row.
 def simulate_batch(
     plant: Plant,
     controller: Controller,
@@ -185,32 +203,12 @@ def simulate_batch(
     Per step: measure (state + noise), control law, add the disturbance, saturate,
     integrate one step. A sample that leaves the plant's failure bounds (or stops being
     finite) freezes at its first failing state, and its metrics cover the samples before
-    failure; recorded outputs hold their last valid values from there on.
-
-    Layout, for XLA's CPU backend (see bench/README.md): time is the outer
-    ``lax.scan`` and one step is the per-trajectory code ``vmap``-ed over samples and
-    candidates, so every row of the carry is one contiguous [P, N] array and the step fuses
-    into loops vectorised across samples. The loop runs in chunks of ``metric_chunk`` steps
-    and each chunk's errors and commands are folded into the metrics at once.
-
-    The loop body is kept to at most 8 kernels (:data:`SEQUENTIAL_MAX_KERNELS`): XLA's CPU
-    runtime runs a body that small one kernel after another on the calling thread, and a
-    larger one through its concurrent scheduler, at a fixed cost per step
-    (``tests/test_compile.py`` checks the count). Hence:
-
-    - the carry is two stacks, each updated by one kernel: the state, and the rest (the
-      controller's memory, alive, and this step's error and command, plus the output
-      entering it when recording);
-    - the time loop's only output is that second stack as carried, so its rows are not
-      computed a second time in kernels of their own;
-    - a state is checked against the failure bounds at the step after the one that
-      reached it, so the alive flag depends on the carried state only and does not pull
-      the whole next state into its row.
+    failure; recorded outputs hold their last valid values from there on. The layout is
+    the one the comment above explains.
     """
     dtype = x0.dtype
-    two_pi_f = 2.0 * jnp.pi * scen.disturbance_frequency_hz
     n_steps = noise.shape[0]
-    n_candidates, n_samples = gains.shape[0], x0.shape[1]
+    n_candidates = gains.shape[0]
     n_x = plant.n_states
     n_c = len(controller.init_state(dtype))
     # rows of the second stack, after the controller's memory
@@ -245,15 +243,7 @@ def simulate_batch(
     batched_step = jax.vmap(
         over_samples, (0, carry_axes, None, None, None, None, None), (carry_axes, 1)
     )
-    # noise bands of the error (one for all) and of each candidate's command (MetricProfile)
-    k_noise = profile.noise_sigmas
-    h_e = k_noise * scen.noise_sigma
-    if k_noise > 0:
-        disturbance = scen.disturbance_level * (scen.sine_weight + k_noise * scen.gaussian_weight)
-        noise_gains = jax.vmap(controller.noise_gain, in_axes=(0, None))(gains, dt)
-        h_u = h_e * noise_gains + disturbance
-    else:
-        h_u = jnp.zeros((n_candidates,), dtype)
+    h_e, h_u = noise_bands(controller, profile, gains, scen, dt, dtype)
 
     def fold(acc, k, e, u, valid, h_e, h_u):
         return accumulate(acc, k, e, u, valid, profile, h_e, h_u)
@@ -274,31 +264,13 @@ def simulate_batch(
         acc = fold_all(acc, k, rows[:, i_error], rows[:, i_u], valid, h_e, h_u)
         return (sim, acc), ((rows[:, i_y], rows[:, i_u]) if record else None)
 
-    chunk = min(metric_chunk, n_steps)
-    n_chunks = -(-n_steps // chunk)
-    pad = n_chunks * chunk - n_steps
-    steps = jnp.arange(n_chunks * chunk, dtype=jnp.int32).reshape(n_chunks, chunk)
-    # the sine disturbance is the same for every sample: computed once, not per element
-    sine = jnp.sin(two_pi_f * steps.astype(dtype) * dt)
-    noise = jnp.pad(noise, ((0, pad), (0, 0), (0, 0))).reshape(n_chunks, chunk, *noise.shape[1:])
-    dist = jnp.pad(dist, ((0, pad), (0, 0))).reshape(n_chunks, chunk, n_samples)
-
-    def batch(a: Array) -> Array:
-        return jnp.broadcast_to(a, (n_candidates, n_samples))
-
-    zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
-    aux = [*controller.init_state(dtype), one, zero, zero] + [zero] * record
-    sim = (jnp.stack([batch(r) for r in x0]), jnp.stack([batch(r) for r in aux]))
-    init = (
-        (*sim, batch(jnp.asarray(True))),
-        jax.tree_util.tree_map(batch, MetricAccumulator.init(dtype)),
-    )
-    ((s_x, s_aux, solver_ok), acc), recorded = jax.lax.scan(
-        chunk_body, init, (steps, sine, noise, dist)
-    )
+    inputs = chunked_inputs(noise, dist, scen, dt, metric_chunk)
+    n_looped = inputs[0].size  # the steps run, the horizon padded to whole chunks
+    init = initial_carry(controller, x0, n_candidates, record)
+    ((s_x, s_aux, solver_ok), acc), recorded = jax.lax.scan(chunk_body, init, inputs)
     # the state after the last step, which the loop would check a step later
     check = jax.vmap(jax.vmap(still_alive, in_axes=(1, 1, None)), in_axes=(1, 1, None))
-    alive = check(s_x, s_aux, jnp.asarray(n_chunks * chunk))
+    alive = check(s_x, s_aux, jnp.asarray(n_looped))
     if record:
         last_valid = jnp.maximum(acc.n_valid - 1, 0)
         recorded = tuple(
@@ -306,6 +278,54 @@ def simulate_batch(
             for r in recorded
         )
     return finalize(acc, alive, dt, profile, h_e), solver_ok, recorded
+
+
+def noise_bands(controller: Controller, profile: MetricProfile, gains: Array,
+                scen: ScenarioArrays, dt: Array, dtype) -> tuple[Array, Array]:  # fmt: skip
+    """The noise bands of the error (one for all) and of each candidate's command [P], as the
+    profile's ``noise_sigmas`` asks (zero bands without)."""
+    k_noise = profile.noise_sigmas
+    h_e = k_noise * scen.noise_sigma
+    if k_noise > 0:
+        disturbance = scen.disturbance_level * (scen.sine_weight + k_noise * scen.gaussian_weight)
+        noise_gains = jax.vmap(controller.noise_gain, in_axes=(0, None))(gains, dt)
+        return h_e, h_e * noise_gains + disturbance
+    return h_e, jnp.zeros((gains.shape[0],), dtype)
+
+
+def chunked_inputs(noise: Array, dist: Array, scen: ScenarioArrays, dt: Array,
+                   metric_chunk: int) -> tuple[Array, Array, Array, Array]:  # fmt: skip
+    """The time loop's inputs in chunks of ``metric_chunk`` steps [chunks, chunk, ...]: the
+    step numbers, the sine disturbance (the same for every sample: computed once, not per
+    element), the noise and the disturbance draws, padded to whole chunks."""
+    n_steps, n_samples = noise.shape[0], dist.shape[1]
+    chunk = min(metric_chunk, n_steps)
+    n_chunks = -(-n_steps // chunk)
+    pad = n_chunks * chunk - n_steps
+    steps = jnp.arange(n_chunks * chunk, dtype=jnp.int32).reshape(n_chunks, chunk)
+    two_pi_f = 2.0 * jnp.pi * scen.disturbance_frequency_hz
+    sine = jnp.sin(two_pi_f * steps.astype(noise.dtype) * dt)
+    noise = jnp.pad(noise, ((0, pad), (0, 0), (0, 0))).reshape(n_chunks, chunk, *noise.shape[1:])
+    dist = jnp.pad(dist, ((0, pad), (0, 0))).reshape(n_chunks, chunk, n_samples)
+    return steps, sine, noise, dist
+
+
+def initial_carry(controller: Controller, x0: Array, n_candidates: int, record: bool):
+    """The time loop's carry at step 0, every row [P, N]: the state stack, the second stack
+    (the controller's memory, alive, error, command, and the output when recording), the
+    solver's flag and the metric accumulators."""
+    dtype, n_samples = x0.dtype, x0.shape[1]
+
+    def batch(a: Array) -> Array:
+        return jnp.broadcast_to(a, (n_candidates, n_samples))
+
+    zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
+    aux = [*controller.init_state(dtype), one, zero, zero] + [zero] * record
+    sim = (jnp.stack([batch(r) for r in x0]), jnp.stack([batch(r) for r in aux]))
+    return (
+        (*sim, batch(jnp.asarray(True))),
+        jax.tree_util.tree_map(batch, MetricAccumulator.init(dtype)),
+    )
 
 
 def hold_after(series: Array, last: Array) -> Array:

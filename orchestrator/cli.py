@@ -409,7 +409,7 @@ def register_compare(sub: argparse._SubParsersAction) -> None:
     cmp_.set_defaults(handler=cmd_compare)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register_run(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser(
         "run",
         help="design a controller with the six agents (builtin by default)",
@@ -441,6 +441,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     commandline.add_quiet(run)
     run.set_defaults(handler=cmd_run)
 
+
+def register_sweep(sub: argparse._SubParsersAction) -> None:
     sw = sub.add_parser(
         "sweep",
         help="models x seeds, concurrently, with resume and replay",
@@ -479,6 +481,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     commandline.add_executor(sw)
     sw.set_defaults(handler=cmd_sweep)
 
+
+def register_report(sub: argparse._SubParsersAction) -> None:
     rep = sub.add_parser(
         "report",
         help="paper-style tables and figures of a sweep or a run; a ControlEval study's table",
@@ -496,6 +500,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     rep.set_defaults(handler=cmd_report)
 
+
+def register_controleval(sub: argparse._SubParsersAction) -> None:
     ce = sub.add_parser(
         "controleval",
         help="design and judge ControlEval's tasks (the ControlAgent benchmark)",
@@ -566,6 +572,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     commandline.add_executor(ce)
     ce.set_defaults(handler=cmd_controleval)
 
+
+def register_plot(sub: argparse._SubParsersAction) -> None:
     plot = sub.add_parser(
         "plot",
         help="PNG pictures of a design from its MCAP log",
@@ -588,6 +596,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     plot.add_argument("--out", help="directory (default: beside the log, named after it)")
     plot.set_defaults(handler=cmd_plot)
 
+
+def register_serve_local(sub: argparse._SubParsersAction) -> None:
     local = sub.add_parser(
         "serve-local",
         help="serve Gemma 3 270M locally (llama.cpp, OpenAI-compatible) on 127.0.0.1",
@@ -602,8 +612,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     local.add_argument("--cache-dir", default=None, help="where the GGUF file is assembled")
     local.add_argument("--n-ctx", type=int, default=4096, help="context length (4096)")
     local.set_defaults(handler=cmd_serve_local)
-    register_compare(sub)
 
+
+def register_log(sub: argparse._SubParsersAction) -> None:
     log = sub.add_parser("log", help="read run logs", description="Read MCAP run logs.")
     log_sub = log.add_subparsers(dest="log_command", metavar="LOG")
     show = log_sub.add_parser(
@@ -618,3 +629,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--prompts", action="store_true", help="also print the prompts")
     show.set_defaults(handler=cmd_log_show)
     log.set_defaults(handler=lambda a: (log.print_help(), 2)[1])
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Every command of the orchestrator, in the order ``acjax --help`` lists them."""
+    register_run(sub)
+    register_sweep(sub)
+    register_report(sub)
+    register_controleval(sub)
+    register_plot(sub)
+    register_serve_local(sub)
+    register_compare(sub)
+    register_log(sub)
+

@@ -4,7 +4,6 @@ timeouts, dropped connections, errors that must not be retried, usage and cost."
 from __future__ import annotations
 
 import asyncio
-import time
 
 import httpx
 import pytest
@@ -164,28 +163,43 @@ def test_requests_per_minute_limit_spaces_requests():
 def test_permit_gate_limits_backs_off_and_reclaims_a_dead_holders_lease():
     from orchestrator.llm.client import PermitGate
 
-    async def scenario():
-        gate = PermitGate(2, lease_s=0.3)
-        a = await gate.acquire()
-        b_since = time.monotonic()  # no earlier than b's lease starts
-        b = await gate.acquire()
-        third = asyncio.create_task(gate.acquire())
-        for _ in range(20):  # let the waiter run as often as it can: it must stay blocked
+    now = [0.0]  # the gate's clock, moved by hand: nothing depends on this machine's speed
+
+    async def settle():  # let every waiter run as often as it can
+        for _ in range(20):
             await asyncio.sleep(0)
+
+    async def scenario():
+        gate = PermitGate(2, lease_s=0.3, clock=lambda: now[0])
+        a, b = await gate.acquire(), await gate.acquire()  # at t = 0
+        third = asyncio.create_task(gate.acquire())
+        await settle()
         assert not third.done() and gate.in_use == 2  # the limit holds
+        now[0] = 0.1
         await gate.release(a)
-        c = await asyncio.wait_for(third, 30)
-        # b's holder "dies": its lease runs out and the permit comes back, not before
-        d = await asyncio.wait_for(gate.acquire(), 30)
-        assert time.monotonic() - b_since > 0.3 and gate.in_use == 2
+        c = await asyncio.wait_for(third, 30)  # at t = 0.1
+        # b's holder "dies": its permit comes back once its lease has run out, not before
+        fourth = asyncio.create_task(gate.acquire())
+        now[0] = 0.29
+        await gate.release(-1)  # no such token: harmless, and every waiter looks again
+        await settle()
+        assert not fourth.done()
+        now[0] = 0.35  # b's lease is over, c's is not
+        await gate.release(-1)
+        d = await asyncio.wait_for(fourth, 30)
+        assert gate.in_use == 2
         await gate.release(c)
         await gate.release(d)
         await gate.release(b)  # released late: harmless
         assert gate.in_use == 0
-        backed_off = time.monotonic()
-        await gate.back_off(0.3)  # a 429: nobody starts for 0.3 s
-        e = await gate.acquire()
-        assert time.monotonic() - backed_off >= 0.3
-        await gate.release(e)
+        await gate.back_off(0.3)  # a 429: nobody starts before t = 0.65
+        fifth = asyncio.create_task(gate.acquire())
+        now[0] = 0.6
+        await gate.release(-1)
+        await settle()
+        assert not fifth.done()
+        now[0] = 0.66
+        await gate.release(-1)
+        await gate.release(await asyncio.wait_for(fifth, 30))
 
     asyncio.run(scenario())

@@ -31,6 +31,7 @@ def test_an_agent_is_one_module(agent):
         assert getattr(type(agent), method).__module__ in (
             module.__name__,
             "orchestrator.design.agent",
+            "orchestrator.design.terminator",  # what both families' Terminators share
         )
     assert (agent.answer_model is None) == (agent.role == "actor")
 

@@ -18,7 +18,7 @@ from orchestrator.controleval.context import (
     ranges_text,
     system_fields,
 )
-from orchestrator.design.agent import Agent
+from orchestrator.design.agent import Agent, critic_strategy
 from orchestrator.design.analysis import Attempt, best_k, loop_scores
 from orchestrator.design.offload import simulate_off_loop
 from orchestrator.design.params import (
@@ -31,7 +31,7 @@ from orchestrator.design.params import (
     in_ranges,
     params_schema,
 )
-from orchestrator.design.search import EXPLORE_SIGMA, cma_search, exploit_sigma
+from orchestrator.design.search import cma_refine, proposal_in_ranges, strategy_sigma
 
 #: The builtin Actor's first screen: this many log-spaced values per parameter (the first
 #: parameter, the one that sets the crossover, most finely), all combinations in one call
@@ -124,7 +124,7 @@ class LoopActor(Agent[LoopContext, Params]):
         one call of the JAX loop metrics, scored by :func:`loop_scores` (a met design
         farthest inside its bounds wins). Seeded by the run's seed and the iteration."""
         ranges, spec = ctx.ranges, ctx.spec
-        strategy = ctx.feedback.strategy if ctx.feedback is not None else "EXPLORE"
+        strategy = critic_strategy(ctx)
         inside = [a for a in ctx.history if in_ranges(a.params, ranges)]
         best: Attempt | None = best_k(inside, 1)[0] if inside else None
         evaluations = 0
@@ -133,28 +133,19 @@ class LoopActor(Agent[LoopContext, Params]):
             grid_scores = self.scores(grid, ranges, spec)
             evaluations += len(grid)
             i = int(np.argmin(grid_scores))
-            centre, chosen_score, sigma = grid[i], float(grid_scores[i]), REFINE_SIGMA
+            centre, centre_score, sigma = grid[i], float(grid_scores[i]), REFINE_SIGMA
         else:
-            centre, chosen_score = to_unit(best.params, ranges), best.score
-            if strategy == "EXPLOIT":
-                sigma = exploit_sigma(EXPLOIT_SIGMA_START, ctx.iteration, ctx.max_iterations)
-            else:
-                sigma = EXPLORE_SIGMA
-        chosen = centre
-        found, found_score, n = cma_search(
-            centre,
-            sigma,
-            lambda units: self.scores(units, ranges, spec),
+            centre, centre_score = to_unit(best.params, ranges), best.score
+            sigma = strategy_sigma(strategy, EXPLOIT_SIGMA_START, ctx.iteration,
+                                   ctx.max_iterations)  # fmt: skip
+        found, chosen_score, n = cma_refine(
+            centre, centre_score, sigma, lambda units: self.scores(units, ranges, spec),
             seed=(ctx.seed, ctx.iteration, 29),
-        )
+        )  # fmt: skip
         evaluations += n
-        if found is not None and found_score < chosen_score:
-            chosen, chosen_score = found, found_score
+        chosen = centre if found is None else found
         values = from_unit(np.asarray(chosen)[None, :], ranges)[0]
-        proposal = {
-            name: min(max(float(f"{v:.10g}"), lo), hi)
-            for v, (name, (lo, hi)) in zip(values, ranges.items(), strict=True)
-        }
+        proposal = proposal_in_ranges(dict(zip(ranges, values, strict=True)), ranges)
         reasoning = (
             f"Builtin actor: {evaluations} candidates judged by the batched loop metrics "
             f"({'grid screen, then ' if best is None else ''}CMA-ES, {strategy}, step "

@@ -3,7 +3,7 @@ misses a requirement, continue with this controller or give it up for the next o
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, final
+from typing import final
 
 from orchestrator.controleval.context import (
     LoopContext,
@@ -13,9 +13,9 @@ from orchestrator.controleval.context import (
     params_text,
     system_fields,
 )
-from orchestrator.design.agent import Agent, critic_strategy
+from orchestrator.design.agent import critic_strategy
 from orchestrator.design.analysis import best_k
-from orchestrator.design.answers import TerminatorAnswer
+from orchestrator.design.terminator import TerminatorBase
 
 #: The search has stalled when the best score has not improved over this many iterations.
 STALLED_ITERATIONS = 2
@@ -30,10 +30,7 @@ def stalled(ctx: LoopContext) -> bool:
 
 
 @final
-class LoopTerminator(Agent[LoopContext, TerminatorAnswer]):
-    role: ClassVar[str] = "terminator"
-    answer_model = TerminatorAnswer
-
+class LoopTerminator(TerminatorBase[LoopContext]):
     def messages(self, ctx: LoopContext) -> list[dict]:
         assert ctx.current is not None
         user = {
@@ -47,27 +44,18 @@ class LoopTerminator(Agent[LoopContext, TerminatorAnswer]):
         }
         return messages("terminator", system_fields(ctx), user)
 
-    def fallback(self, ctx: LoopContext, error: str, data: Any) -> TerminatorAnswer:
-        """CONTINUE: the iteration limit still ends this controller's search."""
-        return TerminatorAnswer(
-            decision="CONTINUE", reasoning="fallback: terminator answer unusable"
-        )
-
     def policy(self, ctx: LoopContext) -> dict:
         """CONTINUE until ``min_iterations``; then TERMINATE_REDESIGN once the search has
         :func:`stalled`, else CONTINUE. (Success is never the Terminator's to declare here:
         the design loop stops when the code finds every requirement met.)"""
         if ctx.iteration < ctx.min_iterations:
-            return _answer("CONTINUE", f"iteration {ctx.iteration} < minimum "
+            return self.answer("CONTINUE", f"iteration {ctx.iteration} < minimum "
                            f"{ctx.min_iterations}", "keep searching")  # fmt: skip
         if stalled(ctx):
-            return _answer(
+            return self.answer(
                 "TERMINATE_REDESIGN",
                 f"the best design has not improved over {STALLED_ITERATIONS} iterations",
                 "try the next controller structure",
             )
-        return _answer("CONTINUE", "the search is still improving", "refine around the best")
+        return self.answer("CONTINUE", "the search is still improving", "refine around the best")
 
-
-def _answer(decision: str, reasoning: str, recommendations: str) -> dict:
-    return {"decision": decision, "reasoning": reasoning, "recommendations": recommendations}

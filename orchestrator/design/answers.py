@@ -24,3 +24,4 @@ class TerminatorAnswer(BaseModel):
     @classmethod
     def _join(cls, v: Any) -> Any:
         return "; ".join(map(str, v)) if isinstance(v, list) else v
+

@@ -4,7 +4,7 @@ each generation's candidates scored in one batched call."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import cma
 import numpy as np
@@ -24,6 +24,38 @@ def exploit_sigma(start: float, iteration: int, max_iterations: int) -> float:
     below ``EXPLOIT_SIGMA_MIN``."""
     progress = iteration / max(max_iterations, 1)
     return max(EXPLOIT_SIGMA_MIN, start * (1.0 - progress))
+
+
+def strategy_sigma(strategy: str, exploit_start: float, iteration: int,
+                   max_iterations: int) -> float:  # fmt: skip
+    """The initial step the Critic's ``strategy`` asks for: EXPLORE_SIGMA, or on EXPLOIT
+    :func:`exploit_sigma` from ``exploit_start``."""
+    if strategy == "EXPLOIT":
+        return exploit_sigma(exploit_start, iteration, max_iterations)
+    return EXPLORE_SIGMA
+
+
+def cma_refine(
+    centre: np.ndarray,
+    centre_score: float,
+    sigma: float,
+    scores_of: Callable[[np.ndarray], Sequence[float]],
+    *,
+    seed: Sequence[int],
+) -> tuple[np.ndarray | None, float, int]:
+    """:func:`cma_search` from ``centre`` (whose score is ``centre_score``; inf when it was
+    not judged): the best candidate found if it beats the centre (None: the centre stays),
+    the better score, and the number of candidates scored."""
+    found, found_score, evaluations = cma_search(centre, sigma, scores_of, seed=seed)
+    if found is not None and found_score < centre_score:
+        return found, found_score, evaluations
+    return None, centre_score, evaluations
+
+
+def proposal_in_ranges(values: Mapping[str, float], ranges: Mapping[str, tuple[float, float]]):
+    """An Actor's proposal from ``values``: ten significant digits, each kept inside its
+    range (which may be narrow after the Juror)."""
+    return {n: min(max(float(f"{values[n]:.10g}"), lo), hi) for n, (lo, hi) in ranges.items()}
 
 
 def cma_search(

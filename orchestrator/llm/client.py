@@ -11,6 +11,7 @@ import json
 import random
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -134,13 +135,21 @@ class EndpointGate(abc.ABC):
 class PermitGate(EndpointGate):
     """The gate of one process: ``max_concurrency`` permits, request starts spaced 60/rpm
     seconds apart, and a shared back-off. ``lease_s``: a permit held longer is taken back
-    (its holder died mid-request: a worker process of a cluster); None: never."""
+    (its holder died mid-request: a worker process of a cluster); None: never. ``clock``:
+    what leases and back-offs are measured by (a waiter checks it again on every release
+    and at least when the next lease or back-off ends)."""
 
     def __init__(
-        self, max_concurrency: int, rpm: float | None = None, *, lease_s: float | None = None
+        self,
+        max_concurrency: int,
+        rpm: float | None = None,
+        *,
+        lease_s: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.max_concurrency = max_concurrency
         self.lease_s = lease_s
+        self._clock = clock  #: the seconds leases and back-offs are measured in
         self._limiter = RateLimiter(rpm)
         self._held: dict[int, float] = {}  #: token -> when it was handed out
         self._tokens = itertools.count(1)
@@ -156,7 +165,7 @@ class PermitGate(EndpointGate):
     async def acquire(self) -> int:
         async with self._changed:
             while True:
-                now = time.monotonic()
+                now = self._clock()
                 self._reclaim(now)
                 if now < self._not_before:
                     wait: float | None = self._not_before - now
@@ -170,7 +179,7 @@ class PermitGate(EndpointGate):
                 except TimeoutError:
                     pass
             token = next(self._tokens)
-            self._held[token] = time.monotonic()
+            self._held[token] = self._clock()
         await self._limiter.wait()
         return token
 
@@ -181,7 +190,7 @@ class PermitGate(EndpointGate):
 
     async def back_off(self, seconds: float) -> None:
         async with self._changed:
-            self._not_before = max(self._not_before, time.monotonic() + seconds)
+            self._not_before = max(self._not_before, self._clock() + seconds)
             self._changed.notify_all()
 
     @property

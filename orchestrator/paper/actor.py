@@ -8,7 +8,7 @@ from typing import Any, ClassVar, Protocol, final
 
 import numpy as np
 
-from orchestrator.design.agent import Agent
+from orchestrator.design.agent import Agent, critic_strategy
 from orchestrator.design.analysis import Attempt, best_k
 from orchestrator.design.offload import simulate_off_loop
 from orchestrator.design.params import (
@@ -21,7 +21,12 @@ from orchestrator.design.params import (
     in_ranges,
     params_schema,
 )
-from orchestrator.design.search import EXPLORE_SIGMA, cma_search, exploit_sigma
+from orchestrator.design.search import (
+    EXPLORE_SIGMA,
+    cma_refine,
+    proposal_in_ranges,
+    strategy_sigma,
+)
 from orchestrator.paper.context import (
     TREND_METRICS,
     PromptContext,
@@ -130,7 +135,7 @@ class Actor(Agent[PromptContext, Params]):
         seed, the iteration and the round), so a resumed run proposes what an uninterrupted
         one would."""
         ranges = ctx.ranges
-        strategy = ctx.feedback.strategy if ctx.feedback is not None else "EXPLORE"
+        strategy = critic_strategy(ctx)
         inside = [a for a in ctx.history if in_ranges(a.params, ranges)]
         best = best_k(inside, 1)[0] if inside else None
         if best is not None:
@@ -139,30 +144,27 @@ class Actor(Agent[PromptContext, Params]):
             centre = _to_unit(ctx.start, ranges)
         else:
             centre = np.full(len(ranges), 0.5)
-        if strategy == "EXPLOIT" and best is not None:
-            sigma = exploit_sigma(EXPLOIT_SIGMA_START, ctx.iteration, ctx.max_iterations)
-        else:
-            sigma = EXPLORE_SIGMA
-        chosen, chosen_score = None, math.inf
-        if best is not None:  # the best so far stays the proposal unless something beats it
-            chosen, chosen_score = dict(best.params), best.score
+        sigma = EXPLORE_SIGMA
+        if best is not None:
+            sigma = strategy_sigma(strategy, EXPLOIT_SIGMA_START, ctx.iteration,
+                                   ctx.max_iterations)  # fmt: skip
 
         def scores_of(units: np.ndarray) -> list[float]:
             return [r.score for r in self.evaluator([_from_unit(u, ranges) for u in units])]
 
-        found, found_score, evaluations = cma_search(
-            centre, sigma, scores_of, seed=(ctx.seed, ctx.iteration, ctx.reconsiderations, 17)
-        )
-        if found is not None and found_score < chosen_score:
-            chosen, chosen_score = _from_unit(found, ranges), found_score
-        assert chosen is not None
+        # the best so far stays the proposal unless something beats it
+        found, chosen_score, evaluations = cma_refine(
+            centre, best.score if best is not None else math.inf, sigma, scores_of,
+            seed=(ctx.seed, ctx.iteration, ctx.reconsiderations, 17),
+        )  # fmt: skip
         reasoning = (
             f"Builtin actor: CMA-ES ({strategy}, initial step {sigma:.3f} of each range), "
             f"{evaluations} candidates judged by the Monte Carlo simulator; propose the best "
             f"(score {chosen_score:.4f})."
         )
-        # ten significant digits, kept inside the ranges (which may be narrow after the Juror)
-        proposal = {
-            n: min(max(float(f"{chosen[n]:.10g}"), lo), hi) for n, (lo, hi) in ranges.items()
-        }
+        if found is not None:
+            chosen = _from_unit(found, ranges)
+        else:
+            chosen = dict(best.params) if best is not None else _from_unit(centre, ranges)
+        proposal = proposal_in_ranges(chosen, ranges)
         return {**proposal, "reasoning": reasoning}

@@ -4,15 +4,15 @@ stop for a redesign, by the paper's DECISION CRITERIA."""
 from __future__ import annotations
 
 import json
-from typing import Any, ClassVar, final
+from typing import final
 
-from orchestrator.design.agent import Agent, critic_strategy
+from orchestrator.design.agent import critic_strategy
 from orchestrator.design.analysis import (
     improvement_analysis,
     parameter_convergence,
     success_spec,
 )
-from orchestrator.design.answers import TerminatorAnswer
+from orchestrator.design.terminator import TerminatorBase
 from orchestrator.paper.context import PromptContext, messages, num, stable_text, trend, window
 
 #: "MSE improvement < 5 %" over the window: the search has stalled
@@ -28,10 +28,7 @@ def analyses(ctx: PromptContext) -> tuple[dict, dict]:
 
 
 @final
-class Terminator(Agent[PromptContext, TerminatorAnswer]):
-    role: ClassVar[str] = "terminator"
-    answer_model = TerminatorAnswer
-
+class Terminator(TerminatorBase[PromptContext]):
     def messages(self, ctx: PromptContext) -> list[dict]:
         assert ctx.current is not None
         m, spec = ctx.current.metrics, ctx.spec
@@ -76,12 +73,6 @@ class Terminator(Agent[PromptContext, TerminatorAnswer]):
         }
         return messages(self.role, {}, user)
 
-    def fallback(self, ctx: PromptContext, error: str, data: Any) -> TerminatorAnswer:
-        """CONTINUE: the iteration limit still ends the scenario."""
-        return TerminatorAnswer(
-            decision="CONTINUE", reasoning="fallback: terminator answer unusable"
-        )
-
     def policy(self, ctx: PromptContext) -> dict:
         """The paper's DECISION CRITERIA, applied literally."""
         a = ctx.current
@@ -93,12 +84,12 @@ class Terminator(Agent[PromptContext, TerminatorAnswer]):
         # unstable design is still being explored
         unmet = [m for m in misses if m.metric != "stable"]
         if ctx.iteration < ctx.min_iterations:
-            return _answer("CONTINUE", f"iteration {ctx.iteration} < minimum "
+            return self.answer("CONTINUE", f"iteration {ctx.iteration} < minimum "
                            f"{ctx.min_iterations}", "keep searching")  # fmt: skip
         if strategy != "EXPLOIT":
-            return _answer("CONTINUE", f"critic strategy is {strategy}", "keep exploring")
+            return self.answer("CONTINUE", f"critic strategy is {strategy}", "keep exploring")
         if not misses and convergence["converged"]:
-            return _answer(
+            return self.answer(
                 "TERMINATE_SUCCESS",
                 "all targets met, zero crossings <= 5, parameters converged (max change "
                 f"{convergence['max_change_percent']:.2f}% <= 5%)",
@@ -108,15 +99,12 @@ class Terminator(Agent[PromptContext, TerminatorAnswer]):
         moving = convergence["max_change_percent"] > MOVING_PERCENT
         if (unmet or moving) and stalled and len(ctx.history) >= 2:
             targets_met = not [m for m in unmet if m.metric != "zero_crossings"]
-            return _answer(
+            return self.answer(
                 "TERMINATE_REDESIGN",
                 f"targets met: {targets_met}, zero crossings {a.metrics['zero_crossings']:.0f}, "
                 f"max parameter change {convergence['max_change_percent']:.2f}%, "
                 f"MSE improvement {improvement['mse_change']:.2f}% < 5%",
                 "reconsider the parameter ranges",
             )
-        return _answer("CONTINUE", "exploiting; not yet converged", "fine-tune around the best")
+        return self.answer("CONTINUE", "exploiting; not yet converged", "fine-tune around the best")
 
-
-def _answer(decision: str, reasoning: str, recommendations: str) -> dict:
-    return {"decision": decision, "reasoning": reasoning, "recommendations": recommendations}
