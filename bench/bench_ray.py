@@ -38,7 +38,7 @@ acjax.configure()
 def _timed(config: SweepConfig) -> float:
     start = time.monotonic()
     data = asyncio.run(run_sweep(config, show_progress=False))
-    assert all(r["status"] == "done" for r in data["runs"].values()), data["runs"]
+    assert not data.failed(), data.failed()
     return time.monotonic() - start
 
 

@@ -105,16 +105,16 @@ def main() -> None:
         data = asyncio.run(run_sweep(config, show_progress=False))
         wall = time.monotonic() - start
         requests = sum(
-            r["result"]["agent_calls"] for r in data["runs"].values() if r["status"] == "done"
+            r.result["agent_calls"] for r in data.done().values()
         )
     finally:
         stop.set()
         peak = queue.get(timeout=10)
         proc.join(timeout=10)
     single = max(singles)
-    done = sum(r["status"] == "done" for r in data["runs"].values())
-    limits = {json.dumps(r["result"]["scenarios"][0]["limit"], sort_keys=True)
-              for r in data["runs"].values() if r["status"] == "done" and args.limit}  # fmt: skip
+    done = len(data.done())
+    limits = {json.dumps(r.result["scenarios"][0]["limit"], sort_keys=True)
+              for r in data.done().values() if args.limit}  # fmt: skip
     row = {
         "runs": args.models * args.seeds,
         "samples": args.samples,

@@ -128,41 +128,41 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         from acjax.cli import emit_json
 
-        emit_json(summary)
+        emit_json(summary.model_dump(mode="json"))
         return 0
     print(
-        f"\n{summary['plant']} with {summary['model']}: "
-        f"{'every scenario met' if summary['success'] else 'not every scenario met'}"
-        f" ({summary['wall_s']:.0f} s)"
+        f"\n{summary.plant} with {summary.model}: "
+        f"{'every scenario met' if summary.success else 'not every scenario met'}"
+        f" ({summary.wall_s:.0f} s)"
     )
-    from orchestrator.paper.workflow import verdict_line
+    from orchestrator.paper.results import verdict_line
     from plants import get_plant
 
-    u_max = get_plant(summary["plant"]).u_max
-    last = (summary["scenarios"] or [{}])[-1].get("controller")
-    for controller, verdicts in summary["verdicts"].items():
+    u_max = get_plant(summary.plant).u_max
+    last = summary.scenarios[-1].controller if summary.scenarios else None
+    for controller, verdicts in summary.verdicts.items():
         if controller == last:
             continue
         print(f"  {controller}: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
-        designs = [d for d in summary.get("designs", []) if d["controller"] == controller]
-        certificate = next((d["certificate"] for d in designs if d.get("certificate")), None)
+        designs = [d for d in summary.designs if d.controller == controller]
+        certificate = next((d.certificate for d in designs if d.certificate), None)
         if certificate:
             print(f"    not stabilizable: {certificate['reason']}")
-    for s in summary["scenarios"]:
-        m = s["best_metrics"] or {}
-        params = ", ".join(f"{k}={v:.4g}" for k, v in (s["best_params"] or {}).items())
+    for s in summary.scenarios:
+        m = s.best_metrics or {}
+        params = ", ".join(f"{k}={v:.4g}" for k, v in (s.best_params or {}).items())
         if params:
             print(
-                f"  scenario {s['id']} [{s['controller']}] {s['verdict']}: {params} | MSE "
+                f"  scenario {s.id} [{s.controller}] {s.verdict}: {params} | MSE "
                 f"{fmt(m.get('mse'), 4)} Ts {fmt(m.get('settling_time'), 2)} OS "
-                f"{fmt(m.get('overshoot'), 2)}% | {s['iterations']} iterations"
+                f"{fmt(m.get('overshoot'), 2)}% | {s.iterations} iterations"
             )
-        if s["verdict"] != "met":
+        if s.verdict != "met":
             print("    " + verdict_line(s, u_max))
-        if s["declared_success"] and not s["success"]:
+        if s.declared_success and not s.success:
             print("    the Terminator declared success; the spec is not met")
-        ref = s["reference"]
-        if ref is not None and s["verdict"] != "met":
+        ref = s.reference
+        if ref is not None and s.verdict != "met":
             rm = ref["metrics"]
             missed = ", ".join(x["metric"] for x in ref["misses"]) or "nothing"
             print(
@@ -172,12 +172,12 @@ def cmd_run(args: argparse.Namespace) -> int:
                 f"OS {fmt(rm.get('overshoot'), 2)}%, misses {missed}"
             )
     print(
-        f"  agent calls {summary['agent_calls']} (LLM {summary['llm_calls']}), tokens "
-        f"{summary['prompt_tokens']}+{summary['completion_tokens']}, cost "
-        f"${summary['cost_usd']:.4f}, repairs {summary['repairs']}, retries "
-        f"{summary['retries']}, errors {summary['errors']}"
+        f"  agent calls {summary.agent_calls} (LLM {summary.llm_calls}), tokens "
+        f"{summary.prompt_tokens}+{summary.completion_tokens}, cost "
+        f"${summary.cost_usd:.4f}, repairs {summary.repairs}, retries "
+        f"{summary.retries}, errors {summary.errors}"
     )
-    print(f"  log: {summary['mcap']}")
+    print(f"  log: {summary.mcap}")
     return 0
 
 
@@ -245,15 +245,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         fresh=args.fresh,
     )
     data = asyncio.run(run_sweep(config, show_progress=not args.quiet))
-    runs = data["runs"].values()
-    done = sum(r["status"] == "done" for r in runs)
-    failed = [r for r in runs if r["status"] == "failed"]
-    print(
-        f"sweep {args.out}: {done} runs done, {len(failed)} failed, "
-        f"{data['last_run']['wall_s']:.1f} s"
-    )
-    for r in failed:
-        print(f"  {r['model']} seed {r['seed']}: {r['error']}")
+    done, failed = data.done(), data.failed()
+    print(f"sweep {args.out}: {len(done)} runs done, {len(failed)} failed, {data.wall_s:.1f} s")
+    for r in failed.values():
+        print(f"  {r.model} seed {r.seed}: {r.error}")
     print(f"manifest: {args.out}/manifest.json; report: acjax report {args.out}")
     return 1 if failed and not done else 0  # every run failed
 
@@ -286,7 +281,9 @@ def cmd_controleval(args: argparse.Namespace) -> int:
         ControlEvalConfig,
         json_result,
         run_controleval,
+        summarize,
         summary_table,
+        task_outcomes,
     )
 
     models = args.models or [args.model]
@@ -306,17 +303,17 @@ def cmd_controleval(args: argparse.Namespace) -> int:
         fresh=args.fresh,
     )
     result = asyncio.run(run_controleval(config, show_progress=not args.quiet))
-    failed = result["failed"]
-    code = 1 if failed and not result["tasks"] else 0  # every run failed
+    failed, outcomes = result.failed(), task_outcomes(result)
+    code = 1 if failed and not outcomes else 0  # every run failed
     if args.json:
         emit_json(json_result(result))
         return code
-    print(summary_table(result["summary"]))
-    for f in failed:
-        print(f"failed: {f['key']}: {f['error']}")
-    last = f"{len(result['tasks'])} task runs in {result['wall_s']:.1f} s"
+    print(summary_table(summarize(outcomes)))
+    for key, entry in failed.items():
+        print(f"failed: {key}: {entry.error}")
+    last = f"{len(outcomes)} task runs in {result.wall_s:.1f} s"
     if failed:
-        last += f", {len(failed)} failed ({', '.join(f['key'] for f in failed)})"
+        last += f", {len(failed)} failed ({', '.join(failed)})"
     print(f"{last}; written: {args.out}/tasks.csv, {args.out}/summary.md, one MCAP per task "
           f"under {args.out}/")  # fmt: skip
     return code

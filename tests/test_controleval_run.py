@@ -18,7 +18,12 @@ from acjax import Bound, Spec
 from acjax._controleval import LoopEvaluator, _evaluate, judge, load_tasks
 from acjax._loopcontrollers import LOOP_CONTROLLERS
 from acjax.cli import main
-from orchestrator.controleval.study import ControlEvalConfig, json_result, run_controleval
+from orchestrator.controleval.study import (
+    ControlEvalConfig,
+    json_result,
+    run_controleval,
+    task_outcomes,
+)
 from orchestrator.controleval.task import trial_seed
 from orchestrator.design.analysis import loop_scores
 from orchestrator.log.mcap import read_log, records
@@ -124,7 +129,7 @@ def test_builtin_agents_solve_every_kind_judged_by_python_control(tmp_path):
     config = ControlEvalConfig(paths=[str(folder)], out=str(out))
     result = _run(config)
     tasks = {t.category: t for t in load_tasks([folder])}
-    outcomes = {o.category: o for o in result["tasks"]}
+    outcomes = {o.category: o for o in task_outcomes(result)}
     assert set(outcomes) == set(TASKS)
     for category, o in outcomes.items():
         assert o.success and o.verdict == "met", (category, o.misses)
@@ -147,7 +152,7 @@ def test_builtin_agents_solve_every_kind_judged_by_python_control(tmp_path):
     assert "| **overall** | 4 | 1 | 100.0% | 100.0% |" in (out / "summary.md").read_text()
 
     # rerun: everything is resumed from tasks.jsonl, nothing is designed again
-    mtimes = {o.mcap: (tmp_path / o.mcap).stat().st_mtime_ns for o in result["tasks"]}
+    mtimes = {o.mcap: (tmp_path / o.mcap).stat().st_mtime_ns for o in task_outcomes(result)}
     lines = (out / "tasks.jsonl").read_text().splitlines()
     second_done = [i for i, line in enumerate(lines) if '"status": "done"' in line][1]
     cut = lines[second_done + 1][:40]  # a crash in the middle of the next line
@@ -166,7 +171,7 @@ def test_an_impossible_task_is_shown_unreachable(tmp_path):
     folder = _task_dir(tmp_path, {"first_order_w_delay": [impossible]})
     out = tmp_path / "run"
     result = _run(ControlEvalConfig(paths=[str(folder)], out=str(out), controllers=["PI"]))
-    (o,) = result["tasks"]
+    (o,) = task_outcomes(result)
     assert not o.success and o.verdict == "unreachable" and o.families == {"PI": "stalled"}
     assert "settling_time" in [m["metric"] for m in o.misses]
     assert (
@@ -205,8 +210,8 @@ def test_llm_agents_through_a_scripted_server_and_a_two_model_report(tmp_path, c
         )  # fmt: skip
         result = _run(config)
         requests = list(server.requests)
-    llm = [o for o in result["tasks"] if o.model == "scripted"]
-    assert len(llm) == 4 and len(result["tasks"]) == 8
+    llm = [o for o in task_outcomes(result) if o.model == "scripted"]
+    assert len(llm) == 4 and len(task_outcomes(result)) == 8
     tasks = {t.category: t for t in load_tasks([folder])}
     # every trial of every task asks with a seed of its own (trial_seed's rule)
     expected = {trial_seed(t, k) for t in tasks.values() for k in (0, 1)}

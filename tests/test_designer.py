@@ -12,7 +12,7 @@ import pytest
 
 import acjax
 import plants
-from acjax import Spec, Targets
+from acjax import PaperProfile, Spec, Targets
 from acjax._metrics import crossings, sign_changes
 from orchestrator import Attempt, PromptContext, RunConfig, run_design
 from orchestrator.design.answers import CriticAnswer
@@ -138,37 +138,37 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
         samples=10,
     )  # fmt: skip
     summary = asyncio.run(run_design(config))
-    (s,) = summary["scenarios"]
-    assert s["verdict"] == "unreachable" and not s["success"] and not summary["success"]
-    assert summary["verdicts"] == {"P": {"I": "unreachable"}}
-    assert s["misses"] and {m["metric"] for m in s["misses"]} <= {
+    (s,) = summary.scenarios
+    assert s.verdict == "unreachable" and not s.success and not summary.success
+    assert summary.verdicts == {"P": {"I": "unreachable"}}
+    assert s.misses and {m["metric"] for m in s.misses} <= {
         "mse",
         "settling_time",
         "overshoot",
     }
-    ref = s["reference"]
+    ref = s.reference
     assert ref["design"] == "LQR" and set(ref["params"]) == {"K1", "K2", "K3"}
-    assert s["iterations"] < 60  # not 10 reconsiderations of the same ranges
+    assert s.iterations < 60  # not 10 reconsiderations of the same ranges
 
 
 def test_the_offline_designer_meets_the_ball_and_beam_ladder(tmp_path):
     config = RunConfig(plant="ball_beam", controllers=["FSF"], out=str(tmp_path / "bb.mcap"))
     summary = asyncio.run(run_design(config))
-    assert summary["success"] and summary["verdicts"] == {
+    assert summary.success and summary.verdicts == {
         "FSF": dict.fromkeys(("I", "II", "III"), "met")
     }
-    for s in summary["scenarios"]:
-        m = s["best_metrics"]
-        assert s["verdict"] == "met" and s["success"]
+    for s in summary.scenarios:
+        m = s.best_metrics
+        assert s.verdict == "met" and s.success
         assert m["mse"] <= 0.2 and m["settling_time"] <= 6.0 and m["overshoot"] <= 5.0
     # one LQR reference: the report's LQR row is the workflow's, judged with the run's
     # noise-robust profile under the run's Monte Carlo (met scenarios carry it too)
     from orchestrator.studies.report import write_report
 
-    first = summary["scenarios"][0]
-    reference = first["reference"]
+    first = summary.scenarios[0]
+    reference = first.reference
     scenario = acjax.load_ladder("ball_beam")[0]
-    profile = acjax.profile_named("paper").noise_robust()
+    profile = PaperProfile().noise_robust()
     again = acjax.evaluate(plants.get_plant("ball_beam"), "FSF", reference["params"], scenario,
                            samples=100, seed=0, profile=profile).means()  # fmt: skip
     assert reference["metrics"]["mse"] == pytest.approx(again["mse"], rel=1e-12)
@@ -188,15 +188,15 @@ def test_the_pendulums_limit_is_at_most_lqr_the_same_for_every_family_and_below_
         out=str(tmp_path / "ip.mcap"),
     )  # fmt: skip
     summary = asyncio.run(run_design(config))
-    designs = summary["designs"]
-    assert {d["controller"] for d in designs} == {"P", "PD"}
+    designs = summary.designs
+    assert {d.controller for d in designs} == {"P", "PD"}
     for scenario in ("I", "III"):
-        rows = [d for d in designs if d["id"] == scenario]
-        assert len(rows) == 2 and all(d["verdict"] != "met" for d in rows)
-        limits = [d["limit"]["metrics"]["mse"] for d in rows]
+        rows = [d for d in designs if d.id == scenario]
+        assert len(rows) == 2 and all(d.verdict != "met" for d in rows)
+        limits = [d.limit["metrics"]["mse"] for d in rows]
         assert limits[0] == limits[1]  # one limit per Monte Carlo, whatever the family
-        lqr_mse = rows[0]["reference"]["metrics"]["mse"]
+        lqr_mse = rows[0].reference["metrics"]["mse"]
         assert limits[0] <= lqr_mse
         for d in rows:
-            if d["best_metrics"]["mse"] > lqr_mse:
-                assert limits[0] < d["best_metrics"]["mse"]
+            if d.best_metrics["mse"] > lqr_mse:
+                assert limits[0] < d.best_metrics["mse"]

@@ -136,18 +136,59 @@ def test_every_subpackage_has_a_one_line_docstring():
             assert doc and "\n" not in doc, name
 
 
-def test_no_orchestrator_function_is_longer_than_a_screen():
+def test_no_function_is_longer_than_a_screen():
     long = []
     for name, path in MODULES.items():
-        if not name.startswith("orchestrator"):
-            continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 lines = node.end_lineno - node.lineno + 1
-                argparse_registration = node.name.startswith("register")
-                if lines > MAX_FUNCTION_LINES and not argparse_registration:
+                if lines > MAX_FUNCTION_LINES:
                     long.append(f"{name}.{node.name}: {lines} lines")
     assert not long
+
+
+def _private_imports(tree: ast.Module) -> list[str]:
+    """The imports in ``tree`` of a private module or name of the core (acjax, plants)."""
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        else:
+            continue
+        for full in names:
+            parts = full.split(".")
+            if parts[0] in ("acjax", "plants") and any(p.startswith("_") for p in parts[1:]):
+                found.append(full)
+    return found
+
+
+def test_the_orchestrator_imports_only_public_names_of_the_core():
+    bad = {name: found for name, path in MODULES.items() if name.startswith("orchestrator")
+           and (found := _private_imports(ast.parse(path.read_text())))}  # fmt: skip
+    assert not bad
+    planted = ast.parse("from acjax._limit import best_input\nfrom acjax import _args\n")
+    assert _private_imports(planted) == ["acjax._limit", "acjax._limit.best_input",
+                                         "acjax._args"]  # fmt: skip
+
+
+def test_every_public_submodule_is_curated_documented_and_resolves():
+    import importlib
+
+    import acjax
+
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("## Python API"):]
+    for sub in acjax.SUBMODULES:
+        module = importlib.import_module(f"acjax.{sub}")
+        assert getattr(acjax, sub) is module
+        assert module.__doc__ and module.__all__ == sorted(module.__all__), sub
+        for name in module.__all__:
+            assert getattr(module, name) is not None, (sub, name)
+        assert f"`acjax.{sub}`" in section, sub
+        missing = [n for n in module.__all__ if f"`{n}`" not in section]
+        assert not missing, (sub, missing)
 
 
 def test_the_cli_names_agree_with_the_registries():

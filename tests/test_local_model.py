@@ -106,13 +106,13 @@ def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
     )
     config = SweepConfig(run=run, models=["local-gemma"], seeds=2, out=str(tmp_path / "sweep"))
     data = asyncio.run(run_sweep(config, show_progress=False))
-    runs = list(data["runs"].values())
-    assert [r["status"] for r in runs] == ["done", "done"], [r.get("error") for r in runs]
+    runs = list(data.runs.values())
+    assert [r.status for r in runs] == ["done", "done"], [r.error for r in runs]
     for r in runs:
-        summary = r["result"]
+        summary = r.result
         assert summary["llm_calls"] >= 7  # selector + 2 x (actor, critic, terminator)
         assert summary["prompt_tokens"] > 0 and summary["completion_tokens"] > 0
-        messages, complete = read_log(r["mcap"])
+        messages, complete = read_log(r.mcap)
         assert complete
         proposals = [m.data for m in messages if m.topic == "/eval/proposal"]
         assert len(proposals) == 2
@@ -131,8 +131,8 @@ def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
 def test_local_gemma_designs_controleval_tasks(local_server, tmp_path):
     """Two ControlEval tasks through Gemma: every answer it gives is validated, repaired or
     replaced, each final design is judged by python-control, and nothing crashes."""
-    from acjax._controleval import judge, load_tasks
-    from orchestrator.controleval.study import ControlEvalConfig, run_controleval
+    from acjax.controleval import judge, load_tasks
+    from orchestrator.controleval.study import ControlEvalConfig, run_controleval, task_outcomes
 
     folder = tmp_path / "ControlEval"
     folder.mkdir()
@@ -151,8 +151,8 @@ def test_local_gemma_designs_controleval_tasks(local_server, tmp_path):
     )  # fmt: skip
     result = asyncio.run(run_controleval(config, show_progress=False))
     tasks = {t.id: t for t in load_tasks([folder])}
-    assert len(result["tasks"]) == 2
-    for o in result["tasks"]:
+    assert len(task_outcomes(result)) == 2
+    for o in task_outcomes(result):
         assert o.llm_calls >= 2 and o.prompt_tokens > 0
         assert set(o.controller.params) == {"Kp", "Ki"}
         assert o.success == judge(tasks[o.id], o.controller.num, o.controller.den).success

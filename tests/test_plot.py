@@ -12,7 +12,7 @@ import pytest
 
 from acjax.cli import main
 from orchestrator import RunConfig, read_log, records, run_design
-from orchestrator.controleval.study import ControlEvalConfig, run_controleval
+from orchestrator.controleval.study import ControlEvalConfig, run_controleval, task_outcomes
 from orchestrator.log.records import Proposal, RunConfigRecord, Trajectory
 from orchestrator.studies import plot
 
@@ -39,7 +39,7 @@ def task_log(tmp_path_factory):
     (folder / "first_order_stable_fast_data.json").write_text(json.dumps([row]))
     config = ControlEvalConfig(paths=[str(folder)], out=str(folder.parent / "out"))
     result = asyncio.run(run_controleval(config, show_progress=False))
-    return result["tasks"][0]
+    return task_outcomes(result)[0]
 
 
 def test_a_design_runs_pictures_are_written_and_listed(run_log, tmp_path, capsys):

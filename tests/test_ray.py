@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator import RunConfig, read_log
-from orchestrator.controleval.study import ControlEvalConfig, run_controleval
+from orchestrator.controleval.study import ControlEvalConfig, run_controleval, task_outcomes
 from orchestrator.studies.executors import ExecutorOptions
 from orchestrator.studies.sweep import SweepConfig, run_sweep
 from tests._fake_server import FakeOpenAI
@@ -129,19 +129,19 @@ def test_ray_sweep_matches_local_and_holds_each_model_limit(cluster, tmp_path):
             config = SweepConfig(run=_run(models_file), models=["scripted", "builtin", "bad"],
                                  seeds=3, out=str(tmp_path / name), executor=executor)  # fmt: skip
             data = asyncio.run(run_sweep(config, show_progress=False))
-            results[name] = (data["runs"], good.peak_in_flight, _seeds_sent(good.requests))
+            results[name] = (data.runs, good.peak_in_flight, _seeds_sent(good.requests))
     local, ray_runs = results["local"][0], results["ray"][0]
     # each run sends its own seed, on either executor: seeds 0, 1, 2, every request seeded
     assert results["local"][2] == results["ray"][2] == {0, 1, 2}
-    statuses = {k: r["status"] for k, r in ray_runs.items()}
-    assert statuses == {k: r["status"] for k, r in local.items()}
+    statuses = {k: r.status for k, r in ray_runs.items()}
+    assert statuses == {k: r.status for k, r in local.items()}
     for key, run in ray_runs.items():
         if key.startswith("bad/"):  # the failing endpoint fails only its own runs
-            assert run["status"] == "failed" and "HTTP 401" in run["error"]
+            assert run.status == "failed" and "HTTP 401" in run.error
             continue
-        assert run["status"] == "done"
-        assert _same(run["result"]) == _same(local[key]["result"]), key
-        messages, complete = read_log(run["mcap"])  # written by the driver from the worker
+        assert run.status == "done"
+        assert _same(run.result) == _same(local[key].result), key
+        messages, complete = read_log(run.mcap)  # written by the driver from the worker
         assert complete and any(m.topic == "/eval/proposal" for m in messages)
     # three scripted runs at once on the cluster (0.5 CPU each); the permits actor lets two
     # requests be in flight, as max_concurrency says, across every worker
@@ -190,15 +190,15 @@ def test_a_worker_killed_mid_run_is_retried_and_resumes(cluster, tmp_path):
     out = tmp_path / "killed"
     data, run = _sweep_killing_its_worker(cluster, out, retries=2)
     partial = out / "builtin" / "seed0.mcap.part"
-    summary = data["runs"]["builtin/seed0"]["result"]
-    assert data["runs"]["builtin/seed0"]["status"] == "done"
+    summary = data.runs["builtin/seed0"].result
+    assert data.runs["builtin/seed0"].status == "done"
     assert summary["replayed_answers"] > 0  # resumed from the answers its first try recorded
     assert not partial.exists() and read_log(out / "builtin" / "seed0.mcap")[1]
     fresh = SweepConfig(run=run, models=["builtin"], seeds=1, out=str(tmp_path / "fresh"))
-    other = asyncio.run(run_sweep(fresh, show_progress=False))["runs"]["builtin/seed0"]
+    other = asyncio.run(run_sweep(fresh, show_progress=False)).runs["builtin/seed0"]
     # the same designs as an uninterrupted run (the work counters include the lost attempt)
     for key in ("success", "scenarios", "verdicts"):
-        assert other["result"][key] == summary[key]
+        assert other.result[key] == summary[key]
 
 
 def test_the_driver_killed_and_restarted_redoes_no_finished_run(cluster, tmp_path):
@@ -246,7 +246,7 @@ def test_controleval_on_ray_matches_local(cluster, tmp_path):
     for name, executor in (("local", None), ("ray", ExecutorOptions(kind="ray", address=cluster))):
         config = ControlEvalConfig(paths=[str(folder)], out=str(tmp_path / name), executor=executor)
         result = asyncio.run(run_controleval(config, show_progress=False))
-        outcomes[name] = {o.id: o for o in result["tasks"]}
+        outcomes[name] = {o.id: o for o in task_outcomes(result)}
     for i, o in outcomes["ray"].items():
         local = outcomes["local"][i]
         assert o.success and o.controller == local.controller and o.metrics == local.metrics
@@ -256,7 +256,7 @@ def test_controleval_on_ray_matches_local(cluster, tmp_path):
 def test_a_run_whose_worker_dies_past_the_retries_is_marked_failed(cluster, tmp_path):
     out = tmp_path / "no-retries"
     data, _ = _sweep_killing_its_worker(cluster, out, retries=0)
-    entry = data["runs"]["builtin/seed0"]
-    assert entry["status"] == "failed"
-    assert "worker process died on each of 1 tries" in entry["error"]
+    entry = data.runs["builtin/seed0"]
+    assert entry.status == "failed"
+    assert "worker process died on each of 1 tries" in entry.error
     assert not (out / "builtin" / "seed0.mcap").exists()  # no finished file pretended

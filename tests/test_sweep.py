@@ -11,6 +11,8 @@ import sys
 import textwrap
 import time
 
+import pytest
+
 from orchestrator import RunConfig, read_log, run_design
 from orchestrator.studies.sweep import SweepConfig, run_sweep
 from tests._fake_server import FakeOpenAI
@@ -125,14 +127,14 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
         models_file = _models_file(tmp_path, good.base_url, bad.base_url)
         data = _sweep(tmp_path, out, ["good", "other", "bad"], models_file)
         sent = [r["seed"] for r in good.requests]
-    runs = data["runs"]
+    runs = data.runs
     # each run sends its own seed through the one client its model shares: as many requests
     # carry seed s as the runs of seed s made calls
     for seed in (0, 1):
-        calls = sum(runs[f"{m}/seed{seed}"]["result"]["agent_calls"] for m in ("good", "other"))
+        calls = sum(runs[f"{m}/seed{seed}"].result["agent_calls"] for m in ("good", "other"))
         assert sent.count(seed) == calls > 0
     assert len(sent) == len(good.requests)
-    assert {k: v["status"] for k, v in runs.items()} == {
+    assert {k: v.status for k, v in runs.items()} == {
         "good/seed0": "done",
         "good/seed1": "done",
         "other/seed0": "done",
@@ -141,14 +143,14 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
         "bad/seed1": "failed",
     }
     assert (
-        "HTTP 401" in runs["bad/seed0"]["error"] and "ACJAX_TEST_KEY" in runs["bad/seed0"]["error"]
+        "HTTP 401" in runs["bad/seed0"].error and "ACJAX_TEST_KEY" in runs["bad/seed0"].error
     )
     # replay with no server at all: same trajectories, same tables
     replayed = tmp_path / "replayed"
     data2 = _sweep(tmp_path, replayed, ["good", "other"], models_file, replay=str(out))
     for key in ("good/seed0", "good/seed1", "other/seed0", "other/seed1"):
-        a = data["runs"][key]["result"]
-        b = data2["runs"][key]["result"]
+        a = data.runs[key].result
+        b = data2.runs[key].result
         assert b["replayed_answers"] == a["agent_calls"]
         strip = {"wall_s", "mcap", "replayed_answers"}
         assert {k: v for k, v in a.items() if k not in strip} == {
@@ -339,7 +341,40 @@ def test_a_sweep_computes_each_distinct_limit_once_and_every_run_gets_its_own(tm
         alone = RunConfig(**{**run.__dict__, "seed": seed, "out": str(tmp_path / f"{seed}.mcap"),
                              "shared_dir": str(tmp_path / f"alone{seed}")})  # fmt: skip
         summary = asyncio.run(run_design(alone))
-        result = data["runs"][f"builtin/seed{seed}"]["result"]
-        for mine, theirs in zip(result["scenarios"], summary["scenarios"], strict=True):
+        result = data.runs[f"builtin/seed{seed}"].result
+        theirs_all = json.loads(summary.model_dump_json())["scenarios"]
+        for mine, theirs in zip(result["scenarios"], theirs_all, strict=True):
             assert mine["limit"] == theirs["limit"] and mine["limit"] is not None
             assert mine["reference"] == theirs["reference"]
+
+
+def test_an_older_manifest_reads_as_a_study_result_and_its_study_still_resumes(tmp_path):
+    from orchestrator.studies.driver import StudyResult, definition_changes
+
+    old = {  # as an earlier version wrote it: no definition, a summary with targets_met
+        "study": {"kind": "sweep", "models": ["builtin"], "seeds": 1, "plant": "dc_motor",
+                  "controllers": ["P"], "samples": 4, "models_file": None},
+        "runs": {"builtin/seed0": {"model": "builtin", "seed": 0, "status": "done",
+                                   "mcap": "x.mcap", "result": {"scenarios": [
+                                       {"id": "I", "targets_met": False}]}}},
+        "last_run": {"wall_s": 1.5, "model_errors": {}},
+    }  # fmt: skip
+    (tmp_path / "manifest.json").write_text(json.dumps(old))
+    result = StudyResult.model_validate(old)
+    assert result.definition is None and result.wall_s == 1.5
+    assert result.runs["builtin/seed0"].seed == 0 and result.done()
+    same = {"kind": "sweep", "plant": "dc_motor", "controllers": ["P"], "samples": 4,
+            "limit": True}  # a field the old study did not record is not compared
+    assert definition_changes(tmp_path, same) == []
+    assert definition_changes(tmp_path, {**same, "samples": 8}) == ["samples: 4 -> 8"]
+
+
+def test_workflow_events_are_their_kinds_and_older_logs_stay_readable():
+    import pydantic
+
+    from orchestrator.log.records import WorkflowEvent
+
+    assert WorkflowEvent.model_validate({"event": "spec_tightened"}).event == "spec_tightened"
+    assert WorkflowEvent.model_validate({"event": "scenario_success"})  # written by older logs
+    with pytest.raises(pydantic.ValidationError):
+        WorkflowEvent(event="no_such_event")

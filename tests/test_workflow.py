@@ -24,15 +24,15 @@ def test_builtin_dc_motor_p_finds_the_target_unreachable(tmp_path):
         plant="dc_motor", controllers=["P"], scenarios=["I"], out=str(out), max_reconsiderations=2
     )
     summary = asyncio.run(run_design(config))
-    best = summary["scenarios"][0]
-    assert best["verdict"] == "unreachable" and not summary["success"]
-    assert "mse" in {m["metric"] for m in best["misses"]}
-    assert 0.90 < best["best_metrics"]["mse"] < 0.94
-    assert summary["model"].startswith("builtin") and summary["llm_calls"] == 0
+    best = summary.scenarios[0]
+    assert best.verdict == "unreachable" and not summary.success
+    assert "mse" in {m["metric"] for m in best.misses}
+    assert 0.90 < best.best_metrics["mse"] < 0.94
+    assert summary.model.startswith("builtin") and summary.llm_calls == 0
     messages, complete = read_log(out)
     assert complete
     proposals = [m.data for m in messages if m.topic == "/eval/proposal"]
-    assert len(proposals) == best["iterations"]  # every iteration is in the log
+    assert len(proposals) == best.iterations  # every iteration is in the log
     calls = [m.data for m in messages if m.topic == "/agent/call"]
     assert {c["role"] for c in calls} == {"selector", "actor", "critic", "terminator", "juror"}
     assert any(m.topic == "/eval/trajectory" for m in messages)
@@ -47,9 +47,9 @@ def test_builtin_ball_beam_fsf_meets_nominal_targets(tmp_path):
         max_reconsiderations=3,
     )
     summary = asyncio.run(run_design(config))
-    best = summary["scenarios"][0]
-    assert best["best_metrics"]["mse"] < 0.2 and best["best_metrics"]["settling_time"] < 6.0
-    assert best["success"] and summary["success"]
+    best = summary.scenarios[0]
+    assert best.best_metrics["mse"] < 0.2 and best.best_metrics["settling_time"] < 6.0
+    assert best.success and summary.success
 
 
 def _models_file(tmp_path, url: str, **extra) -> str:
@@ -115,9 +115,9 @@ def _llm_run(tmp_path, faults: dict[int, str], monkeypatch, **config_kw):
 )
 def test_faults_are_survived_and_counted(tmp_path, monkeypatch, faults, retries, repairs):
     summary, messages, _ = _llm_run(tmp_path, faults, monkeypatch)
-    assert summary["retries"] == retries
-    assert summary["repairs"] == repairs
-    assert summary["prompt_tokens"] > 0 and summary["cost_usd"] > 0
+    assert summary.retries == retries
+    assert summary.repairs == repairs
+    assert summary.prompt_tokens > 0 and summary.cost_usd > 0
     calls = [m.data for m in messages if m.topic == "/agent/call"]
     if repairs:
         repaired = [c for c in calls if c["repairs"]]
@@ -127,7 +127,7 @@ def test_faults_are_survived_and_counted(tmp_path, monkeypatch, faults, retries,
 
 def test_the_run_seed_travels_with_every_request(tmp_path, monkeypatch):
     summary, _, server = _llm_run(tmp_path, {}, monkeypatch, seed=7)
-    assert len(server.requests) == summary["agent_calls"]
+    assert len(server.requests) == summary.agent_calls
     assert {r.get("seed") for r in server.requests} == {7}
 
 
@@ -138,7 +138,7 @@ def test_out_of_range_every_time_is_clipped(tmp_path, monkeypatch):
     )
     actor = next(m.data for m in messages if m.topic == "/agent/call" and m.data["role"] == "actor")
     assert actor["fallback"] and actor["parsed"] == {"Kp": 60.0}  # clipped to the range top
-    assert summary["repairs"] == 3
+    assert summary.repairs == 3
 
 
 def test_bad_key_stops_the_run_with_a_clear_error(tmp_path, monkeypatch):
@@ -263,7 +263,7 @@ def test_models_file_errors_name_file_and_key(tmp_path):
     } <= set(load_models())
     bad = tmp_path / "m.yaml"
     bad.write_text("models:\n  x:\n    base_url: http://h\n    model: m\n    api_key: sk-1\n")
-    with pytest.raises(ModelsFileError, match=r"m.yaml.*\n.*key models.x.api_key"):
+    with pytest.raises(ModelsFileError, match=r"m.yaml: key models.x.api_key"):
         load_models(bad)
     bad.write_text(
         "models:\n  x:\n    base_url: http://h\n    model: m\n    response_format: xml\n"
@@ -316,6 +316,6 @@ def test_a_terminator_claiming_success_is_recorded_as_a_claim(tmp_path, monkeypa
             max_reconsiderations=0, samples=8, out=str(tmp_path / "claim.mcap"),
         )  # fmt: skip
         summary = asyncio.run(run_design(config))
-    (s,) = summary["scenarios"]
-    assert s["declared_success"] and not s["success"] and not summary["success"]
-    assert s["verdict"] in ("unreachable", "not converged") and s["misses"]
+    (s,) = summary.scenarios
+    assert s.declared_success and not s.success and not summary.success
+    assert s.verdict in ("unreachable", "not converged") and s.misses

@@ -22,7 +22,13 @@ from acjax.loops import loop_controller_named
 from orchestrator.controleval.outcome import TaskOutcome
 from orchestrator.controleval.task import TaskOptions, design_task
 from orchestrator.llm.models import check_model_names
-from orchestrator.studies.driver import Run, read_entries, read_manifest, run_study
+from orchestrator.studies.driver import (
+    Run,
+    StudyResult,
+    read_entries,
+    read_manifest,
+    run_study,
+)
 from orchestrator.studies.executors import ExecutorOptions, make_executor
 from orchestrator.studies.progress import Progress
 
@@ -210,9 +216,10 @@ def write_outputs(out: str | Path, outcomes: list[TaskOutcome], summary: dict, w
 
 async def run_controleval(
     config: ControlEvalConfig, *, transport=None, show_progress: bool = True
-) -> dict:
-    """Design (or resume) every task, trial and model; returns ``{"tasks": [...],
-    "summary": {model: {"categories", "overall"}}, "wall_s", "failed": [...]}``."""
+) -> StudyResult:
+    """Design (or resume) every task, trial and model; returns the results of the tasks
+    asked for (:func:`task_outcomes` parses each one's outcome, :func:`summarize` tabulates
+    them), and writes ``tasks.csv`` and ``summary.md``."""
     check_model_names(config.models, config.models_file)
     tasks = load_tasks(config.paths, categories=config.categories, ids=config.ids)
     if not tasks:
@@ -228,27 +235,27 @@ async def run_controleval(
                              transport=transport)  # fmt: skip
     per_model = len(tasks) * config.trials
     progress = Progress({m: per_model for m in config.models}) if show_progress else None
-    manifest = await run_study(config.out, config.study(), runs, executor,
-                               concurrency=config.concurrency, definition=config.definition(),
-                               fresh=config.fresh, progress=progress)  # fmt: skip
-    keys = {r.key for r in runs}
-    entries = {k: e for k, e in manifest["runs"].items() if k in keys}
-    ordered = sorted(
-        (TaskOutcome.model_validate(e["result"]) for e in entries.values()
-         if e["status"] == "done"), key=lambda o: o.key,
-    )  # fmt: skip
-    failed = [{"key": k, "error": e.get("error", "")} for k, e in entries.items()
-              if e["status"] != "done"]  # fmt: skip
-    wall = manifest["last_run"]["wall_s"]
-    summary = summarize(ordered)
-    write_outputs(Path(config.out), ordered, summary, wall, failed)
-    return {"tasks": ordered, "summary": summary, "wall_s": wall, "failed": failed}
+    result = await run_study(config.out, config.study(), runs, executor,
+                             concurrency=config.concurrency, definition=config.definition(),
+                             fresh=config.fresh, progress=progress)  # fmt: skip
+    result = result.select(r.key for r in runs)  # the tasks asked for, not earlier ones
+    outcomes = task_outcomes(result)
+    failed = [{"key": k, "error": e.error or ""} for k, e in result.failed().items()]
+    write_outputs(Path(config.out), outcomes, summarize(outcomes), result.wall_s, failed)
+    return result
 
 
-def json_result(result: dict) -> dict:
+def task_outcomes(result: StudyResult) -> list[TaskOutcome]:
+    """Every finished task of a ControlEval study's results, in key order."""
+    return sorted((TaskOutcome.model_validate(e.result) for e in result.done().values()),
+                  key=lambda o: o.key)  # fmt: skip
+
+
+def json_result(result: StudyResult) -> dict:
     """The ``--json`` object: ``tasks``, and ``categories`` / ``overall`` (of the one model,
     or keyed by model when there are several)."""
-    summary = result["summary"]
+    outcomes = task_outcomes(result)
+    summary = summarize(outcomes)
     tasks = [
         o.model_dump(
             mode="json",
@@ -272,7 +279,7 @@ def json_result(result: dict) -> dict:
                 "mcap",
             },
         )  # fmt: skip
-        for o in result["tasks"]
+        for o in outcomes
     ]
     if len(summary) == 1:
         (only,) = summary.values()
@@ -280,8 +287,9 @@ def json_result(result: dict) -> dict:
     else:
         categories = {m: s["categories"] for m, s in summary.items()}
         overall = {m: s["overall"] for m, s in summary.items()}
+    failed = [{"key": k, "error": e.error or ""} for k, e in result.failed().items()]
     return {"tasks": tasks, "categories": categories, "overall": overall,
-            "failed": result.get("failed", []), "wall_s": result["wall_s"]}  # fmt: skip
+            "failed": failed, "wall_s": result.wall_s}  # fmt: skip
 
 
 def is_controleval_dir(source: str | Path) -> bool:

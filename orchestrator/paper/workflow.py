@@ -13,10 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 import acjax
-from acjax import Miss, Scenario, Spec, Targets, evaluate, load_ladder
+from acjax import Scenario, Spec, Targets, load_ladder
 from acjax.limits import Certificate, certify
 from acjax.metrics import profile_named
 from acjax.text import fmt
@@ -25,7 +23,6 @@ from orchestrator.design.analysis import (
     Attempt,
     best_k,
     improvement_analysis,
-    score,
 )
 from orchestrator.design.loop import SearchProblem, StopPolicy, proposals_converged, search
 from orchestrator.design.offload import simulate_off_loop
@@ -48,16 +45,17 @@ from orchestrator.log.records import (
 from orchestrator.paper.actor import Actor
 from orchestrator.paper.context import PromptContext
 from orchestrator.paper.critic import Critic
+from orchestrator.paper.evaluation import RunEvaluator
 from orchestrator.paper.juror import Juror
 from orchestrator.paper.juror import can_help as juror_can_help
 from orchestrator.paper.references import ScenarioReferences, shared_references
+from orchestrator.paper.results import RunResults, ScenarioResult, verdict_line
 from orchestrator.paper.scenarist import Scenarist, rung_fields
 from orchestrator.paper.selector import Selector
 from orchestrator.paper.terminator import STALLED_PERCENT, Terminator
 from plants import get_plant
 
 DEFAULT_MAX_RECONSIDERATIONS = 10
-TRAJECTORY_STRIDE = 10  #: keep every 10th step of the best proposal's trajectories
 ON_UNREACHABLE = ("continue", "stop")
 
 
@@ -88,44 +86,6 @@ class RunConfig:
 
     def public(self) -> dict:
         return dict(self.__dict__)
-
-
-@dataclass(kw_only=True)
-class ScenarioResult:
-    """How one scenario ended for one controller, judged by code (never by an agent's
-    claim): ``verdict`` is ``met``, ``unreachable`` (the search converged, or every useful
-    range was tried, and the best design misses ``misses``) or ``not converged``."""
-
-    id: str
-    controller: str
-    best: Attempt | None
-    iterations: int
-    success: bool  #: the spec is met by the best design
-    verdict: str = "not converged"
-    declared_success: bool = False  #: the Terminator declared success
-    misses: list[Miss] = field(default_factory=list)
-    reference: dict | None = None  #: LQR's design under the same Monte Carlo, for comparison
-    #: the best input within the actuator limit under the same Monte Carlo (acjax.limits)
-    limit: dict | None = None
-    #: why no gains of the family make the linearised loop Hurwitz (then no search ran)
-    certificate: dict | None = None
-
-    def to_json(self) -> dict:
-        return {
-            "id": self.id,
-            "controller": self.controller,
-            "best_params": self.best.params if self.best else None,
-            "best_metrics": self.best.metrics if self.best else None,
-            "stable_fraction": self.best.stable_fraction if self.best else None,
-            "iterations": self.iterations,
-            "success": self.success,
-            "verdict": self.verdict,
-            "declared_success": self.declared_success,
-            "misses": [m.model_dump() for m in self.misses],
-            "reference": self.reference,
-            "limit": self.limit,
-            "certificate": self.certificate,
-        }
 
 
 def metric_line(attempt: Attempt, max_iterations: int, controller: str) -> str:
@@ -178,9 +138,6 @@ class DesignRun:
         self.controllers = [c.upper() for c in (config.controllers or self.plant.controllers())]
         for c in self.controllers:
             self.plant.default_ranges(c)  # a ConfigError lists the valid ones
-        self.results: list[ScenarioResult] = []  #: the last result of each scenario
-        self.designs: list[ScenarioResult] = []  #: every (controller, scenario) result
-        self.evaluations = 0
         self._stage: tuple[str | None, str | None] = (None, None)  #: (scenario, controller)
         if config.on_unreachable not in ON_UNREACHABLE:
             raise acjax.ConfigError(
@@ -189,12 +146,10 @@ class DesignRun:
             )
         #: every decision is judged with the noise band (see acjax.MetricProfile)
         self.profile = profile_named(config.profile).noise_robust()
-        self.references = ScenarioReferences(
-            shared_references(config.shared_dir), config.samples, config.seed, self.profile,
-            self.plant,
-        )  # fmt: skip
-        #: the results that carry each Monte Carlo's limit (the same for every family)
-        self._limited: dict[str, list[ScenarioResult]] = {}
+        self.evaluator = RunEvaluator(self.plant, config.samples, config.seed, self.profile)
+        references = ScenarioReferences(shared_references(config.shared_dir), config.samples,
+                                        config.seed, self.profile, self.plant)  # fmt: skip
+        self.results = RunResults(references, self.evaluator, config.limit)
         self.selector, self.scenarist = Selector(), Scenarist()
         self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
 
@@ -231,63 +186,6 @@ class DesignRun:
             targets = targets.model_copy(update=self.config.targets)
         return max_it, min_it, Spec.from_targets(targets)
 
-    def _attempts(self, result, spec: Spec, iteration: int = 0) -> list[Attempt]:
-        out = []
-        for i in range(result.population):
-            means = result.means(i)
-            sf = result.stable_fraction(i)
-            out.append(Attempt(iteration, result.params_dict(i), means, sf, score(means, sf, spec)))
-        return out
-
-    def _evaluate(
-        self,
-        controller: str,
-        params: list[dict],
-        scenario: Scenario,
-        spec: Spec,
-        *,
-        record: bool = False,
-    ) -> list[Attempt]:
-        """Evaluate proposals; with ``record`` each attempt keeps its trajectory summary, so
-        logging the best one later needs no second simulation (in a sweep those arrive in a
-        burst as the runs finish and queue on the simulation worker)."""
-        result = self._monte_carlo(controller, params, scenario, record=record)
-        self.evaluations += len(params)
-        attempts = self._attempts(result, spec)
-        if record:
-            for i, attempt in enumerate(attempts):
-                attempt.trajectory = self._trajectory_summary(result, i)
-        return attempts
-
-    def _monte_carlo(self, controller: str, params, scenario: Scenario, *, record: bool):
-        """The run's Monte Carlo of ``params`` (its samples, seed and profile)."""
-        return evaluate(
-            self.plant,
-            controller,
-            params,
-            scenario,
-            samples=self.config.samples,
-            seed=self.config.seed,
-            profile=self.profile,
-            record=record,
-        )
-
-    def _trajectory_summary(self, result, index: int) -> dict:
-        y = result.y[index][:, ::TRAJECTORY_STRIDE]
-        u = result.u[index][:, ::TRAJECTORY_STRIDE]
-        y_p05, y_p95 = np.percentile(y, (5, 95), axis=0)
-        u_p05, u_p95 = np.percentile(u, (5, 95), axis=0)
-        return {
-            "dt": result.dt * TRAJECTORY_STRIDE,
-            "output": self.plant.output_name,
-            "y_mean": y.mean(0).tolist(),
-            "y_p05": y_p05.tolist(),
-            "y_p95": y_p95.tolist(),
-            "u_mean": u.mean(0).tolist(),
-            "u_p05": u_p05.tolist(),
-            "u_p95": u_p95.tolist(),
-        }
-
     # ---- agents ------------------------------------------------------------------------
     async def select_controller(self, remaining: list[str], spec: Spec, max_it: int) -> str:
         ctx = PromptContext(
@@ -319,14 +217,6 @@ class DesignRun:
         answer, _ = await self.runner.ask(self.scenarist, ctx)
         return answer.apply(rung)
 
-    async def evaluate_one(self, scenario: Scenario, spec: Spec, controller: str,
-                           params: dict[str, float]) -> Attempt:  # fmt: skip
-        """One proposal's Monte Carlo on a simulation worker, its trajectory kept."""
-        attempts = await simulate_off_loop(
-            self._evaluate, controller, [params], scenario, spec, record=True
-        )
-        return attempts[0]
-
     async def optimize(self, s: ScenarioSearch) -> None:
         """One round of the design loop on ``s`` from a fresh history; whether the spec is
         met is judged afterwards, by code."""
@@ -335,12 +225,11 @@ class DesignRun:
         problem = SearchProblem(
             scenario=scenario.id,
             controller=ctx.controller,
-            actor=Actor(
-                functools.partial(self._evaluate, ctx.controller, scenario=scenario, spec=ctx.spec)
-            ),
+            actor=Actor(functools.partial(self.evaluator.attempts, ctx.controller,
+                                          scenario=scenario, spec=ctx.spec)),  # fmt: skip
             critic=self.critic,
             terminator=self.terminator,
-            evaluate=functools.partial(self.evaluate_one, scenario, ctx.spec, ctx.controller),
+            evaluate=functools.partial(self.evaluator.attempt, scenario, ctx.spec, ctx.controller),
             line=lambda a, c: metric_line(a, c.max_iterations, c.controller),
             policy=StopPolicy(until_met=False),
             samples=self.config.samples,
@@ -373,32 +262,15 @@ class DesignRun:
         )
 
     async def log_best_trajectory(self, controller: str, scenario: Scenario, best: Attempt) -> None:
-        trajectory = best.trajectory
-        if trajectory is None:  # e.g. a resumed run's attempt: simulate it again
-            result = await simulate_off_loop(
-                self._monte_carlo, controller, best.params, scenario, record=True
-            )
-            trajectory = self._trajectory_summary(result, 0)
+        trajectory = await self.evaluator.trajectory(controller, scenario, best)
         self.log.write(
             Trajectory(
                 scenario=scenario.id, controller=controller, params=best.params, **trajectory
             )
         )
 
-    async def limit(self, scenario: Scenario, controller: str, best: Attempt | None) -> dict:
-        """The best input within the actuator limit in this scenario's Monte Carlo, at most
-        every design reached in it (:class:`~orchestrator.paper.references.ScenarioReferences`);
-        every result of that Monte Carlo takes the latest."""
-        design = None
-        if best is not None:
-            design = await simulate_off_loop(
-                self._monte_carlo, controller, best.params, scenario, record=True
-            )
-        found = await self.references.limit(scenario, design)
-        return found.to_json()
-
     # ---- the state machine, one step a method -------------------------------------------
-    async def run(self) -> dict:
+    async def run(self) -> RunSummary:
         """Controllers in the Selector's order until one meets every scenario."""
         started = time.monotonic()
         remaining = list(self.controllers)
@@ -407,7 +279,7 @@ class DesignRun:
             controller = await self.next_controller(remaining)
             success = await self.walk_ladder(controller, remaining)
         summary = self.summary(success, time.monotonic() - started)
-        self.log.write(RunSummary.model_validate(summary))
+        self.log.write(summary)
         return summary
 
     async def next_controller(self, remaining: list[str]) -> str:
@@ -458,8 +330,10 @@ class DesignRun:
         for level, rung in enumerate(self.ladder):
             self._stage = (rung.id, controller)
             _, _, spec = self._limits(rung)
-            result = await self._record(rung, controller, None, 0, "unreachable", False, spec,
-                                        certificate=certificate.to_json())  # fmt: skip
+            result = await self.results.record(
+                rung, controller, None, 0, "unreachable", False, spec,
+                certificate=certificate.to_json(),
+            )  # fmt: skip
             self.event(
                 "scenario_verdict", scenario=rung.id, controller=controller, level=level + 1,
                 verdict="unreachable", iterations=0, certificate=result.certificate,
@@ -553,7 +427,7 @@ class DesignRun:
         """Record the scenario's verdict: the summary's result, the best design's trajectory,
         the event and the progress line."""
         controller = s.ctx.controller
-        result = await self._record(
+        result = await self.results.record(
             s.scenario, controller, best, s.iterations, verdict, s.declared, s.ctx.spec
         )
         if best is not None:
@@ -572,91 +446,23 @@ class DesignRun:
         self.progress(self._verdict_line(result))
 
     def _verdict_line(self, r: ScenarioResult) -> str:
-        return verdict_line(r.to_json(), self.plant.u_max)
+        return verdict_line(r.summary(), self.plant.u_max)
 
-    async def _record(
-        self,
-        scenario: Scenario,
-        controller: str,
-        best: Attempt | None,
-        iterations: int,
-        verdict: str,
-        declared: bool,
-        spec: Spec,
-        *,
-        certificate: dict | None = None,
-    ) -> ScenarioResult:
-        misses = spec.misses(best.metrics) if best is not None else []
-        met = best is not None and not misses
-        # a certificate is the stronger statement: no reference is computed beside it
-        reference = None if certificate else await self.references.reference(scenario, spec)
-        limit = None
-        if not met and certificate is None and self.config.limit:
-            limit = await self.limit(scenario, controller, best)
-            limit["misses"] = [m.model_dump() for m in spec.misses(limit["metrics"])]
-        result = ScenarioResult(
-            id=scenario.id, controller=controller, best=best, iterations=iterations,
-            success=met, verdict=verdict, declared_success=declared, misses=misses,
-            reference=reference, limit=limit, certificate=certificate,
-        )  # fmt: skip
-        if limit is not None:
-            key = await simulate_off_loop(self.references.draws(scenario).key, "limit")
-            same = self._limited.setdefault(key, [])
-            same.append(result)
-            for earlier in same:  # the limit of a Monte Carlo is the same for every family
-                earlier.limit = limit
-        self.results = [r for r in self.results if r.id != scenario.id]
-        self.results.append(result)
-        self.designs.append(result)
-        return result
-
-    def summary(self, success: bool, wall_s: float) -> dict:
-        return {
-            "plant": self.plant.name,
-            "model": self.config.model if self.backend.is_llm else f"builtin ({BUILTIN_NAME})",
-            "success": success,
-            "scenarios": [s.to_json() for s in self.results],
-            "designs": [s.to_json() for s in self.designs],
-            "verdicts": {
-                c: {r.id: r.verdict for r in self.designs if r.controller == c}
-                for c in dict.fromkeys(r.controller for r in self.designs)
-            },
-            "iterations": sum(r.iterations for r in self.results),
+    def summary(self, success: bool, wall_s: float) -> RunSummary:
+        results = self.results
+        return RunSummary(
+            plant=self.plant.name,
+            model=self.config.model if self.backend.is_llm else f"builtin ({BUILTIN_NAME})",
+            success=success,
+            scenarios=[r.summary() for r in results.results],
+            designs=[r.summary() for r in results.designs],
+            verdicts=results.verdicts(),
+            iterations=sum(r.iterations for r in results.results),
             **self.runner.usage().model_dump(),
-            "evaluations": self.evaluations,
-            "wall_s": round(wall_s, 2),
-            "mcap": str(self.log.path),
-        }
-
-
-def verdict_line(result: dict, u_max: float) -> str:
-    """A scenario's verdict (a summary's ``scenarios`` entry) in one line, one clause per
-    missed bound: ``scenario I [FSF]: unreachable: mse <= 0.25 missed: best 0.2567 (FSF);
-    LQR 0.2567; best input within |u| <= 1: 0.2567``."""
-    line = f"scenario {result['id']} [{result['controller']}]: {result['verdict']}"
-    certificate, reference, limit = (result.get(k) for k in ("certificate", "reference", "limit"))
-    if certificate:
-        line += f" (not stabilizable: {certificate['reason']})"
-    clauses = []
-    for miss in map(Miss.model_validate, result["misses"]):
-        value = fmt(miss.value, 4, style="g")
-        clause = f"{miss.requirement} missed: best {value} ({result['controller']})"
-        if reference:
-            clause += f"; LQR {fmt(reference['metrics'].get(miss.metric), 4, style='g')}"
-        if limit:
-            value = fmt(limit["metrics"].get(miss.metric), 4, style="g")
-            clause += f"; best input within |u| <= {u_max:g}: {value}"
-            if miss.metric not in {m["metric"] for m in limit.get("misses", [])}:
-                clause += " (the actuator allows it: another structure may reach it)"
-        clauses.append(clause)
-    if clauses:
-        return line + ": " + "; ".join(clauses)
-    if reference and result["verdict"] != "met":
-        missed = [m["metric"] for m in reference["misses"]]
-        line += f"; LQR here: MSE {fmt(reference['metrics']['mse'], 4, style='f')}" + (
-            f", misses {', '.join(missed)}" if missed else ", meets the spec"
+            evaluations=self.evaluator.evaluations,
+            wall_s=round(wall_s, 2),
+            mcap=str(self.log.path),
         )
-    return line
 
 
 def search_converged(attempts: list[Attempt]) -> bool:
@@ -695,8 +501,8 @@ async def run_design(
     progress: Callable[[str], None] | None = None,
     replay: str | Path | None = None,
     resume: bool = False,
-) -> dict:
-    """Run the workflow; writes the MCAP log and returns the summary dict.
+) -> RunSummary:
+    """Run the workflow; writes the MCAP log and returns its summary.
 
     ``backend``: share one (the caller closes it; ``secrets``: what its log must never
     contain). ``replay``: answer every agent request
@@ -734,7 +540,7 @@ async def run_design(
         run = DesignRun(config, backend, log, progress=progress)
         summary = await run.run()
         if isinstance(backend, ReplayBackend):
-            summary["replayed_answers"] = backend.replayed
+            summary.replayed_answers = backend.replayed
         return summary
     finally:
         if owned:

@@ -19,7 +19,9 @@ import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
+
+from pydantic import BaseModel, ConfigDict, Field
 
 from acjax.errors import ConfigError
 from orchestrator.llm.errors import LLMError
@@ -49,6 +51,51 @@ class Run:
     work: Work
     labels: dict[str, Any] = field(default_factory=dict)
     needs_backend: bool = True
+
+
+class RunEntry(BaseModel):
+    """One run of a study as the manifest records it: its model and labels (a sweep's seed;
+    a ControlEval task's file, id, trial and category), status, MCAP, and its result (the
+    run's summary or the task's outcome, as JSON) or why it failed."""
+
+    model_config = ConfigDict(extra="allow")
+    model: str
+    status: Literal["running", "done", "failed"]
+    mcap: str
+    seed: int | None = None
+    file: str | None = None
+    id: int | None = None
+    trial: int | None = None
+    category: str | None = None
+    started: float | None = None
+    error: str | None = None
+    result: dict[str, Any] | None = None
+
+
+class StudyResult(BaseModel):
+    """A study's results; its JSON is the manifest: what the study is, what defines its
+    results, every run by key, and the last invocation's wall time and per-model errors."""
+
+    model_config = ConfigDict(extra="allow")
+    study: dict[str, Any]
+    definition: dict[str, Any] | None = None  #: absent in manifests of older versions
+    runs: dict[str, RunEntry] = Field(default_factory=dict)
+    last_run: dict[str, Any] = Field(default_factory=dict)
+
+    @property
+    def wall_s(self) -> float:
+        return float(self.last_run.get("wall_s", 0.0))
+
+    def done(self) -> dict[str, RunEntry]:
+        return {k: r for k, r in self.runs.items() if r.status == "done"}
+
+    def failed(self) -> dict[str, RunEntry]:
+        return {k: r for k, r in self.runs.items() if r.status != "done"}
+
+    def select(self, keys) -> StudyResult:
+        """The same study with only the runs of ``keys`` (those one invocation asked for)."""
+        keys = set(keys)
+        return self.model_copy(update={"runs": {k: r for k, r in self.runs.items() if k in keys}})
 
 
 class Executor(Protocol):
@@ -210,10 +257,10 @@ async def run_study(
     fresh: bool = False,
     resume: bool = True,
     progress: Progress | None = None,
-) -> dict:
+) -> StudyResult:
     """Run (or resume) every run of ``runs``, ``concurrency`` of each model at a time, one
-    failing never stopping the others; returns the manifest (``study``, ``definition``,
-    ``runs``, ``last_run``). ``definition``: what defines the runs' results; a folder holding
+    failing never stopping the others; returns the study's results (the manifest).
+    ``definition``: what defines the runs' results; a folder holding
     a study of another definition is refused, or with ``fresh`` moved aside
     (:func:`prepare_study_dir`)."""
     try:
@@ -269,4 +316,4 @@ async def run_study(
             "model_errors": model_errors,
         }
         store.close()
-    return store.manifest
+    return StudyResult.model_validate(store.manifest)

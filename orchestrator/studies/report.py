@@ -16,7 +16,7 @@ from acjax.errors import ConfigError
 from acjax.text import fmt
 from orchestrator.log.mcap import read_run_log, records
 from orchestrator.log.records import AgentCall, Proposal, RunConfigRecord, RunSummary
-from orchestrator.studies.driver import read_manifest
+from orchestrator.studies.driver import StudyResult, read_manifest
 
 DEFAULT_WEIGHTS = (1.0, 0.01, 0.1)  #: MSE, overshoot (%), settling time (s)
 
@@ -53,14 +53,14 @@ def load_runs(source: str | Path) -> list[RunData]:
     source = Path(source)
     if source.is_file():
         return [load_run(source)]
-    manifest = read_manifest(source)
+    study = StudyResult.model_validate(read_manifest(source))
     runs = []
-    for entry in manifest["runs"].values():
-        path = Path(entry["mcap"])
+    for entry in study.runs.values():
+        path = Path(entry.mcap)
         if not path.is_absolute() and not path.exists():
-            path = source / entry["model"] / f"seed{entry['seed']}.mcap"
+            path = source / entry.model / f"seed{entry.seed}.mcap"
         if path.exists():
-            runs.append(load_run(path, entry["model"], entry["seed"]))
+            runs.append(load_run(path, entry.model, entry.seed))
     return sorted(runs, key=lambda r: (r.model, r.seed))
 
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator.llm.models import check_model_names
 from orchestrator.paper.workflow import RunConfig, run_design
-from orchestrator.studies.driver import Run, read_manifest, run_study
+from orchestrator.studies.driver import Run, StudyResult, read_manifest, run_study
 from orchestrator.studies.executors import ExecutorOptions, make_executor
 from orchestrator.studies.progress import Progress
 
@@ -68,12 +69,16 @@ async def design_run(config: RunConfig, replay: str | None, backend, secrets, pa
     replayed from ``replay``, or resumed from what ``path`` already records."""
     config = dataclasses.replace(config, out=str(path))
     if replay:
-        return await run_design(config, replay=replay)
-    return await run_design(config, backend=backend, secrets=secrets, resume=True)
+        summary = await run_design(config, replay=replay)
+    else:
+        summary = await run_design(config, backend=backend, secrets=secrets, resume=True)
+    return json.loads(summary.model_dump_json())  # strict JSON: a time never reached is null
 
 
-async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool = True) -> dict:
-    """Run (or resume, or replay) every (model, seed); returns the manifest."""
+async def run_sweep(
+    config: SweepConfig, *, transport=None, show_progress: bool = True
+) -> StudyResult:
+    """Run (or resume, or replay) every (model, seed); returns the study's results."""
     check_model_names(config.models, config.run.models_file)
     if config.replay:
         read_manifest(config.replay)  # a study folder, or a ConfigError saying what it is not
@@ -89,11 +94,11 @@ async def run_sweep(config: SweepConfig, *, transport=None, show_progress: bool 
     executor = make_executor(config.executor, models_file=config.run.models_file,
                              transport=transport)  # fmt: skip
     progress = Progress({m: config.seeds for m in config.models}) if show_progress else None
-    manifest = await run_study(
+    result = await run_study(
         config.out, config.study(), runs, executor,
         concurrency=config.concurrency_per_model, definition=config.definition(),
         fresh=config.fresh, resume=not config.replay, progress=progress,
     )  # fmt: skip
-    manifest["last_run"]["replay"] = config.replay
-    return manifest
+    result.last_run["replay"] = config.replay
+    return result
 

@@ -1,0 +1,88 @@
+"""How a design run judges proposals: the run's Monte Carlo (its samples, seed and
+noise-robust profile) as attempts with their scores, and the trajectory summary the MCAP
+log keeps of a scenario's best design."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from acjax import MetricProfile, MonteCarloResult, Scenario, Spec, evaluate
+from orchestrator.design.analysis import Attempt, score
+from orchestrator.design.offload import simulate_off_loop
+
+TRAJECTORY_STRIDE = 10  #: keep every 10th step of the best proposal's trajectories
+
+
+@dataclass
+class RunEvaluator:
+    """The Monte Carlo every proposal of one run is judged by; counts its evaluations."""
+
+    plant: Any
+    samples: int
+    seed: int
+    profile: MetricProfile
+    evaluations: int = field(default=0)
+
+    def monte_carlo(self, controller: str, params, scenario: Scenario, *,
+                    record: bool) -> MonteCarloResult:  # fmt: skip
+        """The run's Monte Carlo of ``params`` (blocking)."""
+        return evaluate(self.plant, controller, params, scenario, samples=self.samples,
+                        seed=self.seed, profile=self.profile, record=record)  # fmt: skip
+
+    def attempts(self, controller: str, params: list[dict], scenario: Scenario, spec: Spec,
+                 *, record: bool = False) -> list[Attempt]:  # fmt: skip
+        """Evaluate proposals (blocking); with ``record`` each attempt keeps its trajectory
+        summary, so logging the best one later needs no second simulation (in a sweep those
+        arrive in a burst as the runs finish and queue on the simulation worker)."""
+        result = self.monte_carlo(controller, params, scenario, record=record)
+        self.evaluations += len(params)
+        out = []
+        for i in range(result.population):
+            means, sf = result.means(i), result.stable_fraction(i)
+            attempt = Attempt(0, result.params_dict(i), means, sf, score(means, sf, spec))
+            if record:
+                attempt.trajectory = self.trajectory_summary(result, i)
+            out.append(attempt)
+        return out
+
+    async def attempt(self, scenario: Scenario, spec: Spec, controller: str,
+                      params: dict[str, float]) -> Attempt:  # fmt: skip
+        """One proposal's Monte Carlo on a simulation worker, its trajectory kept."""
+        found = await simulate_off_loop(
+            self.attempts, controller, [params], scenario, spec, record=True
+        )
+        return found[0]
+
+    async def recorded(self, controller: str, params, scenario: Scenario) -> MonteCarloResult:
+        """The Monte Carlo of one design with its trajectories, on a simulation worker."""
+        return await simulate_off_loop(self.monte_carlo, controller, params, scenario,
+                                       record=True)  # fmt: skip
+
+    async def trajectory(self, controller: str, scenario: Scenario, best: Attempt) -> dict:
+        """``best``'s trajectory summary (simulated again if it kept none: a resumed run's)."""
+        if best.trajectory is not None:
+            return best.trajectory
+        result = await self.recorded(controller, best.params, scenario)
+        return self.trajectory_summary(result, 0)
+
+    def trajectory_summary(self, result: MonteCarloResult, index: int) -> dict:
+        """The mean and 5-95 % band of output and command over the samples, every
+        ``TRAJECTORY_STRIDE``-th step."""
+        assert result.y is not None and result.u is not None
+        y = result.y[index][:, ::TRAJECTORY_STRIDE]
+        u = result.u[index][:, ::TRAJECTORY_STRIDE]
+        y_p05, y_p95 = np.percentile(y, (5, 95), axis=0)
+        u_p05, u_p95 = np.percentile(u, (5, 95), axis=0)
+        return {
+            "dt": result.dt * TRAJECTORY_STRIDE,
+            "output": self.plant.output_name,
+            "y_mean": y.mean(0).tolist(),
+            "y_p05": y_p05.tolist(),
+            "y_p95": y_p95.tolist(),
+            "u_mean": u.mean(0).tolist(),
+            "u_p05": u_p05.tolist(),
+            "u_p95": u_p95.tolist(),
+        }

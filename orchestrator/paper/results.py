@@ -1,0 +1,138 @@
+"""A design run's verdicts: how each scenario ended for each controller, judged by code,
+with what it is compared with (LQR, the best input within the actuator limit, or the
+certificate that no gains of the family stabilise), and each verdict in one line."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from acjax import Miss, Scenario, Spec
+from acjax.text import fmt
+from orchestrator.design.analysis import Attempt
+from orchestrator.design.offload import simulate_off_loop
+from orchestrator.log.records import ScenarioSummary
+from orchestrator.paper.evaluation import RunEvaluator
+from orchestrator.paper.references import ScenarioReferences
+
+
+@dataclass(kw_only=True)
+class ScenarioResult:
+    """How one scenario ended for one controller, judged by code (never by an agent's
+    claim): ``verdict`` is ``met``, ``unreachable`` (the search converged, or every useful
+    range was tried, and the best design misses ``misses``) or ``not converged``."""
+
+    id: str
+    controller: str
+    best: Attempt | None
+    iterations: int
+    success: bool  #: the spec is met by the best design
+    verdict: str = "not converged"
+    declared_success: bool = False  #: the Terminator declared success
+    misses: list[Miss] = field(default_factory=list)
+    reference: dict | None = None  #: LQR's design under the same Monte Carlo, for comparison
+    #: the best input within the actuator limit under the same Monte Carlo (acjax.limits)
+    limit: dict | None = None
+    #: why no gains of the family make the linearised loop Hurwitz (then no search ran)
+    certificate: dict | None = None
+
+    def summary(self) -> ScenarioSummary:
+        best = self.best
+        return ScenarioSummary(
+            id=self.id, controller=self.controller,
+            best_params=best.params if best else None,
+            best_metrics=best.metrics if best else None,
+            stable_fraction=best.stable_fraction if best else None,
+            iterations=self.iterations, success=self.success, verdict=self.verdict,
+            declared_success=self.declared_success,
+            misses=[m.model_dump() for m in self.misses], reference=self.reference,
+            limit=self.limit, certificate=self.certificate,
+        )  # fmt: skip
+
+
+@dataclass
+class RunResults:
+    """Every verdict of one run: the last result of each scenario (a summary's
+    ``scenarios``) and every (controller, scenario) result in the order reached
+    (``designs``), each with the references it is compared with."""
+
+    references: ScenarioReferences
+    evaluator: RunEvaluator
+    with_limit: bool  #: compute the best input within the actuator limit when not met
+    results: list[ScenarioResult] = field(default_factory=list)
+    designs: list[ScenarioResult] = field(default_factory=list)
+    #: the results that carry each Monte Carlo's limit (the same for every family)
+    _limited: dict[str, list[ScenarioResult]] = field(default_factory=dict)
+
+    async def record(
+        self, scenario: Scenario, controller: str, best: Attempt | None, iterations: int,
+        verdict: str, declared: bool, spec: Spec, *, certificate: dict | None = None,
+    ) -> ScenarioResult:  # fmt: skip
+        """The verdict's result, with LQR's design beside it (except where a certificate,
+        the stronger statement, stands) and, when not met, the best input found."""
+        misses = spec.misses(best.metrics) if best is not None else []
+        met = best is not None and not misses
+        reference = None if certificate else await self.references.reference(scenario, spec)
+        limit = None
+        if not met and certificate is None and self.with_limit:
+            limit = await self.limit(scenario, controller, best)
+            limit["misses"] = [m.model_dump() for m in spec.misses(limit["metrics"])]
+        result = ScenarioResult(
+            id=scenario.id, controller=controller, best=best, iterations=iterations,
+            success=met, verdict=verdict, declared_success=declared, misses=misses,
+            reference=reference, limit=limit, certificate=certificate,
+        )  # fmt: skip
+        if limit is not None:
+            key = await simulate_off_loop(self.references.draws(scenario).key, "limit")
+            same = self._limited.setdefault(key, [])
+            same.append(result)
+            for earlier in same:  # the limit of a Monte Carlo is the same for every family
+                earlier.limit = limit
+        self.results = [r for r in self.results if r.id != scenario.id]
+        self.results.append(result)
+        self.designs.append(result)
+        return result
+
+    async def limit(self, scenario: Scenario, controller: str, best: Attempt | None) -> dict:
+        """The best input within the actuator limit in this scenario's Monte Carlo, at most
+        every design reached in it (:class:`~orchestrator.paper.references.ScenarioReferences`)."""
+        design = None
+        if best is not None:
+            design = await self.evaluator.recorded(controller, best.params, scenario)
+        return (await self.references.limit(scenario, design)).to_json()
+
+    def verdicts(self) -> dict[str, dict[str, str]]:
+        """controller -> scenario id -> verdict, for every controller tried."""
+        return {
+            c: {r.id: r.verdict for r in self.designs if r.controller == c}
+            for c in dict.fromkeys(r.controller for r in self.designs)
+        }
+
+
+def verdict_line(result: ScenarioSummary, u_max: float) -> str:
+    """A scenario's verdict in one line, one clause per missed bound: ``scenario I [FSF]:
+    unreachable: mse <= 0.25 missed: best 0.2567 (FSF); LQR 0.2567; best input within
+    |u| <= 1: 0.2567``."""
+    line = f"scenario {result.id} [{result.controller}]: {result.verdict}"
+    certificate, reference, limit = result.certificate, result.reference, result.limit
+    if certificate:
+        line += f" (not stabilizable: {certificate['reason']})"
+    clauses = []
+    for miss in map(Miss.model_validate, result.misses):
+        value = fmt(miss.value, 4, style="g")
+        clause = f"{miss.requirement} missed: best {value} ({result.controller})"
+        if reference:
+            clause += f"; LQR {fmt(reference['metrics'].get(miss.metric), 4, style='g')}"
+        if limit:
+            value = fmt(limit["metrics"].get(miss.metric), 4, style="g")
+            clause += f"; best input within |u| <= {u_max:g}: {value}"
+            if miss.metric not in {m["metric"] for m in limit.get("misses", [])}:
+                clause += " (the actuator allows it: another structure may reach it)"
+        clauses.append(clause)
+    if clauses:
+        return line + ": " + "; ".join(clauses)
+    if reference and result.verdict != "met":
+        missed = [m["metric"] for m in reference["misses"]]
+        line += f"; LQR here: MSE {fmt(reference['metrics']['mse'], 4, style='f')}" + (
+            f", misses {', '.join(missed)}" if missed else ", meets the spec"
+        )
+    return line
