@@ -36,6 +36,8 @@ def plot_monte_carlo(result, path: str | Path, *, index: int = 0, output_label: 
     )
     fig.tight_layout()
     path = Path(path)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)  # a new folder is made, as for the logs
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

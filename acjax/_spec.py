@@ -4,7 +4,8 @@ the one place that says whether it meets them (``spec.misses(metrics)``)."""
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+import re
+from collections.abc import Collection, Iterable, Mapping
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -13,6 +14,57 @@ from acjax._errors import ConfigError
 from acjax._format import fmt
 
 Metrics = Mapping[str, float | None]
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf"
+_NAME = r"[A-Za-z_]\w*"
+#: The forms of one bound in a spec's text (the second is what Bound prints for a window)
+_CLAUSES = (
+    (re.compile(rf"^({_NAME})\s*(<=|>=|<|>|=)\s*({_NUMBER})$"), "compare"),
+    (re.compile(rf"^({_NUMBER})\s*<=?\s*({_NAME})\s*<=?\s*({_NUMBER})$"), "between"),
+    (re.compile(rf"^({_NAME})\s+in\s*\[\s*({_NUMBER})\s*,\s*({_NUMBER})\s*\]$"), "window"),
+)
+
+
+def _split_clauses(text: str) -> list[str]:
+    """``text`` split at the commas outside brackets."""
+    parts, depth, current = [], 0, ""
+    for ch in text:
+        depth += ch == "["
+        depth -= ch == "]"
+        if ch == "," and depth <= 0:
+            parts.append(current)
+            current = ""
+        else:
+            current += ch
+    return [*parts, current]
+
+
+def parse_bound(clause: str, known: Collection[str] | None = None) -> Bound:
+    """One bound from its text: ``metric <= 2``, ``metric >= 45``, ``metric = 0`` (both
+    sides), ``metric in [1, 4]`` or ``1 <= metric <= 4`` (what :class:`Bound` prints); a
+    ConfigError naming the clause otherwise, or when ``metric`` is not in ``known``."""
+    text = clause.strip()
+    for pattern, form in _CLAUSES:
+        m = pattern.match(text)
+        if m is None:
+            continue
+        if form == "compare":
+            metric, op, value = m.group(1), m.group(2), float(m.group(3))
+            lower = value if op in (">=", ">", "=") else None
+            upper = value if op in ("<=", "<", "=") else None
+        elif form == "between":
+            lower, metric, upper = float(m.group(1)), m.group(2), float(m.group(3))
+        else:
+            metric, lower, upper = m.group(1), float(m.group(2)), float(m.group(3))
+        if known is not None and metric not in known:
+            raise ConfigError(f"unknown metric {metric!r} in {text!r}; valid: {', '.join(known)}")
+        if lower is not None and upper is not None and lower > upper:
+            raise ConfigError(f"{text!r} is an empty window: {lower:g} > {upper:g}")
+        return Bound(metric=metric, lower=lower, upper=upper)
+    raise ConfigError(
+        f"cannot read the bound {text!r}: write METRIC <= VALUE, METRIC >= VALUE or "
+        "METRIC in [LOW, HIGH]"
+    )
 
 
 def _value(metrics: Metrics, name: str) -> float:
@@ -118,6 +170,30 @@ class Spec(BaseModel):
     @classmethod
     def of(cls, *bounds: Bound) -> Spec:
         return cls(bounds=bounds)
+
+    @classmethod
+    def parse(cls, text: str, known: Collection[str] | None = None) -> Spec:
+        """A spec from its text, bounds separated by commas: ``"settling_time<=2,
+        overshoot<=5, phase_margin>=45, settling_time in [1, 4]"`` (each as
+        :func:`parse_bound` reads it; :meth:`describe` writes what this reads). A
+        ConfigError names the clause that is empty, does not parse, bounds a metric not in
+        ``known``, or contradicts another bound of the same metric."""
+        clauses = _split_clauses(text)
+        if not text.strip():
+            raise ConfigError("the spec is empty: give bounds such as 'mse<=0.1, overshoot<=5'")
+        bounds = []
+        for clause in clauses:
+            if not clause.strip():
+                raise ConfigError(f"the spec {text!r} has an empty bound (two commas in a row?)")
+            bounds.append(parse_bound(clause, known))
+        spec = cls(bounds=tuple(bounds))
+        for metric in spec.metrics():
+            if spec.lower(metric) > spec.upper(metric):
+                raise ConfigError(
+                    f"the spec's bounds on {metric} contradict each other: at least "
+                    f"{spec.lower(metric):g} and at most {spec.upper(metric):g}"
+                )
+        return spec
 
     @classmethod
     def from_targets(cls, targets, *, stable: bool = True) -> Spec:

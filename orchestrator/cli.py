@@ -375,8 +375,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     )
     text = markdown(report)
     if args.markdown:
-        with open(args.markdown, "w") as f:
-            f.write(text)
+        from pathlib import Path
+
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(text)
     if args.json:
         from acjax.cli import emit_json
 

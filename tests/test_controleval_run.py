@@ -28,6 +28,7 @@ from orchestrator.controleval.task import trial_seed
 from orchestrator.design.analysis import loop_scores
 from orchestrator.log.mcap import read_log, records
 from orchestrator.log.records import RunConfigRecord
+from orchestrator.studies.driver import StudyResult
 from tests._fake_server import FakeOpenAI
 
 BASE = {"gain_margin_min": 2.0, "overshoot_max": 20.0, "scenario": "x", "metadata": ""}
@@ -61,7 +62,7 @@ def _task_dir(tmp_path, tasks=TASKS):
     return folder
 
 
-def _run(config: ControlEvalConfig, **kwargs) -> dict:
+def _run(config: ControlEvalConfig, **kwargs) -> StudyResult:
     return asyncio.run(run_controleval(config, show_progress=False, **kwargs))
 
 
@@ -158,7 +159,7 @@ def test_builtin_agents_solve_every_kind_judged_by_python_control(tmp_path):
     cut = lines[second_done + 1][:40]  # a crash in the middle of the next line
     (out / "tasks.jsonl").write_text("\n".join(lines[: second_done + 1]) + "\n" + cut)
     again = _run(config)
-    assert [o.success for o in again["tasks"]] == [True] * len(TASKS)
+    assert [o.success for o in task_outcomes(again)] == [True] * len(TASKS)
     redone = [m for m, t in mtimes.items() if (tmp_path / m).stat().st_mtime_ns != t]
     assert len(redone) == len(TASKS) - 2
 
@@ -214,7 +215,7 @@ def test_llm_agents_through_a_scripted_server_and_a_two_model_report(tmp_path, c
     assert len(llm) == 4 and len(task_outcomes(result)) == 8
     tasks = {t.category: t for t in load_tasks([folder])}
     # every trial of every task asks with a seed of its own (trial_seed's rule)
-    expected = {trial_seed(t, k) for t in tasks.values() for k in (0, 1)}
+    expected = {trial_seed(tasks[o.category], o.trial) for o in llm}
     assert len(expected) == 4 and {r["seed"] for r in requests} == expected
     for o in llm:
         config_record = records(read_log(o.mcap)[0], RunConfigRecord)[0]
@@ -284,7 +285,7 @@ def test_a_design_the_judge_rejects_is_searched_again_with_the_bound_tightened(
             paths=[str(tmp_path / "ControlEval")], controllers=["PI"],
             categories=["first_order_stable_fast"], out=str(tmp_path / out),
         )  # fmt: skip
-        return _run(config)["tasks"][0]
+        return task_outcomes(_run(config))[0]
 
     plain = run("plain")
     assert plain.success and calls

@@ -4,6 +4,7 @@ as a Spec that judges exactly as the targets did."""
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 from pydantic import ValidationError
@@ -66,3 +67,41 @@ def test_paper_targets_as_a_spec():
         .describe()
         .endswith("zero_crossings <= 5")
     )
+
+
+def test_a_spec_parses_from_the_text_its_bounds_and_misses_print():
+    from acjax import Bound, Miss, Spec
+
+    spec = Spec.parse("settling_time<=2, overshoot <= 5, mse<=0.1")
+    assert spec == Spec.of(Bound.at_most("settling_time", 2.0), Bound.at_most("overshoot", 5.0),
+                           Bound.at_most("mse", 0.1))  # fmt: skip
+    both = Spec.parse("phase_margin>=45, gain_margin>=2, steady_state_error<=0.01, "
+                      "settling_time in [1, 4]")  # fmt: skip
+    assert both.bounds[-1] == Bound.within("settling_time", 1.0, 4.0)
+    for s in (spec, both):  # the round trip: describe() writes what parse() reads
+        assert Spec.parse(s.describe()) == s
+        for bound in s.bounds:
+            assert Spec.parse(str(bound)).bounds == (bound,)
+    miss = Miss(metric="overshoot", value=6.5, relation="<=", limit=5.0, by=1.5)
+    assert Spec.parse(miss.requirement).bounds == (Bound.at_most("overshoot", 5.0),)
+    assert Spec.parse("steady_state_error = 0").bounds[0] == Bound.within(
+        "steady_state_error", 0.0, 0.0
+    )
+
+
+@pytest.mark.parametrize(
+    ("text", "says"),
+    [
+        ("rise <= 1", "unknown metric 'rise'"),
+        ("mse <= fast", "cannot read the bound 'mse <= fast'"),
+        ("settling_time in [4, 1]", "empty window"),
+        ("mse <= 0.1, mse >= 0.2", "contradict"),
+        ("", "empty"),
+        ("mse <= 1,, overshoot <= 5", "empty bound"),
+    ],
+)
+def test_a_bad_spec_names_its_token(text, says):
+    from acjax import ConfigError, Spec
+
+    with pytest.raises(ConfigError, match=re.escape(says)):
+        Spec.parse(text, known=("mse", "settling_time", "overshoot"))
