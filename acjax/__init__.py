@@ -10,8 +10,8 @@ from __future__ import annotations
 from acjax._lazy import lazy_exports
 
 #: The public submodules, one per area (each with its own ``__all__``)
-SUBMODULES = ("baselines", "commandline", "controleval", "errors", "io", "lazy", "limits",
-              "loops", "metrics", "text")  # fmt: skip
+SUBMODULES = ("baselines", "commandline", "controleval", "errors", "export", "io", "lazy",
+              "limits", "loops", "metrics", "problem", "text")  # fmt: skip
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
@@ -29,7 +29,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "Ladder": "acjax._scenario",
         "LoopController": "acjax._loopcontrollers",
         "LoopEvaluator": "acjax._controleval",
-        "METRIC_NAMES": "acjax._metrics",
+        "METRIC_NAMES": "acjax._names",
         "MetricProfile": "acjax._metrics",
         "Miss": "acjax._spec",
         "MonteCarloResult": "acjax._montecarlo",

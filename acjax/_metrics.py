@@ -14,20 +14,9 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from acjax._names import METRIC_NAMES  # noqa: F401  (defined there, light; used here by many)
 from acjax._options import by_name
 
-METRIC_NAMES = (
-    "mse",
-    "rmse",
-    "settling_time",
-    "overshoot",
-    "rise_time",
-    "zero_crossings",
-    "control_zero_crossings",
-    "control_effort",
-    "steady_state_error",
-    "stable",
-)
 #: Metrics where larger is better (the others: smaller is better).
 HIGHER_IS_BETTER = frozenset({"stable"})
 

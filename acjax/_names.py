@@ -9,3 +9,16 @@ CONTROLLER_KINDS = ("P", "PI", "PD", "PID", "FSF")
 PROFILE_NAMES = ("paper", "standard")
 SOLVER_NAMES = ("euler", "rk4", "tsit5")
 LOOP_CONTROLLER_NAMES = ("PI", "PID", "LEADLAG")
+#: The metrics of a Monte Carlo run (acjax._metrics computes them in this order)
+METRIC_NAMES = (
+    "mse",
+    "rmse",
+    "settling_time",
+    "overshoot",
+    "rise_time",
+    "zero_crossings",
+    "control_zero_crossings",
+    "control_effort",
+    "steady_state_error",
+    "stable",
+)

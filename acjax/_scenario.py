@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Collection
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
@@ -12,8 +13,9 @@ from typing import Annotated, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from acjax._errors import ScenarioError, validation_text
-from acjax._spec import Spec
+from acjax._errors import ConfigError, ScenarioError, validation_text
+from acjax._names import METRIC_NAMES
+from acjax._spec import ALL_SAMPLES_STABLE, Spec
 from acjax._yaml import safe_load, yaml_problem
 
 DISTURBANCE_MODELS = ("sine", "gaussian", "sine+gaussian")
@@ -54,7 +56,9 @@ class Scenario(BaseModel):
     horizon: Annotated[float, Field(gt=0.0, le=3600.0)] | None = None
     dt: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
     solver: Literal["euler", "rk4", "tsit5"] = "euler"
-    targets: Targets | None = None
+    #: the paper's three targets, or any bounds on the metrics (a spec's text or its list
+    #: of bounds: ``"settling_time<=2, overshoot<=5"``)
+    targets: Targets | Spec | None = None
     max_iterations: Annotated[int, Field(ge=1, le=10_000)] = 20
     min_iterations: Annotated[int, Field(ge=0, le=10_000)] = 5
 
@@ -66,8 +70,23 @@ class Scenario(BaseModel):
             raise ValueError("must be [lo, hi] with finite lo <= hi")
         return value
 
+    @field_validator("targets", mode="before")
+    @classmethod
+    def _spec_text(cls, value):
+        if isinstance(value, list) and all(isinstance(v, str) for v in value):
+            value = ", ".join(value)
+        if isinstance(value, str):
+            try:
+                return Spec.parse(value, known=METRIC_NAMES)
+            except ConfigError as exc:
+                raise ValueError(str(exc)) from None
+        return value
+
     def spec(self) -> Spec:
         """What a design must meet here: the targets, and stable in every sample."""
+        if isinstance(self.targets, Spec):
+            stable = () if "stable" in self.targets.metrics() else (ALL_SAMPLES_STABLE,)
+            return Spec.of(*stable, *self.targets.bounds)
         return Spec.from_targets(self.targets)
 
 
@@ -114,14 +133,27 @@ def _shipped_ladder(plant_name: str) -> tuple[Scenario, ...]:
     return tuple(_parse_ladder(ref.read_text(), f"scenarios/{name}").scenarios)
 
 
-def load_scenario_file(path: str | Path) -> list[Scenario]:
-    """Scenarios from a user YAML file: a ladder (``plant:``/``scenarios:``) or one scenario."""
+def load_scenario_file(path: str | Path, *, plant: Collection[str] = ()) -> list[Scenario]:
+    """Scenarios from a user YAML file: a ladder (``plant:``/``scenarios:``) or one scenario.
+    ``plant``: the names the plant goes by; a ladder written for another is refused."""
     path = Path(path)
     try:
         text = path.read_text()
+    except IsADirectoryError:
+        raise ScenarioError(f"scenario file {path} is a folder, not a .yaml file") from None
     except OSError as exc:
         raise ScenarioError(f"cannot read scenario file {path}: {exc.strerror}") from None
-    return _parse_ladder(text, str(path)).scenarios
+    ladder = _parse_ladder(text, str(path))
+    if plant and ladder.plant and ladder.plant not in plant:
+        raise ScenarioError(
+            f"ladder file {path} is written for plant {ladder.plant!r}, not "
+            f"{next(iter(plant))!r} (its plant: field names the plant it is for)"
+        )
+    return ladder.scenarios
+
+
+def has_shipped_ladder(plant_name: str) -> bool:
+    return resources.files("scenarios").joinpath(f"{plant_name}.yaml").is_file()
 
 
 def resolve_scenario(spec: str, plant_name: str) -> Scenario:

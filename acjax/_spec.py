@@ -211,6 +211,15 @@ class Spec(BaseModel):
     def with_bounds(self, *bounds: Bound) -> Spec:
         return Spec(bounds=(*self.bounds, *bounds))
 
+    def with_upper(self, metric: str, upper: float) -> Spec:
+        """The spec with ``metric``'s upper limit set to ``upper`` (added where it had none)."""
+        bounds = [b for b in self.bounds if b.metric != metric or b.lower is not None]
+        bounds = [Bound(metric=b.metric, lower=b.lower, upper=upper) if b.metric == metric
+                  else b for b in bounds]  # fmt: skip
+        if not any(b.metric == metric for b in bounds):
+            bounds.append(Bound.at_most(metric, upper))
+        return Spec(bounds=tuple(bounds))
+
     def misses(self, metrics: Metrics) -> list[Miss]:
         """Every bound ``metrics`` misses, in the spec's order (empty: the spec is met)."""
         return [miss for bound in self.bounds for miss in bound.misses(metrics)]

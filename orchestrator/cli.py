@@ -52,12 +52,17 @@ def _run_config(args: argparse.Namespace, *, model: str, seed: int, out: str | N
         targets=targets or None,
         on_unreachable=args.on_unreachable,
         limit=args.limit,
+        ladder=args.ladder,
+        spec=args.spec,
+        noise=args.noise,
+        disturbance=args.disturbance,
+        uncertainty=args.uncertainty,
     )
 
 
 def _add_design_options(parser: argparse.ArgumentParser) -> None:
     """The options of one design run (``acjax run`` and every run of ``acjax sweep``)."""
-    commandline.add_plant(parser)
+    commandline.add_plant(parser, builtin_only=False)
     commandline.add_models_file(parser)
     commandline.add_controllers(parser)
     parser.add_argument(
@@ -89,6 +94,30 @@ def _add_design_options(parser: argparse.ArgumentParser) -> None:
         default="ladder",
         help="ladder: the shipped scenarios (the paper's setup); agent: the Scenarist's",
     )
+    problem = parser.add_argument_group(
+        "your own problem", "a ladder or a spec for any plant (a shipped plant's ladder is the "
+        "paper's unless replaced)",
+    )  # fmt: skip
+    problem.add_argument(
+        "--ladder", metavar="FILE.yaml",
+        help="the scenarios to design for: one scenario or a ladder, in the shipped format "
+        "(scenarios/*.yaml); replaces a shipped plant's ladder",
+    )  # fmt: skip
+    problem.add_argument(
+        "--spec", metavar="BOUNDS",
+        help="what every scenario must meet, e.g. 'settling_time<=2, overshoot<=5, mse<=0.1' "
+        "or 'settling_time in [1, 4]'; for a plant with no ladder it builds three: I nominal, "
+        "II with noise and a disturbance, III with parameter uncertainty",
+    )  # fmt: skip
+    for name, default in (
+        ("noise", "1 %% of the initial output"),
+        ("disturbance", "5 %% of u_max, or of the input that moves the output as far"),
+        ("uncertainty", "0.2: +-20 %% on the uncertain parameters"),
+    ):
+        problem.add_argument(
+            f"--{name}", type=float, default=None,
+            help=f"the spec-built ladder's {name} (default {default})",
+        )  # fmt: skip
     parser.add_argument("--target-mse", type=float, help="override the scenarios' MSE target")
     parser.add_argument("--target-ts", type=float, help="override the settling-time target [s]")
     parser.add_argument("--target-os", type=float, help="override the overshoot target [%%]")
@@ -136,9 +165,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         f" ({summary.wall_s:.0f} s)"
     )
     from orchestrator.paper.results import verdict_line
-    from plants import get_plant
 
-    u_max = get_plant(summary.plant).u_max
+    u_max = config.plant_object().u_max
     last = summary.scenarios[-1].controller if summary.scenarios else None
     for controller, verdicts in summary.verdicts.items():
         if controller == last:
@@ -327,6 +355,23 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from orchestrator.studies.export import export_text, final_design
+
+    design = final_design(args.file)
+    if args.json:
+        from acjax.cli import emit_json
+        from acjax.export import tustin
+
+        if args.dt is not None and design["family"] != "FSF":
+            b, a = tustin(design["num"], design["den"], args.dt)
+            design["tustin"] = {"dt": args.dt, "b": b, "a": a}
+        emit_json(design)
+        return 0
+    print(export_text(design, args.dt))
+    return 0
+
+
 def cmd_serve_local(args: argparse.Namespace) -> int:
     from orchestrator.llm.local import serve_local
 
@@ -420,6 +465,9 @@ def register_run(sub: argparse._SubParsersAction) -> None:
             examples:
               acjax run --plant dc_motor --controllers P --scenarios I
               acjax run --plant ball_beam --controllers FSF --max-iterations 20 --out bb.mcap
+              acjax run --plant 'tf:[19.95]/[1,0.39]@0.1' --controllers PI \\
+                  --spec 'settling_time<=3, overshoot<=10'
+              acjax run --plant mypackage.plants:MY_PLANT --ladder my_ladder.yaml
               DEEPSEEK_API_KEY=... acjax run --plant ball_beam --model deepseek-v3
               acjax log show bb.mcap --role actor"""
         ),
@@ -613,6 +661,32 @@ def register_serve_local(sub: argparse._SubParsersAction) -> None:
     local.set_defaults(handler=cmd_serve_local)
 
 
+def register_export(sub: argparse._SubParsersAction) -> None:
+    exp = sub.add_parser(
+        "export",
+        help="the designed controller: C(s), its discrete form, or the FSF gain",
+        description="Print the final design of a run's or a ControlEval task's MCAP log as "
+        "the next tool takes it: C(s) = num(s) / den(s) of the output families (u = C(s) e, "
+        "e = target - y), with --dt its Tustin discretisation as difference-equation "
+        "coefficients (b, a in powers of z^-1, a[0] = 1); for FSF the gain K of u = -K x "
+        "with the state names. orchestrator.load_design(path) returns it as a "
+        "python-control TransferFunction.",
+        epilog=textwrap.dedent(
+            """\
+            examples:
+              acjax export run.mcap
+              acjax export run.mcap --dt 0.01
+              acjax export controleval/run/builtin/higher_order/0-trial0.mcap --dt 0.001 --json"""
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    exp.add_argument("file", help="a run's or a ControlEval task's .mcap")
+    exp.add_argument("--dt", type=float, default=None,
+                     help="sample time [s] of the Tustin discretisation")  # fmt: skip
+    commandline.add_json(exp, "the design")
+    exp.set_defaults(handler=cmd_export, uses_jax=False)
+
+
 def register_log(sub: argparse._SubParsersAction) -> None:
     log = sub.add_parser("log", help="read run logs", description="Read MCAP run logs.")
     log_sub = log.add_subparsers(dest="log_command", metavar="LOG")
@@ -639,5 +713,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     register_plot(sub)
     register_serve_local(sub)
     register_compare(sub)
+    register_export(sub)
     register_log(sub)
 

@@ -16,13 +16,6 @@ from plants._base import Plant
 
 #: Order of the Pade approximation of an input delay.
 DEFAULT_PADE_ORDER = 5
-#: The gains a controller may take on a transfer-function plant, before any design.
-DEFAULT_RANGES = {
-    "P": {"Kp": (0.01, 100.0)},
-    "PI": {"Kp": (0.01, 100.0), "Ki": (0.01, 100.0)},
-    "PD": {"Kp": (0.01, 100.0), "Kd": (0.01, 10.0)},
-    "PID": {"Kp": (0.01, 100.0), "Ki": (0.01, 100.0), "Kd": (0.01, 10.0)},
-}
 
 
 def pade(tau: float, order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -128,7 +121,8 @@ def transfer_function(
         x0=(0.0,) * n,
         fsf_signs=(1.0,) * n,
         failure_bounds=(1e6,) * n,
-        controller_ranges={**DEFAULT_RANGES, "FSF": {f"K{i + 1}": (0.0, 100.0) for i in range(n)}},
+        # no declared ranges: the designer derives them from the plant (acjax.problem)
+        controller_ranges={},
         horizon=horizon,
         dt=dt,
         couplings=tuple(couplings.tolist()),

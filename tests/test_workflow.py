@@ -250,7 +250,8 @@ def test_killed_run_leaves_a_readable_log(tmp_path):
 
 
 def test_models_file_errors_name_file_and_key(tmp_path):
-    from orchestrator import ModelsFileError, get_model, load_models
+    from orchestrator import ModelsFileError, load_models
+    from orchestrator.llm import get_model
 
     assert {
         "deepseek-v3",
@@ -278,7 +279,7 @@ def test_models_file_is_read_again_after_it_changes(tmp_path):
     """Parsed models files are cached per version (path, mtime, size): an edit is seen."""
     import os
 
-    from orchestrator import get_model
+    from orchestrator.llm import get_model
 
     path = tmp_path / "m.yaml"
     path.write_text("models:\n  x:\n    base_url: http://h\n    model: first\n")

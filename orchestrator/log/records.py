@@ -73,8 +73,10 @@ class RunConfigRecord(Record):
     backend: str | None = None
     replay: str | None = None
     endpoint: dict[str, Any] | None = None
-    #: a ControlEval task's spec: its bounds (metric, lower, upper)
-    spec: list[dict[str, Any]] | None = None
+    #: a ControlEval task's spec: its bounds (metric, lower, upper); a design run's: its text
+    spec: list[dict[str, Any]] | str | None = None
+    #: a design run's ladder, as designed (every scenario's fields)
+    ladder: list[dict[str, Any]] | None = None
 
 
 class CallAttempt(BaseModel):
@@ -214,6 +216,9 @@ class ScenarioSummary(BaseModel):
     limit: dict[str, Any] | None = None
     #: why no gains of the family make the linearised loop Hurwitz (no search ran)
     certificate: dict[str, Any] | None = None
+    #: the best design handed over: family, params and C(s)'s num / den, or FSF's K and the
+    #: state names (acjax.export.controller_design); ``controller`` names the family
+    design: dict[str, Any] | None = None
 
 
 class RunSummary(Record, Usage):

@@ -9,6 +9,7 @@ from typing import Annotated, Any, ClassVar, Literal, final
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from acjax.problem import search_ranges
 from orchestrator.design.agent import Agent
 from orchestrator.design.analysis import best_k, exploration_statistics
 from orchestrator.design.schemas import AnswerError, validate_model
@@ -22,7 +23,7 @@ POSITIVE_FLOOR_FRACTION = 0.01
 
 def floors(ctx: PromptContext) -> dict[str, float]:
     """The lowest lower limit the Juror gives each parameter (-inf: none)."""
-    shipped = ctx.plant.default_ranges(ctx.controller)
+    shipped = search_ranges(ctx.plant, ctx.controller)
     return {
         n: shipped[n][0] * POSITIVE_FLOOR_FRACTION if n in shipped and shipped[n][0] > 0
         else -math.inf

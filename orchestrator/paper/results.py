@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from acjax import Miss, Scenario, Spec
+from acjax.export import controller_design
 from acjax.text import fmt
 from orchestrator.design.analysis import Attempt
 from orchestrator.design.offload import simulate_off_loop
@@ -34,6 +35,7 @@ class ScenarioResult:
     limit: dict | None = None
     #: why no gains of the family make the linearised loop Hurwitz (then no search ran)
     certificate: dict | None = None
+    design: dict | None = None  #: the best design handed over (acjax.export)
 
     def summary(self) -> ScenarioSummary:
         best = self.best
@@ -45,7 +47,7 @@ class ScenarioResult:
             iterations=self.iterations, success=self.success, verdict=self.verdict,
             declared_success=self.declared_success,
             misses=[m.model_dump() for m in self.misses], reference=self.reference,
-            limit=self.limit, certificate=self.certificate,
+            limit=self.limit, certificate=self.certificate, design=self.design,
         )  # fmt: skip
 
 
@@ -76,10 +78,13 @@ class RunResults:
         if not met and certificate is None and self.with_limit:
             limit = await self.limit(scenario, controller, best)
             limit["misses"] = [m.model_dump() for m in spec.misses(limit["metrics"])]
+        design = None
+        if best is not None:
+            design = controller_design(controller, best.params, self.evaluator.plant)
         result = ScenarioResult(
             id=scenario.id, controller=controller, best=best, iterations=iterations,
             success=met, verdict=verdict, declared_success=declared, misses=misses,
-            reference=reference, limit=limit, certificate=certificate,
+            reference=reference, limit=limit, certificate=certificate, design=design,
         )  # fmt: skip
         if limit is not None:
             key = await simulate_off_loop(self.references.draws(scenario).key, "limit")

@@ -14,9 +14,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import acjax
-from acjax import Scenario, Spec, Targets, load_ladder
+from acjax import (
+    CONTROLLER_KINDS,
+    METRIC_NAMES,
+    Scenario,
+    Spec,
+    Targets,
+    load_ladder,
+    load_scenario_file,
+)
 from acjax.limits import Certificate, certify
 from acjax.metrics import profile_named
+from acjax.problem import has_shipped_ladder, search_ranges, spec_ladder
 from acjax.text import fmt
 from orchestrator.design.analysis import (
     ANALYSIS_WINDOW,
@@ -53,7 +62,7 @@ from orchestrator.paper.results import RunResults, ScenarioResult, verdict_line
 from orchestrator.paper.scenarist import Scenarist, rung_fields
 from orchestrator.paper.selector import Selector
 from orchestrator.paper.terminator import STALLED_PERCENT, Terminator
-from plants import get_plant
+from plants import Plant, get_plant
 
 DEFAULT_MAX_RECONSIDERATIONS = 10
 ON_UNREACHABLE = ("continue", "stop")
@@ -61,7 +70,13 @@ ON_UNREACHABLE = ("continue", "stop")
 
 @dataclass
 class RunConfig:
-    plant: str
+    """Every option of one design run. ``plant``: a registered name, ``module:PLANT``,
+    ``tf:[NUM]/[DEN][@TAU]`` or a :class:`plants.Plant`; its ladder: ``ladder`` (a scenario
+    file: one scenario or a ladder), else the shipped one, else three rungs built from
+    ``spec`` (:func:`acjax.problem.spec_ladder`, with the levels ``noise``, ``disturbance``
+    and ``uncertainty``); ``spec`` also replaces every rung's targets."""
+
+    plant: str | Plant
     model: str = "builtin"
     models_file: str | None = None
     controllers: list[str] | None = None
@@ -83,9 +98,21 @@ class RunConfig:
     #: a folder where the runs of a study share each scenario's LQR reference and best
     #: input (None: shared by the runs of this process only)
     shared_dir: str | None = None
+    ladder: str | None = None  #: a scenario file (one scenario or a ladder)
+    spec: str | None = None  #: the spec every rung must meet (``acjax.Spec.parse``'s text)
+    noise: float | None = None  #: a spec-built ladder's levels (None: derived from the plant)
+    disturbance: float | None = None
+    uncertainty: float | None = None
 
     def public(self) -> dict:
-        return dict(self.__dict__)
+        """The options as JSON-ready values (a plant object by its name)."""
+        out = dict(self.__dict__)
+        if not isinstance(self.plant, str):
+            out["plant"] = self.plant.name
+        return out
+
+    def plant_object(self) -> Plant:
+        return get_plant(self.plant) if isinstance(self.plant, str) else self.plant
 
 
 def metric_line(attempt: Attempt, max_iterations: int, controller: str) -> str:
@@ -124,20 +151,22 @@ class DesignRun:
         self,
         config: RunConfig,
         backend: AgentBackend,
-        log: RunLog,
+        log: RunLog | None,
         *,
         progress: Callable[[str], None] | None = None,
     ) -> None:
         self.config = config
-        self.plant = get_plant(config.plant)
+        self.plant = config.plant_object()
         self.backend = backend
         self.log = log
         self.progress = progress or (lambda line: None)
         self.runner = AgentRunner(backend, self._log_call, seed=config.seed)
         self.ladder = self._ladder()
-        self.controllers = [c.upper() for c in (config.controllers or self.plant.controllers())]
-        for c in self.controllers:
-            self.plant.default_ranges(c)  # a ConfigError lists the valid ones
+        declared = self.plant.controllers() or CONTROLLER_KINDS  # else every family, derived
+        self.controllers = [c.upper() for c in (config.controllers or declared)]
+        horizon = self.ladder[0].horizon  # derived ranges suit the first scenario's horizon
+        self.ranges = {c: search_ranges(self.plant, c, horizon=horizon)
+                       for c in self.controllers}  # fmt: skip
         self._stage: tuple[str | None, str | None] = (None, None)  #: (scenario, controller)
         if config.on_unreachable not in ON_UNREACHABLE:
             raise acjax.ConfigError(
@@ -155,7 +184,25 @@ class DesignRun:
 
     # ---- helpers -----------------------------------------------------------------------
     def _ladder(self) -> list[Scenario]:
-        ladder = load_ladder(self.plant.name)
+        config, plant = self.config, self.plant
+        spec = Spec.parse(config.spec, known=METRIC_NAMES) if config.spec else None
+        names = {plant.name, config.public()["plant"]}
+        if config.ladder:
+            ladder = load_scenario_file(config.ladder, plant=names)
+        elif has_shipped_ladder(plant.name):
+            ladder = load_ladder(plant.name)
+        elif spec is not None:
+            ladder = spec_ladder(plant, spec, noise=config.noise,
+                                 disturbance=config.disturbance,
+                                 uncertainty=config.uncertainty)  # fmt: skip
+        else:
+            raise acjax.ConfigError(
+                f"no scenario ladder is shipped for plant {plant.name!r}: give --ladder "
+                "FILE.yaml (one scenario or a ladder) or --spec (e.g. 'mse<=0.1, "
+                "settling_time<=2') for a ladder built from the plant"
+            )
+        if spec is not None:
+            ladder = [s.model_copy(update={"targets": spec}) for s in ladder]
         if self.config.scenarios:
             by_id = {s.id: s for s in ladder}
             unknown = [s for s in self.config.scenarios if s not in by_id]
@@ -179,6 +226,11 @@ class DesignRun:
         min_it = self.config.min_iterations
         if min_it is None:
             min_it = min(scenario.min_iterations, max_it)
+        if isinstance(scenario.targets, Spec):  # a user's spec: the overrides set its limits
+            spec = scenario.spec()
+            for metric, upper in (self.config.targets or {}).items():
+                spec = spec.with_upper(metric, upper)
+            return max_it, min_it, spec
         targets = scenario.targets or Targets(
             mse=math.inf, settling_time=math.inf, overshoot=math.inf
         )
@@ -194,7 +246,7 @@ class DesignRun:
             ranges={},
             spec=spec,
             max_iterations=max_it,
-            available_controllers={c: self.plant.default_ranges(c) for c in remaining},
+            available_controllers={c: self.ranges[c] for c in remaining},
             seed=self.config.seed,
         )
         answer, _ = await self.runner.ask(self.selector, ctx)
@@ -350,7 +402,7 @@ class DesignRun:
     ) -> ScenarioSearch:
         """The scenario of ``rung`` (the Scenarist's, if asked) and its search state: the
         design continues from ``start`` within ``start_ranges`` (else the shipped ranges)."""
-        ranges = start_ranges or self.plant.default_ranges(controller)
+        ranges = start_ranges or self.ranges[controller]
         self._stage = (rung.id, controller)
         scenario = await self.design_scenario(level + 1, rung, controller, ranges)
         max_it, min_it, spec = self._limits(scenario)
@@ -527,7 +579,13 @@ async def run_design(
             backend = ReplayBackend(
                 calls, source=out, name=live.name, is_llm=live.is_llm, fallback=live
             )
-    log = RunLog(out, secrets=secrets)
+    try:  # a bad plant, ladder or spec is refused before the log is created
+        run = DesignRun(config, backend, None, progress=progress)
+    except BaseException:
+        if owned:
+            await live.aclose()
+        raise
+    log = run.log = RunLog(out, secrets=secrets)
     try:
         public = config.public() | {
             "out": out,
@@ -536,8 +594,8 @@ async def run_design(
         }
         if isinstance(live, LLMBackend):
             public["endpoint"] = live.client.spec.public()
+        public["ladder"] = [s.model_dump(mode="json") for s in run.ladder]
         log.write(RunConfigRecord.model_validate(public))
-        run = DesignRun(config, backend, log, progress=progress)
         summary = await run.run()
         if isinstance(backend, ReplayBackend):
             summary.replayed_answers = backend.replayed

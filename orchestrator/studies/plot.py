@@ -33,7 +33,8 @@ def _pyplot():
     return plt
 
 
-def _log(path: str | Path) -> tuple[list, RunConfigRecord]:
+def read_run(path: str | Path) -> tuple[list, RunConfigRecord]:
+    """A run log's messages and its configuration (a LogError or ConfigError if none)."""
     messages, _ = read_run_log(path)
     configs = records(messages, RunConfigRecord)
     if not configs:
@@ -43,7 +44,7 @@ def _log(path: str | Path) -> tuple[list, RunConfigRecord]:
 
 def is_task_log(config: RunConfigRecord) -> bool:
     """A ControlEval task's log (its plant a transfer function, its design loop metrics)."""
-    return config.plant.startswith("tf:") and config.spec is not None
+    return config.plant.startswith("tf:") and isinstance(config.spec, list)
 
 
 def _scenarios(messages) -> dict[str, dict]:
@@ -130,7 +131,7 @@ def iterations_figure(proposals: list[Proposal], scenarios: dict[str, dict], tit
     return fig
 
 
-def _task_design(messages, config: RunConfigRecord) -> tuple[Any, dict, str, list, list]:
+def task_design(messages, config: RunConfigRecord) -> tuple[Any, dict, str, list, list]:
     """The task's plant (num, den, tau) and its final controller (kind, params, num, den)."""
     from acjax.loops import LOOP_CONTROLLERS
     from plants import parse_transfer_function_text
@@ -164,7 +165,7 @@ def step_figure(messages, config: RunConfigRecord, title: str):
     import control
 
     plt = _pyplot()
-    plant, params, kind, c_num, c_den = _task_design(messages, config)
+    plant, params, kind, c_num, c_den = task_design(messages, config)
     closed = control.feedback(_loop(plant, c_num, c_den), 1)
     spec = _spec(config)
     ts_lo, ts_hi = max(spec.lower("settling_time"), 0.0), spec.upper("settling_time")
@@ -201,7 +202,7 @@ def bode_figure(messages, config: RunConfigRecord, title: str):
     import control
 
     plt = _pyplot()
-    plant, params, kind, c_num, c_den = _task_design(messages, config)
+    plant, params, kind, c_num, c_den = task_design(messages, config)
     loop = _loop(plant, c_num, c_den)
     gm, pm, w180, wc = control.margin(loop)
     centre = [w for w in (wc, w180) if w and np.isfinite(w) and w > 0] or [1.0]
@@ -250,7 +251,7 @@ def plot_log(source: str | Path, out: str | Path | None = None) -> list[Path]:
     from plants import get_plant
 
     source = Path(source)
-    messages, config = _log(source)
+    messages, config = read_run(source)
     out = Path(out) if out is not None else source.with_suffix("")
     out.mkdir(parents=True, exist_ok=True)
     if is_task_log(config):

@@ -1,0 +1,152 @@
+"""A user's own problem from the command line: a nonlinear module plant with its own ladder
+(targets as bounds), a transfer-function plant with a spec-built ladder and derived ranges,
+and the designed controller handed over (C(s), its Tustin form, a python-control object),
+checked against python-control and an independent simulation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from acjax.cli import main
+from acjax.export import controller_tf, tustin
+from acjax.problem import CROSSOVER_PER_HORIZON, search_ranges, spec_ladder
+from orchestrator import StudyResult, load_design, read_log, records
+from orchestrator.log.records import RunConfigRecord
+from plants import get_plant
+
+HERE = Path(__file__).resolve().parent
+TF = "tf:[1]/[1,1]"
+FAST = ["--samples", "20", "--max-iterations", "8", "--max-reconsiderations", "1"]
+
+
+def _run_json(capsys, argv: list[str]) -> dict:
+    assert main([*argv, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_a_nonlinear_module_plant_meets_its_own_ladder(tmp_path, capsys):
+    out = tmp_path / "hang.mcap"
+    summary = _run_json(capsys, [
+        "run", "--plant", "tests._user_plant:HANGING", "--ladder",
+        str(HERE / "_user_ladder.yaml"), "--controllers", "PD", "--samples", "10",
+        "--max-reconsiderations", "2", "--out", str(out),
+    ])  # fmt: skip
+    assert summary["success"] and summary["verdicts"] == {"PD": {"I": "met", "II": "met"}}
+    design = summary["scenarios"][-1]["design"]
+    params = summary["scenarios"][-1]["best_params"]
+    assert design["family"] == "PD" and design["params"] == params
+    assert design["num"] == [params["Kd"], params["Kp"]] and design["den"] == [1.0]
+    (config,) = records(read_log(out)[0], RunConfigRecord)
+    assert [s["id"] for s in config.ladder] == ["I", "II"]
+    assert config.ladder[0]["targets"]["bounds"][0] == {"metric": "settling_time",
+                                                        "lower": None, "upper": 2.5}  # fmt: skip
+
+
+def test_a_transfer_function_plant_meets_a_spec_built_ladder_and_exports(tmp_path, capsys):
+    out = tmp_path / "tf.mcap"
+    spec = "settling_time<=2, overshoot<=10"
+    summary = _run_json(capsys, ["run", "--plant", TF, "--controllers", "PI", "--spec", spec,
+                                 *FAST, "--out", str(out)])  # fmt: skip
+    assert summary["verdicts"] == {"PI": dict.fromkeys(("I", "II", "III"), "met")}
+    (config,) = records(read_log(out)[0], RunConfigRecord)
+    assert [s["id"] for s in config.ladder] == ["I", "II", "III"] and config.spec == spec
+    assert config.ladder[1]["randomness_level"] > 0 and config.ladder[0]["horizon"] == 6.0
+    # the design handed over is the one judged: C(s) = Kp + Ki / s
+    first = summary["scenarios"][0]
+    kp, ki = first["best_params"]["Kp"], first["best_params"]["Ki"]
+    exported = load_design(out)  # the run's last design (scenario III)
+    last = summary["scenarios"][-1]["best_params"]
+    assert isinstance(exported, control.TransferFunction)
+    np.testing.assert_allclose(exported.num[0][0], [last["Kp"], last["Ki"]])
+    np.testing.assert_allclose(exported.den[0][0], [1.0, 0.0])
+    # independent simulations of scenario I's design: the simulator's sampled loop (Euler
+    # steps, the command held over each, the integral summed) in NumPy, and the
+    # continuous loop y' = -y + u, u = Kp e + Ki int e, e = -y, y(0) = 1 by solve_ivp
+    dt, n = 0.01, 600
+    y, integral, errors = 1.0, 0.0, []
+    for _ in range(n):
+        e = -y
+        integral += e * dt
+        errors.append(e)
+        y += dt * (-y + kp * e + ki * integral)
+    assert first["best_metrics"]["mse"] == pytest.approx(np.mean(np.square(errors)), rel=1e-9)
+    t = np.arange(n) * dt
+    loop = solve_ivp(lambda _, x: [-x[0] - kp * x[0] + ki * x[1], -x[0]], (0, t[-1]),
+                     [1.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12).y[0]  # fmt: skip
+    assert first["best_metrics"]["mse"] == pytest.approx(np.mean(loop**2), rel=0.1)
+    assert 100 * np.max(-loop) <= 10.0 + 1.0  # the overshoot bound holds for C(s) too
+
+
+def test_tustin_is_python_controls():
+    for family, params, tau in (("P", {"Kp": 2.0}, 0.0), ("PI", {"Kp": 9.8, "Ki": 17.7}, 0.0),
+                                ("PD", {"Kp": 2.0, "Kd": 0.5}, 0.05),
+                                ("PID", {"Kp": 2.0, "Ki": 1.0, "Kd": 0.5}, 0.05)):  # fmt: skip
+        num, den = controller_tf(family, params, tau)
+        b, a = tustin(num, den, 0.01)
+        reference = control.c2d(control.tf(num, den), 0.01, "tustin")
+        ours = control.tf(b, a, 0.01)
+        w = np.logspace(-2, 2.4, 50)
+        np.testing.assert_allclose(ours.frequency_response(w).complex,
+                                   reference.frequency_response(w).complex,
+                                   rtol=1e-9)  # fmt: skip
+
+
+def test_acjax_export_prints_c_of_s_and_its_difference_equation(tmp_path, capsys):
+    out = tmp_path / "p.mcap"
+    _run_json(capsys, ["run", "--plant", TF, "--controllers", "PI", "--spec",
+                       "settling_time<=2, overshoot<=10", "--scenarios", "I", *FAST,
+                       "--no-limit", "--out", str(out)])  # fmt: skip
+    assert main(["export", str(out), "--dt", "0.01"]) == 0
+    text = capsys.readouterr().out
+    assert "C(s) = (" in text and "Tustin, dt = 0.01 s" in text and "u[k] = " in text
+    assert main(["export", str(out), "--dt", "0.01", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    b, a = tustin(data["num"], data["den"], 0.01)
+    assert data["tustin"] == {"dt": 0.01, "b": b, "a": a} and data["family"] == "PI"
+
+
+def test_derived_ranges_follow_the_rule():
+    plant = get_plant(TF)
+    assert plant.controllers() == ()  # a tf: plant declares none
+    ranges = search_ranges(plant, "PID", horizon=6.0)
+    w = CROSSOVER_PER_HORIZON / 6.0
+    k = abs(1j * w + 1)  # 1 / |G(j w)|
+    assert ranges["Kp"] == pytest.approx((k / 100, 10 * k))
+    assert ranges["Ki"] == pytest.approx((k * w / 100, 10 * k * w))
+    assert ranges["Kd"] == pytest.approx((k / w / 100, 10 * k / w))
+    fsf = search_ranges(get_plant("tests._user_plant:HANGING"), "FSF")
+    assert set(fsf) == {"K1", "K2"} and all(0 < lo < hi for lo, hi in fsf.values())
+    from acjax import Spec
+
+    ladder = spec_ladder(plant, Spec.parse("settling_time<=2"), noise=0.02, uncertainty=0.1)
+    assert [s.id for s in ladder] == ["I", "II", "III"]
+    assert ladder[1].randomness_level == 0.02 and ladder[2].param_uncertainty == 0.1
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["--plant", TF], "no scenario ladder is shipped"),
+        (["--plant", "dc_motor", "--ladder", str(HERE / "_user_ladder.yaml")],
+         "written for plant 'hanging_pendulum'"),
+        (["--plant", TF, "--spec", "rise <= 1"], "unknown metric 'rise'"),
+        (["--plant", TF, "--spec", "settling_time in [3, 1]"], "empty window"),
+        (["--plant", TF, "--spec", "mse <= 0.1, mse >= 1"], "contradict"),
+        (["--plant", TF, "--spec", "mse <= x"], "cannot read the bound 'mse <= x'"),
+    ],
+)  # fmt: skip
+def test_a_bad_problem_is_one_line_naming_it(tmp_path, capsys, argv, says):
+    code = main(["run", *argv, "--out", str(tmp_path / "x.mcap")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and says in err, err
+    assert not (tmp_path / "x.mcap").exists()  # refused before anything is written
+
+
+def test_a_study_result_is_importable_from_the_top_level():
+    assert StudyResult.model_fields["runs"]
