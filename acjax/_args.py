@@ -12,6 +12,14 @@ DEFAULT_SAMPLES = 100
 MAX_SAMPLES = 100_000
 
 
+def examples(*commands: str) -> dict:
+    """``add_parser`` keywords for a ``--help`` that ends with ``commands``, each on its own
+    line as typed (a command may hold line breaks of its own)."""
+    lines = "\n".join("  " + c.replace("\n", "\n  ") for c in commands)
+    raw = argparse.RawDescriptionHelpFormatter
+    return {"epilog": f"examples:\n{lines}", "formatter_class": raw}
+
+
 def positive(text: str) -> int:
     try:
         value = int(text)

@@ -166,7 +166,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "baseline",
         help="LQR, PID tuner and gradient tuner baselines",
         description="Classical baselines, judged by the agents' Monte Carlo.",
-    )
+        **_args.examples("acjax baseline lqr --plant double_pendulum",
+                         "acjax baseline pidtune --plant inverted_pendulum"),
+    )  # fmt: skip
     bsub = base.add_subparsers(dest="baseline_command", metavar="BASELINE")
 
     def common(p):
@@ -181,7 +183,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="LQR on the jacfwd linearisation, checked by autodiff",
         description="Linearise with jax.jacfwd, solve the Riccati equation, and check by jax.grad "
         "and jax.hessian that K is a strict minimum of J(K) = tr(P_K); a K that fails is an error.",
-        epilog="example: acjax baseline lqr --plant double_pendulum --Q 1,1,10,10 --R 10 --json",
+        **_args.examples("acjax baseline lqr --plant double_pendulum --Q 1,1,10,10 --R 10 --json"),
     )
     common(lq)
     lq.add_argument("--Q", type=_args.floats, default=None,
@@ -211,7 +213,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="optax Adam on the differentiable Monte Carlo cost",
         description="Tune gains by gradient descent through the simulator (MSE + smooth "
         "settling and overshoot surrogates), projected onto the default ranges.",
-        epilog="example: acjax baseline grad --plant double_pendulum --controller FSF --steps 200",
+        **_args.examples(
+            "acjax baseline grad --plant double_pendulum --controller FSF --steps 200"
+        ),
     )
     common(gr)
     _args.add_controller(gr, default="FSF")

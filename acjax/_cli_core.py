@@ -147,24 +147,21 @@ def cmd_cache(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register_simulate(sub: argparse._SubParsersAction) -> None:
     sim = sub.add_parser(
         "simulate",
         help="Monte Carlo evaluation of one parameter set",
         description="Simulate a controller on a plant under a scenario with N Monte Carlo "
-        "samples (one compiled call) and print the metric summary.",
-        epilog=textwrap.dedent(
-            """\
-            examples:
-              acjax simulate --plant ball_beam --controller FSF \\
-                  --param K1=5 --param K2=10 --param K3=50 --param K4=5
-              acjax simulate --plant dc_motor --controller P --param Kp=12.75 --samples 1
-              acjax simulate --plant ball_beam --controller FSF --scenario II \\
-                  --param K1=7.8 --param K2=7.5 --param K3=35 --param K4=6.8 --plot bb.png
-            scenarios: 'nominal' (the ladder's first rung), a ladder id (I, II, III) or a
-            YAML file; 'acjax plants' lists plants, controllers and parameter ranges."""
+        "samples (one compiled call) and print the metric summary. Scenarios: 'nominal' (the "
+        "ladder's first rung), a ladder id (I, II, III) or a YAML file; 'acjax plants' lists "
+        "plants, controllers and parameter ranges.",
+        **_args.examples(
+            "acjax simulate --plant ball_beam --controller FSF \\\n"
+            "    --param K1=5 --param K2=10 --param K3=50 --param K4=5",
+            "acjax simulate --plant dc_motor --controller P --param Kp=12.75 --samples 1",
+            "acjax simulate --plant ball_beam --controller FSF --scenario II \\\n"
+            "    --param K1=7.8 --param K2=7.5 --param K3=35 --param K4=6.8 --plot bb.png",
         ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _args.add_plant(sim, builtin_only=False)
     _args.add_controller(sim)
@@ -191,7 +188,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--plot", metavar="OUT.png", help="write a PNG of the MC trajectories")
     sim.set_defaults(handler=cmd_simulate)
 
-    bench = sub.add_parser("bench", help="benchmarks", description="Benchmarks.")
+
+def register_bench(sub: argparse._SubParsersAction) -> None:
+    bench = sub.add_parser(
+        "bench", help="benchmarks", description="Benchmarks.",
+        **_args.examples("acjax bench mc --plant double_pendulum --json"),
+    )  # fmt: skip
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
     mc = bench_sub.add_parser(
         "mc",
@@ -199,6 +201,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Measure compile time, one MC call (P = 1) with new draws and with cached "
         "draws (same seed and scenario, as a design run's later proposals), a population call, "
         "and the same work as a per-sample NumPy loop and a solve_ivp loop, in one process.",
+        **_args.examples(
+            "acjax bench mc --plant double_pendulum --samples 100 --population 64 --json",
+            "acjax bench mc --plant ball_beam --dtype float32",
+        ),
     )
     _args.add_plant(mc, builtin_only=False)
     _args.add_samples(mc)
@@ -217,6 +223,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     mc.set_defaults(handler=cmd_bench_mc)
     bench.set_defaults(handler=lambda a: (bench.print_help(), 2)[1])
 
+
+def register_cache(sub: argparse._SubParsersAction) -> None:
     cache = sub.add_parser(
         "cache",
         help="the persistent compilation cache: where it is, how big; clear it",
@@ -225,20 +233,36 @@ def register(sub: argparse._SubParsersAction) -> None:
         "$ACJAX_CACHE_DIR (default: the user cache directory's acjax; off turns it off), "
         "bounded by $ACJAX_CACHE_MAX_MB (default 1024; the least recently used programs are "
         "evicted). Results are the same with or without it.",
+        **_args.examples("acjax cache info", "acjax cache clear"),
     )
     cache_sub = cache.add_subparsers(dest="cache_command", metavar="ACTION")
-    info = cache_sub.add_parser("info", help="where the cache is and how big",
-                                description="Print the cache's location, size and bound.")
+    info = cache_sub.add_parser(
+        "info", help="where the cache is and how big",
+        description="Print the cache's location, size and bound.",
+        **_args.examples("acjax cache info", "acjax cache info --json"),
+    )  # fmt: skip
     _args.add_json(info)
     info.set_defaults(handler=cmd_cache, uses_jax=False)
     clear = cache_sub.add_parser("clear", help="remove every cached program",
-                                 description="Remove every cached program.")
+                                 description="Remove every cached program.",
+                                 **_args.examples("acjax cache clear"))  # fmt: skip
     clear.set_defaults(handler=cmd_cache, uses_jax=False)
     cache.set_defaults(handler=lambda a: (cache.print_help(), 2)[1])
 
+
+def register_plants(sub: argparse._SubParsersAction) -> None:
     plants_cmd = sub.add_parser(
         "plants",
         help="list plants, controllers and default ranges",
         description="List the registered plants.",
+        **_args.examples("acjax plants"),
     )
     plants_cmd.set_defaults(handler=cmd_plants)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """The core's commands: simulate, bench, cache, plants."""
+    register_simulate(sub)
+    register_bench(sub)
+    register_cache(sub)
+    register_plants(sub)

@@ -22,3 +22,5 @@ METRIC_NAMES = (
     "steady_state_error",
     "stable",
 )
+#: The frequency-domain metrics of a design run's loop, linearised at the operating point
+MARGIN_METRICS = ("gain_margin", "phase_margin")

@@ -14,7 +14,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from acjax._errors import ConfigError, ScenarioError, validation_text
-from acjax._names import METRIC_NAMES
+from acjax._names import MARGIN_METRICS, METRIC_NAMES
 from acjax._spec import ALL_SAMPLES_STABLE, Spec
 from acjax._yaml import safe_load, yaml_problem
 
@@ -77,7 +77,7 @@ class Scenario(BaseModel):
             value = ", ".join(value)
         if isinstance(value, str):
             try:
-                return Spec.parse(value, known=METRIC_NAMES)
+                return Spec.parse(value, known=(*METRIC_NAMES, *MARGIN_METRICS))
             except ConfigError as exc:
                 raise ValueError(str(exc)) from None
         return value

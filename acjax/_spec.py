@@ -211,6 +211,11 @@ class Spec(BaseModel):
     def with_bounds(self, *bounds: Bound) -> Spec:
         return Spec(bounds=(*self.bounds, *bounds))
 
+    def only(self, metrics: Collection[str]) -> Spec:
+        """The bounds on ``metrics`` alone (what a comparison that measures only those can
+        miss)."""
+        return Spec(bounds=tuple(b for b in self.bounds if b.metric in metrics))
+
     def with_upper(self, metric: str, upper: float) -> Spec:
         """The spec with ``metric``'s upper limit set to ``upper`` (added where it had none)."""
         bounds = [b for b in self.bounds if b.metric != metric or b.lower is not None]

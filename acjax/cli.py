@@ -43,11 +43,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="acjax",
         description=(
-            "Automated controller design (AgenticControl) checked by a JAX Monte Carlo "
-            "simulator. Every proposal is judged by N samples of noise, disturbance and "
+            "Automated controller design (AgenticControl) checked by a JAX Monte Carlo\n"
+            "simulator. Every proposal is judged by N samples of noise, disturbance and\n"
             "parametric uncertainty in one compiled call."
         ),
-        epilog="Run 'acjax COMMAND --help' for each command's options and examples.",
+        epilog="Run 'acjax COMMAND --help' for each command's options and examples.\n\n"
+        "examples:\n  acjax run --plant dc_motor --controllers P --scenarios I\n"
+        "  acjax controleval ControlAgent/ControlEval",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for register in command_registrars():

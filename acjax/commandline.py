@@ -18,6 +18,7 @@ from acjax._args import (
     add_samples,
     add_seed,
     comma_list,
+    examples,
     id_list,
     positive,
 )
@@ -43,6 +44,7 @@ __all__ = [
     "add_samples",
     "add_seed",
     "comma_list",
+    "examples",
     "id_list",
     "positive",
 ]

@@ -4,9 +4,12 @@ derived from the linearisation) and the three-rung ladder built from a spec."""
 from acjax._problem import (
     CROSSOVER_PER_HORIZON,
     DISTURBANCE_FRACTION,
+    MARGIN_METRICS,
     NOISE_FRACTION,
     UNCERTAINTY,
     crossover,
+    linear_loops,
+    loop_margins,
     search_ranges,
     spec_ladder,
 )
@@ -15,10 +18,13 @@ from acjax._scenario import has_shipped_ladder
 __all__ = [
     "CROSSOVER_PER_HORIZON",
     "DISTURBANCE_FRACTION",
+    "MARGIN_METRICS",
     "NOISE_FRACTION",
     "UNCERTAINTY",
     "crossover",
     "has_shipped_ladder",
+    "linear_loops",
+    "loop_margins",
     "search_ranges",
     "spec_ladder",
 ]

@@ -229,3 +229,33 @@ def test_every_command_comes_from_an_entry_point():
     for name in ("simulate", "bench", "plants", "baseline", "run", "sweep", "controleval",
                  "report", "compare", "log", "serve-local"):  # fmt: skip
         assert name in commands
+
+
+def _command_tree():
+    """Every parser of ``acjax``'s command tree, with its command path."""
+    import argparse
+
+    from acjax.cli import build_parser
+
+    def walk(parser, path):
+        yield path, parser
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    yield from walk(sub, [*path, name])
+
+    return list(walk(build_parser(), ["acjax"]))
+
+
+def test_every_commands_help_ends_with_examples():
+    tree = _command_tree()
+    assert len(tree) > 20  # the whole tree was walked
+    missing = []
+    for path, parser in tree:
+        help_text = parser.format_help().rstrip()
+        tail = help_text[help_text.rfind("examples:"):]
+        lines = [line.strip() for line in tail.splitlines()[1:]]
+        typed = re.compile(r"^([A-Z_]+=\S+ )?acjax |^--")  # a command, or its next line
+        if "examples:" not in help_text or not lines or not all(map(typed.match, lines)):
+            missing.append(" ".join(path))
+    assert not missing

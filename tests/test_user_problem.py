@@ -150,3 +150,22 @@ def test_a_bad_problem_is_one_line_naming_it(tmp_path, capsys, argv, says):
 
 def test_a_study_result_is_importable_from_the_top_level():
     assert StudyResult.model_fields["runs"]
+
+
+def test_a_phase_margin_bound_met_in_acjax_run_is_python_controls(tmp_path, capsys):
+    summary = _run_json(capsys, [
+        "run", "--plant", "tests._user_plant:HANGING", "--ladder",
+        str(HERE / "_user_ladder.yaml"), "--scenarios", "I", "--controllers", "PD",
+        "--spec", "settling_time<=2.5, overshoot<=15, phase_margin>=50, gain_margin>=2",
+        "--samples", "10", "--max-reconsiderations", "2", "--out", str(tmp_path / "m.mcap"),
+    ])  # fmt: skip
+    (s,) = summary["scenarios"]
+    assert s["verdict"] == "met", s
+    kp, kd = s["best_params"]["Kp"], s["best_params"]["Kd"]
+    # the hanging pendulum linearised by hand at the bottom: m l^2 s^2 + b s + m g l
+    m, length, g, b = 0.5, 0.5, 9.81, 0.05
+    plant = control.tf([1.0], [m * length**2, b, m * g * length])
+    gm, pm, _, _ = control.margin(control.tf([kd, kp], [1.0]) * plant)
+    assert s["best_metrics"]["phase_margin"] == pytest.approx(pm, rel=1e-6) and pm >= 50
+    metrics_gm = s["best_metrics"]["gain_margin"]
+    assert (metrics_gm is None and np.isinf(gm)) or metrics_gm == pytest.approx(gm, rel=1e-6)

@@ -1,6 +1,7 @@
 """How a design run judges proposals: the run's Monte Carlo (its samples, seed and
-noise-robust profile) as attempts with their scores, and the trajectory summary the MCAP
-log keeps of a scenario's best design."""
+noise-robust profile) as attempts with their scores (with the margins of the loop
+linearised at the operating point where the spec bounds them), and the trajectory summary
+the MCAP log keeps of a scenario's best design."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from acjax import MetricProfile, MonteCarloResult, Scenario, Spec, evaluate
+from acjax.problem import MARGIN_METRICS, loop_margins
 from orchestrator.design.analysis import Attempt, score
 from orchestrator.design.offload import simulate_off_loop
 
@@ -39,9 +41,14 @@ class RunEvaluator:
         arrive in a burst as the runs finish and queue on the simulation worker)."""
         result = self.monte_carlo(controller, params, scenario, record=record)
         self.evaluations += len(params)
+        margins = None
+        if any(m in spec.metrics() for m in MARGIN_METRICS):  # the spec bounds the margins
+            margins = loop_margins(self.plant, controller, result.params)
         out = []
         for i in range(result.population):
             means, sf = result.means(i), result.stable_fraction(i)
+            if margins is not None:
+                means |= {name: float(v[i]) for name, v in margins.items()}
             attempt = Attempt(0, result.params_dict(i), means, sf, score(means, sf, spec))
             if record:
                 attempt.trajectory = self.trajectory_summary(result, i)

@@ -19,6 +19,7 @@ import numpy as np
 from acjax import AcjaxError, Scenario, Spec, evaluate
 from acjax.limits import STEPS, InputLimit, best_input, monte_carlo_fingerprint
 from acjax.metrics import METRIC_NAMES, MetricProfile
+from acjax.problem import MARGIN_METRICS, loop_margins
 from orchestrator.design.offload import simulate_off_loop
 
 T = TypeVar("T")
@@ -189,7 +190,13 @@ class ScenarioReferences:
         reference = await self.shared.reference(self.draws(scenario))
         if reference is None:
             return None
-        return {**reference, "misses": [m.model_dump() for m in spec.misses(reference["metrics"])]}
+        if any(m in spec.metrics() for m in MARGIN_METRICS):  # LQR's loop, at the input
+            gains = np.array([list(reference["params"].values())])
+            margins = await simulate_off_loop(loop_margins, self.plant, "FSF", gains)
+            metrics = reference["metrics"] | {k: float(v[0]) for k, v in margins.items()}
+            reference = {**reference, "metrics": metrics}
+        misses = spec.only(reference["metrics"]).misses(reference["metrics"])
+        return {**reference, "misses": [m.model_dump() for m in misses]}
 
     async def limit(self, scenario: Scenario, design) -> InputLimit:
         """The scenario's limit after ``design`` (its recorded Monte Carlo, or None): the

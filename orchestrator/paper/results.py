@@ -77,7 +77,8 @@ class RunResults:
         limit = None
         if not met and certificate is None and self.with_limit:
             limit = await self.limit(scenario, controller, best)
-            limit["misses"] = [m.model_dump() for m in spec.misses(limit["metrics"])]
+            input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
+            limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
         design = None
         if best is not None:
             design = controller_design(controller, best.params, self.evaluator.plant)

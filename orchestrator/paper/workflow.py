@@ -25,7 +25,7 @@ from acjax import (
 )
 from acjax.limits import Certificate, certify
 from acjax.metrics import profile_named
-from acjax.problem import has_shipped_ladder, search_ranges, spec_ladder
+from acjax.problem import MARGIN_METRICS, has_shipped_ladder, search_ranges, spec_ladder
 from acjax.text import fmt
 from orchestrator.design.analysis import (
     ANALYSIS_WINDOW,
@@ -185,7 +185,8 @@ class DesignRun:
     # ---- helpers -----------------------------------------------------------------------
     def _ladder(self) -> list[Scenario]:
         config, plant = self.config, self.plant
-        spec = Spec.parse(config.spec, known=METRIC_NAMES) if config.spec else None
+        known = (*METRIC_NAMES, *MARGIN_METRICS)
+        spec = Spec.parse(config.spec, known=known) if config.spec else None
         names = {plant.name, config.public()["plant"]}
         if config.ladder:
             ladder = load_scenario_file(config.ladder, plant=names)
