@@ -121,3 +121,30 @@ def test_juror_statistics():
     kp = stats["parameters"]["Kp"]
     assert (kp["min"], kp["max"], kp["mean"]) == (30.0, 60.0, pytest.approx(46.666667))
     assert kp["coverage"] == 0.6 and kp["best_at_boundary"] is None and stats["stable_rate"] == 1.0
+
+
+def _tf_context() -> PromptContext:
+    """A user's transfer-function plant under a spec with a margin bound, its PI ranges
+    derived from the plant."""
+    from acjax.problem import search_ranges
+
+    plant = plants.get_plant("tf:[1]/[1,1]")
+    ranges = search_ranges(plant, "PI", horizon=6.0)
+    spec = Spec.parse("settling_time<=2, overshoot<=10, phase_margin>=45")
+    current = Attempt(1, {"Kp": 2.0, "Ki": 3.0}, {**_attempt(1, ROWS[0]).metrics,
+                      "phase_margin": 71.2, "gain_margin": None}, 1.0, 1.2)  # fmt: skip
+    return PromptContext(plant=plant, controller="PI", ranges=ranges, spec=spec, iteration=1,
+                         max_iterations=20, min_iterations=5, samples=20, history=[current],
+                         current=current)  # fmt: skip
+
+
+@pytest.mark.parametrize("role", ["actor", "terminator"])
+def test_a_transfer_function_plants_prompt_equals_golden(role):
+    agent = Actor(lambda candidates: []) if role == "actor" else Terminator()
+    text = _render(agent.messages(_tf_context()))
+    assert "G(s) = [1.0]/[1.0, 1.0]" in text  # the plant by its transfer function
+    path = GOLDEN / f"{role}_tf.txt"
+    if os.environ.get("ACJAX_UPDATE_GOLDEN"):
+        path.write_text(text)
+        pytest.skip(f"golden text {path.name} rewritten; review the diff and rerun")
+    assert text == path.read_text(), f"prompt {role} changed; regenerate deliberately"
