@@ -169,3 +169,23 @@ def test_a_phase_margin_bound_met_in_acjax_run_is_python_controls(tmp_path, caps
     assert s["best_metrics"]["phase_margin"] == pytest.approx(pm, rel=1e-6) and pm >= 50
     metrics_gm = s["best_metrics"]["gain_margin"]
     assert (metrics_gm is None and np.isinf(gm)) or metrics_gm == pytest.approx(gm, rel=1e-6)
+
+
+def test_a_user_plant_compiles_once_per_shape_not_per_iteration(tmp_path):
+    import asyncio
+
+    from acjax import _simulate
+    from orchestrator import RunConfig, run_design
+
+    def run(iterations: int, name: str) -> int:
+        before = _simulate.trace_count()
+        config = RunConfig(plant=get_plant("tf:[2]/[1,3]"), controllers=["PI"], scenarios=["I"],
+                           spec="settling_time<=2", samples=8, max_iterations=iterations,
+                           min_iterations=iterations, max_reconsiderations=0, limit=False,
+                           out=str(tmp_path / name))  # fmt: skip
+        asyncio.run(run_design(config))
+        return _simulate.trace_count() - before
+
+    first = run(2, "a.mcap")
+    assert first <= 6  # the population and single-proposal shapes, recorded or not, draws
+    assert run(6, "b.mcap") == 0  # three times the iterations, no new compile
