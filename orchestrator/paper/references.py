@@ -23,6 +23,8 @@ from acjax.problem import MARGIN_METRICS, loop_margins
 from orchestrator.design.offload import simulate_off_loop
 
 T = TypeVar("T")
+#: A mode of the linearisation whose real part exceeds this is unstable
+UNSTABLE_REAL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -64,15 +66,27 @@ def lqr_reference(draws: Draws) -> dict | None:
     return {"design": "LQR", "params": gain[0], "metrics": means}
 
 
+def stabilising_feedback(plant) -> np.ndarray | None:
+    """LQR's gain where the plant is open-loop unstable at the operating point (a search of
+    open-loop inputs is then badly conditioned, see :mod:`acjax.limits`), else None."""
+    from acjax.baselines import linearize
+
+    gain = _lqr_gain(plant)
+    if gain is None:
+        return None
+    a, _ = linearize(plant)
+    return gain[1] if np.max(np.linalg.eigvals(a).real) > UNSTABLE_REAL else None
+
+
 def input_limit(draws: Draws) -> InputLimit:
-    """The best input found under ``draws``, started from LQR's applied input and searched
-    with LQR's gain as the stabilising feedback, where LQR applies. Blocking."""
+    """The best input found under ``draws``, started from LQR's applied input where LQR
+    applies, and searched with :func:`stabilising_feedback`. Blocking."""
     gain = _lqr_gain(draws.plant)
-    starts, feedback = [], None
+    starts, feedback = [], stabilising_feedback(draws.plant)
     if gain is not None:
         lqr_run = evaluate(draws.plant, "FSF", gain[0], draws.scenario, samples=draws.samples,
                            seed=draws.seed, profile=draws.profile, record=True)  # fmt: skip
-        starts, feedback = [lqr_run.u[0]], gain[1]
+        starts = [lqr_run.u[0]]
     return best_input(draws.plant, draws.scenario, samples=draws.samples, seed=draws.seed,
                       profile=draws.profile, starts=starts, feedback=feedback)  # fmt: skip
 
@@ -207,7 +221,7 @@ class ScenarioReferences:
             refined = await simulate_off_loop(
                 best_input, self.plant, scenario, samples=self.samples, seed=self.seed,
                 profile=self.profile, starts=[design.u[0], limit.inputs],
-                feedback=(_lqr_gain(self.plant) or (None, None))[1],
+                feedback=stabilising_feedback(self.plant),
             )  # fmt: skip
             limit = _better(limit, refined).with_design(design)
         self.limits[scenario.id] = limit
