@@ -88,6 +88,10 @@ def emit_json(obj) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    import os
+
+    if os.getcwd() not in sys.path:  # module:PLANT plants import from here, as python -m does
+        sys.path.append(os.getcwd())
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

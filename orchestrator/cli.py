@@ -468,7 +468,7 @@ def register_run(sub: argparse._SubParsersAction) -> None:
               acjax run --plant ball_beam --controllers FSF --max-iterations 20 --out bb.mcap
               acjax run --plant 'tf:[1]/[1,1]' --controllers PI \\
                   --spec 'settling_time<=2, overshoot<=10'
-              acjax run --plant mypackage.plants:MY_PLANT --ladder my_ladder.yaml
+              acjax run --plant tests._user_plant:HANGING --ladder tests/_user_ladder.yaml
               DEEPSEEK_API_KEY=... acjax run --plant ball_beam --model deepseek-v3
               acjax log show bb.mcap --role actor"""
         ),

@@ -155,12 +155,17 @@ def _seeds_sent(requests: list[dict]) -> set:
 
 
 def _kill_when(path: Path, proposals: int, title: str, killed: list) -> None:
+    from orchestrator.log.mcap import LogError
+
+    def logged() -> int:
+        try:  # the file may be missing, or just created and still empty
+            return sum(m.topic == "/eval/proposal" for m in read_log(path)[0])
+        except LogError:
+            return 0
+
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
-        if (
-            path.exists()
-            and sum(m.topic == "/eval/proposal" for m in read_log(path)[0]) >= proposals
-        ):
+        if logged() >= proposals:
             out = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True)
             pids = [int(line.split()[0]) for line in out.stdout.splitlines()
                     if line.split()[1:2] == [title]]  # fmt: skip

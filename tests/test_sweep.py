@@ -14,6 +14,7 @@ import time
 import pytest
 
 from orchestrator import RunConfig, read_log, run_design
+from orchestrator.log.mcap import LogError
 from orchestrator.studies.sweep import SweepConfig, run_sweep
 from tests._fake_server import FakeOpenAI
 
@@ -251,7 +252,11 @@ def test_sweep_resumes_after_kill_9(tmp_path):
     target = out / "builtin" / "seed0.mcap"
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline:
-        if target.exists() and sum(m.topic == "/eval/proposal" for m in read_log(target)[0]) >= 2:
+        try:  # the file may be missing, or just created and still empty
+            logged = sum(m.topic == "/eval/proposal" for m in read_log(target)[0])
+        except LogError:
+            logged = 0
+        if logged >= 2:
             break
         time.sleep(0.1)
     proc.send_signal(signal.SIGKILL)

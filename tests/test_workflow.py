@@ -234,12 +234,16 @@ def test_killed_run_leaves_a_readable_log(tmp_path):
     )
     import time
 
+    from orchestrator.log.mcap import LogError
+
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
-        if out.exists():
+        try:  # the file may be missing, or just created and still empty
             messages, _ = read_log(out)
-            if sum(m.topic == "/eval/proposal" for m in messages) >= 3:
-                break
+        except LogError:
+            messages = []
+        if sum(m.topic == "/eval/proposal" for m in messages) >= 3:
+            break
         time.sleep(0.2)
     proc.kill()
     proc.wait()

@@ -43,7 +43,7 @@ from orchestrator.design.runner import (
     ReplayBackend,
     backend_for,
 )
-from orchestrator.log.mcap import RunLog, read_log, records
+from orchestrator.log.mcap import LogError, RunLog, read_log, records
 from orchestrator.log.records import (
     AgentCall,
     RunConfigRecord,
@@ -540,6 +540,15 @@ def recorded_calls(path: str | Path) -> list[AgentCall]:
     return records(messages, AgentCall)
 
 
+def resumable_calls(path: str | Path) -> list[AgentCall]:
+    """:func:`recorded_calls` of a run's own log to resume, none where a crash left it
+    empty or cut inside its first bytes (the run then starts over and rewrites it)."""
+    try:
+        return recorded_calls(path)
+    except LogError:
+        return []
+
+
 def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, list[str]]:
     """The live backend of ``config.model`` and the secrets its log must never contain."""
     return backend_for(config.model, models_file=config.models_file, transport=transport)
@@ -575,7 +584,7 @@ async def run_design(
     live = backend
     out = config.out or default_out(config)
     if resume and Path(out).exists():
-        calls = await asyncio.to_thread(recorded_calls, out)
+        calls = await asyncio.to_thread(resumable_calls, out)
         if calls:
             backend = ReplayBackend(
                 calls, source=out, name=live.name, is_llm=live.is_llm, fallback=live
