@@ -138,11 +138,15 @@ def _tf_context() -> PromptContext:
                          current=current)  # fmt: skip
 
 
-@pytest.mark.parametrize("role", ["actor", "terminator"])
+@pytest.mark.parametrize("role", ["actor", "critic", "terminator"])
 def test_a_transfer_function_plants_prompt_equals_golden(role):
-    agent = Actor(lambda candidates: []) if role == "actor" else Terminator()
+    agent = {"actor": Actor(lambda candidates: []), "critic": Critic(),
+             "terminator": Terminator()}[role]  # fmt: skip
     text = _render(agent.messages(_tf_context()))
-    assert "G(s) = [1.0]/[1.0, 1.0]" in text  # the plant by its transfer function
+    if role != "critic":  # the plant by its transfer function (the Critic sees no plant)
+        assert "G(s) = [1.0]/[1.0, 1.0]" in text
+    if role != "actor":  # the spec's margin bound beside the paper's metrics
+        assert "phase_margin: 71.2000 (Target: phase_margin >= 45)" in text
     path = GOLDEN / f"{role}_tf.txt"
     if os.environ.get("ACJAX_UPDATE_GOLDEN"):
         path.write_text(text)

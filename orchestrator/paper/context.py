@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from acjax import Spec
 from acjax.text import fmt
 from orchestrator.design.agent import DesignContext
 from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k
@@ -76,6 +77,22 @@ def trend(attempts: list[Attempt], title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The metrics the paper's prompts always show (with their targets)
+PAPER_METRICS = ("mse", "settling_time", "overshoot", "zero_crossings", "stable")
+
+
+def spec_metric_lines(a: Attempt, spec: Spec, with_targets: bool) -> list[str]:
+    """A line for each metric a user's spec bounds beyond the paper's (a margin, a rise
+    time, ...): ``- phase_margin: 71.2 (Target: phase_margin >= 45)``."""
+    lines = []
+    for bound in spec.bounds:
+        if bound.metric in PAPER_METRICS or bound.metric not in a.metrics:
+            continue
+        target = f" (Target: {bound})" if with_targets else ""
+        lines.append(f"- {bound.metric}: {num(a.metrics[bound.metric])}{target}")
+    return lines
+
+
 def metric_lines(a: Attempt, ctx: PromptContext, with_targets: bool) -> str:
     m, spec = a.metrics, ctx.spec
 
@@ -93,6 +110,7 @@ def metric_lines(a: Attempt, ctx: PromptContext, with_targets: bool) -> str:
             f"- Control Signal Zero-Crossings: {m['control_zero_crossings']:.0f}",
             f"- Control Effort: {num(m['control_effort'])}",
             f"- System Stable: {stable_text(a.stable_fraction, ctx.samples)}",
+            *spec_metric_lines(a, spec, with_targets),
         ]
     )
 

@@ -13,7 +13,15 @@ from orchestrator.design.analysis import (
     success_spec,
 )
 from orchestrator.design.terminator import TerminatorBase
-from orchestrator.paper.context import PromptContext, messages, num, stable_text, trend, window
+from orchestrator.paper.context import (
+    PromptContext,
+    messages,
+    num,
+    spec_metric_lines,
+    stable_text,
+    trend,
+    window,
+)
 
 #: "MSE improvement < 5 %" over the window: the search has stalled
 STALLED_PERCENT = 5.0
@@ -49,6 +57,7 @@ class Terminator(TerminatorBase[PromptContext]):
                 "efficient control)",
                 f"- Control zero crossings: {m['control_zero_crossings']:.0f} (Lower is better "
                 "- indicates smoother control)",
+                *spec_metric_lines(ctx.current, spec, True),
             ]
         )
         improvement, convergence = analyses(ctx)
