@@ -118,3 +118,22 @@ def test_plotting_a_file_that_is_no_log_is_a_clear_error(tmp_path, capsys):
     bad.write_bytes(b"not mcap")
     assert main(["plot", str(bad)]) == 2
     assert "acjax: error:" in capsys.readouterr().err
+
+
+def test_the_iterations_figure_draws_a_specs_margins_and_bounds():
+    from orchestrator.log.records import Proposal
+
+    metrics = {"mse": 0.1, "settling_time": 1.0, "overshoot": 5.0, "phase_margin": 60.0,
+               "gain_margin": None}  # fmt: skip
+    proposals = [Proposal(scenario="I", controller="PI", iteration=i, params={"Kp": 1.0 * i},
+                          metrics=metrics, stable_fraction=1.0, score=1.0)
+                 for i in (1, 2)]  # fmt: skip
+    targets = {"bounds": [{"metric": "phase_margin", "lower": 45.0, "upper": None},
+                          {"metric": "settling_time", "lower": 1.0, "upper": 2.0}]}  # fmt: skip
+    fig = plot.iterations_figure(proposals, {"I": {"targets": targets}}, "t")
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert labels[-2:] == ["gain margin", "phase margin"]
+    target_line = fig.axes[-1].get_lines()[1].get_ydata()
+    assert list(target_line) == [45.0, 45.0]
+    assert plot._target(targets, "settling_time") == 2.0
+    assert plot._target({"mse": 0.9}, "mse") == 0.9 and plot._target(None, "mse") is None

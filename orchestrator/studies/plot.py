@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from acjax import Bound, ConfigError, Spec
+from acjax.problem import MARGIN_METRICS
 from orchestrator.log.mcap import read_run_log, records
 from orchestrator.log.records import Proposal, RunConfigRecord, Trajectory, WorkflowEvent
 
@@ -93,22 +94,38 @@ def scenario_figure(trajectory: Trajectory, scenario: dict | None, plant, profil
     return fig
 
 
+def _target(targets: dict | None, metric: str) -> float | None:
+    """A scenario's limit on ``metric``: its paper target, or its spec bound's (the upper
+    side where it has one)."""
+    if not targets:
+        return None
+    if "bounds" not in targets:
+        return targets.get(metric)
+    for bound in targets["bounds"]:
+        if bound["metric"] == metric:
+            return bound["upper"] if bound.get("upper") is not None else bound.get("lower")
+    return None
+
+
 def iterations_figure(proposals: list[Proposal], scenarios: dict[str, dict], title: str):
-    """Parameters and metrics proposal by proposal; a dotted line where the scenario or the
-    controller changes, each metric's target as a red step line."""
+    """Parameters and metrics proposal by proposal (the margins too where the spec bounded
+    them); a dotted line where the scenario or the controller changes, each metric's target
+    as a red step line."""
     plt = _pyplot()
     names = list(dict.fromkeys(n for p in proposals for n in p.params))
-    fig, axes = plt.subplots(1 + len(ITERATION_METRICS), 1, sharex=True,
-                             figsize=(9, 2.2 * (1 + len(ITERATION_METRICS))))  # fmt: skip
+    shown = [*ITERATION_METRICS, *((m, m.replace("_", " ")) for m in MARGIN_METRICS
+                                   if any(m in p.metrics for p in proposals))]  # fmt: skip
+    fig, axes = plt.subplots(1 + len(shown), 1, sharex=True,
+                             figsize=(9, 2.2 * (1 + len(shown))))  # fmt: skip
     x = np.arange(1, len(proposals) + 1)
     for name in names:
         axes[0].plot(x, [p.params.get(name, np.nan) for p in proposals], ".-", lw=1, label=name)
     axes[0].set_ylabel("parameters")
     axes[0].legend(loc="upper right", fontsize=8, ncol=min(len(names), 4))
-    for ax, (metric, label) in zip(axes[1:], ITERATION_METRICS, strict=True):
+    for ax, (metric, label) in zip(axes[1:], shown, strict=True):
         values = [p.metrics.get(metric) for p in proposals]
         ax.plot(x, [np.nan if v is None else v for v in values], ".-", lw=1, label=label)
-        target = [((scenarios.get(p.scenario) or {}).get("targets") or {}).get(metric)
+        target = [_target((scenarios.get(p.scenario) or {}).get("targets"), metric)
                   for p in proposals]  # fmt: skip
         ax.step(x, [np.nan if v is None else v for v in target], where="mid", color="tab:red",
                 ls="--", lw=1, label="target")  # fmt: skip
