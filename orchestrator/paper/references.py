@@ -124,8 +124,9 @@ class SharedReferences:
         return await self._get(key, ".json", lambda: lqr_reference(draws),
                                _save_json, _load_json)  # fmt: skip
 
-    async def limit(self, draws: Draws) -> InputLimit:
-        key = await simulate_off_loop(draws.key, "limit")
+    async def limit(self, draws: Draws, key: str | None = None) -> InputLimit:
+        """The limit of ``draws`` (``key``: its :meth:`Draws.key`, when known)."""
+        key = key or await simulate_off_loop(draws.key, "limit")
         return await self._get(key, ".npz", lambda: input_limit(draws),
                                _save_limit, _load_limit)  # fmt: skip
 
@@ -193,7 +194,7 @@ class ScenarioReferences:
     seed: int
     profile: MetricProfile
     plant: Any
-    #: scenario id -> its limit so far
+    #: each Monte Carlo's limit so far, by its key (Draws.key)
     limits: dict[str, InputLimit] = field(default_factory=dict)
 
     def draws(self, scenario: Scenario) -> Draws:
@@ -212,11 +213,14 @@ class ScenarioReferences:
         misses = spec.only(reference["metrics"]).misses(reference["metrics"])
         return {**reference, "misses": [m.model_dump() for m in misses]}
 
-    async def limit(self, scenario: Scenario, design) -> InputLimit:
-        """The scenario's limit after ``design`` (its recorded Monte Carlo, or None): the
-        shared best input, each sample's better of it and of every design so far, searched
-        again from the designs' inputs when one beats it on some sample."""
-        limit = self.limits.get(scenario.id) or await self.shared.limit(self.draws(scenario))
+    async def limit(self, scenario: Scenario, design) -> tuple[str, InputLimit]:
+        """The key of the scenario's Monte Carlo and its limit after ``design`` (its
+        recorded Monte Carlo, or None): the shared best input, each sample's better of it
+        and of every design so far, searched again from the designs' inputs when one beats
+        it on some sample."""
+        draws = self.draws(scenario)
+        key = await simulate_off_loop(draws.key, "limit")
+        limit = self.limits.get(key) or await self.shared.limit(draws, key)
         if design is not None and limit.beaten_by(design).any():
             refined = await simulate_off_loop(
                 best_input, self.plant, scenario, samples=self.samples, seed=self.seed,
@@ -224,8 +228,8 @@ class ScenarioReferences:
                 feedback=stabilising_feedback(self.plant),
             )  # fmt: skip
             limit = _better(limit, refined).with_design(design)
-        self.limits[scenario.id] = limit
-        return limit
+        self.limits[key] = limit
+        return key, limit
 
 
 def _better(a: InputLimit, b: InputLimit) -> InputLimit:

@@ -10,7 +10,6 @@ from acjax import Miss, Scenario, Spec
 from acjax.export import controller_design
 from acjax.text import fmt
 from orchestrator.design.analysis import Attempt
-from orchestrator.design.offload import simulate_off_loop
 from orchestrator.log.records import ScenarioSummary
 from orchestrator.paper.evaluation import RunEvaluator
 from orchestrator.paper.references import ScenarioReferences
@@ -74,9 +73,9 @@ class RunResults:
         misses = spec.misses(best.metrics) if best is not None else []
         met = best is not None and not misses
         reference = None if certificate else await self.references.reference(scenario, spec)
-        limit = None
+        limit, key = None, ""
         if not met and certificate is None and self.with_limit:
-            limit = await self.limit(scenario, controller, best)
+            key, limit = await self.limit(scenario, controller, best)
             input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
             limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
         design = None
@@ -88,7 +87,6 @@ class RunResults:
             reference=reference, limit=limit, certificate=certificate, design=design,
         )  # fmt: skip
         if limit is not None:
-            key = await simulate_off_loop(self.references.draws(scenario).key, "limit")
             same = self._limited.setdefault(key, [])
             same.append(result)
             for earlier in same:  # the limit of a Monte Carlo is the same for every family
@@ -98,13 +96,16 @@ class RunResults:
         self.designs.append(result)
         return result
 
-    async def limit(self, scenario: Scenario, controller: str, best: Attempt | None) -> dict:
-        """The best input within the actuator limit in this scenario's Monte Carlo, at most
-        every design reached in it (:class:`~orchestrator.paper.references.ScenarioReferences`)."""
+    async def limit(self, scenario: Scenario, controller: str,
+                    best: Attempt | None) -> tuple[str, dict]:  # fmt: skip
+        """The key of this scenario's Monte Carlo and the best input within the actuator
+        limit in it, at most every design reached in it
+        (:class:`~orchestrator.paper.references.ScenarioReferences`)."""
         design = None
         if best is not None:
             design = await self.evaluator.recorded(controller, best.params, scenario)
-        return (await self.references.limit(scenario, design)).to_json()
+        key, found = await self.references.limit(scenario, design)
+        return key, found.to_json()
 
     def verdicts(self) -> dict[str, dict[str, str]]:
         """controller -> scenario id -> verdict, for every controller tried."""

@@ -589,8 +589,9 @@ async def run_design(
             backend = ReplayBackend(
                 calls, source=out, name=live.name, is_llm=live.is_llm, fallback=live
             )
-    try:  # a bad plant, ladder or spec is refused before the log is created
-        run = DesignRun(config, backend, None, progress=progress)
+    try:  # a bad plant, ladder or spec is refused before the log is created; building
+        # the ladder and ranges may linearise the plant: off the event loop
+        run = await simulate_off_loop(DesignRun, config, backend, None, progress=progress)
     except BaseException:
         if owned:
             await live.aclose()
