@@ -24,3 +24,8 @@ METRIC_NAMES = (
 )
 #: The frequency-domain metrics of a design run's loop, linearised at the operating point
 MARGIN_METRICS = ("gain_margin", "phase_margin")
+#: The metrics of a linear loop a spec of ``acjax design`` may bound (the judge measures them)
+LOOP_METRICS = (
+    "max_pole_real", "phase_margin", "gain_margin", "steady_state_error", "settling_time",
+    "overshoot",
+)  # fmt: skip

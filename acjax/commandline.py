@@ -22,12 +22,19 @@ from acjax._args import (
     id_list,
     positive,
 )
-from acjax._names import CONTROLLER_KINDS, LOOP_CONTROLLER_NAMES, PROFILE_NAMES, SOLVER_NAMES
+from acjax._names import (
+    CONTROLLER_KINDS,
+    LOOP_CONTROLLER_NAMES,
+    LOOP_METRICS,
+    PROFILE_NAMES,
+    SOLVER_NAMES,
+)
 
 __all__ = [
     "CONTROLLER_KINDS",
     "DEFAULT_SAMPLES",
     "LOOP_CONTROLLER_NAMES",
+    "LOOP_METRICS",
     "MAX_SAMPLES",
     "PROFILE_NAMES",
     "SOLVER_NAMES",

@@ -1,6 +1,6 @@
-"""The orchestrator's commands of ``acjax`` (run, sweep, report, controleval, compare,
-serve-local, log): their options (from :mod:`acjax.commandline`) and handlers, which import what
-they run only when called."""
+"""The orchestrator's commands of ``acjax`` (run, sweep, report, design, controleval, plot,
+serve-local, compare, export, log): their options (from :mod:`acjax.commandline`) and
+handlers, which import what they run only when called."""
 
 from __future__ import annotations
 
@@ -347,6 +347,39 @@ def cmd_controleval(args: argparse.Namespace) -> int:
     return code
 
 
+def cmd_design(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from acjax.controleval import plant_task
+    from orchestrator.controleval.design import DesignConfig, design_loop, outcome_lines
+    from orchestrator.llm.errors import LLMError
+    from orchestrator.studies.export import export_text, final_design
+
+    config = DesignConfig(plant=args.plant, spec=args.spec, controllers=args.controllers,
+                          model=args.model, models_file=args.models_file,
+                          max_iterations=args.max_iterations, out=args.out)  # fmt: skip
+    task = plant_task(config.plant, config.spec)
+    if not (args.json or args.quiet):
+        print(f"designing {task.file} with {config.model} ({', '.join(config.controllers)} "
+              f"in order): {task.spec().describe()}", file=sys.stderr, flush=True)  # fmt: skip
+    try:
+        outcome = asyncio.run(design_loop(config, task))
+    except LLMError as exc:
+        print(f"acjax: error: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        from acjax.cli import emit_json
+
+        emit_json(outcome.model_dump(mode="json"))
+        return 0
+    print("\n".join(outcome_lines(outcome, task)))
+    if outcome.controller is not None:
+        print(export_text(final_design(outcome.mcap), args.dt))
+    path = outcome.mcap
+    print(f"written: {path} (acjax plot {path}; acjax export {path} --dt 0.01)")
+    return 0
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from orchestrator.studies.plot import plot_log
 
@@ -623,6 +656,56 @@ def register_controleval(sub: argparse._SubParsersAction) -> None:
     ce.set_defaults(handler=cmd_controleval)
 
 
+def register_design(sub: argparse._SubParsersAction) -> None:
+    des = sub.add_parser(
+        "design",
+        help="design one linear loop of your plant to your spec (ControlEval's path)",
+        description="Design a controller C(s) for PLANT in a unity negative feedback loop so "
+        "that the loop meets SPEC, as a ControlEval task is designed: controller families in "
+        "order (PI, LEADLAG, PID by default) until one meets the spec, each a round of Actor "
+        "-> exact batched loop metrics in JAX -> Critic -> Terminator; the final design is "
+        "re-checked by the independent python-control judge, and a design the judge rejects "
+        "is searched for again with the missed bounds tightened. PLANT is a transfer "
+        "function tf:[NUM]/[DEN][@TAU] (TAU an input delay, by a Pade approximation), or a "
+        "registered or module:PLANT plant through its linearisation at its operating point "
+        "(every state zero) from its input to its measured output. SPEC bounds the loop's "
+        "metrics: " + ", ".join(commandline.LOOP_METRICS) + "; the stability bound "
+        "max_pole_real <= -0.01 is added unless given. Prints the verdict, the judge's "
+        "metrics, each miss and its amount, and C(s); writes OUT/design.mcap (acjax plot "
+        "and acjax export read it) and OUT/design.json.",
+        epilog=textwrap.dedent(
+            """\
+            examples:
+              acjax design 'tf:[19.95]/[1,0.39]' \\
+                  --spec 'phase_margin>=60, settling_time<=3, steady_state_error<=0.01'
+              acjax design 'tf:[1.287]/[1,1.657]@0.251' --controllers PI,PID \\
+                  --spec 'phase_margin>=45, gain_margin>=2, settling_time in [1, 11]'
+              acjax design dc_motor --spec 'phase_margin>=50, overshoot<=5' --out dc
+              acjax design tests._user_plant:HANGING --spec 'phase_margin>=45' --dt 0.01
+              acjax plot design/design.mcap"""
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    des.add_argument("plant", metavar="PLANT",
+                     help="tf:[NUM]/[DEN][@TAU], a registered plant or module:PLANT")  # fmt: skip
+    des.add_argument("--spec", required=True,
+                     help="the loop's bounds: 'phase_margin>=45, settling_time<=2'")  # fmt: skip
+    des.add_argument(
+        "--controllers", type=commandline.comma_list, default=["PI", "LEADLAG", "PID"],
+        help="controller families in the order tried (PI, LEADLAG, PID; default PI,LEADLAG,PID)",
+    )  # fmt: skip
+    des.add_argument("--max-iterations", type=commandline.positive, default=10,
+                     help="Actor iterations per controller family (default 10)")  # fmt: skip
+    commandline.add_model(des)
+    commandline.add_models_file(des)
+    des.add_argument("--dt", type=float, default=None,
+                     help="also print C(s)'s Tustin form at this sample time [s]")  # fmt: skip
+    des.add_argument("--out", default="design", help="folder of design.mcap (default design)")
+    commandline.add_json(des, "the outcome")
+    commandline.add_quiet(des)
+    des.set_defaults(handler=cmd_design)
+
+
 def register_plot(sub: argparse._SubParsersAction) -> None:
     plot = sub.add_parser(
         "plot",
@@ -719,6 +802,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     register_run(sub)
     register_sweep(sub)
     register_report(sub)
+    register_design(sub)
     register_controleval(sub)
     register_plot(sub)
     register_serve_local(sub)

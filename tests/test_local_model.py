@@ -153,7 +153,10 @@ def test_local_gemma_designs_controleval_tasks(local_server, tmp_path):
     tasks = {t.id: t for t in load_tasks([folder])}
     assert len(task_outcomes(result)) == 2
     for o in task_outcomes(result):
-        assert o.llm_calls >= 2 and o.prompt_tokens > 0
+        assert o.llm_calls >= 1 and o.prompt_tokens > 0
+        # the loop stops at its first design that meets the spec (Gemma's first guess may);
+        # any other design is followed by the Critic and a second proposal
+        assert o.llm_calls >= 2 or (o.iterations == 1 and o.verdict == "met")
         assert set(o.controller.params) == {"Kp", "Ki"}
         assert o.success == judge(tasks[o.id], o.controller.num, o.controller.den).success
         messages, complete = read_log(o.mcap)

@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from acjax import Spec
-from acjax.controleval import Task
+from acjax.controleval import LoopTask
 from acjax.loops import LoopController
 from acjax.text import fmt
 from orchestrator.design.agent import DesignContext
@@ -20,7 +20,7 @@ class LoopContext(DesignContext):
     """Everything a loop-design prompt (and a builtin agent) may look at: the search state,
     the task and the controller family."""
 
-    task: Task
+    task: LoopTask
     controller: LoopController
     #: controllers tried before this one, each with its best attempt's misses
     earlier: list[str] = field(default_factory=list)
@@ -66,11 +66,12 @@ def poly_text(coeffs: list[float], var: str = "s") -> str:
     return text[2:] if text.startswith("+ ") else "-" + text[2:]
 
 
-def plant_text(task: Task) -> str:
+def plant_text(task: LoopTask) -> str:
+    """The plant's transfer function, its delay, and what the task says of it."""
     text = f"G(s) = ({poly_text(task.num)}) / ({poly_text(task.den)})"
     if task.tau > 0:
         text += f" * exp(-{task.tau:g}*s)  (an input delay of {task.tau:g} s)"
-    return text
+    return f"{text}\n{task.description}" if task.description else text
 
 
 def requirements_text(spec: Spec) -> str:

@@ -20,7 +20,13 @@ from acjax.controleval import Task, load_tasks
 from acjax.errors import ConfigError
 from acjax.loops import loop_controller_named
 from orchestrator.controleval.outcome import TaskOutcome
-from orchestrator.controleval.task import TaskOptions, design_task
+from orchestrator.controleval.task import (
+    DEFAULT_CONTROLLERS,
+    DEFAULT_MAX_ITERATIONS,
+    DEFAULT_MIN_ITERATIONS,
+    TaskOptions,
+    design_task,
+)
 from orchestrator.llm.models import check_model_names
 from orchestrator.studies.driver import (
     Run,
@@ -32,10 +38,6 @@ from orchestrator.studies.driver import (
 from orchestrator.studies.executors import ExecutorOptions, make_executor
 from orchestrator.studies.progress import Progress
 
-#: Controller families tried in this order until one meets the task's spec.
-DEFAULT_CONTROLLERS = ("PI", "LEADLAG", "PID")
-DEFAULT_MAX_ITERATIONS = 10  #: per controller family
-DEFAULT_MIN_ITERATIONS = 2  #: before the Terminator may give a family up
 DEFAULT_CONCURRENCY = 8  #: tasks of one model at a time (an LLM's own limits apply too)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from acjax import Spec
-from acjax.controleval import LoopEvaluator, Task, judge
+from acjax.controleval import LoopEvaluator, LoopTask, judge
 from acjax.loops import LOOP_CONTROLLERS, LoopController
 from orchestrator.controleval.actor import LoopActor
 from orchestrator.controleval.context import LoopContext, params_text
@@ -45,6 +45,12 @@ TIGHTEN_MARGIN = 0.01
 MAX_TIGHTENINGS = 4
 
 
+#: Controller families tried in this order until one meets the spec (ControlEval's)
+DEFAULT_CONTROLLERS = ("PI", "LEADLAG", "PID")
+DEFAULT_MAX_ITERATIONS = 10  #: per controller family
+DEFAULT_MIN_ITERATIONS = 2  #: before the Terminator may give a family up
+
+
 @dataclass(frozen=True)
 class TaskOptions:
     """The loop's options for every task of a study."""
@@ -55,17 +61,17 @@ class TaskOptions:
     strict: bool = False
 
 
-def plant_string(task: Task) -> str:
+def plant_string(task: LoopTask) -> str:
     """The task's plant as ``acjax simulate --plant`` takes it."""
     text = f"tf:{json.dumps(task.num)}/{json.dumps(task.den)}".replace(" ", "")
     return text + (f"@{task.tau:g}" if task.tau > 0 else "")
 
 
-def task_label(task: Task) -> str:
+def task_label(task: LoopTask) -> str:
     return f"{task.category}#{task.id}"
 
 
-def trial_seed(task: Task, trial: int) -> int:
+def trial_seed(task: LoopTask, trial: int) -> int:
     """The sampling seed a trial's requests carry: the first 31 bits of the SHA-256 of
     ``FILE:ID:TRIAL`` (the task's file name, id and trial number), so that every trial of
     every task asks the model for its own sample and a rerun asks for the same one."""
@@ -107,7 +113,7 @@ class FamilyResult:
 
 
 async def design_family(
-    task: Task, controller: LoopController, spec: Spec, options: TaskOptions,
+    task: LoopTask, controller: LoopController, spec: Spec, options: TaskOptions,
     runner: AgentRunner, log: RunLog, *, seed: int, earlier: list[str],
 ) -> FamilyResult:  # fmt: skip
     """One controller family's round of the design loop, and its verdict event."""
@@ -162,7 +168,7 @@ class TaskSearch:
 
 
 async def search_families(
-    task: Task, names: list[str], spec: Spec, options: TaskOptions, runner: AgentRunner,
+    task: LoopTask, names: list[str], spec: Spec, options: TaskOptions, runner: AgentRunner,
     log: RunLog, stage: dict, state: TaskSearch, *, seed: int,
 ) -> FamilyResult | None:  # fmt: skip
     """Families ``names`` in order until one meets ``spec``; the best design of them."""
@@ -185,7 +191,7 @@ async def search_families(
 
 
 async def judged_design(
-    task: Task, options: TaskOptions, runner: AgentRunner, log: RunLog, stage: dict,
+    task: LoopTask, options: TaskOptions, runner: AgentRunner, log: RunLog, stage: dict,
     state: TaskSearch, *, seed: int,
 ):  # fmt: skip
     """The best design and the judge's verdict on it. A design that meets the loop metrics'
@@ -216,7 +222,7 @@ async def judged_design(
 
 
 async def design_task(
-    task: Task, *, trial: int, model: str, backend: AgentBackend, options: TaskOptions,
+    task: LoopTask, *, trial: int, model: str, backend: AgentBackend, options: TaskOptions,
     path: str | Path, secrets: list[str] | None = None,
 ) -> TaskOutcome:  # fmt: skip
     """Design ``task`` with the design loop, family by family until one meets the spec, and

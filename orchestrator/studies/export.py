@@ -30,7 +30,7 @@ def final_design(path: str | Path) -> dict:
     if is_task_log(config):
         _, params, kind, num, den = task_design(messages, config)
         return {"family": kind, "params": params, "num": num, "den": den,
-                "scenario": None, "source": "the ControlEval task's final design"}  # fmt: skip
+                "scenario": None, "source": "the loop's final design"}  # fmt: skip
     summaries = records(messages, RunSummary)
     if not summaries or not summaries[-1].scenarios:
         raise LogError(f"{path} holds no final design (its run stopped before its summary)")

@@ -186,8 +186,8 @@ def step_figure(messages, config: RunConfigRecord, title: str):
     closed = control.feedback(_loop(plant, c_num, c_den), 1)
     spec = _spec(config)
     ts_lo, ts_hi = max(spec.lower("settling_time"), 0.0), spec.upper("settling_time")
-    horizon = 1.5 * (ts_hi if math.isfinite(ts_hi) else 10.0)
-    t = np.linspace(0.0, horizon, 2000)
+    # a spec with no settling time: python-control's own horizon for the loop
+    t = np.linspace(0.0, 1.5 * ts_hi, 2000) if math.isfinite(ts_hi) else None
     response = control.step_response(closed, T=t)
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.plot(response.time, np.squeeze(response.outputs), lw=1.5, label="y(t), unit step")

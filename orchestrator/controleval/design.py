@@ -1,0 +1,108 @@
+"""``acjax design``: one linear loop of the user's plant and spec, designed as a ControlEval
+task is (the same agents and families, batched loop metrics, the judge and the tightening
+rule); its MCAP is what ``acjax plot`` and ``acjax export`` read."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from acjax import Miss, Spec
+from acjax.controleval import SpecTask, plant_task
+from acjax.errors import ConfigError
+from acjax.loops import loop_controller_named
+from acjax.text import fmt
+from orchestrator.controleval.outcome import TaskOutcome
+from orchestrator.controleval.task import (
+    DEFAULT_CONTROLLERS,
+    DEFAULT_MAX_ITERATIONS,
+    DEFAULT_MIN_ITERATIONS,
+    TaskOptions,
+    design_task,
+)
+from orchestrator.design.offload import simulate_off_loop
+from orchestrator.design.runner import backend_for
+
+#: The log and the outcome in ``out``
+MCAP_NAME, OUTCOME_NAME = "design.mcap", "design.json"
+
+
+@dataclass(kw_only=True)
+class DesignConfig:
+    """One loop design: the plant (``tf:`` text, a registered or ``module:PLANT`` name, or a
+    :class:`plants.Plant`, linearised), the spec (text or a Spec), the families in order, the
+    model and where the MCAP and the outcome are written (``out``, a folder)."""
+
+    plant: object
+    spec: str | Spec
+    controllers: list[str] = field(default_factory=lambda: list(DEFAULT_CONTROLLERS))
+    model: str = "builtin"
+    models_file: str | None = None
+    max_iterations: int = DEFAULT_MAX_ITERATIONS
+    min_iterations: int = DEFAULT_MIN_ITERATIONS
+    #: the trial number: the seed rule of a ControlEval trial applies to it
+    trial: int = 0
+    out: str = "design"
+
+    def __post_init__(self) -> None:
+        self.controllers = [loop_controller_named(c).name for c in self.controllers]
+        if not self.controllers:
+            raise ConfigError("at least one controller family is needed")
+        if self.max_iterations < 1:
+            raise ConfigError(f"max_iterations must be at least 1, got {self.max_iterations}")
+
+    def options(self) -> TaskOptions:
+        return TaskOptions(controllers=tuple(self.controllers), max_iterations=self.max_iterations,
+                           min_iterations=self.min_iterations)  # fmt: skip
+
+
+async def design_loop(config: DesignConfig, task: SpecTask | None = None) -> TaskOutcome:
+    """Design ``config``'s loop (``task``: its :func:`acjax.controleval.plant_task`, if
+    already built); writes ``out/design.mcap`` and ``out/design.json``."""
+    if task is None:  # a module plant is linearised by jax: off the event loop
+        task = await simulate_off_loop(plant_task, config.plant, config.spec)
+    backend, secrets = backend_for(config.model, models_file=config.models_file)
+    out = Path(config.out)
+    try:
+        outcome = await design_task(task, trial=config.trial, model=config.model,
+                                    backend=backend, options=config.options(),
+                                    path=out / MCAP_NAME, secrets=secrets)  # fmt: skip
+    finally:
+        await backend.aclose()
+    (out / OUTCOME_NAME).write_text(json.dumps(outcome.model_dump(mode="json"), indent=2))
+    return outcome
+
+
+#: How the outcome names each metric, with its unit and digits
+_METRIC_TEXT = {
+    "phase_margin": ("phase margin", " deg", 4), "gain_margin": ("gain margin", "", 4),
+    "settling_time": ("settling time", " s", 4), "overshoot": ("overshoot", " %", 3),
+    "steady_state_error": ("steady-state error", "", 3),
+    "max_pole_real": ("slowest pole's real part", "", 4),
+}  # fmt: skip
+
+
+def outcome_lines(outcome: TaskOutcome, task: SpecTask) -> list[str]:
+    """The verdict, the spec, the judge's metrics and each miss with its amount."""
+    judged = {"met": "met (the python-control judge agrees)",
+              "rejected": "rejected (the loop metrics met the spec, the judge does not)"}
+    n = outcome.iterations
+    lines = [
+        f"{task.file}: {judged.get(outcome.verdict, outcome.verdict)} with "
+        f"{outcome.controller.kind if outcome.controller else 'no design'} after {n} "
+        f"iteration{'s' * (n != 1)} ({outcome.llm_calls} LLM calls, "
+        f"{outcome.evaluations} batched evaluations, {outcome.wall_s:.1f} s)",
+        f"  spec: {task.spec().describe()}",
+        "  metrics: " + ", ".join(
+            f"{label} {fmt(outcome.metrics.get(name), digits, style='g', unit=unit)}"
+            for name, (label, unit, digits) in _METRIC_TEXT.items()
+        ),
+    ]  # fmt: skip
+    for miss in map(Miss.model_validate, outcome.misses):
+        lines.append(f"  missed: {miss} by {fmt(miss.by, 4, style='g')}")
+    if outcome.families:
+        lines.append("  families: " + ", ".join(f"{k} {v}" for k, v in outcome.families.items()))
+    if outcome.claimed_success and not outcome.success:
+        lines.append("  the Terminator declared success; the judge does not find the spec met")
+    return lines
