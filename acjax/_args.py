@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import argparse
 
-from acjax._names import CONTROLLER_KINDS, PROFILE_NAMES, SOLVER_NAMES
+from acjax._names import CONTROLLER_KINDS, DEFAULT_SAMPLES, PROFILE_NAMES, SOLVER_NAMES
 
-DEFAULT_SAMPLES = 100
+#: The most Monte Carlo samples ``--samples`` takes
 MAX_SAMPLES = 100_000
 
 
@@ -21,6 +21,7 @@ def examples(*commands: str) -> dict:
 
 
 def positive(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
     try:
         value = int(text)
     except ValueError:
@@ -41,6 +42,7 @@ def samples(text: str) -> int:
 
 
 def comma_list(text: str) -> list[str]:
+    """An argparse type: a comma list of at least one name."""
     items = [x.strip() for x in text.split(",") if x.strip()]
     if not items:
         raise argparse.ArgumentTypeError("needs a comma list of at least one name")
@@ -48,6 +50,7 @@ def comma_list(text: str) -> list[str]:
 
 
 def id_list(text: str) -> list[int]:
+    """An argparse type: a comma list of integer ids."""
     try:
         return [int(x) for x in comma_list(text)]
     except ValueError:
@@ -88,6 +91,8 @@ def plant_name(*, builtin_only: bool):
 
 
 def add_plant(parser: argparse.ArgumentParser, *, builtin_only: bool = True) -> None:
+    """``--plant``: a shipped plant, or (``builtin_only=False``) also ``module:PLANT`` and ``tf:``
+    plants."""
     from plants import BUILTIN_PLANTS
 
     names = ", ".join(BUILTIN_PLANTS)
@@ -98,11 +103,13 @@ def add_plant(parser: argparse.ArgumentParser, *, builtin_only: bool = True) -> 
 
 
 def add_samples(parser: argparse.ArgumentParser, default: int = DEFAULT_SAMPLES) -> None:
+    """``--samples``: the Monte Carlo's sample count."""
     parser.add_argument("--samples", type=samples, default=default,
                         help=f"Monte Carlo samples (default {default})")  # fmt: skip
 
 
 def add_seed(parser: argparse.ArgumentParser) -> None:
+    """``--seed``: the PRNG seed (default 0)."""
     parser.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
 
 
@@ -112,6 +119,7 @@ def add_scenario(parser: argparse.ArgumentParser, default: str = "nominal") -> N
 
 
 def add_profile(parser: argparse.ArgumentParser) -> None:
+    """``--profile``: the metric definitions (paper or standard)."""
     parser.add_argument("--profile", choices=PROFILE_NAMES, default="paper",
                         help="metric definitions: paper (reproduces the logs) or standard")
 
@@ -122,29 +130,35 @@ def add_solver(parser: argparse.ArgumentParser) -> None:
 
 
 def add_json(parser: argparse.ArgumentParser, what: str = "the result") -> None:
+    """``--json``: print ``what`` as one JSON object."""
     parser.add_argument("--json", action="store_true", help=f"print {what} as one JSON object")
 
 
 def add_quiet(parser: argparse.ArgumentParser) -> None:
+    """``--quiet``: no progress lines."""
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def add_models_file(parser: argparse.ArgumentParser) -> None:
+    """``--models-file``: a YAML file adding or overriding model endpoints."""
     parser.add_argument("--models-file", help="YAML file adding or overriding model endpoints")
 
 
 def add_model(parser: argparse.ArgumentParser) -> None:
+    """``--model``: builtin (the offline agents) or a name from the models file."""
     parser.add_argument("--model", default="builtin",
                         help="builtin (default: offline agents) or a name from the models file")
 
 
 def add_models(parser: argparse.ArgumentParser, *, required: bool, also: str = "") -> None:
+    """``--models``: a comma list of model names; ``also``: what the help adds."""
     parser.add_argument("--models", type=comma_list, required=required,
                         help="comma list of model names (builtin, or names from the models "
                         f"file){also}")  # fmt: skip
 
 
 def add_controllers(parser: argparse.ArgumentParser) -> None:
+    """``--controllers``: the controller kinds in the order tried."""
     parser.add_argument("--controllers", type=controllers, default=None,
                         help=f"comma list in order (default {','.join(CONTROLLER_KINDS)})")
 
@@ -165,6 +179,7 @@ def add_controller(parser: argparse.ArgumentParser, default: str | None = None) 
 
 
 def add_fresh(parser: argparse.ArgumentParser) -> None:
+    """``--fresh``: move a study's earlier results aside and start afresh."""
     parser.add_argument(
         "--fresh", action="store_true",
         help="start afresh: move the results already in --out aside (to OUT.old-TIME) "
@@ -174,6 +189,7 @@ def add_fresh(parser: argparse.ArgumentParser) -> None:
 
 
 def add_executor(parser: argparse.ArgumentParser) -> None:
+    """The ``executor`` option group: ``--executor local|ray`` and the Ray cluster's options."""
     group = parser.add_argument_group(
         "executor", "where the runs execute: this process (local) or a Ray cluster"
     )

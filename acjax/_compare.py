@@ -205,6 +205,7 @@ def compare(
 
 
 def markdown(report: dict) -> str:
+    """The comparison table of :func:`compare` as Markdown, the paper's numbers beside ours."""
     head = (
         "| scenario | controller | source | params | MSE | Ts (s) | Mp (%) | effort | stable "
         "| paper MSE / Ts / Mp |"

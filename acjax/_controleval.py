@@ -379,7 +379,7 @@ def default_ranges(
     task: LoopTask, controller: LoopController, plant: tuple[np.ndarray, np.ndarray] | None = None
 ) -> dict[str, tuple[float, float]]:
     """Search ranges of ``controller``'s parameters on ``task``: around a loop crossing over
-    at ``CROSSOVER_TIMES_SETTLING / settling_time_max``; ``plant``: the task's
+    at ``CROSSOVER_TIMES_SETTLING / task.horizon``; ``plant``: the task's
     :func:`plant_coefficients` if already built."""
     num, den = plant if plant is not None else plant_coefficients(task)
     w = CROSSOVER_TIMES_SETTLING / task.horizon

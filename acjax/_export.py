@@ -11,6 +11,7 @@ import numpy as np
 
 from acjax._errors import ConfigError
 
+#: The families whose design is a transfer function C(s) (FSF's is a gain vector)
 OUTPUT_FAMILIES = ("P", "PI", "PD", "PID")
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+#: How tables head each metric
 METRIC_LABELS = {
     "mse": "MSE",
     "rmse": "RMSE",
@@ -39,6 +40,7 @@ def fmt(value: float | None, digits: int = 4, *, style: str = "auto", unit: str 
 
 
 def table(headers: list[str], rows: list[list[str]]) -> str:
+    """``rows`` under ``headers`` as a plain-text table with aligned columns."""
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
     line = "  ".join(h.ljust(w) for h, w in zip(headers, widths, strict=True))
     out = [line, "  ".join("-" * w for w in widths)]
@@ -53,6 +55,7 @@ def table(headers: list[str], rows: list[list[str]]) -> str:
 
 
 def summary_table(summary: dict[str, dict[str, float]]) -> str:
+    """A Monte Carlo summary (metric -> statistic -> value) as a plain-text table."""
     from acjax._metrics import METRIC_NAMES
 
     stats = ("mean", "std", "p05", "p50", "p95", "worst")

@@ -86,6 +86,8 @@ def _cost_and_grad(
 
 @dataclass
 class GradTuneResult:
+    """The gradient tuner's result: the tuned and the starting parameters, the cost at every
+    step, the steps taken and the wall time."""
     plant: str
     controller: str
     params: dict[str, float]

@@ -43,6 +43,7 @@ LEARNING_RATE = 0.02
 #: Starts besides the inputs controllers applied (and their bang-bang versions): no input,
 #: and full input either way
 CONSTANT_STARTS = (0.0, 1.0, -1.0)
+#: What a limit's verdict says of it: the best input found, not a proved optimum
 NOTE = "best found by local optimisation"
 
 

@@ -114,10 +114,13 @@ class LeadLag(LoopController):
         }
 
 
+#: Every loop controller family by name
 LOOP_CONTROLLERS: dict[str, LoopController] = {c.name: c for c in (PI(), PID(), LeadLag())}
 
 
 def loop_controller_named(name: str) -> LoopController:
+    """The loop controller family ``name`` (PI, PID, LEADLAG; any case); a ConfigError naming the
+    valid ones otherwise."""
     try:
         return LOOP_CONTROLLERS[name.upper()]
     except KeyError:

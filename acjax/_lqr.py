@@ -95,6 +95,10 @@ def _simulated_value_and_grad(plant: Plant, n_steps: int):
 
 @dataclass(frozen=True)
 class LQRResult:
+    """The LQR baseline: the weights, the Riccati gain ``k`` (u = -k x) and its gains in the
+    plant's FSF convention, the closed-loop eigenvalues, and the autodiff check of the LQ
+    cost (its value, relative gradient norm and the Hessian's smallest eigenvalue; the
+    simulated cost's relative gradient norm through the nonlinear plant)."""
     plant: str
     q: tuple[float, ...]
     r: float

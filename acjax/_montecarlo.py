@@ -21,12 +21,12 @@ from acjax._metrics import (
     PaperProfile,
     profile_named,
 )
+from acjax._names import DEFAULT_SAMPLES
 from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
 from acjax._solvers import Solver, solver_named
 from plants import Plant, get_plant
 
-DEFAULT_SAMPLES = 100
 #: Gains beyond this magnitude are rejected as input errors (not a design range).
 MAX_ABS_GAIN = 1e6
 SUMMARY_STATS = ("mean", "std", "p05", "p50", "p95", "worst")

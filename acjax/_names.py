@@ -5,10 +5,16 @@ metric profiles, solvers and loop-controller families. The registries they name
 
 from __future__ import annotations
 
+#: The controller kinds of a design run: on the measured output's error, or full-state feedback
 CONTROLLER_KINDS = ("P", "PI", "PD", "PID", "FSF")
+#: The metric profiles' names (paper: reproduces the paper's logs; standard: the textbook's)
 PROFILE_NAMES = ("paper", "standard")
+#: The solvers' names at the command line and in YAML
 SOLVER_NAMES = ("euler", "rk4", "tsit5")
+#: The loop controllers' families of a linear loop design (ControlEval, acjax design)
 LOOP_CONTROLLER_NAMES = ("PI", "PID", "LEADLAG")
+#: The Monte Carlo's samples per candidate unless told otherwise (the paper's 100)
+DEFAULT_SAMPLES = 100
 #: The metrics of a Monte Carlo run (acjax._metrics computes them in this order)
 METRIC_NAMES = (
     "mse",

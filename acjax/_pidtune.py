@@ -23,6 +23,9 @@ TD_GRID = np.logspace(-4, 2, 600)
 
 @dataclass(frozen=True)
 class PIDTuneResult:
+    """The PID tuner's result: the gains, the derivative filter's time constant, the
+    crossover, the margins python-control finds on the linearised loop and the closed-loop
+    poles."""
     plant: str
     gains: dict[str, float]
     derivative_filter_tau: float

@@ -39,7 +39,7 @@ CROSSOVER_PER_HORIZON = 10.0
 #: The spec-built ladder's default levels
 NOISE_FRACTION = 0.01  #: of |y0|
 DISTURBANCE_FRACTION = 0.05  #: of the input scale
-UNCERTAINTY = 0.2
+UNCERTAINTY = 0.2  #: the spec-built ladder's rung III: +-20 % on the uncertain parameters
 #: A spec-built ladder's horizon: this many times the spec's longest settling time (at most
 #: the plant's own horizon)
 HORIZON_PER_SETTLING = 3.0

@@ -153,6 +153,7 @@ def load_scenario_file(path: str | Path, *, plant: Collection[str] = ()) -> list
 
 
 def has_shipped_ladder(plant_name: str) -> bool:
+    """Whether ``scenarios/`` ships a ladder for the plant ``plant_name``."""
     return resources.files("scenarios").joinpath(f"{plant_name}.yaml").is_file()
 
 

@@ -12,10 +12,12 @@ from jax import Array
 
 from acjax.errors import ConfigError
 
+#: A parameter's search range: (low, high)
 Range = tuple[float, float]
 #: Any state beyond this magnitude counts as diverged, whatever the plant's own bounds; it
 #: keeps the frozen state (and so every metric) finite.
 DIVERGENCE_LIMIT = 1e8
+#: A plant's search ranges, hashable: ((family, ((parameter, range), ...)), ...)
 FrozenRanges = tuple[tuple[str, tuple[tuple[str, Range], ...]], ...]
 
 

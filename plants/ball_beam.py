@@ -36,6 +36,7 @@ _KP = (0.01, 100.0)
 _KI = (0.01, 50.0)
 _KD = (0.01, 50.0)
 
+#: The paper's ball and beam (Table 1's parameters), with its ranges
 BALL_BEAM = BallBeam(
     name="ball_beam",
     title="Ball and Beam System",

@@ -31,6 +31,7 @@ class DCMotor(Plant):
 
 _PID_KP = (10.0, 60.0)
 
+#: The paper's DC motor position loop, with its ranges
 DC_MOTOR = DCMotor(
     name="dc_motor",
     title="DC Motor Position Control",

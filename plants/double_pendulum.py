@@ -60,6 +60,7 @@ class DoublePendulum(Plant):
         return jnp.stack([w1, w2, dw1, dw2])
 
 
+#: The paper's double inverted pendulum (a torque at its base joint), with its ranges
 DOUBLE_PENDULUM = DoublePendulum(
     name="double_pendulum",
     title="Double Inverted Pendulum",

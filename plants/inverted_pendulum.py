@@ -36,6 +36,7 @@ _KP = (2.0, 5.0)
 _KI = (0.01, 2.5)
 _KD = (0.01, 0.5)
 
+#: The paper's inverted pendulum (a torque at the pivot), with its ranges
 INVERTED_PENDULUM = InvertedPendulum(
     name="inverted_pendulum",
     title="Inverted Pendulum",

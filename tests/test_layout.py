@@ -1,6 +1,6 @@
 """The shape of the code: no import cycle between the project's modules (every import
 statement read, function-level ones included), the core (acjax, plants) independent of the
-orchestrator, curated public APIs documented in the README, short functions, and a command
+orchestrator, curated public APIs, short functions, and a command
 line that parses without importing jax."""
 
 from __future__ import annotations
@@ -118,17 +118,6 @@ def test_public_api_is_curated_sorted_and_resolves(package):
         assert getattr(module, name) is not None, name
 
 
-def test_every_public_name_is_documented_in_the_readme():
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## Python API"):]
-    section = section[: section.index("\n## ", 4)] if "\n## " in section[4:] else section
-    import acjax
-    import orchestrator
-
-    missing = [n for n in (*acjax.__all__, *orchestrator.__all__) if f"`{n}`" not in section]
-    assert not missing
-
-
 def test_every_subpackage_has_a_one_line_docstring():
     for name, path in MODULES.items():
         if name.startswith("orchestrator.") and path.stem == "__init__":
@@ -173,22 +162,17 @@ def test_the_orchestrator_imports_only_public_names_of_the_core():
                                          "acjax._args"]  # fmt: skip
 
 
-def test_every_public_submodule_is_curated_documented_and_resolves():
+def test_every_public_submodule_is_curated_and_resolves():
     import importlib
 
     import acjax
 
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## Python API"):]
     for sub in acjax.SUBMODULES:
         module = importlib.import_module(f"acjax.{sub}")
         assert getattr(acjax, sub) is module
         assert module.__doc__ and module.__all__ == sorted(module.__all__), sub
         for name in module.__all__:
             assert getattr(module, name) is not None, (sub, name)
-        assert f"`acjax.{sub}`" in section, sub
-        missing = [n for n in module.__all__ if f"`{n}`" not in section]
-        assert not missing, (sub, missing)
 
 
 def test_the_cli_names_agree_with_the_registries():

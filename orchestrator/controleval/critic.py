@@ -55,6 +55,7 @@ def advice(miss: Miss, controller: str) -> str:
 
 @final
 class LoopCritic(Agent[LoopContext, CriticAnswer]):
+    """The loop design's Critic: EXPLORE or EXPLOIT from the attempt's misses against the spec."""
     role: ClassVar[str] = "critic"
     answer_model = CriticAnswer
 

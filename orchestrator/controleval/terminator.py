@@ -31,6 +31,7 @@ def stalled(ctx: LoopContext) -> bool:
 
 @final
 class LoopTerminator(TerminatorBase[LoopContext]):
+    """The loop design's Terminator: gives a controller family up when its search stalls."""
     def messages(self, ctx: LoopContext) -> list[dict]:
         assert ctx.current is not None
         user = {

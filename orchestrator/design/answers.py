@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 
 class CriticAnswer(BaseModel):
+    """What a Critic answers: EXPLORE or EXPLOIT, its analysis and its advice to the Actor."""
     model_config = ConfigDict(extra="ignore")
     strategy: Literal["EXPLORE", "EXPLOIT"]
     result_analysis: str
@@ -15,6 +16,7 @@ class CriticAnswer(BaseModel):
 
 
 class TerminatorAnswer(BaseModel):
+    """What a Terminator answers: TERMINATE_SUCCESS, TERMINATE_REDESIGN or CONTINUE, and why."""
     model_config = ConfigDict(extra="ignore")
     decision: Literal["TERMINATE_SUCCESS", "TERMINATE_REDESIGN", "CONTINUE"]
     reasoning: str

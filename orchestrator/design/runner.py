@@ -67,6 +67,7 @@ class AgentBackend(abc.ABC):
 
 
 class LLMBackend(AgentBackend):
+    """Answers from an LLM endpoint through :class:`~orchestrator.llm.LLMClient`."""
     is_llm = True
 
     def __init__(self, name: str, client: LLMClient) -> None:

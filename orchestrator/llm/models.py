@@ -97,6 +97,8 @@ def _user_models(path: str, mtime_ns: int, size: int) -> tuple[tuple[str, ModelS
 
 
 def get_model(name: str, models_file: str | Path | None = None) -> ModelSpec:
+    """The model ``name`` of the shipped models and ``models_file``; a ModelsFileError naming the
+    known ones otherwise."""
     models = load_models(models_file)
     if name not in models:
         raise ModelsFileError(

@@ -53,6 +53,7 @@ class Record(BaseModel):
 
 
 class RunConfigRecord(Record):
+    """``/run/config``: the run's options, plant, model, seed, ladder and endpoint (never a key)."""
     topic: ClassVar[str] = "/run/config"
     description: ClassVar[str] = "Run configuration (model, plant, scenarios); never secrets"
     plant: str
@@ -199,6 +200,8 @@ class WorkflowEvent(Record):
 
 
 class ScenarioSummary(BaseModel):
+    """One scenario's final design and verdict in a summary: its controller, parameters, metrics,
+    misses, reference, limit and certificate."""
     model_config = ConfigDict(extra="allow", ser_json_inf_nan="null")
     id: str
     controller: str
@@ -222,6 +225,7 @@ class ScenarioSummary(BaseModel):
 
 
 class RunSummary(Record, Usage):
+    """``/run/summary``: the run's verdicts, each scenario's final design, and its usage."""
     topic: ClassVar[str] = "/run/summary"
     description: ClassVar[str] = "Final summary of the run"
     plant: str

@@ -34,6 +34,7 @@ def _describe(miss: Miss) -> str:
 
 @final
 class Critic(Agent[PromptContext, CriticAnswer]):
+    """The paper's Critic: analyses the last proposal and says EXPLORE or EXPLOIT."""
     role: ClassVar[str] = "critic"
     answer_model = CriticAnswer
 

@@ -44,6 +44,7 @@ def can_help(ctx: PromptContext) -> bool:
 
 
 class JurorAnswer(BaseModel):
+    """What the Juror answers: RECONSIDER_RANGE with the new ranges, or EXPLORE_FURTHER."""
     model_config = ConfigDict(extra="ignore")
     decision: Literal["RECONSIDER_RANGE", "EXPLORE_FURTHER"]
     new_range: dict[str, tuple[Finite, Finite]] | None = None
@@ -60,6 +61,8 @@ class JurorAnswer(BaseModel):
 
 @final
 class Juror(Agent[PromptContext, JurorAnswer]):
+    """The paper's Juror: after a failed scenario, reconsiders the parameter ranges or explores
+    further."""
     role: ClassVar[str] = "juror"
     answer_model = JurorAnswer
 

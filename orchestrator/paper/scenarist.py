@@ -24,6 +24,7 @@ _LEVEL_FOCUS = {1: "nominal conditions", 2: "measurement noise and actuator dist
 
 
 class ScenaristAnswer(BaseModel):
+    """What the Scenarist answers: one scenario of the ladder and its levels."""
     model_config = ConfigDict(extra="ignore")
     id: str
     randomness_level: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)]

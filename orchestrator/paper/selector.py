@@ -14,6 +14,7 @@ Finite = Annotated[float, Field(allow_inf_nan=False)]
 
 
 class SelectorAnswer(BaseModel):
+    """What the Selector answers: the next controller kind and its starting parameters."""
     model_config = ConfigDict(extra="ignore")
     controller_type: Literal["P", "PI", "PD", "PID", "FSF"]
     parameters: dict[str, Finite] = Field(default_factory=dict)

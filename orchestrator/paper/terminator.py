@@ -37,6 +37,8 @@ def analyses(ctx: PromptContext) -> tuple[dict, dict]:
 
 @final
 class Terminator(TerminatorBase[PromptContext]):
+    """The paper's Terminator: applies its DECISION CRITERIA to end or continue a scenario's
+    search."""
     def messages(self, ctx: PromptContext) -> list[dict]:
         assert ctx.current is not None
         m, spec = ctx.current.metrics, ctx.spec

@@ -1,0 +1,77 @@
+site_name: acjax
+site_description: Automated controller design by LLM agents, checked by a JAX Monte Carlo simulator
+repo_url: https://github.com/acjax/acjax
+docs_dir: docs
+exclude_docs: |
+  _hooks/
+strict: true
+theme:
+  name: material
+  features: [navigation.sections, content.code.copy]
+markdown_extensions:
+  - tables
+  - admonition
+  - toc: {permalink: true}
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets: {check_paths: true}
+hooks:
+  - docs/_hooks/api.py
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            force_inspection: true  # the packages export their names lazily
+            extensions: [docs/_hooks/api.py:ApiDocs]
+            show_root_heading: false
+            show_root_toc_entry: false
+            show_submodules: false
+            show_source: false
+            show_bases: false
+            members_order: alphabetical
+            filters: ["!^_"]
+            inherited_members: false
+            docstring_style: sphinx
+            heading_level: 2
+            separate_signature: true
+            show_signature_annotations: false
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Guide:
+      - The simulator and the Monte Carlo: simulator.md
+      - Plants and the paper's conventions: plants.md
+      - Your own plant: your-plant.md
+      - Scenarios, specs and verdicts: specs.md
+      - The agents and the design loop: agents.md
+      - Models, the client and its limits: models.md
+      - The MCAP log and replay: mcap.md
+      - Studies, ControlEval and Ray: studies.md
+      - Baselines: baselines.md
+      - Performance: performance.md
+  - API reference:
+      - reference/index.md
+      - acjax: reference/acjax.md
+      - acjax.baselines: reference/acjax.baselines.md
+      - acjax.commandline: reference/acjax.commandline.md
+      - acjax.controleval: reference/acjax.controleval.md
+      - acjax.errors: reference/acjax.errors.md
+      - acjax.export: reference/acjax.export.md
+      - acjax.io: reference/acjax.io.md
+      - acjax.lazy: reference/acjax.lazy.md
+      - acjax.limits: reference/acjax.limits.md
+      - acjax.loops: reference/acjax.loops.md
+      - acjax.metrics: reference/acjax.metrics.md
+      - acjax.problem: reference/acjax.problem.md
+      - acjax.text: reference/acjax.text.md
+      - orchestrator: reference/orchestrator.md
+      - orchestrator.controleval: reference/orchestrator.controleval.md
+      - orchestrator.design: reference/orchestrator.design.md
+      - orchestrator.llm: reference/orchestrator.llm.md
+      - orchestrator.log: reference/orchestrator.log.md
+      - orchestrator.paper: reference/orchestrator.paper.md
+      - orchestrator.studies: reference/orchestrator.studies.md
+      - plants: reference/plants.md

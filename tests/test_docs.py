@@ -1,0 +1,75 @@
+"""The documentation: every public name of acjax, orchestrator and plants (and of their public
+submodules) has a docstring and a reference page (the checks ``mkdocs build --strict`` runs,
+in ``docs/_hooks/api.py``), the README stays a newcomer's page, and its links resolve."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+README_MAX_CHARS = 12_000
+
+
+def _api():
+    spec = importlib.util.spec_from_file_location("docs_api", ROOT / "docs" / "_hooks" / "api.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_public_name_has_a_docstring_and_every_module_a_page():
+    api = _api()
+    assert not api.undocumented()
+    assert not api.reference_gaps(ROOT / "docs")
+    modules = api.public_modules()
+    assert {"acjax", "acjax.controleval", "orchestrator", "orchestrator.llm", "plants"} <= set(
+        modules
+    )
+
+
+def test_the_checks_find_what_is_missing(tmp_path):
+    api = _api()
+
+    @dataclasses.dataclass
+    class Undocumented:
+        x: int
+
+    def bare():
+        pass
+
+    assert api._own_doc(Undocumented) is None and api._own_doc(bare) is None
+    assert api._own_doc(api.public_modules)
+    # a comment above a run of assignments documents each; a trailing one its own line
+    assert api.constant_comment("acjax.limits", "LEARNING_RATE").startswith("Adam's steps")
+    assert api.constant_comment("acjax.problem", "NOISE_FRACTION") == (
+        "The spec-built ladder's default levels of |y0|"
+    )
+    assert api.constant_comment("acjax", "NO_SUCH_CONSTANT") is None
+    (tmp_path / "reference").mkdir()
+    (tmp_path / "reference" / "acjax.md").write_text("::: acjax\n")
+    gaps = api.reference_gaps(tmp_path)
+    assert "acjax" not in gaps and "plants" in gaps and "acjax.loops" in gaps
+    assert api.plain_roles(":func:`~acjax.loops.margins` and :class:`acjax.Spec`") == (
+        "`margins` and `acjax.Spec`"
+    )
+
+
+def test_the_readme_is_a_newcomers_page_whose_links_resolve():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme) <= README_MAX_CHARS
+    assert 'pip install -e ".[test]"' in readme and "python -m pytest -q tests" in readme
+    for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", readme):
+        if not target.startswith("http"):
+            assert (ROOT / target).exists(), target
+
+
+def test_every_guide_page_is_in_the_nav_and_every_nav_entry_exists():
+    nav = (ROOT / "mkdocs.yml").read_text()
+    listed = set(re.findall(r":\s*([\w./-]+\.md)\s*$|^\s*-\s*([\w./-]+\.md)\s*$", nav, re.M))
+    listed = {a or b for a, b in listed}
+    pages = {str(p.relative_to(ROOT / "docs")) for p in (ROOT / "docs").rglob("*.md")
+             if "_hooks" not in p.parts}  # fmt: skip
+    assert listed == pages
