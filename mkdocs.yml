@@ -1,6 +1,5 @@
 site_name: acjax
 site_description: Automated controller design by LLM agents, checked by a JAX Monte Carlo simulator
-repo_url: https://github.com/acjax/acjax
 docs_dir: docs
 exclude_docs: |
   _hooks/

@@ -28,14 +28,16 @@ def test_no_recompile_for_new_gains_levels_and_seeds():
 
 
 def test_one_compile_per_population_size_and_sample_count():
+    # sample counts no other test uses: their simulations and draws are not traced yet in
+    # this process, whatever ran before
     scenario = acjax.load_ladder("dc_motor")[0]
-    acjax.evaluate("dc_motor", "P", {"Kp": 20.0}, scenario, samples=3)
+    acjax.evaluate("dc_motor", "P", {"Kp": 20.0}, scenario, samples=37)
     before = _simulate.trace_count()
-    acjax.evaluate("dc_motor", "P", [{"Kp": 20.0}, {"Kp": 30.0}], scenario, samples=3)
+    acjax.evaluate("dc_motor", "P", [{"Kp": 20.0}, {"Kp": 30.0}], scenario, samples=37)
     assert _simulate.trace_count() == before + 1  # new P
-    acjax.evaluate("dc_motor", "P", {"Kp": 20.0}, scenario, samples=4)
+    acjax.evaluate("dc_motor", "P", {"Kp": 20.0}, scenario, samples=41)
     assert _simulate.trace_count() == before + 3  # new N: the simulation and its draws
-    acjax.evaluate("dc_motor", "P", {"Kp": 25.0}, scenario, samples=4)
+    acjax.evaluate("dc_motor", "P", {"Kp": 25.0}, scenario, samples=41)
     assert _simulate.trace_count() == before + 3
 
 

@@ -107,14 +107,16 @@ def test_step_metrics_match_step_info_on_stable_loops():
             assert np.max(np.abs(got["y"][i] - response.outputs)) < 1e-8 * max(
                 1.0, np.max(np.abs(response.outputs))
             )
-            info = control.step_info(closed, T=t)
+            final = float(np.real(control.dcgain(closed)))
+            ess = abs(1 - final)
+            # the same response's metrics (step_info takes the samples and the final value)
+            info = control.step_info(np.squeeze(response.outputs), T=t, yfinal=final)
             if np.isfinite(info["SettlingTime"]) and info["SettlingTime"] < t[-1] - dt:
                 assert abs(got["settling_time"][i] - info["SettlingTime"]) <= dt + 1e-9
                 assert (
                     abs(got["overshoot"][i] - info["Overshoot"]) < 1e-6 + 1e-6 * info["Overshoot"]
                 )
                 checked += 1
-            ess = abs(1 - control.dcgain(closed))
             assert abs(got["steady_state_error"][i] - ess) < 1e-9
     assert checked > 50
 

@@ -215,8 +215,8 @@ def test_replay_of_a_request_not_recorded_is_an_error(tmp_path):
 
 #: Iterations of each run (no early stop): enough that the sweep is still running when the
 #: kill lands. With 6 (about 0.1 s of work after the compile), a loaded machine's poll of
-#: the log came too late and both runs had finished.
-KILL_TEST_ITERATIONS = 100
+#: the log came too late and both runs had finished; the kill lands at the second.
+KILL_TEST_ITERATIONS = 30
 
 
 def test_sweep_resumes_after_kill_9(tmp_path):
@@ -244,6 +244,7 @@ def test_sweep_resumes_after_kill_9(tmp_path):
         "0",
         "--samples",
         "6",
+        "--no-limit",  # what is resumed is the search, not the limit
         "--out",
         str(out),
         "--quiet",
@@ -276,9 +277,9 @@ def test_sweep_resumes_after_kill_9(tmp_path):
     assert complete and proposals == KILL_TEST_ITERATIONS
     # an uninterrupted run of the same seed gives the same result
     fresh = tmp_path / "fresh"
-    subprocess.run(
-        [*cmd[:-3], "--out", str(fresh), "--quiet"], check=True, timeout=300, capture_output=True
-    )
+    alone = [*cmd[:-3], "--out", str(fresh), "--quiet"]
+    alone[alone.index("--seeds") + 1] = "1"  # seed 0 alone draws what it drew beside seed 1
+    subprocess.run(alone, check=True, timeout=300, capture_output=True)
     other = json.loads((fresh / "manifest.json").read_text())["runs"]["builtin/seed0"]["result"]
     assert other["scenarios"] == resumed["scenarios"]
 
