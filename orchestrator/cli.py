@@ -136,10 +136,29 @@ def _add_design_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def _run_agents(coroutine):
+    """Run a design that asks agents to its end; an LLM error that ends it is one line on
+    stderr and None (the command exits 1)."""
     import asyncio
 
     from orchestrator.llm.errors import LLMError
+
+    try:
+        return asyncio.run(coroutine)
+    except LLMError as exc:
+        print(f"acjax: error: {exc}", file=sys.stderr)
+        return None
+
+
+def _emit(record) -> int:
+    """``--json``: the record as one JSON object."""
+    from acjax.cli import emit_json
+
+    emit_json(record.model_dump(mode="json"))
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.paper.workflow import run_design
 
     config = _run_config(args, model=args.model, seed=args.seed, out=args.out)
@@ -149,16 +168,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         if not quiet:
             print(line, file=sys.stderr, flush=True)
 
-    try:
-        summary = asyncio.run(run_design(config, progress=progress, replay=args.replay))
-    except LLMError as exc:
-        print(f"acjax: error: {exc}", file=sys.stderr)
+    summary = _run_agents(run_design(config, progress=progress, replay=args.replay))
+    if summary is None:
         return 1
     if args.json:
-        from acjax.cli import emit_json
-
-        emit_json(summary.model_dump(mode="json"))
-        return 0
+        return _emit(summary)
     print(
         f"\n{summary.plant} with {summary.model}: "
         f"{'every scenario met' if summary.success else 'not every scenario met'}"
@@ -348,11 +362,8 @@ def cmd_controleval(args: argparse.Namespace) -> int:
 
 
 def cmd_design(args: argparse.Namespace) -> int:
-    import asyncio
-
     from acjax.controleval import plant_task
     from orchestrator.controleval.design import DesignConfig, design_loop, outcome_lines
-    from orchestrator.llm.errors import LLMError
     from orchestrator.studies.export import export_text, final_design
 
     config = DesignConfig(plant=args.plant, spec=args.spec, controllers=args.controllers,
@@ -362,16 +373,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     if not (args.json or args.quiet):
         print(f"designing {task.file} with {config.model} ({', '.join(config.controllers)} "
               f"in order): {task.spec().describe()}", file=sys.stderr, flush=True)  # fmt: skip
-    try:
-        outcome = asyncio.run(design_loop(config, task))
-    except LLMError as exc:
-        print(f"acjax: error: {exc}", file=sys.stderr)
+    outcome = _run_agents(design_loop(config, task))
+    if outcome is None:
         return 1
     if args.json:
-        from acjax.cli import emit_json
-
-        emit_json(outcome.model_dump(mode="json"))
-        return 0
+        return _emit(outcome)
     print("\n".join(outcome_lines(outcome, task)))
     if outcome.controller is not None:
         print(export_text(final_design(outcome.mcap), args.dt))
