@@ -80,6 +80,11 @@ class LoopTask(BaseModel, abc.ABC):
         """The bounds a design of this loop must meet."""
 
     @property
+    def label(self) -> str:
+        """How logs and progress lines name the task: ``CATEGORY#ID``."""
+        return f"{self.category}#{self.id}"
+
+    @property
     @abc.abstractmethod
     def horizon(self) -> float:
         """The longest settling time the loop may have, in seconds: its step response is
@@ -145,6 +150,11 @@ class SpecTask(LoopTask):
     @property
     def horizon(self) -> float:
         return self.horizon_s
+
+    @property
+    def label(self) -> str:
+        """The plant's name (a user's loop is one task)."""
+        return self.file
 
 
 def natural_horizon(num, den, tau: float = 0.0) -> float:

@@ -370,10 +370,15 @@ def cmd_design(args: argparse.Namespace) -> int:
                           model=args.model, models_file=args.models_file,
                           max_iterations=args.max_iterations, out=args.out)  # fmt: skip
     task = plant_task(config.plant, config.spec)
-    if not (args.json or args.quiet):
-        print(f"designing {task.file} with {config.model} ({', '.join(config.controllers)} "
-              f"in order): {task.spec().describe()}", file=sys.stderr, flush=True)  # fmt: skip
-    outcome = _run_agents(design_loop(config, task))
+    quiet = args.json or args.quiet
+
+    def progress(line: str) -> None:
+        if not quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    progress(f"designing {task.file} with {config.model} ({', '.join(config.controllers)} in "
+             f"order): {task.spec().describe()}")  # fmt: skip
+    outcome = _run_agents(design_loop(config, task, progress=progress))
     if outcome is None:
         return 1
     if args.json:

@@ -57,7 +57,9 @@ def test_a_spec_no_loop_can_meet_ends_unreachable_with_its_misses(tmp_path, caps
     argv = ["tf:[1.287]/[1,1.657]@0.251", "--spec", spec, "--controllers", "PI",
             "--out", str(tmp_path), "--dt", "0.01"]  # fmt: skip
     assert main(["design", *argv]) == 0
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
+    assert "| Type:PI | Kp = " in captured.err  # each attempt shown as it is judged
     outcome = json.loads((tmp_path / "design.json").read_text())
     assert outcome["verdict"] == "unreachable" and not outcome["success"]
     assert "settling_time" in {m["metric"] for m in outcome["misses"]}

@@ -5,6 +5,7 @@ rule); its MCAP is what ``acjax plot`` and ``acjax export`` read."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -57,9 +58,13 @@ class DesignConfig:
                            min_iterations=self.min_iterations)  # fmt: skip
 
 
-async def design_loop(config: DesignConfig, task: SpecTask | None = None) -> TaskOutcome:
+async def design_loop(
+    config: DesignConfig, task: SpecTask | None = None, *,
+    progress: Callable[[str], None] | None = None,
+) -> TaskOutcome:  # fmt: skip
     """Design ``config``'s loop (``task``: its :func:`acjax.controleval.plant_task`, if
-    already built); writes ``out/design.mcap`` and ``out/design.json``."""
+    already built), each attempt's line to ``progress``; writes ``out/design.mcap`` and
+    ``out/design.json``."""
     if task is None:  # a module plant is linearised by jax: off the event loop
         task = await simulate_off_loop(plant_task, config.plant, config.spec)
     backend, secrets = backend_for(config.model, models_file=config.models_file)
@@ -67,7 +72,8 @@ async def design_loop(config: DesignConfig, task: SpecTask | None = None) -> Tas
     try:
         outcome = await design_task(task, trial=config.trial, model=config.model,
                                     backend=backend, options=config.options(),
-                                    path=out / MCAP_NAME, secrets=secrets)  # fmt: skip
+                                    path=out / MCAP_NAME, secrets=secrets,
+                                    progress=progress)  # fmt: skip
     finally:
         await backend.aclose()
     (out / OUTCOME_NAME).write_text(json.dumps(outcome.model_dump(mode="json"), indent=2))

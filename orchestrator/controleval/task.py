@@ -8,6 +8,7 @@ import hashlib
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,7 +69,8 @@ def plant_string(task: LoopTask) -> str:
 
 
 def task_label(task: LoopTask) -> str:
-    return f"{task.category}#{task.id}"
+    """How the task's records and progress lines name it (:attr:`LoopTask.label`)."""
+    return task.label
 
 
 def trial_seed(task: LoopTask, trial: int) -> int:
@@ -115,6 +117,7 @@ class FamilyResult:
 async def design_family(
     task: LoopTask, controller: LoopController, spec: Spec, options: TaskOptions,
     runner: AgentRunner, log: RunLog, *, seed: int, earlier: list[str],
+    progress: Callable[[str], None] | None = None,
 ) -> FamilyResult:  # fmt: skip
     """One controller family's round of the design loop, and its verdict event."""
     # python-control builds the plant (and its Pade delay): off the event loop
@@ -131,7 +134,7 @@ async def design_family(
         evaluate=lambda params: _evaluate(evaluator, spec, params), line=proposal_line,
         policy=StopPolicy(until_met=True), samples=1,
     )  # fmt: skip
-    end = await search(problem, ctx, runner, log.write)
+    end = await search(problem, ctx, runner, log.write, progress=progress)
     top = best_k(ctx.history, 1)[0]
     ending = FAMILY_ENDINGS[end.ending]
     log.write(WorkflowEvent(
@@ -165,6 +168,8 @@ class TaskSearch:
     evaluations: int = 0
     claimed: bool = False
     tightenings: int = 0
+    #: where each attempt's line goes as it is judged (None: nowhere)
+    progress: Callable[[str], None] | None = None
 
 
 async def search_families(
@@ -176,7 +181,8 @@ async def search_families(
     for name in names:
         stage["controller"] = name
         family = await design_family(task, LOOP_CONTROLLERS[name], spec, options, runner, log,
-                                     seed=seed, earlier=state.earlier)  # fmt: skip
+                                     seed=seed, earlier=state.earlier,
+                                     progress=state.progress)  # fmt: skip
         state.iterations += family.iterations
         state.evaluations += family.evaluator.calls
         state.claimed = state.claimed or family.declared
@@ -224,10 +230,11 @@ async def judged_design(
 async def design_task(
     task: LoopTask, *, trial: int, model: str, backend: AgentBackend, options: TaskOptions,
     path: str | Path, secrets: list[str] | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> TaskOutcome:  # fmt: skip
     """Design ``task`` with the design loop, family by family until one meets the spec, and
     judge the best design (searching again for one the judge rejects); its MCAP goes to
-    ``path``."""
+    ``path``, each attempt's line to ``progress``."""
     started = time.monotonic()
     path = Path(path)
     log = RunLog(path, secrets=secrets)
@@ -239,7 +246,7 @@ async def design_task(
 
     seed = trial_seed(task, trial)
     runner = AgentRunner(backend, on_record, seed=seed)
-    state = TaskSearch(families={}, earlier=[])
+    state = TaskSearch(families={}, earlier=[], progress=progress)
     try:
         log.write(RunConfigRecord(plant=plant_string(task), model=model, seed=seed, trial=trial,
                                   controllers=list(options.controllers), samples=1,
