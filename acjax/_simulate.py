@@ -115,7 +115,7 @@ def draw_samples(
     k_ic, k_par, k_noise, k_dist = jax.random.split(fused_threefry_key(key), 4)
     ic = jax.random.uniform(k_ic, (n_samples,), dtype, minval=scen.ic_lo, maxval=scen.ic_hi)
     x0 = jnp.broadcast_to(jnp.asarray(plant.x0, dtype)[:, None], (plant.n_states, n_samples))
-    x0 = x0.at[plant.output_index].set(ic)
+    x0 = plant.initial_states(x0, ic)
     spread = jax.random.uniform(k_par, (len(plant.param_names), n_samples), dtype, -1.0, 1.0)
     mask = plant.uncertain_mask().astype(dtype)[:, None]
     nominal = plant.params_array().astype(dtype)[:, None]

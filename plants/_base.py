@@ -74,6 +74,11 @@ class Plant(eqx.Module):
     def params_array(self) -> Array:
         return jnp.asarray(self.nominal_params)
 
+    def initial_states(self, x0: Array, output: Array) -> Array:
+        """The initial states [n, N] of samples whose output starts at ``output`` [N]:
+        ``x0`` [n, N] with its output state set (the other states where ``x0`` has them)."""
+        return x0.at[self.output_index].set(output)
+
     def uncertain_mask(self) -> Array:
         return jnp.asarray([1.0 if n in self.uncertain_params else 0.0 for n in self.param_names])
 

@@ -73,6 +73,9 @@ class TransferFunctionPlant(Plant):
     uncertainty scales them; the couplings ``c`` are static."""
 
     couplings: tuple[float, ...] = eqx.field(static=True, default=())
+    #: the other states of the plant at rest with output 1 (:func:`rest_state`), per unit
+    #: of its initial output; empty where no input holds the output at rest
+    rest: tuple[float, ...] = eqx.field(static=True, default=())
 
     def vector_field(self, t, x, u, params):
         n = len(self.couplings) + 1
@@ -80,6 +83,34 @@ class TransferFunctionPlant(Plant):
         c = jnp.asarray((*self.couplings, 0.0), x.dtype)
         shifted = jnp.concatenate([x[1:], jnp.zeros((1,), x.dtype)])
         return c * shifted - a * x[0] + b * u
+
+    def initial_states(self, x0, output):
+        """The plant at rest with its output at ``output`` (a transfer function has no other
+        initial state): its internal states, the Pade delay's included, where a constant
+        input holds that output; the realisation's (output, 0, ..., 0) would give a free
+        response that depends on the realisation."""
+        x0 = x0.at[self.output_index].set(output)
+        if not any(self.rest):  # the output is the only state, or no rest exists
+            return x0
+        return x0 + jnp.asarray(self.rest, x0.dtype)[:, None] * output[None, :]
+
+
+def rest_state(alpha, beta, couplings) -> tuple[float, ...]:
+    """The states of the realisation at rest with output 1 under a constant input u:
+    ``A x + b u = 0``, ``x_1 = 1``, with x_1 itself left out (zero); empty when no such rest
+    exists (a zero at the origin: no constant input holds a nonzero output)."""
+    n = alpha.size
+    A = np.diag(np.asarray(couplings, float), 1)
+    A[:, 0] = -alpha
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n], M[n, 0] = A, beta, 1.0
+    rhs = np.zeros(n + 1)
+    rhs[n] = 1.0
+    if np.linalg.matrix_rank(M) < n + 1:
+        return ()
+    x = np.linalg.solve(M, rhs)[:n]
+    x[0] = 0.0
+    return tuple(float(v) for v in x)
 
 
 def transfer_function(
@@ -126,6 +157,7 @@ def transfer_function(
         horizon=horizon,
         dt=dt,
         couplings=tuple(couplings.tolist()),
+        rest=rest_state(alpha, beta, couplings),
     )
 
 

@@ -9,7 +9,12 @@ import pytest
 
 import acjax
 from acjax.errors import ConfigError
-from plants import get_plant, parse_transfer_function, transfer_function
+from plants import (
+    get_plant,
+    parse_transfer_function,
+    parse_transfer_function_text,
+    transfer_function,
+)
 from plants._transfer_function import balanced_form, observable_form, pade
 
 
@@ -74,9 +79,28 @@ def test_closed_loop_matches_python_control(spec):
     )
     result = acjax.evaluate(plant, "P", {"Kp": kp}, scenario, samples=1, record=True)
     t = np.arange(200) * 0.01
-    x0 = np.eye(n)[0]
+    x0 = np.eye(n)[0] + np.asarray(plant.rest or np.zeros(n))  # at rest with output 1
+    u = np.linalg.lstsq(b, -A @ x0, rcond=None)[0]  # the constant input that holds it there
+    assert np.allclose(A @ x0 + b @ u, 0.0, atol=1e-9)
     reference = control.initial_response(closed, T=t, X0=x0).outputs
     assert np.max(np.abs(result.y[0, 0] - reference)) < 1e-8
+
+
+@pytest.mark.parametrize("spec", ["tf:[4]/[1,2,1]@0.2", "tf:[1.287]/[1,1.657]@0.251"])
+def test_a_plant_starts_at_rest_at_its_initial_output(spec):
+    """Released from rest at output 1 (u = 0 from t = 0), the output is 1 - s(t) / G(0), s
+    the unit step response: python-control's, of its own realisation of the same delay."""
+    num, den, tau = parse_transfer_function_text(spec)
+    scenario = acjax.Scenario(
+        id="t", initial_condition_range=(1.0, 1.0), horizon=4.0, dt=0.01, solver="tsit5"
+    )
+    result = acjax.evaluate(get_plant(spec), "P", {"Kp": 0.0}, scenario, samples=1, record=True)
+    delayed = control.tf(num, den) * control.tf(*control.pade(tau, 5))
+    t = np.arange(400) * 0.01
+    step = control.step_response(delayed, T=t).outputs
+    want = 1.0 - np.squeeze(step) / control.dcgain(delayed)
+    assert np.max(np.abs(result.y[0, 0] - want)) < 1e-6
+    assert result.y[0, 0].min() > 0 and result.y[0, 0].max() < 1.01  # no free overshoot
 
 
 def test_bad_transfer_functions_are_clear_errors():
