@@ -25,28 +25,35 @@ def public_modules() -> list[str]:
             *(f"orchestrator.{s}" for s in subpackages), "plants"]  # fmt: skip
 
 
+#: A module-level assignment: ``NAME = ...`` or ``NAME: TYPE = ...``, and its trailing comment
+ASSIGNMENT = re.compile(r"^([A-Za-z_]\w*)\s*(?::[^=\n]+)?=(?!=).*?(?:#:(.*))?$")
+
+
 @cache
-def _sources(package: str) -> list[str]:
-    return [p.read_text() for p in sorted((ROOT / package).rglob("*.py"))]
+def _comments(package: str) -> dict[str, str]:
+    """Every constant's ``#:`` comment in ``package``, by name (the first assignment that has
+    one): the comment lines above it, or above the run of assignments it belongs to, and the
+    comment after it on its line."""
+    found: dict[str, str] = {}
+    for path in sorted((ROOT / package).rglob("*.py")):
+        block: list[str] = []
+        for line in path.read_text().splitlines():
+            if line.startswith("#:"):
+                block.append(line.removeprefix("#:").strip())
+                continue
+            m = ASSIGNMENT.match(line)
+            if m is None:
+                block = []
+                continue
+            text = " ".join([*block, (m.group(2) or "").strip()]).strip()
+            if text:
+                found.setdefault(m.group(1), text)
+    return found
 
 
 def constant_comment(module: str, name: str) -> str | None:
-    """The ``#:`` comment that documents the constant ``name`` where its package assigns it:
-    the comment lines above its assignment (or above a run of assignments it belongs to), or
-    the comment after it on its line."""
-    assignment = r"^[A-Za-z_]\w*\s*(?::[^=\n]+)?=.*\n"
-    pattern = re.compile(
-        rf"((?:^[ \t]*#:.*\n)*)((?:{assignment})*)^{re.escape(name)}\s*(?::[^=\n]+)?=.*?(#:.*)?$",
-        re.M,
-    )
-    for text in _sources(module.split(".")[0]):
-        for m in pattern.finditer(text):
-            lines = [ln.strip().removeprefix("#:").strip() for ln in m.group(1).splitlines()]
-            if m.group(3):
-                lines.append(m.group(3).removeprefix("#:").strip())
-            if any(lines):
-                return " ".join(ln for ln in lines if ln)
-    return None
+    """The ``#:`` comment that documents the constant ``name`` where its package assigns it."""
+    return _comments(module.split(".")[0]).get(name)
 
 
 def _own_doc(obj) -> str | None:
@@ -130,8 +137,10 @@ if griffe is not None:
 
         def on_attribute_instance(self, *, node, attr, agent, **kwargs) -> None:
             # inspection gives a constant its type's docstring (tuple's, int's): not its own
+            if attr.parent is None or not attr.parent.is_module:
+                return  # a class's attributes: its docstring speaks of them
             value = getattr(node, "obj", None)
-            comment = constant_comment(attr.parent.path, attr.name) if attr.parent else None
+            comment = constant_comment(attr.parent.path, attr.name)
             if comment:
                 attr.docstring = griffe.Docstring(comment, parent=attr)
             elif value is not None and getattr(value, "__doc__", None) == type(value).__doc__:
