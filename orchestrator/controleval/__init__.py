@@ -1,4 +1,4 @@
-"""ControlEval: the loop agents and their context, each task through the design loop, the study."""
+"""Linear loops: the loop agents and their context, a loop through the design loop, ControlEval."""
 
 from __future__ import annotations
 
@@ -15,5 +15,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "TaskOutcome": "orchestrator.controleval.study",
         "run_controleval": "orchestrator.controleval.study",
         "design_task": "orchestrator.controleval.study",
+        "DesignConfig": "orchestrator.controleval.design",
+        "design_loop": "orchestrator.controleval.design",
     },
 )
