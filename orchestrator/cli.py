@@ -635,18 +635,7 @@ def register_controleval(sub: argparse._SubParsersAction) -> None:
         default=1,
         help="independent trials per task (ASR averages them; default 1)",
     )
-    ce.add_argument(
-        "--max-iterations",
-        type=commandline.positive,
-        default=10,
-        help="Actor iterations per controller family (default 10)",
-    )
-    ce.add_argument(
-        "--controllers",
-        type=commandline.comma_list,
-        default=["PI", "LEADLAG", "PID"],
-        help="controller families in the order tried (PI, LEADLAG, PID; default PI,LEADLAG,PID)",
-    )
+    _add_loop_options(ce)
     ce.add_argument(
         "--strict",
         action="store_true",
@@ -665,6 +654,23 @@ def register_controleval(sub: argparse._SubParsersAction) -> None:
     commandline.add_fresh(ce)
     commandline.add_executor(ce)
     ce.set_defaults(handler=cmd_controleval)
+
+
+#: A loop design's families in the order tried, and its Actor iterations per family
+#: (orchestrator.controleval.task's defaults; here as text, so that parsing imports nothing)
+LOOP_FAMILIES, LOOP_MAX_ITERATIONS = ("PI", "LEADLAG", "PID"), 10
+
+
+def _add_loop_options(parser: argparse.ArgumentParser) -> None:
+    """``--controllers`` and ``--max-iterations`` of a linear loop design."""
+    order = ",".join(LOOP_FAMILIES)
+    parser.add_argument("--controllers", type=commandline.comma_list, default=list(LOOP_FAMILIES),
+                        help=f"controller families in the order tried (PI, LEADLAG, PID; default "
+                        f"{order})")  # fmt: skip
+    parser.add_argument("--max-iterations", type=commandline.positive,
+                        default=LOOP_MAX_ITERATIONS,
+                        help=f"Actor iterations per controller family (default "
+                        f"{LOOP_MAX_ITERATIONS})")  # fmt: skip
 
 
 def register_design(sub: argparse._SubParsersAction) -> None:
@@ -701,12 +707,7 @@ def register_design(sub: argparse._SubParsersAction) -> None:
                      help="tf:[NUM]/[DEN][@TAU], a registered plant or module:PLANT")  # fmt: skip
     des.add_argument("--spec", required=True,
                      help="the loop's bounds: 'phase_margin>=45, settling_time<=2'")  # fmt: skip
-    des.add_argument(
-        "--controllers", type=commandline.comma_list, default=["PI", "LEADLAG", "PID"],
-        help="controller families in the order tried (PI, LEADLAG, PID; default PI,LEADLAG,PID)",
-    )  # fmt: skip
-    des.add_argument("--max-iterations", type=commandline.positive, default=10,
-                     help="Actor iterations per controller family (default 10)")  # fmt: skip
+    _add_loop_options(des)
     commandline.add_model(des)
     commandline.add_models_file(des)
     des.add_argument("--dt", type=float, default=None,

@@ -185,6 +185,11 @@ def test_the_cli_names_agree_with_the_registries():
     assert CONTROLLER_KINDS == ("P", "PI", "PD", "PID", "FSF")
     assert tuple(PROFILES) == PROFILE_NAMES and tuple(SOLVERS) == SOLVER_NAMES
     assert tuple(LOOP_CONTROLLERS) == LOOP_CONTROLLER_NAMES
+    from orchestrator import cli
+    from orchestrator.controleval import task
+
+    assert cli.LOOP_FAMILIES == task.DEFAULT_CONTROLLERS
+    assert cli.LOOP_MAX_ITERATIONS == task.DEFAULT_MAX_ITERATIONS
 
 
 @pytest.mark.parametrize(

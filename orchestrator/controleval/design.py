@@ -12,8 +12,8 @@ from pathlib import Path
 from acjax import Miss, Spec
 from acjax.controleval import SpecTask, plant_task
 from acjax.errors import ConfigError
-from acjax.loops import loop_controller_named
 from acjax.text import fmt
+from orchestrator.controleval.context import METRIC_LABELS, value_text
 from orchestrator.controleval.outcome import TaskOutcome
 from orchestrator.controleval.task import (
     DEFAULT_CONTROLLERS,
@@ -21,12 +21,16 @@ from orchestrator.controleval.task import (
     DEFAULT_MIN_ITERATIONS,
     TaskOptions,
     design_task,
+    family_names,
 )
 from orchestrator.design.offload import simulate_off_loop
 from orchestrator.design.runner import backend_for
 
 #: The log and the outcome in ``out``
 MCAP_NAME, OUTCOME_NAME = "design.mcap", "design.json"
+#: The judge's metrics the outcome prints, in this order
+OUTCOME_METRICS = ("phase_margin", "gain_margin", "settling_time", "overshoot",
+                   "steady_state_error", "max_pole_real")  # fmt: skip
 
 
 @dataclass(kw_only=True)
@@ -47,9 +51,7 @@ class DesignConfig:
     out: str = "design"
 
     def __post_init__(self) -> None:
-        self.controllers = [loop_controller_named(c).name for c in self.controllers]
-        if not self.controllers:
-            raise ConfigError("at least one controller family is needed")
+        self.controllers = family_names(self.controllers)
         if self.max_iterations < 1:
             raise ConfigError(f"max_iterations must be at least 1, got {self.max_iterations}")
 
@@ -80,15 +82,6 @@ async def design_loop(
     return outcome
 
 
-#: How the outcome names each metric, with its unit and digits
-_METRIC_TEXT = {
-    "phase_margin": ("phase margin", " deg", 4), "gain_margin": ("gain margin", "", 4),
-    "settling_time": ("settling time", " s", 4), "overshoot": ("overshoot", " %", 3),
-    "steady_state_error": ("steady-state error", "", 3),
-    "max_pole_real": ("slowest pole's real part", "", 4),
-}  # fmt: skip
-
-
 def outcome_lines(outcome: TaskOutcome, task: SpecTask) -> list[str]:
     """The verdict, the spec, the judge's metrics and each miss with its amount."""
     judged = {"met": "met (the python-control judge agrees)",
@@ -101,8 +94,8 @@ def outcome_lines(outcome: TaskOutcome, task: SpecTask) -> list[str]:
         f"{outcome.evaluations} batched evaluations, {outcome.wall_s:.1f} s)",
         f"  spec: {task.spec().describe()}",
         "  metrics: " + ", ".join(
-            f"{label} {fmt(outcome.metrics.get(name), digits, style='g', unit=unit)}"
-            for name, (label, unit, digits) in _METRIC_TEXT.items()
+            f"{METRIC_LABELS[name][0].lower()} {value_text(name, outcome.metrics.get(name))}"
+            for name in OUTCOME_METRICS
         ),
     ]  # fmt: skip
     for miss in map(Miss.model_validate, outcome.misses):

@@ -18,7 +18,6 @@ import numpy as np
 from acjax import Miss
 from acjax.controleval import Task, load_tasks
 from acjax.errors import ConfigError
-from acjax.loops import loop_controller_named
 from orchestrator.controleval.outcome import TaskOutcome
 from orchestrator.controleval.task import (
     DEFAULT_CONTROLLERS,
@@ -26,6 +25,7 @@ from orchestrator.controleval.task import (
     DEFAULT_MIN_ITERATIONS,
     TaskOptions,
     design_task,
+    family_names,
 )
 from orchestrator.llm.models import check_model_names
 from orchestrator.studies.driver import (
@@ -63,9 +63,7 @@ class ControlEvalConfig:
     fresh: bool = False
 
     def __post_init__(self) -> None:
-        self.controllers = [loop_controller_named(c).name for c in self.controllers]
-        if not self.controllers:
-            raise ConfigError("at least one controller family is needed")
+        self.controllers = family_names(self.controllers)
         for name, value in (("trials", self.trials), ("max_iterations", self.max_iterations),
                             ("concurrency", self.concurrency)):  # fmt: skip
             if value < 1:

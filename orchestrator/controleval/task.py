@@ -16,7 +16,8 @@ import numpy as np
 
 from acjax import Spec
 from acjax.controleval import LoopEvaluator, LoopTask, judge
-from acjax.loops import LOOP_CONTROLLERS, LoopController
+from acjax.errors import ConfigError
+from acjax.loops import LOOP_CONTROLLERS, LoopController, loop_controller_named
 from orchestrator.controleval.actor import LoopActor
 from orchestrator.controleval.context import LoopContext, params_text
 from orchestrator.controleval.critic import LoopCritic
@@ -50,6 +51,15 @@ MAX_TIGHTENINGS = 4
 DEFAULT_CONTROLLERS = ("PI", "LEADLAG", "PID")
 DEFAULT_MAX_ITERATIONS = 10  #: per controller family
 DEFAULT_MIN_ITERATIONS = 2  #: before the Terminator may give a family up
+
+
+def family_names(names) -> list[str]:
+    """The loop controller families ``names`` as the registry names them; a ConfigError for
+    an unknown one or none at all."""
+    families = [loop_controller_named(n).name for n in names]
+    if not families:
+        raise ConfigError("at least one controller family is needed")
+    return families
 
 
 @dataclass(frozen=True)
