@@ -174,6 +174,12 @@ def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
 _UNSIMULATED = {"id", "description", "targets", "max_iterations", "min_iterations"}
 
 
+@functools.lru_cache(maxsize=64)
+def _plant_text(plant) -> str:
+    """The plant's whole description (equinox's pretty-printer takes milliseconds)."""
+    return repr(plant)
+
+
 def monte_carlo_fingerprint(plant, scenario: Scenario, *, samples: int, seed: int,
                             profile: MetricProfile | str) -> str:  # fmt: skip
     """A key that two Monte Carlos share exactly when they judge every controller alike:
@@ -187,7 +193,7 @@ def monte_carlo_fingerprint(plant, scenario: Scenario, *, samples: int, seed: in
                           n_samples=samples)  # fmt: skip
     digest = hashlib.sha256()
     fields = scenario.model_dump(mode="json", exclude=_UNSIMULATED)
-    digest.update(f"{plant!r}|{profile_named(profile)!r}|{samples}|{fields}".encode())
+    digest.update(f"{_plant_text(plant)}|{profile_named(profile)!r}|{samples}|{fields}".encode())
     for array in sim.draws(ScenarioArrays.from_scenario(scenario), seed, np.float64):
         digest.update(np.ascontiguousarray(np.asarray(array)).tobytes())
     return digest.hexdigest()[:24]

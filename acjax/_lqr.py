@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,10 +36,19 @@ class OptimalityError(AcjaxError):
 def linearize(plant: Plant, params=None) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) of ``plant.vector_field`` at the origin, by forward-mode autodiff."""
     p = plant.params_array() if params is None else jnp.asarray(params)
-    x0 = jnp.zeros(plant.n_states)
-    a = jax.jacfwd(lambda x: plant.vector_field(0.0, x, jnp.asarray(0.0), p))(x0)
-    b = jax.jacfwd(lambda u: plant.vector_field(0.0, x0, u, p))(jnp.asarray(0.0))
+    a, b = _jacobians(plant, p)
     return np.asarray(a), np.asarray(b).reshape(-1, 1)
+
+
+@eqx.filter_jit
+def _jacobians(plant: Plant, p: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Compiled once per plant (its arrays traced, the rest static): eager ``jacfwd``
+    re-traces the vector field on every call, 10-130 ms a plant, and a run linearises
+    for its certificates, ranges and references."""
+    x0, u0 = jnp.zeros(plant.n_states), jnp.asarray(0.0)
+    a = jax.jacfwd(lambda x: plant.vector_field(0.0, x, u0, p))(x0)
+    b = jax.jacfwd(lambda u: plant.vector_field(0.0, x0, u, p))(u0)
+    return a, b
 
 
 def lyapunov_cost(k: jax.Array, a, b, q, r, sigma0) -> jax.Array:

@@ -18,7 +18,7 @@ import numpy as np
 
 import acjax
 from acjax import Spec
-from orchestrator.design import search as actor_module
+from orchestrator.design import cma as actor_module
 from orchestrator.design.agent import recommended_strategy
 from orchestrator.design.analysis import Attempt, score
 from orchestrator.design.answers import CriticAnswer

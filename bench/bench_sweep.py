@@ -3,11 +3,13 @@
 same sweep measured in the same process.
 
 Usage: python bench/bench_sweep.py [--models 5] [--seeds 4] [--latency 0.2] [--iterations 3]
-    [--samples 10] [--no-limit]
+    [--samples 10] [--no-limit] [--cli-defaults]
 Prints the sweep's wall time, the single-run baseline, their ratio (target <= 1.2), the
 requests per second and the peak number of requests the server had in flight. The scenario
 is not met, so every run reports the best input within the actuator limit (unless
 ``--no-limit``): a sweep computes each distinct one once (one per seed), a run alone its own.
+``--cli-defaults`` runs what a plain ``acjax sweep`` runs: 100 samples, the scenario file's
+iterations (30, at least 6) and up to 10 Juror reconsiderations.
 """
 
 from __future__ import annotations
@@ -49,6 +51,11 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=3)
     parser.add_argument("--samples", type=int, default=10)
     parser.add_argument("--no-limit", dest="limit", action="store_false")
+    parser.add_argument(
+        "--cli-defaults",
+        action="store_true",
+        help="a plain acjax sweep's samples, iterations and reconsiderations",
+    )
     args = parser.parse_args()
     os.environ["ACJAX_BENCH_KEY"] = "sk-bench"
     tmp = Path(tempfile.mkdtemp(prefix="acjax-bench-sweep-"))
@@ -72,13 +79,12 @@ def main() -> None:
             plant="dc_motor",
             controllers=["P"],
             scenarios=["I"],
-            max_iterations=args.iterations,
-            min_iterations=1,
-            max_reconsiderations=0,
-            samples=args.samples,
             limit=args.limit,
             models_file=str(models),
         )
+        if not args.cli_defaults:
+            common.update(max_iterations=args.iterations, min_iterations=1,
+                          max_reconsiderations=0, samples=args.samples)  # fmt: skip
         # warm-up (compile), then the baseline: runs of the sweep, each alone (first and last
         # model and seed; every run makes the same number of requests to the scripted server),
         # each computing its own references (a folder of its own: nothing shared)
@@ -117,7 +123,8 @@ def main() -> None:
               for r in data.done().values() if args.limit}  # fmt: skip
     row = {
         "runs": args.models * args.seeds,
-        "samples": args.samples,
+        "samples": RunConfig(**common).samples,
+        "cli_defaults": args.cli_defaults,
         "limit": args.limit,
         "distinct_limits": len(limits),
         "runs_done": done,

@@ -225,7 +225,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_log_show(args: argparse.Namespace) -> int:
     from orchestrator.log.mcap import read_run_log
-    from orchestrator.log.records import (
+    from orchestrator.log.schema import (
         BY_TOPIC,
         AgentCall,
         Proposal,
@@ -426,7 +426,7 @@ def _run_best(path: str, plant: str) -> dict[str, tuple[str, dict[str, float]]]:
     """Each scenario's best design in the run log ``path``, which must be a design run of
     ``plant`` that reached at least one proposal."""
     from orchestrator.log.mcap import LogError, read_run_log, records
-    from orchestrator.log.records import Proposal, RunConfigRecord, RunSummary
+    from orchestrator.log.schema import Proposal, RunConfigRecord, RunSummary
 
     messages, _ = read_run_log(path)
     configs = records(messages, RunConfigRecord)

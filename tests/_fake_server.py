@@ -5,7 +5,8 @@ By default it answers every agent role with a valid JSON answer derived from the
 to a fault: ``429``, ``500``, ``401``, ``400``, ``stall``, ``drop``, ``text``, ``missing``,
 ``out_of_range``, ``nan``; ``answers`` maps a role to the answer it always gives. Every
 request body and header is recorded, with its arrival time, and so is the peak number of
-requests in flight at once.
+requests in flight at once. ``tls=True`` serves https with the certificate of
+``tests/certs`` (localhost and 127.0.0.1, self-signed: trust it with ``SSL_CERT_FILE=CERT``).
 """
 
 from __future__ import annotations
@@ -13,9 +14,14 @@ from __future__ import annotations
 import json
 import re
 import socket
+import ssl
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+#: the self-signed certificate ``tls=True`` serves
+CERT = Path(__file__).with_name("certs") / "localhost.pem"
 
 
 def _role(messages: list[dict]) -> str:
@@ -91,7 +97,9 @@ class FakeOpenAI:
         latency_s: float = 0.0,
         think: bool = False,
         answers: dict[str, dict] | None = None,
+        tls: bool = False,
     ) -> None:
+        self.tls = tls
         self.faults = dict(faults or {})
         self.answers = dict(answers or {})  #: role -> the answer it always gives
         self.stall_s = stall_s
@@ -202,12 +210,17 @@ class FakeOpenAI:
                 self.wfile.write(payload)
 
         self._server = _Server(("127.0.0.1", 0), Handler)
+        if tls:
+            context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+            context.load_cert_chain(CERT, CERT.with_suffix(".key"))
+            self._server.socket = context.wrap_socket(self._server.socket, server_side=True)
         self._server.daemon_threads = True
         self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
 
     @property
     def base_url(self) -> str:
-        return f"http://127.0.0.1:{self._server.server_address[1]}/v1"
+        scheme = "https" if self.tls else "http"
+        return f"{scheme}://127.0.0.1:{self._server.server_address[1]}/v1"
 
     def __enter__(self) -> FakeOpenAI:
         self._thread.start()

@@ -8,7 +8,7 @@ import pytest
 
 from acjax.cli import main
 from orchestrator.log.mcap import RunLog, read_log
-from orchestrator.log.records import Proposal, RunConfigRecord
+from orchestrator.log.schema import Proposal, RunConfigRecord
 
 
 @pytest.fixture(scope="module")

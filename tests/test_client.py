@@ -17,7 +17,7 @@ from orchestrator import (
     ServerError,
 )
 from orchestrator.llm.client import MAX_BACKOFF_S, backoff_delay, parse_retry_after, strip_think
-from tests._fake_server import FakeOpenAI
+from tests._fake_server import CERT, FakeOpenAI
 
 ACTOR_MESSAGES = [
     {"role": "system", "content": "You are the ACTOR in a control system optimization framework."},
@@ -109,6 +109,22 @@ def test_client_errors_are_not_retried_and_hide_the_key(fault, error):
 def test_connection_refused_names_the_endpoint():
     with pytest.raises(APIConnectionError, match="cannot reach http://127.0.0.1:9/v1"):
         asyncio.run(LLMClient(spec("http://127.0.0.1:9/v1", max_retries=0)).chat(ACTOR_MESSAGES))
+
+
+def test_https_endpoint_trusted_through_ssl_cert_file(monkeypatch):
+    # a self-signed endpoint: refused with the default CAs, reached once $SSL_CERT_FILE
+    # names its certificate (as for a company's own CA)
+    with FakeOpenAI(tls=True) as server:
+        assert server.base_url.startswith("https://127.0.0.1:")
+        monkeypatch.delenv("SSL_CERT_FILE", raising=False)
+        monkeypatch.delenv("SSL_CERT_DIR", raising=False)
+        with pytest.raises(APIConnectionError, match="certificate of https.* is not trusted "
+                           r"\(self.signed certificate\).*SSL_CERT_FILE") as err:  # fmt: skip
+            asyncio.run(chat(server))
+        assert err.value.retries == 0 and not server.requests  # refused at once
+        monkeypatch.setenv("SSL_CERT_FILE", str(CERT))
+        result = asyncio.run(chat(server))
+    assert result.retries == 0 and len(server.requests) == 1
 
 
 def test_concurrency_limit_is_respected():

@@ -27,7 +27,7 @@ from orchestrator.controleval.study import (
 from orchestrator.controleval.task import trial_seed
 from orchestrator.design.analysis import loop_scores
 from orchestrator.log.mcap import read_log, records
-from orchestrator.log.records import RunConfigRecord
+from orchestrator.log.schema import RunConfigRecord
 from orchestrator.studies.driver import StudyResult
 from tests._fake_server import FakeOpenAI
 

@@ -16,7 +16,7 @@ from acjax.cli import main
 from acjax.controleval import judge, linear_plant, natural_horizon, plant_task, spec_task
 from orchestrator import load_design, read_log, records
 from orchestrator.controleval.context import plant_text
-from orchestrator.log.records import RunConfigRecord
+from orchestrator.log.schema import RunConfigRecord
 from tests._user_plant import HANGING
 
 TF = "tf:[19.95]/[1,0.39]"

@@ -162,6 +162,18 @@ def test_the_orchestrator_imports_only_public_names_of_the_core():
                                          "acjax._args"]  # fmt: skip
 
 
+def test_no_exported_name_is_shadowed_by_a_submodule():
+    # importing package.name as a module rebinds package.name to it: an exported function
+    # of that name would then turn into the module, depending on what was imported first
+    clashes = []
+    for name, path in MODULES.items():
+        if path.stem == "__init__":
+            exported = _lazy_map(ast.parse(path.read_text()))
+            clashes += [f"{name}.{e}" for e, target in exported.items()
+                        if f"{name}.{e}" in MODULES and target != f"{name}.{e}"]  # fmt: skip
+    assert not clashes
+
+
 def test_every_public_submodule_is_curated_and_resolves():
     import importlib
 

@@ -13,7 +13,7 @@ import pytest
 from acjax.cli import main
 from orchestrator import RunConfig, read_log, records, run_design
 from orchestrator.controleval.study import ControlEvalConfig, run_controleval, task_outcomes
-from orchestrator.log.records import Proposal, RunConfigRecord, Trajectory
+from orchestrator.log.schema import Proposal, RunConfigRecord, Trajectory
 from orchestrator.studies import plot
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -121,7 +121,7 @@ def test_plotting_a_file_that_is_no_log_is_a_clear_error(tmp_path, capsys):
 
 
 def test_the_iterations_figure_draws_a_specs_margins_and_bounds():
-    from orchestrator.log.records import Proposal
+    from orchestrator.log.schema import Proposal
 
     metrics = {"mse": 0.1, "settling_time": 1.0, "overshoot": 5.0, "phase_margin": 60.0,
                "gain_margin": None}  # fmt: skip

@@ -54,7 +54,7 @@ def test_builtin_actor_screens_with_its_evaluator_and_proposes_the_best():
         # a known optimum at Kp = 20: the score is the distance to it
         return [Attempt(0, c, {"mse": 1.0}, 1.0, abs(c["Kp"] - 20.0)) for c in candidates]
 
-    from orchestrator.design.search import GENERATIONS, POPULATION
+    from orchestrator.design.cma import GENERATIONS, POPULATION
 
     global_rng = np.random.get_state()[1].copy()
     answer = Actor(evaluator).policy(_ctx())

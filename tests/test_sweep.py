@@ -378,7 +378,7 @@ def test_an_older_manifest_reads_as_a_study_result_and_its_study_still_resumes(t
 def test_workflow_events_are_their_kinds_and_older_logs_stay_readable():
     import pydantic
 
-    from orchestrator.log.records import WorkflowEvent
+    from orchestrator.log.schema import WorkflowEvent
 
     assert WorkflowEvent.model_validate({"event": "spec_tightened"}).event == "spec_tightened"
     assert WorkflowEvent.model_validate({"event": "scenario_success"})  # written by older logs

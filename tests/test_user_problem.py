@@ -17,7 +17,7 @@ from acjax.cli import main
 from acjax.export import controller_tf, tustin
 from acjax.problem import CROSSOVER_PER_HORIZON, search_ranges, spec_ladder
 from orchestrator import StudyResult, load_design, read_log, records
-from orchestrator.log.records import RunConfigRecord
+from orchestrator.log.schema import RunConfigRecord
 from plants import get_plant
 
 HERE = Path(__file__).resolve().parent

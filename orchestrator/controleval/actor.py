@@ -20,6 +20,7 @@ from orchestrator.controleval.context import (
 )
 from orchestrator.design.agent import Agent, critic_strategy
 from orchestrator.design.analysis import Attempt, best_k, loop_scores
+from orchestrator.design.cma import cma_refine, proposal_in_ranges, strategy_sigma
 from orchestrator.design.offload import simulate_off_loop
 from orchestrator.design.params import (
     Params,
@@ -31,7 +32,6 @@ from orchestrator.design.params import (
     in_ranges,
     params_schema,
 )
-from orchestrator.design.search import cma_refine, proposal_in_ranges, strategy_sigma
 
 #: The builtin Actor's first screen: this many log-spaced values per parameter (the first
 #: parameter, the one that sets the crossover, most finely), all combinations in one call

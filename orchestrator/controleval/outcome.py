@@ -6,7 +6,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from orchestrator.log.records import Usage
+from orchestrator.log.schema import Usage
 
 
 class ControllerReport(BaseModel):

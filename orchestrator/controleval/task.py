@@ -28,7 +28,7 @@ from orchestrator.design.loop import SearchProblem, StopPolicy, search
 from orchestrator.design.offload import simulate_off_loop
 from orchestrator.design.runner import AgentBackend, AgentRunner
 from orchestrator.log.mcap import RunLog
-from orchestrator.log.records import AgentCall, RunConfigRecord, WorkflowEvent
+from orchestrator.log.schema import AgentCall, RunConfigRecord, WorkflowEvent
 
 #: How a family's round ended, as a task's ``families`` reports it
 FAMILY_ENDINGS = {

@@ -23,7 +23,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "score": "orchestrator.design.analysis",
         "CriticAnswer": "orchestrator.design.answers",
         "TerminatorAnswer": "orchestrator.design.answers",
-        "cma_search": "orchestrator.design.search",
+        "cma_search": "orchestrator.design.cma",
         "AnswerError": "orchestrator.design.schemas",
     },
 )

@@ -13,7 +13,7 @@ from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k, param
 from orchestrator.design.answers import CriticAnswer, TerminatorAnswer
 from orchestrator.design.params import Params
 from orchestrator.design.runner import AgentRunner
-from orchestrator.log.records import Proposal, WorkflowEvent
+from orchestrator.log.schema import Proposal, WorkflowEvent
 
 #: How a search round ends: the spec met (a problem that stops there), the Terminator's
 #: decision, the proposals converged on a design that misses the spec, or the iteration limit

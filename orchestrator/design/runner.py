@@ -24,7 +24,7 @@ from orchestrator.llm.errors import (
     PaymentRequiredError,
 )
 from orchestrator.llm.models import get_model
-from orchestrator.log.records import AgentCall, CallAttempt, Usage
+from orchestrator.log.schema import AgentCall, CallAttempt, Usage
 
 #: Re-asks after an invalid answer before the documented fallback is used.
 MAX_REASKS = 2

@@ -6,10 +6,13 @@ from __future__ import annotations
 import abc
 import asyncio
 import email.utils
+import functools
 import itertools
 import json
+import os
 import random
 import re
+import ssl
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -30,7 +33,7 @@ from orchestrator.llm.errors import (
     ServerError,
 )
 from orchestrator.llm.models import ModelSpec
-from orchestrator.log.records import Usage
+from orchestrator.log.schema import Usage
 
 # ---- retry policy ---------------------------------------------------------------------------
 RETRYABLE_STATUS = frozenset({408, 409, 429})  #: plus every 5xx
@@ -209,6 +212,23 @@ def response_format_payload(spec: ModelSpec, name: str, schema: dict) -> dict | 
     return None
 
 
+def _certificate_failure(exc: BaseException) -> str | None:
+    """The reason, where ``exc`` was caused by a server certificate that fails verification."""
+    while exc is not None:
+        if isinstance(exc, ssl.SSLCertVerificationError):
+            return exc.verify_message or "certificate verify failed"
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+@functools.lru_cache(maxsize=4)
+def _ssl_context(cert_file: str | None, cert_dir: str | None) -> ssl.SSLContext:
+    """httpx's default context (certifi's CAs, or ``$SSL_CERT_FILE`` / ``$SSL_CERT_DIR``,
+    the arguments that key it), made once: loading a CA bundle takes ~50 ms of the event
+    loop, which a study paid for each model's client."""
+    return httpx.create_ssl_context()
+
+
 class LLMClient:
     """One endpoint (a :class:`ModelSpec`). Use ``async with`` or call :meth:`aclose`."""
 
@@ -240,6 +260,7 @@ class LLMClient:
             timeout=httpx.Timeout(spec.timeout_s),
             limits=limits,
             transport=transport,
+            verify=_ssl_context(os.environ.get("SSL_CERT_FILE"), os.environ.get("SSL_CERT_DIR")),
         )
 
     async def __aenter__(self) -> LLMClient:
@@ -302,6 +323,14 @@ class LLMClient:
                     model=self.name,
                 )
             except httpx.TransportError as exc:
+                untrusted = _certificate_failure(exc)
+                if untrusted is not None:  # retrying cannot help
+                    raise APIConnectionError(
+                        f"model {self.name}: the certificate of {self.spec.base_url} is not "
+                        f"trusted ({untrusted}); if the endpoint uses its own CA, set "
+                        "$SSL_CERT_FILE to that CA's certificate bundle",
+                        model=self.name,
+                    ) from None
                 error = APIConnectionError(
                     f"model {self.name}: cannot reach {self.spec.base_url} ({type(exc).__name__})",
                     model=self.name,

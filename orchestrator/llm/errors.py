@@ -15,7 +15,8 @@ class LLMError(AcjaxError):
 
 
 class APIConnectionError(LLMError):
-    """The endpoint could not be reached (refused, dropped, DNS); retried, then raised."""
+    """The endpoint could not be reached (refused, dropped, DNS: retried, then raised) or its
+    certificate is not trusted (raised at once)."""
 
 
 class APITimeoutError(APIConnectionError):

@@ -1,10 +1,11 @@
-"""One MCAP file per run: the typed records of :mod:`orchestrator.log.records` as JSON messages,
+"""One MCAP file per run: the typed records of :mod:`orchestrator.log.schema` as JSON messages,
 each channel with its record's JSON Schema, written unchunked and flushed after every message
 so that a killed run loses at most the message in flight; a reader that also recovers files
 that were never finished."""
 
 from __future__ import annotations
 
+import functools
 import json
 import struct
 import threading
@@ -19,7 +20,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from acjax.errors import AcjaxError
-from orchestrator.log.records import BY_TOPIC, RECORD_TYPES, Record
+from orchestrator.log.schema import BY_TOPIC, RECORD_TYPES, Record
 
 R = TypeVar("R", bound=Record)
 
@@ -40,6 +41,14 @@ def check_no_secrets(text: str, secrets: list[str]) -> None:
             raise ValueError("refusing to log a message that contains an API key")
 
 
+@functools.cache
+def _schema_bytes(record_type: type[Record]) -> bytes:
+    """The JSON Schema written for a topic (made once per process: pydantic builds it anew
+    on every call, which cost a sweep's event loop a few ms per run)."""
+    schema = record_type.model_json_schema() | {"description": record_type.description}
+    return json.dumps(schema).encode()
+
+
 class RunLog:
     """Writes the run's messages; thread-safe; call :meth:`close` at the end."""
 
@@ -55,11 +64,10 @@ class RunLog:
         self._secrets = [s for s in (secrets or []) if s]
         self._closed = False
         for record_type in RECORD_TYPES:
-            schema = record_type.model_json_schema() | {"description": record_type.description}
             sid = self._writer.register_schema(
                 name=record_type.topic.strip("/").replace("/", "."),
                 encoding="jsonschema",
-                data=json.dumps(schema).encode(),
+                data=_schema_bytes(record_type),
             )
             self._channels[record_type.topic] = self._writer.register_channel(
                 topic=record_type.topic, message_encoding="json", schema_id=sid
@@ -102,7 +110,7 @@ class LoggedMessage:
 
     @property
     def record(self) -> Record:
-        """The message as its topic's record (:mod:`orchestrator.log.records`)."""
+        """The message as its topic's record (:mod:`orchestrator.log.schema`)."""
         return BY_TOPIC[self.topic].model_validate(self.data)
 
 

@@ -10,6 +10,12 @@ import numpy as np
 
 from orchestrator.design.agent import Agent, critic_strategy
 from orchestrator.design.analysis import Attempt, best_k
+from orchestrator.design.cma import (
+    EXPLORE_SIGMA,
+    cma_refine,
+    proposal_in_ranges,
+    strategy_sigma,
+)
 from orchestrator.design.offload import simulate_off_loop
 from orchestrator.design.params import (
     Params,
@@ -20,12 +26,6 @@ from orchestrator.design.params import (
     feedback_text,
     in_ranges,
     params_schema,
-)
-from orchestrator.design.search import (
-    EXPLORE_SIGMA,
-    cma_refine,
-    proposal_in_ranges,
-    strategy_sigma,
 )
 from orchestrator.paper.context import (
     TREND_METRICS,

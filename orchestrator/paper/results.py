@@ -10,7 +10,7 @@ from acjax import Miss, Scenario, Spec
 from acjax.export import controller_design
 from acjax.text import fmt
 from orchestrator.design.analysis import Attempt
-from orchestrator.log.records import ScenarioSummary
+from orchestrator.log.schema import ScenarioSummary
 from orchestrator.paper.evaluation import RunEvaluator
 from orchestrator.paper.references import ScenarioReferences
 

@@ -44,7 +44,7 @@ from orchestrator.design.runner import (
     backend_for,
 )
 from orchestrator.log.mcap import LogError, RunLog, read_log, records
-from orchestrator.log.records import (
+from orchestrator.log.schema import (
     AgentCall,
     RunConfigRecord,
     RunSummary,

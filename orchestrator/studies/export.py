@@ -11,7 +11,7 @@ import numpy as np
 
 from acjax.export import controller_design, difference_equation, tustin
 from orchestrator.log.mcap import LogError, records
-from orchestrator.log.records import RunSummary
+from orchestrator.log.schema import RunSummary
 from orchestrator.studies.plot import is_task_log, read_run, task_design
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from acjax import Bound, ConfigError, Spec
 from acjax.problem import MARGIN_METRICS
 from orchestrator.log.mcap import read_run_log, records
-from orchestrator.log.records import Proposal, RunConfigRecord, Trajectory, WorkflowEvent
+from orchestrator.log.schema import Proposal, RunConfigRecord, Trajectory, WorkflowEvent
 
 DPI = 100
 #: The metrics the per-iteration figure shows, with the target each is held to

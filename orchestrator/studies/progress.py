@@ -10,7 +10,7 @@ from typing import TextIO
 
 from tqdm import tqdm
 
-from orchestrator.log.records import Usage
+from orchestrator.log.schema import Usage
 
 PROGRESS_INTERVAL_S = 2.0
 

@@ -15,7 +15,7 @@ from acjax import Spec
 from acjax.errors import ConfigError
 from acjax.text import fmt
 from orchestrator.log.mcap import read_run_log, records
-from orchestrator.log.records import AgentCall, Proposal, RunConfigRecord, RunSummary
+from orchestrator.log.schema import AgentCall, Proposal, RunConfigRecord, RunSummary
 from orchestrator.studies.driver import StudyResult, read_manifest
 
 DEFAULT_WEIGHTS = (1.0, 0.01, 0.1)  #: MSE, overshoot (%), settling time (s)
