@@ -31,6 +31,51 @@ def positive(text: str) -> int:
     return value
 
 
+def non_negative(text: str) -> int:
+    """An argparse type: an integer of at least 0 (a seed, a count that may be zero)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError("must be >= 0")
+    return value
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if value != value:
+        raise argparse.ArgumentTypeError("must be a number, not nan")
+    return value
+
+
+def at_least_zero(text: str) -> float:
+    """An argparse type: a number >= 0 (inf allowed: no bound), not NaN."""
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def seconds(text: str) -> float:
+    """An argparse type: a finite time > 0 (a sample time)."""
+    value = _number(text)
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text}")
+    return value
+
+
+def port(text: str) -> int:
+    """An argparse type: a TCP port, 1 to 65535."""
+    value = positive(text)
+    if value > 65535:
+        raise argparse.ArgumentTypeError(f"a port is 1 to 65535, got {value}")
+    return value
+
+
 def samples(text: str) -> int:
     try:
         value = int(text)
@@ -110,7 +155,7 @@ def add_samples(parser: argparse.ArgumentParser, default: int = DEFAULT_SAMPLES)
 
 def add_seed(parser: argparse.ArgumentParser) -> None:
     """``--seed``: the PRNG seed (default 0)."""
-    parser.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    parser.add_argument("--seed", type=non_negative, default=0, help="PRNG seed (default 0)")
 
 
 def add_scenario(parser: argparse.ArgumentParser, default: str = "nominal") -> None:
@@ -201,7 +246,7 @@ def add_executor(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--ray-results", choices=("shared", "driver"), default="shared",
                        help="shared: workers write each MCAP into --out (a directory every node "
                        "mounts); driver: sent back and written here (default shared)")
-    group.add_argument("--ray-retries", type=int, default=2,
+    group.add_argument("--ray-retries", type=non_negative, default=2,
                        help="retries of a run whose worker process died (default 2)")
     group.add_argument("--ray-cpus-per-run", type=float, default=1.0,
                        help="CPUs a run reserves on the cluster (default 1)")

@@ -179,7 +179,7 @@ def register_simulate(sub: argparse._SubParsersAction) -> None:
     _args.add_solver(sim)
     sim.add_argument(
         "--derivative-filter",
-        type=float,
+        type=_args.at_least_zero,
         default=0.0,
         metavar="TAU",
         help="PD/PID derivative filter time constant in s (default 0: raw)",

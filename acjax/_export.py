@@ -56,7 +56,7 @@ def tustin(num: Sequence[float], den: Sequence[float], dt: float) -> tuple[list,
     powers of z^-1 with a[0] = 1 (an improper C(s), a pure derivative, gives a C(z) whose
     pole sits at z = -1)."""
     if not (math.isfinite(dt) and dt > 0):
-        raise ConfigError(f"--dt must be a positive number of seconds, got {dt}")
+        raise ConfigError(f"the sample time dt must be a positive number of seconds, got {dt}")
     num = np.trim_zeros(np.asarray(num, float), "f")
     den = np.trim_zeros(np.asarray(den, float), "f")
     if den.size == 0:

@@ -30,6 +30,12 @@ METRIC_NAMES = (
 )
 #: The frequency-domain metrics of a design run's loop, linearised at the operating point
 MARGIN_METRICS = ("gain_margin", "phase_margin")
+#: The values each metric can take (least, greatest): a bound outside them can never be met
+METRIC_RANGES = {
+    **{name: (0.0, float("inf")) for name in METRIC_NAMES},
+    "stable": (0.0, 1.0),  # the fraction of samples that stayed within bounds and settled
+    "gain_margin": (0.0, float("inf")),  # a ratio
+}
 #: The metrics of a linear loop a spec of ``acjax design`` may bound (the judge measures them)
 LOOP_METRICS = (
     "max_pole_real", "phase_margin", "gain_margin", "steady_state_error", "settling_time",

@@ -12,6 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from acjax._errors import ConfigError
 from acjax._format import fmt
+from acjax._names import METRIC_RANGES
 
 Metrics = Mapping[str, float | None]
 
@@ -60,11 +61,22 @@ def parse_bound(clause: str, known: Collection[str] | None = None) -> Bound:
             raise ConfigError(f"unknown metric {metric!r} in {text!r}; valid: {', '.join(known)}")
         if lower is not None and upper is not None and lower > upper:
             raise ConfigError(f"{text!r} is an empty window: {lower:g} > {upper:g}")
+        _check_reachable(text, metric, lower, upper)
         return Bound(metric=metric, lower=lower, upper=upper)
     raise ConfigError(
         f"cannot read the bound {text!r}: write METRIC <= VALUE, METRIC >= VALUE or "
         "METRIC in [LOW, HIGH]"
     )
+
+
+def _check_reachable(text: str, metric: str, lower: float | None, upper: float | None) -> None:
+    """A ConfigError where no value ``metric`` can take meets the bound (a sign typed wrong:
+    ``overshoot <= -5``)."""
+    least, greatest = METRIC_RANGES.get(metric, (-math.inf, math.inf))
+    if upper is not None and upper < least:
+        raise ConfigError(f"{text!r} can never be met: {metric} is at least {least:g}")
+    if lower is not None and lower > greatest:
+        raise ConfigError(f"{text!r} can never be met: {metric} is at most {greatest:g}")
 
 
 def _value(metrics: Metrics, name: str) -> float:

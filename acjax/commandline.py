@@ -17,10 +17,14 @@ from acjax._args import (
     add_quiet,
     add_samples,
     add_seed,
+    at_least_zero,
     comma_list,
     examples,
     id_list,
+    non_negative,
+    port,
     positive,
+    seconds,
 )
 from acjax._names import (
     CONTROLLER_KINDS,
@@ -50,8 +54,12 @@ __all__ = [
     "add_quiet",
     "add_samples",
     "add_seed",
+    "at_least_zero",
     "comma_list",
     "examples",
     "id_list",
+    "non_negative",
+    "port",
     "positive",
+    "seconds",
 ]

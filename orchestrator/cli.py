@@ -76,13 +76,13 @@ def _add_design_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--min-iterations",
-        type=int,
+        type=commandline.non_negative,
         default=None,
         help="before the Terminator may stop (default: the scenario file's)",
     )
     parser.add_argument(
         "--max-reconsiderations",
-        type=int,
+        type=commandline.non_negative,
         default=10,
         help="Juror rounds before switching controller (default 10)",
     )
@@ -118,9 +118,10 @@ def _add_design_options(parser: argparse.ArgumentParser) -> None:
             f"--{name}", type=float, default=None,
             help=f"the spec-built ladder's {name} (default {default})",
         )  # fmt: skip
-    parser.add_argument("--target-mse", type=float, help="override the scenarios' MSE target")
-    parser.add_argument("--target-ts", type=float, help="override the settling-time target [s]")
-    parser.add_argument("--target-os", type=float, help="override the overshoot target [%%]")
+    for flag, what in (("mse", "the scenarios' MSE target"), ("ts", "the settling-time target [s]"),
+                       ("os", "the overshoot target [%%]")):  # fmt: skip
+        parser.add_argument(f"--target-{flag}", type=commandline.at_least_zero,
+                            help=f"override {what}")  # fmt: skip
     parser.add_argument(
         "--no-limit", dest="limit", action="store_false",
         help="skip the best input within the actuator limit (trajectory optimisation, about "
@@ -710,7 +711,7 @@ def register_design(sub: argparse._SubParsersAction) -> None:
     _add_loop_options(des)
     commandline.add_model(des)
     commandline.add_models_file(des)
-    des.add_argument("--dt", type=float, default=None,
+    des.add_argument("--dt", type=commandline.seconds, default=None,
                      help="also print C(s)'s Tustin form at this sample time [s]")  # fmt: skip
     des.add_argument("--out", default="design", help="folder of design.mcap (default design)")
     commandline.add_json(des, "the outcome")
@@ -755,9 +756,10 @@ def register_serve_local(sub: argparse._SubParsersAction) -> None:
             "acjax run --plant dc_motor --controllers P --model local-gemma",
         ),
     )
-    local.add_argument("--port", type=int, default=8765)
+    local.add_argument("--port", type=commandline.port, default=8765)
     local.add_argument("--cache-dir", default=None, help="where the GGUF file is assembled")
-    local.add_argument("--n-ctx", type=int, default=4096, help="context length (4096)")
+    local.add_argument("--n-ctx", type=commandline.positive, default=4096,
+                       help="context length (4096)")  # fmt: skip
     local.set_defaults(handler=cmd_serve_local)
 
 
@@ -781,7 +783,7 @@ def register_export(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     exp.add_argument("file", help="a run's or a ControlEval task's .mcap")
-    exp.add_argument("--dt", type=float, default=None,
+    exp.add_argument("--dt", type=commandline.seconds, default=None,
                      help="sample time [s] of the Tustin discretisation")  # fmt: skip
     commandline.add_json(exp, "the design")
     exp.set_defaults(handler=cmd_export, uses_jax=False)

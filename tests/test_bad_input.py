@@ -1,6 +1,7 @@
 """Every command given a bad file or folder: a missing one, one of the wrong kind, a
 truncated one and an empty folder each get one line naming it on stderr and exit 2, never a
-traceback, and never a silent success."""
+traceback, and never a silent success. Likewise a number out of its option's range and a
+bound that no design can meet, refused before any work."""
 
 from __future__ import annotations
 
@@ -112,3 +113,53 @@ def test_sweep_refuses_a_bad_replay_folder(files, capsys, name):
     argv = ["sweep", "--plant", "dc_motor", "--controllers", "P", "--models", "builtin",
             "--seeds", "1", "--replay", str(files / name), "--out", str(files / "rs")]  # fmt: skip
     _one_line_error(capsys, argv, name)
+
+
+BAD_NUMBERS = [
+    (["run", "--plant", "dc_motor", "--seed", "-1"], "--seed", "must be >= 0"),
+    (["simulate", "--plant", "dc_motor", "--controller", "P", "--param", "Kp=1", "--seed", "-3"],
+     "--seed", "must be >= 0"),
+    (["run", "--plant", "dc_motor", "--target-ts", "nan"], "--target-ts", "not nan"),
+    (["run", "--plant", "dc_motor", "--target-os", "-1"], "--target-os", "must be >= 0"),
+    (["run", "--plant", "dc_motor", "--min-iterations", "-1"], "--min-iterations", ">= 0"),
+    (["run", "--plant", "dc_motor", "--max-reconsiderations", "-2"], "--max-reconsiderations",
+     ">= 0"),
+    (["design", "tf:[1]/[1,1]", "--spec", "overshoot<=5", "--dt", "0"], "--dt", "> 0"),
+    (["export", "run.mcap", "--dt", "-0.01"], "--dt", "> 0"),
+    (["serve-local", "--port", "99999"], "--port", "1 to 65535"),
+    (["simulate", "--plant", "dc_motor", "--controller", "PID", "--param", "Kp=1",
+      "--derivative-filter", "-1"], "--derivative-filter", "must be >= 0"),
+    (["sweep", "--plant", "dc_motor", "--models", "builtin", "--ray-retries", "-1"],
+     "--ray-retries", "must be >= 0"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("argv", "flag", "why"), BAD_NUMBERS)
+def test_a_bad_number_is_refused_by_its_option_before_any_work(capsys, argv, flag, why):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"error: argument {flag}: " in err and why in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["design", "tf:[1]/[1,1]", "--spec", "overshoot<=-5"], "overshoot is at least 0"),
+    (["run", "--plant", "dc_motor", "--spec", "mse<=-1"], "mse is at least 0"),
+    (["run", "--plant", "dc_motor", "--spec", "stable>=2"], "stable is at most 1"),
+])  # fmt: skip
+def test_a_bound_no_design_can_meet_is_refused(capsys, argv, needle):
+    _one_line_error(capsys, argv, "can never be met", needle)
+
+
+@pytest.mark.parametrize(("options", "needle"), [
+    ({"seed": -1}, "seed must be an integer >= 0"),
+    ({"samples": 0}, "samples must be an integer >= 1"),
+    ({"min_iterations": -1}, "min_iterations must be an integer >= 0"),
+    ({"targets": {"mse": float("nan")}}, "the mse target must be >= 0"),
+    ({"on_unreachable": "later"}, "on_unreachable must be one of continue, stop"),
+])  # fmt: skip
+def test_a_run_config_refuses_bad_options_from_python(options, needle):
+    from acjax import ConfigError
+    from orchestrator import RunConfig
+
+    with pytest.raises(ConfigError, match=needle):
+        RunConfig(plant="dc_motor", **options)

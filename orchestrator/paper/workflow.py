@@ -104,6 +104,23 @@ class RunConfig:
     disturbance: float | None = None
     uncertainty: float | None = None
 
+    def __post_init__(self) -> None:
+        counts = {"seed": (self.seed, 0), "samples": (self.samples, 1),
+                  "max_iterations": (self.max_iterations, 1),
+                  "min_iterations": (self.min_iterations, 0),
+                  "max_reconsiderations": (self.max_reconsiderations, 0)}  # fmt: skip
+        for name, (value, least) in counts.items():
+            if value is not None and not (isinstance(value, int) and value >= least):
+                raise acjax.ConfigError(f"{name} must be an integer >= {least}, got {value!r}")
+        for metric, upper in (self.targets or {}).items():
+            if not upper >= 0:  # NaN too
+                raise acjax.ConfigError(f"the {metric} target must be >= 0, got {upper!r}")
+        if self.on_unreachable not in ON_UNREACHABLE:
+            raise acjax.ConfigError(
+                f"on_unreachable must be one of {', '.join(ON_UNREACHABLE)}, "
+                f"got {self.on_unreachable!r}"
+            )
+
     def public(self) -> dict:
         """The options as JSON-ready values (a plant object by its name)."""
         out = dict(self.__dict__)
@@ -168,11 +185,6 @@ class DesignRun:
         self.ranges = {c: search_ranges(self.plant, c, horizon=horizon)
                        for c in self.controllers}  # fmt: skip
         self._stage: tuple[str | None, str | None] = (None, None)  #: (scenario, controller)
-        if config.on_unreachable not in ON_UNREACHABLE:
-            raise acjax.ConfigError(
-                f"on_unreachable must be one of {', '.join(ON_UNREACHABLE)}, "
-                f"got {config.on_unreachable!r}"
-            )
         #: every decision is judged with the noise band (see acjax.MetricProfile)
         self.profile = profile_named(config.profile).noise_robust()
         self.evaluator = RunEvaluator(self.plant, config.samples, config.seed, self.profile)
