@@ -160,7 +160,8 @@ def add_seed(parser: argparse.ArgumentParser) -> None:
 
 def add_scenario(parser: argparse.ArgumentParser, default: str = "nominal") -> None:
     parser.add_argument("--scenario", default=default,
-                        help=f"nominal | ladder id (I, II, III) | path.yaml (default {default})")
+                        help="nominal | ladder id (I, II, III) | path.yaml (its first scenario) "
+                        f"| path.yaml:ID (default {default})")
 
 
 def add_profile(parser: argparse.ArgumentParser) -> None:

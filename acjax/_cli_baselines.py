@@ -15,7 +15,7 @@ def _mc(plant, controller, params, args, **kw) -> dict:
     from acjax._montecarlo import evaluate
     from acjax._scenario import resolve_scenario
 
-    scenario = resolve_scenario(args.scenario, plant.name)
+    scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
     result = evaluate(
         plant, controller, params, scenario, samples=args.samples, seed=args.seed, **kw
     )
@@ -125,7 +125,7 @@ def cmd_grad(args: argparse.Namespace) -> int:
     from acjax._scenario import resolve_scenario
 
     plant = get_plant(args.plant)
-    scenario = resolve_scenario(args.scenario, plant.name)
+    scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
     result = gradtune(
         plant,
         args.controller,

@@ -45,7 +45,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     kind = args.controller
     controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter)
     params = parse_params(args.param, controller.param_names, kind)
-    scenario = resolve_scenario(args.scenario, plant.name)
+    scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
     result = evaluate(
         plant,
         controller,
@@ -61,10 +61,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from acjax._plot import plot_monte_carlo
 
         plot_monte_carlo(result, args.plot, output_label=plant.output_name)
+    spec = scenario.spec() if scenario.targets else None
+    misses = spec.misses(result.means()) if spec is not None else []
     if args.json:
         from acjax.cli import emit_json
 
-        emit_json(result.to_json())
+        verdict = {}
+        if spec is not None:
+            verdict = {"spec": spec.describe(), "met": not misses,
+                       "misses": [m.model_dump() for m in misses]}  # fmt: skip
+        emit_json(result.to_json() | verdict)
         return 0
     head = ", ".join(f"{k}={v:g}" for k, v in params.items())
     print(f"{plant.title}: {kind} ({head})")
@@ -77,9 +83,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     print()
     print(summary_table(result.summary()))
     print(f"\nstable fraction: {result.stable_fraction():.3f}")
-    if scenario.targets:
-        spec = scenario.spec()
-        misses = spec.misses(result.means())
+    if spec is not None:
         print(f"spec: {spec.describe()}")
         print("spec met" if not misses else "missed: " + "; ".join(map(str, misses)))
     if args.plot:

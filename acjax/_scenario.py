@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 from collections.abc import Collection
 from importlib import resources
 from pathlib import Path
@@ -94,7 +95,7 @@ class Ladder(BaseModel):
     """A plant's ordered list of scenarios (nominal first)."""
 
     model_config = ConfigDict(extra="forbid")
-    plant: str
+    plant: str | None = None  #: the plant it is written for (None: any plant)
     scenarios: list[Scenario] = Field(min_length=1)
 
 
@@ -157,10 +158,20 @@ def has_shipped_ladder(plant_name: str) -> bool:
     return resources.files("scenarios").joinpath(f"{plant_name}.yaml").is_file()
 
 
-def resolve_scenario(spec: str, plant_name: str) -> Scenario:
-    """``nominal`` (the ladder's first rung), a ladder id such as ``II``, or a YAML path."""
-    if spec.endswith((".yaml", ".yml")) or Path(spec).is_file():
-        return load_scenario_file(spec)[0]
+def resolve_scenario(spec: str, plant_name: str, *, aliases: Collection[str] = ()) -> Scenario:
+    """``nominal`` (the shipped ladder's first rung), one of its ids such as ``II``, a YAML
+    file (its first scenario) or ``FILE.yaml:ID`` (that rung of a ladder file). A file
+    written for a plant other than ``plant_name`` (or one of its ``aliases``, such as the
+    name it was given by on the command line) is refused."""
+    path, _, rung = spec.rpartition(":") if re.search(r"\.ya?ml:[^/\\]+$", spec) else (spec, "", "")
+    if path.endswith((".yaml", ".yml")) or Path(path).is_file():
+        ladder = load_scenario_file(path, plant=(plant_name, *aliases))
+        if not rung:
+            return ladder[0]
+        by_id = {s.id: s for s in ladder}
+        if rung not in by_id:
+            raise ScenarioError(f"{path} has no scenario {rung!r}; valid: {', '.join(by_id)}")
+        return by_id[rung]
     ladder = load_ladder(plant_name)
     if spec == "nominal":
         return ladder[0]
@@ -168,4 +179,6 @@ def resolve_scenario(spec: str, plant_name: str) -> Scenario:
         if scenario.id == spec:
             return scenario
     valid = ", ".join(["nominal", *(s.id for s in ladder)])
-    raise ScenarioError(f"unknown scenario {spec!r} for {plant_name}; valid: {valid}, or a .yaml")
+    raise ScenarioError(
+        f"unknown scenario {spec!r} for {plant_name}; valid: {valid}, a .yaml or FILE.yaml:ID"
+    )

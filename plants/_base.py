@@ -34,29 +34,54 @@ def freeze_ranges(ranges: Mapping[str, Mapping[str, Range]] | FrozenRanges) -> F
 class Plant(eqx.Module):
     """A continuous-time plant ``dx/dt = f(t, x, u, params)`` with one scalar input.
 
-    Concrete plants are final classes that fill in the static fields below and implement
-    :meth:`vector_field`. Everything except ``params`` (a 1-D array ordered as
-    ``param_names``) is static configuration; the simulator keeps ``params`` traced so that
-    Monte Carlo draws over parametric uncertainty never recompile.
+    Concrete plants are final classes that implement :meth:`vector_field`; an instance holds
+    the static description below, given by keyword. Required: ``name``, ``state_names``,
+    ``param_names`` with ``nominal_params``, the actuator limit ``u_max`` (|u| <= u_max),
+    the simulation ``horizon`` and step ``dt``. The rest default to: the name as ``title``,
+    no ``description``, the state names as their labels, input ``"u"``, every parameter
+    uncertain, the first state measured (``output_index`` 0), ``x0`` zero, ``u = -K x`` for
+    full-state feedback (``fsf_signs`` all +1), failure only on divergence
+    (``failure_bounds``), and search ranges derived from the linearisation
+    (``controller_ranges``, ``{family: {parameter: (low, high)}}``). Everything except
+    ``params`` (a 1-D array ordered as ``param_names``) is static configuration; the
+    simulator keeps ``params`` traced so that Monte Carlo draws over parametric uncertainty
+    never recompile.
     """
 
-    name: str = eqx.field(static=True)
-    title: str = eqx.field(static=True)
-    description: str = eqx.field(static=True)
-    state_names: tuple[str, ...] = eqx.field(static=True)
-    state_labels: tuple[str, ...] = eqx.field(static=True)
-    input_name: str = eqx.field(static=True)
-    param_names: tuple[str, ...] = eqx.field(static=True)
-    nominal_params: tuple[float, ...] = eqx.field(static=True)
-    uncertain_params: tuple[str, ...] = eqx.field(static=True)
-    u_max: float = eqx.field(static=True)
-    output_index: int = eqx.field(static=True)
-    x0: tuple[float, ...] = eqx.field(static=True)
-    fsf_signs: tuple[float, ...] = eqx.field(static=True)
-    failure_bounds: tuple[float, ...] = eqx.field(static=True)
-    controller_ranges: FrozenRanges = eqx.field(static=True, converter=freeze_ranges)
-    horizon: float = eqx.field(static=True)
-    dt: float = eqx.field(static=True)
+    name: str = eqx.field(static=True, kw_only=True)
+    state_names: tuple[str, ...] = eqx.field(static=True, kw_only=True)
+    param_names: tuple[str, ...] = eqx.field(static=True, kw_only=True)
+    nominal_params: tuple[float, ...] = eqx.field(static=True, kw_only=True)
+    u_max: float = eqx.field(static=True, kw_only=True)
+    horizon: float = eqx.field(static=True, kw_only=True)
+    dt: float = eqx.field(static=True, kw_only=True)
+    title: str = eqx.field(static=True, kw_only=True, default="")
+    description: str = eqx.field(static=True, kw_only=True, default="")
+    state_labels: tuple[str, ...] = eqx.field(static=True, kw_only=True, default=())
+    input_name: str = eqx.field(static=True, kw_only=True, default="u")
+    #: None: every parameter
+    uncertain_params: tuple[str, ...] | None = eqx.field(static=True, kw_only=True, default=None)
+    output_index: int = eqx.field(static=True, kw_only=True, default=0)
+    x0: tuple[float, ...] = eqx.field(static=True, kw_only=True, default=())
+    fsf_signs: tuple[float, ...] = eqx.field(static=True, kw_only=True, default=())
+    failure_bounds: tuple[float, ...] = eqx.field(static=True, kw_only=True, default=())
+    controller_ranges: FrozenRanges = eqx.field(static=True, kw_only=True, default=(),
+                                                converter=freeze_ranges)  # fmt: skip
+
+    def __post_init__(self) -> None:
+        # the defaults that depend on the other fields (empty means "not given")
+        n = len(self.state_names)
+        self.state_names, self.param_names = tuple(self.state_names), tuple(self.param_names)
+        self.nominal_params = tuple(float(v) for v in self.nominal_params)
+        self.title = self.title or self.name
+        self.state_labels = tuple(self.state_labels) or self.state_names
+        if self.uncertain_params is None:
+            self.uncertain_params = self.param_names
+        self.uncertain_params = tuple(self.uncertain_params)
+        self.x0 = tuple(float(v) for v in self.x0) or (0.0,) * n
+        self.fsf_signs = tuple(float(v) for v in self.fsf_signs) or (1.0,) * n
+        self.failure_bounds = (tuple(float(v) for v in self.failure_bounds)
+                               or (DIVERGENCE_LIMIT,) * n)  # fmt: skip
 
     @abc.abstractmethod
     def vector_field(self, t: Array, x: Array, u: Array, params: Array) -> Array:
