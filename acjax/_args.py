@@ -20,12 +20,16 @@ def examples(*commands: str) -> dict:
     return {"epilog": f"examples:\n{lines}", "formatter_class": raw}
 
 
-def positive(text: str) -> int:
-    """An argparse type: an integer of at least 1."""
+def _integer(text: str) -> int:
     try:
-        value = int(text)
+        return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+
+
+def positive(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    value = _integer(text)
     if value < 1:
         raise argparse.ArgumentTypeError("must be >= 1")
     return value
@@ -33,10 +37,7 @@ def positive(text: str) -> int:
 
 def non_negative(text: str) -> int:
     """An argparse type: an integer of at least 0 (a seed, a count that may be zero)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    value = _integer(text)
     if value < 0:
         raise argparse.ArgumentTypeError("must be >= 0")
     return value
@@ -77,10 +78,7 @@ def port(text: str) -> int:
 
 
 def samples(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    value = _integer(text)
     if not 1 <= value <= MAX_SAMPLES:
         raise argparse.ArgumentTypeError(f"must be between 1 and {MAX_SAMPLES}")
     return value

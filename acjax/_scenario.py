@@ -163,7 +163,8 @@ def resolve_scenario(spec: str, plant_name: str, *, aliases: Collection[str] = (
     file (its first scenario) or ``FILE.yaml:ID`` (that rung of a ladder file). A file
     written for a plant other than ``plant_name`` (or one of its ``aliases``, such as the
     name it was given by on the command line) is refused."""
-    path, _, rung = spec.rpartition(":") if re.search(r"\.ya?ml:[^/\\]+$", spec) else (spec, "", "")
+    by_rung = re.fullmatch(r"(.+\.ya?ml):([^/\\]+)", spec)
+    path, rung = by_rung.groups() if by_rung else (spec, "")
     if path.endswith((".yaml", ".yml")) or Path(path).is_file():
         ladder = load_scenario_file(path, plant=(plant_name, *aliases))
         if not rung:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import functools
 import math
+import numbers
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -110,7 +111,7 @@ class RunConfig:
                   "min_iterations": (self.min_iterations, 0),
                   "max_reconsiderations": (self.max_reconsiderations, 0)}  # fmt: skip
         for name, (value, least) in counts.items():
-            if value is not None and not (isinstance(value, int) and value >= least):
+            if value is not None and not (isinstance(value, numbers.Integral) and value >= least):
                 raise acjax.ConfigError(f"{name} must be an integer >= {least}, got {value!r}")
         for metric, upper in (self.targets or {}).items():
             if not upper >= 0:  # NaN too
