@@ -1,4 +1,6 @@
-"""The acjax exception hierarchy: every error the library raises derives from AcjaxError."""
+"""The acjax exception hierarchy: every error that blames the user's input derives from
+AcjaxError (the CLI prints it in one line, exit 2); a failed invariant of acjax itself is an
+InternalError (a bug: the CLI prints its traceback, exit 1)."""
 
 from __future__ import annotations
 
@@ -17,6 +19,12 @@ class ConfigError(AcjaxError, ValueError):
 
 class SolverError(AcjaxError, RuntimeError):
     """The ODE solver reported failure inside the compiled simulation."""
+
+
+class InternalError(RuntimeError):
+    """An invariant of acjax itself failed: a bug in acjax, never the user's input (so not
+    an :class:`AcjaxError`). Raised where acjax hands its own values to a checked function
+    (for example proposals it validated to :func:`acjax.evaluate` with ``internal=True``)."""
 
 
 def validation_text(error, word: str = "field") -> str:

@@ -97,14 +97,24 @@ class InputLimit:
     def with_design(self, design: MonteCarloResult) -> InputLimit:
         """Each sample's better of this input and ``design``'s (one candidate, recorded):
         a limit that is at most the design's MSE, sample for sample."""
-        better = self.beaten_by(design)
+        assert design.u is not None
+        applied = np.asarray(design.u[0], float)
+        # a sample whose applied input is not finite throughout gives no limit
+        better = self.beaten_by(design) & np.all(np.isfinite(applied), axis=-1)
         if not better.any():
             return self
         per_sample = {name: np.where(better, design.per_sample[name][0], self.per_sample[name])
                       for name in METRIC_NAMES}  # fmt: skip
-        assert design.u is not None
-        inputs = np.where(better[:, None], np.asarray(design.u[0], float), self.inputs)
+        inputs = np.where(better[:, None], applied, self.inputs)
         return InputLimit(per_sample, inputs)
+
+
+def finite_rows(inputs: np.ndarray) -> np.ndarray:
+    """``inputs`` [N, T] with every row that is not finite throughout replaced by no input:
+    a sample on which a controller's input diverged gives no start (the zero input, a
+    constant start already, stands in its place)."""
+    finite = np.all(np.isfinite(inputs), axis=-1, keepdims=True)
+    return np.where(finite, inputs, 0.0)
 
 
 @functools.cache
@@ -154,6 +164,11 @@ def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
         def body(carry, _):
             a, state, best_a, best = carry
             (_, losses), g = grad(a, x_ref, k, *args)
+            # a start whose own trajectory runs away to inf or NaN (an unstable plant's
+            # open loop) gives non-finite losses and gradients: its row is never the best,
+            # and Adam leaves it where it is
+            losses = jnp.where(jnp.isfinite(losses), losses, jnp.inf)
+            g = jnp.where(jnp.isfinite(g), g, 0.0)
             better = losses < best
             best_a = jnp.where(better[:, None], a, best_a)
             best = jnp.minimum(losses, best)
@@ -164,6 +179,7 @@ def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
         inf = jnp.full(a.shape[0], jnp.inf, a.dtype)
         (a, _, best_a, best), _ = jax.lax.scan(body, (a, state, a, inf), None, length=steps)
         losses = batched(a, x_ref, k, *args)
+        losses = jnp.where(jnp.isfinite(losses), losses, jnp.inf)
         best_a = jnp.where((losses < best)[:, None], a, best_a)
         return batched_rollout(best_a, x_ref, k, *args)[1], jnp.minimum(losses, best)
 
@@ -228,7 +244,7 @@ def best_input(
     x0, params = np.asarray(x0).T, np.asarray(params).T  # [N, n], [N, p]
     noise_out = np.asarray(noise)[:, plant.output_index, :].T.astype(np.float64)  # [N, T]
     u_max = plant.u_max
-    applied = [np.clip(np.asarray(u, float), -u_max, u_max) for u in starts]
+    applied = [finite_rows(np.clip(np.asarray(u, float), -u_max, u_max)) for u in starts]
     initial = [np.full((samples, n_steps), c * u_max) for c in CONSTANT_STARTS]
     initial += [u for a in applied for u in (u_max * np.sign(a), a)]
     rep = len(initial)
@@ -241,10 +257,10 @@ def best_input(
     )  # fmt: skip
     losses = np.asarray(losses).reshape(rep, samples)
     found = np.asarray(found).reshape(rep, samples, n_steps)
-    best = found[np.argmin(losses, axis=0), np.arange(samples)]  # [N, T]
+    best = finite_rows(found[np.argmin(losses, axis=0), np.arange(samples)])  # [N, T]
     candidates = np.concatenate([best, *applied])  # judged by the simulator itself
     result = evaluate(plant, OpenLoopInput(n_steps), candidates, quiet, samples=samples,
-                      seed=seed, profile=profile, solver=solver)  # fmt: skip
+                      seed=seed, profile=profile, solver=solver, internal=True)  # fmt: skip
     # each sample's metrics under its own input (candidate c * N + j on sample j), the
     # candidate of the lowest MSE
     idx = np.arange(samples)

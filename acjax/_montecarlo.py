@@ -13,7 +13,7 @@ import numpy as np
 
 from acjax._config import require_x64
 from acjax._controllers import CONTROLLER_KINDS, Controller, make_controller
-from acjax._errors import ConfigError, SolverError
+from acjax._errors import ConfigError, InternalError, SolverError
 from acjax._metrics import (
     HIGHER_IS_BETTER,
     METRIC_NAMES,
@@ -21,14 +21,12 @@ from acjax._metrics import (
     PaperProfile,
     profile_named,
 )
-from acjax._names import DEFAULT_SAMPLES
+from acjax._names import DEFAULT_SAMPLES, MAX_ABS_GAIN
 from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
 from acjax._solvers import Solver, solver_named
 from plants import Plant, get_plant
 
-#: Gains beyond this magnitude are rejected as input errors (not a design range).
-MAX_ABS_GAIN = 1e6
 SUMMARY_STATS = ("mean", "std", "p05", "p50", "p95", "worst")
 DTYPES = {"float64": jnp.float64, "float32": jnp.float32}
 
@@ -164,9 +162,29 @@ def evaluate(
     dtype: str = "float64",
     record: bool = False,
     target: float = 0.0,
+    internal: bool = False,
 ) -> MonteCarloResult:
     """Simulate P candidate parameter sets under ``samples`` Monte Carlo draws of
-    ``scenario`` in one compiled call and return per-sample metrics."""
+    ``scenario`` in one compiled call and return per-sample metrics.
+
+    Every argument is checked as the user's input (a bad one is a :class:`ConfigError`);
+    ``internal``: the arguments are acjax's own (its agents' validated proposals, the
+    limit search's inputs), so a bad one is an :class:`InternalError`, a bug."""
+    try:
+        plant, controller, gains, solver, profile = _checked(
+            plant, controller, params, scenario, samples, solver, profile, dtype
+        )
+    except ConfigError as exc:
+        if internal:
+            raise InternalError(f"acjax passed evaluate a bad argument: {exc}") from exc
+        raise
+    return _simulate(plant, controller, gains, scenario, samples=samples, seed=seed,
+                     profile=profile, solver=solver, dtype=dtype, record=record,
+                     target=target)  # fmt: skip
+
+
+def _checked(plant, controller, params, scenario, samples, solver, profile, dtype):
+    """evaluate's arguments checked: (plant, controller, gains [P, G], solver, profile)."""
     plant = get_plant(plant) if isinstance(plant, str) else plant
     if isinstance(controller, str):
         if controller.upper() not in CONTROLLER_KINDS:
@@ -176,8 +194,14 @@ def evaluate(
         controller = make_controller(controller, plant)
     if isinstance(params, np.ndarray):
         gains = np.atleast_2d(np.asarray(params, dtype=np.float64))
-        if gains.shape[1] != len(controller.param_names) or not np.all(np.isfinite(gains)):
-            raise ConfigError(f"gains must be finite with {len(controller.param_names)} columns")
+        n_names = len(controller.param_names)
+        if gains.ndim != 2 or gains.shape[1] != n_names:
+            raise ConfigError(f"{controller.kind} gains must be an array [P, {n_names}] (one "
+                              f"column a parameter), got shape {np.shape(params)}")  # fmt: skip
+        bad = np.count_nonzero(~np.isfinite(gains) | (np.abs(gains) > MAX_ABS_GAIN))
+        if bad:
+            raise ConfigError(f"{controller.kind} gains must be finite with magnitude <= 1e6: "
+                              f"{bad} of {gains.size} entries are not")  # fmt: skip
     else:
         gains = gains_matrix(controller, params)
     if samples < 1:
@@ -189,6 +213,12 @@ def evaluate(
         raise ConfigError(str(exc)) from None
     if dtype not in DTYPES:
         raise ConfigError(f"unknown dtype {dtype!r}; valid: {', '.join(DTYPES)}")
+    return plant, controller, gains, solver, profile
+
+
+def _simulate(plant, controller, gains, scenario, *, samples, seed, profile, solver, dtype,
+              record, target) -> MonteCarloResult:  # fmt: skip
+    """The Monte Carlo of checked arguments (see :func:`evaluate`)."""
     require_x64(dtype)
     jdtype = DTYPES[dtype]
     horizon = scenario.horizon or plant.horizon

@@ -15,6 +15,9 @@ SOLVER_NAMES = ("euler", "rk4", "tsit5")
 LOOP_CONTROLLER_NAMES = ("PI", "PID", "LEADLAG")
 #: The Monte Carlo's samples per candidate unless told otherwise (the paper's 100)
 DEFAULT_SAMPLES = 100
+#: The largest gain magnitude the simulator takes (a larger one is an input error; search
+#: ranges, the Juror's included, stay within it)
+MAX_ABS_GAIN = 1e6
 #: The metrics of a Monte Carlo run (acjax._metrics computes them in this order)
 METRIC_NAMES = (
     "mse",

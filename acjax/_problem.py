@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from acjax._errors import AcjaxError, ConfigError
-from acjax._names import MARGIN_METRICS
+from acjax._names import MARGIN_METRICS, MAX_ABS_GAIN
 from acjax._scenario import Scenario
 from acjax._spec import Spec
 
@@ -55,12 +55,29 @@ def search_ranges(plant, controller: str, *, horizon: float | None = None) -> Ra
     ConfigError where neither exists (no linearisation, or an unknown family)."""
     controller = controller.upper()
     if controller in plant.controllers():
-        return dict(plant.default_ranges(controller))
+        declared = dict(plant.default_ranges(controller))
+        for name, (lo, hi) in declared.items():
+            if not (-MAX_ABS_GAIN <= lo < hi <= MAX_ABS_GAIN):
+                raise ConfigError(
+                    f"{plant.name} declares {controller} range {name} [{lo:g}, {hi:g}]: a "
+                    f"range is [min, max] with min < max, within +-{MAX_ABS_GAIN:g}"
+                )
+        return declared
     if controller == "FSF":
-        return _fsf_ranges(plant)
+        return _within_gain_limit(_fsf_ranges(plant))
     if controller in ("P", "PI", "PD", "PID"):
-        return _output_ranges(plant, controller, horizon)
+        return _within_gain_limit(_output_ranges(plant, controller, horizon))
     raise ConfigError(f"unknown controller {controller!r}; valid: P, PI, PD, PID, FSF")
+
+
+def _within_gain_limit(ranges: Ranges) -> Ranges:
+    """Derived ranges (never negative) cut to the gains the simulator takes: at most
+    MAX_ABS_GAIN, a range wholly beyond it its top decade."""
+    out = {}
+    for name, (lo, hi) in ranges.items():
+        hi = min(hi, MAX_ABS_GAIN)
+        out[name] = (lo, hi) if lo < hi else (MAX_ABS_GAIN / 10, MAX_ABS_GAIN)
+    return out
 
 
 def _fsf_ranges(plant) -> Ranges:

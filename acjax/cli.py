@@ -14,7 +14,8 @@ from collections.abc import Callable, Sequence
 
 from acjax._errors import AcjaxError
 
-EXIT_USAGE = 2
+EXIT_USAGE = 2  #: the user's input is wrong (an AcjaxError), said in one line
+EXIT_INTERNAL = 1  #: a bug in acjax: its traceback is printed
 
 Handler = Callable[[argparse.Namespace], int]
 COMMANDS_GROUP = "acjax.commands"
@@ -106,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         configure(cache=not getattr(args, "no_cache", False))  # before it imports jax
     try:
         return int(args.handler(args) or 0)
-    except AcjaxError as exc:  # bad input (a genuine bug keeps its traceback)
+    except AcjaxError as exc:  # bad input
         print(f"acjax: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
@@ -117,6 +118,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as exc:  # a bug in acjax (an InternalError, or any other): the traceback
+        import traceback
+
+        traceback.print_exc()
+        print(f"acjax: internal error ({type(exc).__name__}): not an error in the command's "
+              "input; the traceback above shows where it arose (please report it if that is "
+              "in acjax, not in a plant of your own)", file=sys.stderr)  # fmt: skip
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -160,16 +160,22 @@ def _emit(record) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from orchestrator.paper.workflow import run_design
+    from orchestrator.paper.workflow import default_out, prepare_out, run_design
 
     config = _run_config(args, model=args.model, seed=args.seed, out=args.out)
+    config.out = config.out or default_out(config)
     quiet = args.json or args.quiet
 
     def progress(line: str) -> None:
         if not quiet:
             print(line, file=sys.stderr, flush=True)
 
-    summary = _run_agents(run_design(config, progress=progress, replay=args.replay))
+    resume = prepare_out(config, fresh=args.fresh)
+    if resume and not args.quiet:
+        print(f"resuming the unfinished run in {config.out}: its recorded answers first",
+              file=sys.stderr)  # fmt: skip
+    summary = _run_agents(run_design(config, progress=progress, replay=args.replay,
+                                     resume=resume))  # fmt: skip
     if summary is None:
         return 1
     if args.json:
@@ -523,8 +529,14 @@ def register_run(sub: argparse._SubParsersAction) -> None:
     commandline.add_model(run)
     commandline.add_seed(run)
     run.add_argument(
-        "--out", help="MCAP log path (default runs/<plant>-<model>-seed<N>-<time>.mcap)"
-    )
+        "--out", help="MCAP log path (default runs/<plant>-<model>-seed<N>-<time>.mcap); an "
+        "unfinished run of the same options there is resumed, anything else is refused "
+        "(never overwritten) unless --fresh",
+    )  # fmt: skip
+    run.add_argument(
+        "--fresh", action="store_true",
+        help="move a log already at --out aside (to NAME.old-TIME.mcap) and start afresh",
+    )  # fmt: skip
     run.add_argument(
         "--replay",
         metavar="RUN.mcap",

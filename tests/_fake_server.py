@@ -3,7 +3,9 @@
 By default it answers every agent role with a valid JSON answer derived from the prompt
 (parameters spread over the ranges it is given). ``faults`` maps a request number (1-based)
 to a fault: ``429``, ``500``, ``401``, ``400``, ``stall``, ``drop``, ``text``, ``missing``,
-``out_of_range``, ``nan``; ``answers`` maps a role to the answer it always gives. Every
+``out_of_range``, ``nan``; ``answers`` maps a role to the answer it always gives;
+``respond(role, body, answer)`` replaces any answer with what it returns (a dict, sent as
+JSON, or the reply's raw text: a generator of what real models send). Every
 request body and header is recorded, with its arrival time, and so is the peak number of
 requests in flight at once. ``tls=True`` serves https with the certificate of
 ``tests/certs`` (localhost and 127.0.0.1, self-signed: trust it with ``SSL_CERT_FILE=CERT``).
@@ -17,6 +19,7 @@ import socket
 import ssl
 import threading
 import time
+from collections.abc import Callable
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
@@ -97,11 +100,13 @@ class FakeOpenAI:
         latency_s: float = 0.0,
         think: bool = False,
         answers: dict[str, dict] | None = None,
+        respond: Callable[[str, dict, dict], dict | str] | None = None,
         tls: bool = False,
     ) -> None:
         self.tls = tls
         self.faults = dict(faults or {})
         self.answers = dict(answers or {})  #: role -> the answer it always gives
+        self.respond = respond
         self.stall_s = stall_s
         self.latency_s = latency_s
         self.think = think
@@ -164,7 +169,11 @@ class FakeOpenAI:
                 role = _role(body["messages"])
                 if role in outer.answers:
                     answer = outer.answers[role]
-                if fault == "text":
+                if outer.respond is not None:
+                    answer = outer.respond(role, body, answer)
+                if isinstance(answer, str):
+                    content = answer
+                elif fault == "text":
                     content = "I think the gain should be a bit higher, maybe twenty."
                 elif fault == "missing":
                     content = json.dumps({"reasoning": "forgot the keys"})

@@ -32,7 +32,8 @@ class RunEvaluator:
                     record: bool) -> MonteCarloResult:  # fmt: skip
         """The run's Monte Carlo of ``params`` (blocking)."""
         return evaluate(self.plant, controller, params, scenario, samples=self.samples,
-                        seed=self.seed, profile=self.profile, record=record)  # fmt: skip
+                        seed=self.seed, profile=self.profile, record=record,
+                        internal=True)  # fmt: skip
 
     def attempts(self, controller: str, params: list[dict], scenario: Scenario, spec: Spec,
                  *, record: bool = False) -> list[Attempt]:  # fmt: skip

@@ -9,6 +9,7 @@ from typing import Annotated, Any, ClassVar, Literal, final
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from acjax import MAX_ABS_GAIN
 from acjax.problem import search_ranges
 from orchestrator.design.agent import Agent
 from orchestrator.design.analysis import best_k, exploration_statistics
@@ -56,6 +57,9 @@ class JurorAnswer(BaseModel):
         for name, (lo, hi) in (v or {}).items():
             if not lo < hi:
                 raise ValueError(f"new_range[{name}] must be [min, max] with min < max")
+            if max(abs(lo), abs(hi)) > MAX_ABS_GAIN:
+                raise ValueError(f"new_range[{name}] must lie within +-{MAX_ABS_GAIN:g} (the "
+                                 "largest gain the simulator takes)")  # fmt: skip
         return v
 
 

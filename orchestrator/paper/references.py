@@ -62,7 +62,8 @@ def lqr_reference(draws: Draws) -> dict | None:
     if gain is None or "FSF" not in draws.plant.controllers():
         return None
     means = evaluate(draws.plant, "FSF", gain[0], draws.scenario, samples=draws.samples,
-                     seed=draws.seed, profile=draws.profile).means()  # fmt: skip
+                     seed=draws.seed, profile=draws.profile,
+                     internal=True).means()  # fmt: skip
     return {"design": "LQR", "params": gain[0], "metrics": means}
 
 
@@ -85,7 +86,8 @@ def input_limit(draws: Draws) -> InputLimit:
     starts, feedback = [], stabilising_feedback(draws.plant)
     if gain is not None:
         lqr_run = evaluate(draws.plant, "FSF", gain[0], draws.scenario, samples=draws.samples,
-                           seed=draws.seed, profile=draws.profile, record=True)  # fmt: skip
+                           seed=draws.seed, profile=draws.profile, record=True,
+                           internal=True)  # fmt: skip
         starts = [lqr_run.u[0]]
     return best_input(draws.plant, draws.scenario, samples=draws.samples, seed=draws.seed,
                       profile=draws.profile, starts=starts, feedback=feedback)  # fmt: skip

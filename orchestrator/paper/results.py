@@ -4,9 +4,10 @@ certificate that no gains of the family stabilise), and each verdict in one line
 
 from __future__ import annotations
 
+import traceback
 from dataclasses import dataclass, field
 
-from acjax import Miss, Scenario, Spec
+from acjax import AcjaxError, Miss, Scenario, Spec
 from acjax.export import controller_design
 from acjax.text import fmt
 from orchestrator.design.analysis import Attempt
@@ -78,6 +79,8 @@ class RunResults:
             key, limit = await self.limit(scenario, controller, best)
             input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
             limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
+            if "not_computed" in limit:
+                key = ""  # no Monte Carlo's limit to share
         design = None
         if best is not None:
             design = controller_design(controller, best.params, self.evaluator.plant)
@@ -86,7 +89,7 @@ class RunResults:
             success=met, verdict=verdict, declared_success=declared, misses=misses,
             reference=reference, limit=limit, certificate=certificate, design=design,
         )  # fmt: skip
-        if limit is not None:
+        if key:
             same = self._limited.setdefault(key, [])
             same.append(result)
             for earlier in same:  # the limit of a Monte Carlo is the same for every family
@@ -100,11 +103,16 @@ class RunResults:
                     best: Attempt | None) -> tuple[str, dict]:  # fmt: skip
         """The key of this scenario's Monte Carlo and the best input within the actuator
         limit in it, at most every design reached in it
-        (:class:`~orchestrator.paper.references.ScenarioReferences`)."""
-        design = None
-        if best is not None:
-            design = await self.evaluator.recorded(controller, best.params, scenario)
-        key, found = await self.references.limit(scenario, design)
+        (:class:`~orchestrator.paper.references.ScenarioReferences`). The limit is a
+        comparison, not the verdict: a search that fails is reported as not computed, with
+        its reason and traceback, and the run goes on."""
+        try:
+            design = None
+            if best is not None:
+                design = await self.evaluator.recorded(controller, best.params, scenario)
+            key, found = await self.references.limit(scenario, design)
+        except Exception as exc:
+            return "", not_computed(exc)
         return key, found.to_json()
 
     def verdicts(self) -> dict[str, dict[str, str]]:
@@ -113,6 +121,16 @@ class RunResults:
             c: {r.id: r.verdict for r in self.designs if r.controller == c}
             for c in dict.fromkeys(r.controller for r in self.designs)
         }
+
+
+def not_computed(exc: Exception) -> dict:
+    """The limit's report when its search failed: the reason in words, and the traceback
+    (a failure that is not the user's input is a bug to report)."""
+    reason = str(exc).strip() or type(exc).__name__
+    if not isinstance(exc, AcjaxError):
+        reason = f"internal error {type(exc).__name__}: {reason}"
+    trace = "".join(traceback.format_exception(exc))
+    return {"design": "optimal input", "metrics": {}, "not_computed": reason, "traceback": trace}
 
 
 def verdict_line(result: ScenarioSummary, u_max: float) -> str:
@@ -129,7 +147,9 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
         clause = f"{miss.requirement} missed: best {value} ({result.controller})"
         if reference:
             clause += f"; LQR {fmt(reference['metrics'].get(miss.metric), 4, style='g')}"
-        if limit:
+        if limit and "not_computed" in limit:
+            clause += f"; best input not computed ({limit['not_computed']})"
+        elif limit:
             value = fmt(limit["metrics"].get(miss.metric), 4, style="g")
             clause += f"; best input within |u| <= {u_max:g}: {value}"
             if miss.metric not in {m["metric"] for m in limit.get("misses", [])}:

@@ -6,8 +6,9 @@ A study directory holds ``tasks.jsonl`` (every status change of a run, one JSON 
 appended and flushed: what a rerun resumes from; a line cut by a crash is skipped, the last
 line of a run wins) and ``manifest.json`` (the study, and every run's status, MCAP, failure
 reason and result, rewritten atomically within ``MANIFEST_INTERVAL_S`` of a change and at
-the end). A rerun skips every run whose last status is ``done``; the others run again (a
-design run resumes from its recorded answers)."""
+the end). A run that failed on an internal error (a bug) keeps its traceback in
+``tracebacks/KEY.txt``. A rerun skips every run whose last status is ``done``; the others run
+again (a design run resumes from its recorded answers)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import json
 import os
 import re
 import time
+import traceback
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,12 +25,15 @@ from typing import Any, Literal, Protocol
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from acjax.errors import ConfigError
+from acjax.errors import AcjaxError, ConfigError
 from orchestrator.llm.errors import LLMError
 from orchestrator.studies.progress import Progress
 
 RESULTS = "tasks.jsonl"
 MANIFEST = "manifest.json"
+#: The folder of a study (beside its manifest) that keeps the traceback of every run that
+#: failed on an internal error
+TRACEBACKS = "tracebacks"
 MANIFEST_INTERVAL_S = 2.0
 #: Statuses of an endpoint whose key or account is refused: every later run of that model
 #: fails at once with the same reason (the others carry on).
@@ -69,6 +74,9 @@ class RunEntry(BaseModel):
     category: str | None = None
     started: float | None = None
     error: str | None = None
+    #: a run that failed on an internal error (a bug, not the user's input nor the
+    #: endpoint): its traceback's file, relative to the study folder
+    traceback: str | None = None
     result: dict[str, Any] | None = None
 
 
@@ -226,6 +234,14 @@ class StudyStore:
         self._file.flush()
         self.dirty = True
 
+    def keep_traceback(self, run: Run, exc: BaseException) -> str:
+        """Write ``exc``'s traceback to ``tracebacks/KEY.txt`` in the study folder; that
+        path, relative to the folder."""
+        name = Path(TRACEBACKS) / (re.sub(r"[^\w.-]+", "_", run.key) + ".txt")
+        (self.out / name).parent.mkdir(exist_ok=True)
+        (self.out / name).write_text("".join(traceback.format_exception(exc)))
+        return str(name)
+
     def save(self) -> None:
         """Write the manifest atomically (a temporary file, then a rename): a crash leaves
         the old manifest or the new one, never half of one."""
@@ -292,7 +308,11 @@ async def run_study(
                 status = getattr(exc, "status_code", 0) if isinstance(exc, LLMError) else 0
                 if status in MODEL_FATAL_STATUS:
                     model_errors.setdefault(run.model, reason)
-                store.set(run, "failed", error=reason)
+                where = {}
+                if not isinstance(exc, AcjaxError | LLMError):  # a bug: keep its traceback
+                    where["traceback"] = store.keep_traceback(run, exc)
+                    reason = f"Internal error (a bug; traceback in {where['traceback']}): {reason}"
+                store.set(run, "failed", error=reason, **where)
                 if progress:
                     progress.failed(run.model, f"{run.key}: {reason}")
                 return

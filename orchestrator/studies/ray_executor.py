@@ -186,7 +186,11 @@ class RayExecutor:
             return await ref
         except RayTaskError as exc:
             cause = exc.cause if isinstance(exc.cause, Exception) else None
-            raise (cause or RuntimeError(str(exc))) from None
+            if cause is None:
+                raise RuntimeError(str(exc)) from None
+            # the worker's traceback travels as text: the driver keeps it for a bug
+            cause.add_note(f"on the Ray worker:\n{getattr(exc, 'traceback_str', exc)}")
+            raise cause from None
         except WorkerCrashedError:
             raise RuntimeError(
                 f"its worker process died on each of {self.retries + 1} tries (raise "
