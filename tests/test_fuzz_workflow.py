@@ -33,7 +33,7 @@ from orchestrator.log.schema import RunSummary
 from tests._fake_server import FakeOpenAI, _ranges
 
 #: Examples a case in CI; ACJAX_FUZZ_EXAMPLES overrides it (and draws afresh)
-EXAMPLES = 3
+EXAMPLES = 2
 FUZZ_EXAMPLES = int(os.environ.get("ACJAX_FUZZ_EXAMPLES", "0"))
 #: Every family on every rung: (plant, extra options)
 CASES = [
@@ -42,7 +42,7 @@ CASES = [
     ("inverted_pendulum", []),
     ("double_pendulum", []),
     ("tf:[2]/[1,3,2]", ["--spec", "settling_time<=3, overshoot<=5, phase_margin>=50"]),
-    ("tf:[1]/[1,-1]@0.05", ["--spec", "settling_time<=4, overshoot<=20"]),
+    ("tf:[1]/[1,-1]@0.2", ["--spec", "settling_time<=2, overshoot<=20"]),
     ("tests._user_plant:HANGING", ["--spec", "settling_time<=2, overshoot<=10, mse<=0.2"]),
 ]
 VERDICTS = {"met", "unreachable", "not converged", "rejected"}

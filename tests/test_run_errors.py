@@ -19,8 +19,9 @@ import pytest
 
 import acjax
 import plants
-from acjax import ConfigError, InternalError, evaluate, load_ladder
+from acjax import ConfigError, evaluate, load_ladder
 from acjax.cli import main
+from acjax.errors import InternalError
 from acjax.limits import best_input
 from acjax.metrics import PaperProfile
 from orchestrator import read_log

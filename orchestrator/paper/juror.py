@@ -9,8 +9,7 @@ from typing import Annotated, Any, ClassVar, Literal, final
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from acjax import MAX_ABS_GAIN
-from acjax.problem import search_ranges
+from acjax.problem import MAX_ABS_GAIN, search_ranges
 from orchestrator.design.agent import Agent
 from orchestrator.design.analysis import best_k, exploration_statistics
 from orchestrator.design.schemas import AnswerError, validate_model
