@@ -4,6 +4,7 @@ surrogates of settling time and overshoot), projected onto the parameter ranges.
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass
 
@@ -27,6 +28,8 @@ DEFAULT_STEPS = 200
 DEFAULT_LEARNING_RATE = 0.05  #: Adam step, in units of each parameter's range width
 SMOOTH_MAX_TEMPERATURE = 0.02  #: log-sum-exp temperature of the overshoot surrogate
 STATE_CLIP = 1e3  #: keeps gradients finite while a candidate diverges
+#: The scale of each cost term whose metric the scenario leaves unbounded
+UNBOUNDED_TARGETS = Targets(mse=1.0, settling_time=1.0, overshoot=100.0)
 
 
 def smooth_cost_terms(
@@ -116,13 +119,17 @@ def gradtune(
     ranges = ranges or plant.default_ranges(controller.kind)
     lo = jnp.asarray([ranges[n][0] for n in controller.param_names])
     hi = jnp.asarray([ranges[n][1] for n in controller.param_names])
-    targets = scenario.targets or Targets(mse=1.0, settling_time=1.0, overshoot=100.0)
+    targets = scenario.spec()
     dt = scenario.dt or plant.dt
     n_steps = int(round((scenario.horizon or plant.horizon) / dt))
     fn = _cost_and_grad(plant, controller, solver_named(solver), n_steps, samples)
     scen = ScenarioArrays.from_scenario(scenario)
     key = jax.random.key(seed)
-    target_arr = jnp.asarray([targets.mse, targets.settling_time, max(targets.overshoot, 1.0)])
+    # each term of the cost is its metric over its bound (a metric the spec leaves
+    # unbounded, over UNBOUNDED_TARGETS')
+    scale = {m: targets.upper(m) if math.isfinite(targets.upper(m)) else
+             getattr(UNBOUNDED_TARGETS, m) for m in ("mse", "settling_time", "overshoot")}
+    target_arr = jnp.asarray([scale["mse"], scale["settling_time"], max(scale["overshoot"], 1.0)])
     optimizer = optax.adam(learning_rate)
     z = jnp.full(lo.shape, 0.5)
     state = optimizer.init(z)

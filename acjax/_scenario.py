@@ -25,12 +25,18 @@ NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 
 
 class Targets(BaseModel):
-    """Design targets; a metric meets its target when it is <= the target value."""
+    """The paper's design targets, as a scenario file may write them; a metric meets its
+    target when it is <= the target value. A scenario holds them as a :class:`Spec`
+    (:meth:`spec`)."""
 
     model_config = ConfigDict(extra="forbid")
     mse: NonNegative
     settling_time: NonNegative
     overshoot: NonNegative
+
+    def spec(self) -> Spec:
+        """The three upper bounds, in this order."""
+        return Spec.from_targets(self, stable=False)
 
 
 class Scenario(BaseModel):
@@ -57,9 +63,11 @@ class Scenario(BaseModel):
     horizon: Annotated[float, Field(gt=0.0, le=3600.0)] | None = None
     dt: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
     solver: Literal["euler", "rk4", "tsit5"] = "euler"
-    #: the paper's three targets, or any bounds on the metrics (a spec's text or its list
-    #: of bounds: ``"settling_time<=2, overshoot<=5"``)
-    targets: Targets | Spec | None = None
+    #: the bounds a design must meet (besides stability in every sample), whichever way the
+    #: file writes them: the paper's three targets (``{mse: 0.9, settling_time: 3,
+    #: overshoot: 10}``), a spec's text or its list of bounds (``"settling_time<=2,
+    #: overshoot<=5"``); always a Spec once loaded
+    targets: Spec | None = None
     max_iterations: Annotated[int, Field(ge=1, le=10_000)] = 20
     min_iterations: Annotated[int, Field(ge=0, le=10_000)] = 5
 
@@ -73,7 +81,11 @@ class Scenario(BaseModel):
 
     @field_validator("targets", mode="before")
     @classmethod
-    def _spec_text(cls, value):
+    def _as_spec(cls, value):
+        if isinstance(value, Targets):
+            return value.spec()
+        if isinstance(value, dict) and value and set(value) <= set(Targets.model_fields):
+            return Targets.model_validate(value).spec()  # the paper's form
         if isinstance(value, list) and all(isinstance(v, str) for v in value):
             value = ", ".join(value)
         if isinstance(value, str):
@@ -85,10 +97,10 @@ class Scenario(BaseModel):
 
     def spec(self) -> Spec:
         """What a design must meet here: the targets, and stable in every sample."""
-        if isinstance(self.targets, Spec):
-            stable = () if "stable" in self.targets.metrics() else (ALL_SAMPLES_STABLE,)
-            return Spec.of(*stable, *self.targets.bounds)
-        return Spec.from_targets(self.targets)
+        if self.targets is None:
+            return Spec.from_targets(None)
+        stable = () if "stable" in self.targets.metrics() else (ALL_SAMPLES_STABLE,)
+        return Spec.of(*stable, *self.targets.bounds)
 
 
 class Ladder(BaseModel):

@@ -397,15 +397,67 @@ def compiler_options() -> dict[str, object] | None:
 #: Memory the cached Monte Carlo draws may hold, all simulators together (least recently
 #: used first out). A double-pendulum scenario's 100 x 1000-step draws take 2 MB.
 DRAW_CACHE_BYTES = 256 * 2**20
+#: Compiled simulators (and draw functions) kept, least recently used first out: a
+#: configuration evicted is traced again when it is next asked for
+MAX_COMPILED = 512
 
-_COMPILED: dict[tuple, BatchSimulator] = {}
-_LOCK = threading.Lock()
-_TRACE_COUNT = 0
-_DRAWS: OrderedDict[tuple, tuple[Array, ...]] = OrderedDict()
-_DRAWS_BYTES = 0
-#: (plant, n_samples, n_steps) -> the small int that stands for it in ``_DRAWS``' keys.
-_DRAW_CONFIGS: dict[tuple, int] = {}
-_NUMBERS = itertools.count()
+
+class LruCache:
+    """A thread-safe map of at most ``max_items`` entries, and with ``size_of`` at most
+    ``max_bytes`` of them, that forgets the least recently used first."""
+
+    def __init__(self, max_items: int, *, max_bytes: int | None = None,
+                 size_of: Callable[[object], int] | None = None) -> None:  # fmt: skip
+        self.max_items, self.max_bytes, self.size_of = max_items, max_bytes, size_of
+        self._items: OrderedDict = OrderedDict()
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    def get(self, key, default=None):
+        with self._lock:
+            if key not in self._items:
+                return default
+            self._items.move_to_end(key)
+            return self._items[key]
+
+    def setdefault(self, key, make: Callable[[], object]):
+        """The entry of ``key``, made by ``make()`` (under the lock) where there is none."""
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+            value = make()
+            self._put(key, value)
+            return value
+
+    def put(self, key, value) -> None:
+        with self._lock:
+            if key not in self._items:
+                self._put(key, value)
+
+    def _put(self, key, value) -> None:
+        size = self.size_of(value) if self.size_of else 0
+        if self.max_bytes is not None and size > self.max_bytes:
+            return  # larger than the whole cache: not kept
+        self._items[key] = value
+        self._bytes += size
+        while len(self._items) > self.max_items or (
+            self.max_bytes is not None and self._bytes > self.max_bytes
+        ):
+            _, old = self._items.popitem(last=False)
+            self._bytes -= self.size_of(old) if self.size_of else 0
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+            self._bytes = 0
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    @property
+    def nbytes(self) -> int:
+        return self._bytes
 
 
 def _nbytes(draws: tuple[Array, ...]) -> int:
@@ -413,23 +465,59 @@ def _nbytes(draws: tuple[Array, ...]) -> int:
     return sum(math.prod(a.shape) * a.dtype.itemsize for a in draws)
 
 
+class SimulatorCache:
+    """Everything the simulator keeps between calls, each part bounded: the compiled
+    simulators, draw functions and draw configurations (:data:`MAX_COMPILED` each), the Monte
+    Carlo draws (:data:`DRAW_CACHE_BYTES`), and the count of traces (compilations) so far."""
+
+    def __init__(self) -> None:
+        self.compiled = LruCache(MAX_COMPILED)
+        self.draw_fns = LruCache(MAX_COMPILED)
+        self.draws = LruCache(2**31, max_bytes=DRAW_CACHE_BYTES, size_of=_nbytes)
+        #: (plant, N, horizon) -> the number that stands for it in the draws' keys (never
+        #: reused: a configuration evicted and met again gets a new one)
+        self.draw_configs = LruCache(MAX_COMPILED)
+        self._traces = 0
+        self._lock = threading.Lock()
+
+    def count_trace(self) -> None:
+        with self._lock:
+            self._traces += 1
+
+    @property
+    def traces(self) -> int:
+        return self._traces
+
+    def reset(self) -> None:
+        """Forget every compiled simulator and every draw (the trace count stays: it counts
+        the process's compilations)."""
+        for part in (self.compiled, self.draw_fns, self.draws, self.draw_configs):
+            part.clear()
+
+    def stats(self) -> dict[str, int]:
+        return {"compiled": len(self.compiled), "draw_functions": len(self.draw_fns),
+                "draws": len(self.draws), "draw_bytes": self.draws.nbytes,
+                "traces": self.traces}  # fmt: skip
+
+
+#: The process's simulator cache
+CACHE = SimulatorCache()
+_NUMBERS = itertools.count()
+
+
 def trace_count() -> int:
     """How many times a batch simulation or its draws have been traced (= compiled) in this
     process."""
-    return _TRACE_COUNT
+    return CACHE.traces
 
 
 def _count_trace() -> None:
-    global _TRACE_COUNT
-    _TRACE_COUNT += 1
+    CACHE.count_trace()
 
 
 def clear_draw_cache() -> None:
     """Forget every cached draw (they are recomputed on demand)."""
-    global _DRAWS_BYTES
-    with _LOCK:
-        _DRAWS.clear()
-        _DRAWS_BYTES = 0
+    CACHE.draws.clear()
 
 
 class BatchSimulator:
@@ -446,40 +534,31 @@ class BatchSimulator:
         self._n_samples = n_samples
         self._n_steps = n_steps
         self._simulate = simulate
-        # the draw cache is shared by every simulator of a (plant, N, horizon); a small int
-        # stands for that triple in cache keys, so the plant is hashed once, not per call
-        # (setdefault and next are atomic: no lock needed; a number skipped is harmless)
-        self._draws_of = _DRAW_CONFIGS.setdefault((plant, n_samples, n_steps), next(_NUMBERS))
+        # the draws are shared by every simulator of a (plant, N, horizon); a number stands
+        # for that triple in their keys, so the plant is hashed once here, not per call (an
+        # equinox module's hash walks its fields)
+        self._draws_of = CACHE.draw_configs.setdefault((plant, n_samples, n_steps),
+                                                       lambda: next(_NUMBERS))  # fmt: skip
         self._drawers: dict[str, Callable] = {}
 
     def draws(self, scen: ScenarioArrays, key: Array | int, dtype) -> tuple[Array, ...]:
         """(x0, params, noise, dist) for ``scen`` and ``key`` (a jax key, or an int seed
         standing for ``jax.random.key(seed)``), from the cache if there."""
-        global _DRAWS_BYTES
         dtype = np.dtype(dtype)
         levels = pack_levels(scen, dtype)
         key = _host_key(key)
         seed = key.tobytes() if isinstance(key, np.ndarray) else _key_bytes(key)
         cache_key = (self._draws_of, dtype.str, seed, levels.tobytes())
-        with _LOCK:
-            hit = _DRAWS.get(cache_key)
-            if hit is not None:
-                _DRAWS.move_to_end(cache_key)
-                return hit
+        hit = CACHE.draws.get(cache_key)
+        if hit is not None:
+            return hit
         draw = self._drawers.get(dtype.str)
         if draw is None:
             draw = self._drawers[dtype.str] = _draw_fn(
                 self._plant, self._n_samples, self._n_steps, dtype
             )
         draws = draw(levels, key)
-        size = _nbytes(draws)
-        with _LOCK:
-            if cache_key not in _DRAWS and size <= DRAW_CACHE_BYTES:
-                _DRAWS[cache_key] = draws
-                _DRAWS_BYTES += size
-                while _DRAWS_BYTES > DRAW_CACHE_BYTES:
-                    _, old = _DRAWS.popitem(last=False)
-                    _DRAWS_BYTES -= _nbytes(old)
+        CACHE.draws.put(cache_key, draws)
         return draws
 
     def simulate(self, gains, scen: ScenarioArrays, draws, dt, target) -> dict[str, Array]:
@@ -512,8 +591,13 @@ def _key_bytes(key: Array) -> bytes:
     return str(jax.random.key_impl(key)).encode() + np.asarray(jax.random.key_data(key)).tobytes()
 
 
-@functools.cache
 def _draw_fn(plant: Plant, n_samples: int, n_steps: int, dtype: np.dtype) -> Callable:
+    """The compiled draws of a (plant, N, horizon, dtype), from :data:`CACHE`."""
+    return CACHE.draw_fns.setdefault((plant, n_samples, n_steps, np.dtype(dtype).str),
+                                     lambda: _make_draw_fn(plant, n_samples, n_steps, dtype))
+
+
+def _make_draw_fn(plant: Plant, n_samples: int, n_steps: int, dtype: np.dtype) -> Callable:
     def draw(levels, key):
         _count_trace()
         scen = unpack_levels(levels)
@@ -547,32 +631,37 @@ def batch_simulator(
     if metric_chunk < 1:
         raise ValueError("metric_chunk must be >= 1")
     key = (plant, controller, solver, profile, n_steps, n_samples, record, metric_chunk)
-    with _LOCK:
-        fn = _COMPILED.get(key)
-        if fn is not None:
-            return fn
-        step = make_step(plant, solver)
-
-        def run(gains, levels, draws):
-            _count_trace()
-            dtype = gains.dtype
-            scen = unpack_levels(levels)
-            dt, target = levels[-2], levels[-1]
-            x0, params, noise, dist = shard_samples(draws, n_samples, gains.shape[0])
-            metrics, solver_ok, recorded = simulate_batch(
-                plant, controller, step, profile, record, gains, x0, params, noise, dist,
-                scen, dt, target, metric_chunk,
-            )  # fmt: skip
-
-            # one stacked array: a single device-to-host transfer instead of one per metric
-            stacked = jnp.stack([metrics[name].astype(dtype) for name in METRIC_NAMES])
-            out = {"metrics": stacked, "solver_ok": solver_ok}
-            if record:
-                out["y"], out["u"] = recorded
-            return out
-
-        fn = BatchSimulator(
-            plant, n_samples, n_steps, jax.jit(run, compiler_options=compiler_options())
-        )
-        _COMPILED[key] = fn
+    fn = CACHE.compiled.get(key)
+    if fn is not None:
         return fn
+    return CACHE.compiled.setdefault(key, lambda: _make_simulator(
+        plant, controller, solver, profile, n_steps, n_samples, record, metric_chunk))
+
+
+def _make_simulator(plant: Plant, controller: Controller, solver: Solver,
+                    profile: MetricProfile, n_steps: int, n_samples: int, record: bool,
+                    metric_chunk: int) -> BatchSimulator:  # fmt: skip
+    """A new :class:`BatchSimulator` (jitted, compiled on its first call)."""
+    step = make_step(plant, solver)
+
+    def run(gains, levels, draws):
+        _count_trace()
+        dtype = gains.dtype
+        scen = unpack_levels(levels)
+        dt, target = levels[-2], levels[-1]
+        x0, params, noise, dist = shard_samples(draws, n_samples, gains.shape[0])
+        metrics, solver_ok, recorded = simulate_batch(
+            plant, controller, step, profile, record, gains, x0, params, noise, dist,
+            scen, dt, target, metric_chunk,
+        )  # fmt: skip
+
+        # one stacked array: a single device-to-host transfer instead of one per metric
+        stacked = jnp.stack([metrics[name].astype(dtype) for name in METRIC_NAMES])
+        out = {"metrics": stacked, "solver_ok": solver_ok}
+        if record:
+            out["y"], out["u"] = recorded
+        return out
+
+    return BatchSimulator(
+        plant, n_samples, n_steps, jax.jit(run, compiler_options=compiler_options())
+    )

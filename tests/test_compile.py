@@ -67,7 +67,7 @@ def test_an_int_seed_is_its_jax_key_and_shares_its_cached_draws():
     by_key = fn(gains, scen, jax.random.key(11), plant.dt, 0.0)
     by_raw = fn(gains, scen, jax.random.PRNGKey(11), plant.dt, 0.0)
     assert _simulate.trace_count() == before
-    assert len(_simulate._DRAWS) == 1
+    assert len(_simulate.CACHE.draws) == 1
     for other in (by_key, by_raw):
         np.testing.assert_array_equal(np.asarray(other["metrics"]), np.asarray(by_seed["metrics"]))
     # and the draws are the ones draw_samples makes from jax.random.key(11) inside jit
@@ -77,7 +77,7 @@ def test_an_int_seed_is_its_jax_key_and_shares_its_cached_draws():
     for a, b in zip(fn.draws(scen, 11, np.float64), expected, strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     rbg = fn(gains, scen, jax.random.key(11, impl="rbg"), plant.dt, 0.0)
-    assert len(_simulate._DRAWS) == 2
+    assert len(_simulate.CACHE.draws) == 2
     assert not np.array_equal(np.asarray(rbg["metrics"]), np.asarray(by_seed["metrics"]))
 
 
@@ -88,25 +88,61 @@ def test_cached_draws_give_the_same_numbers_as_new_ones():
     gains = {"K1": 0.065, "K2": 10.97, "K3": 1.375, "K4": 2.124}
     _simulate.clear_draw_cache()
     fresh = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
-    assert len(_simulate._DRAWS) == 1
+    assert len(_simulate.CACHE.draws) == 1
     cached = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
-    assert len(_simulate._DRAWS) == 1
+    assert len(_simulate.CACHE.draws) == 1
     for name in acjax.METRIC_NAMES:
         np.testing.assert_array_equal(cached.per_sample[name], fresh.per_sample[name])
     other = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=6)
     louder = scenario.model_copy(update={"randomness_level": 0.01})
     acjax.evaluate("double_pendulum", "FSF", gains, louder, samples=6, seed=5)
-    assert len(_simulate._DRAWS) == 3
+    assert len(_simulate.CACHE.draws) == 3
     assert not np.array_equal(other.per_sample["mse"], fresh.per_sample["mse"])
-    budget = _simulate.DRAW_CACHE_BYTES
+    draws = _simulate.CACHE.draws
+    assert draws.nbytes <= draws.max_bytes == _simulate.DRAW_CACHE_BYTES
     try:
-        _simulate.DRAW_CACHE_BYTES = 1  # nothing fits: every call draws anew, same numbers
+        draws.max_bytes = 1  # nothing fits: every call draws anew, same numbers
         _simulate.clear_draw_cache()
         again = acjax.evaluate("double_pendulum", "FSF", gains, scenario, samples=6, seed=5)
-        assert len(_simulate._DRAWS) == 0
+        assert len(draws) == 0
         np.testing.assert_array_equal(again.per_sample["mse"], fresh.per_sample["mse"])
     finally:
-        _simulate.DRAW_CACHE_BYTES = budget
+        draws.max_bytes = _simulate.DRAW_CACHE_BYTES
+
+
+def test_the_simulator_cache_is_bounded_resets_and_counts_every_trace():
+    """Compiled simulators beyond the bound are forgotten, least recently used first (one
+    asked for again is traced again); reset forgets everything; traces counted from many
+    threads at once are all counted."""
+    import threading
+
+    cache = _simulate.CACHE
+    compiled = cache.compiled
+    scenario = acjax.load_ladder("dc_motor")[0]
+    bound = compiled.max_items
+    try:
+        compiled.max_items = 2
+        for samples in (31, 32, 33):  # three configurations: the first is evicted
+            acjax.evaluate("dc_motor", "P", {"Kp": 5.0}, scenario, samples=samples)
+            assert len(compiled) <= 2
+        before = _simulate.trace_count()
+        acjax.evaluate("dc_motor", "P", {"Kp": 5.0}, scenario, samples=33)
+        assert _simulate.trace_count() == before  # still there
+        acjax.evaluate("dc_motor", "P", {"Kp": 5.0}, scenario, samples=31)
+        assert _simulate.trace_count() == before + 1  # evicted: traced again
+    finally:
+        compiled.max_items = bound
+    cache.reset()
+    assert cache.stats() | {"traces": 0} == {"compiled": 0, "draw_functions": 0, "draws": 0,
+                                             "draw_bytes": 0, "traces": 0}  # fmt: skip
+    before = _simulate.trace_count()
+    threads = [threading.Thread(target=lambda: [cache.count_trace() for _ in range(1000)])
+               for _ in range(8)]  # fmt: skip
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert _simulate.trace_count() == before + 8000
 
 
 def test_population_shapes():

@@ -55,3 +55,41 @@ def test_unknown_key_and_bad_range_are_errors(tmp_path):
     path.write_text("id: [unclosed\n")
     with pytest.raises(acjax.ScenarioError, match="not valid YAML"):
         acjax.load_scenario_file(path)
+
+
+def test_targets_are_one_spec_however_the_file_writes_them(tmp_path):
+    """The paper's three targets and a spec's text load as the same Spec; an old log's
+    scenario (targets as the paper's dict) reads as one too."""
+    base = "id: x\ninitial_condition_range: [1, 1]\n"
+    paper = tmp_path / "paper.yaml"
+    paper.write_text(base + "targets: {mse: 0.9, settling_time: 3, overshoot: 10}\n")
+    text = tmp_path / "text.yaml"
+    text.write_text(base + 'targets: "mse <= 0.9, settling_time <= 3, overshoot <= 10"\n')
+    one, two = (acjax.load_scenario_file(p)[0] for p in (paper, text))
+    assert isinstance(one.targets, acjax.Spec) and one.targets == two.targets
+    assert one.spec() == two.spec() == acjax.Spec.from_targets(
+        acjax.Targets(mse=0.9, settling_time=3, overshoot=10))
+    again = acjax.Scenario.model_validate(one.model_dump(mode="json"))
+    assert again.targets == one.targets
+    with pytest.raises(acjax.ScenarioError, match="targets"):
+        paper.write_text(base + "targets: {mse: -1, settling_time: 3, overshoot: 10}\n")
+        acjax.load_scenario_file(paper)
+
+
+def test_the_gradient_tuner_takes_a_scenario_with_spec_text_targets(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    path = tmp_path / "spec.yaml"
+    path.write_text('id: S\ninitial_condition_range: [1, 1]\ntargets: "mse <= 0.9, '
+                    'settling_time <= 3"\n')  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-m", "acjax.cli", "baseline", "grad", "--plant", "dc_motor",
+         "--controller", "P", "--scenario", str(path), "--steps", "3", "--samples", "4",
+         "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["steps"] == 3 and set(result["params"]) == {"Kp"}

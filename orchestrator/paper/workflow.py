@@ -67,6 +67,9 @@ from orchestrator.paper.terminator import STALLED_PERCENT, Terminator
 from plants import Plant, get_plant
 
 DEFAULT_MAX_RECONSIDERATIONS = 10
+#: A scenario without targets: stable in every sample, the paper's three metrics unbounded
+NO_TARGETS = Spec.from_targets(Targets(mse=math.inf, settling_time=math.inf,
+                                       overshoot=math.inf))  # fmt: skip
 ON_UNREACHABLE = ("continue", "stop")
 
 
@@ -241,17 +244,10 @@ class DesignRun:
         min_it = self.config.min_iterations
         if min_it is None:
             min_it = min(scenario.min_iterations, max_it)
-        if isinstance(scenario.targets, Spec):  # a user's spec: the overrides set its limits
-            spec = scenario.spec()
-            for metric, upper in (self.config.targets or {}).items():
-                spec = spec.with_upper(metric, upper)
-            return max_it, min_it, spec
-        targets = scenario.targets or Targets(
-            mse=math.inf, settling_time=math.inf, overshoot=math.inf
-        )
-        if self.config.targets:
-            targets = targets.model_copy(update=self.config.targets)
-        return max_it, min_it, Spec.from_targets(targets)
+        spec = scenario.spec() if scenario.targets is not None else NO_TARGETS
+        for metric, upper in (self.config.targets or {}).items():  # the run's overrides
+            spec = spec.with_upper(metric, upper)
+        return max_it, min_it, spec
 
     # ---- agents ------------------------------------------------------------------------
     async def select_controller(self, remaining: list[str], spec: Spec, max_it: int) -> str:
