@@ -10,6 +10,8 @@ from acjax._names import CONTROLLER_KINDS, DEFAULT_SAMPLES, PROFILE_NAMES, SOLVE
 
 #: The most Monte Carlo samples ``--samples`` takes
 MAX_SAMPLES = 100_000
+#: The most candidates ``--population`` takes
+MAX_POPULATION = 10_000
 
 
 def examples(*commands: str) -> dict:
@@ -61,11 +63,35 @@ def at_least_zero(text: str) -> float:
     return value
 
 
+def finite_at_least_zero(text: str) -> float:
+    """An argparse type: a finite number >= 0 (a level, a fraction)."""
+    value = _number(text)
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def positive_number(text: str) -> float:
+    """An argparse type: a finite number > 0 (a weight, a rate, a frequency)."""
+    value = _number(text)
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
 def seconds(text: str) -> float:
     """An argparse type: a finite time > 0 (a sample time)."""
     value = _number(text)
     if not 0 < value < float("inf"):
         raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text}")
+    return value
+
+
+def degrees_of_margin(text: str) -> float:
+    """An argparse type: a phase margin in degrees, above 0 and below 180."""
+    value = _number(text)
+    if not 0 < value < 180:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 180 degrees, got {text}")
     return value
 
 
@@ -78,9 +104,18 @@ def port(text: str) -> int:
 
 
 def samples(text: str) -> int:
+    """An argparse type: a Monte Carlo sample count, 1 to :data:`MAX_SAMPLES`."""
     value = _integer(text)
     if not 1 <= value <= MAX_SAMPLES:
         raise argparse.ArgumentTypeError(f"must be between 1 and {MAX_SAMPLES}")
+    return value
+
+
+def population(text: str) -> int:
+    """An argparse type: candidates in one call, 1 to :data:`MAX_POPULATION`."""
+    value = _integer(text)
+    if not 1 <= value <= MAX_POPULATION:
+        raise argparse.ArgumentTypeError(f"must be between 1 and {MAX_POPULATION}")
     return value
 
 
@@ -168,9 +203,11 @@ def add_profile(parser: argparse.ArgumentParser) -> None:
                         help="metric definitions: paper (reproduces the logs) or standard")
 
 
-def add_solver(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--solver", choices=SOLVER_NAMES, default=None,
-                        help="integrator (default: the scenario's, euler for the paper)")
+def add_solver(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    """``--solver``: the integrator (``default`` None: the scenario's)."""
+    said = f"default {default}" if default else "default: the scenario's, euler for the paper"
+    parser.add_argument("--solver", choices=SOLVER_NAMES, default=default,
+                        help=f"integrator ({said})")  # fmt: skip
 
 
 def add_json(parser: argparse.ArgumentParser, what: str = "the result") -> None:
@@ -247,5 +284,5 @@ def add_executor(parser: argparse.ArgumentParser) -> None:
                        "mounts); driver: sent back and written here (default shared)")
     group.add_argument("--ray-retries", type=non_negative, default=2,
                        help="retries of a run whose worker process died (default 2)")
-    group.add_argument("--ray-cpus-per-run", type=float, default=1.0,
+    group.add_argument("--ray-cpus-per-run", type=positive_number, default=1.0,
                        help="CPUs a run reserves on the cluster (default 1)")

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import textwrap
 
 from acjax import _args
-from acjax._errors import ConfigError
 from acjax._format import fmt, table
 from plants import get_plant
 
@@ -66,26 +64,16 @@ def cmd_lqr(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_gains(text: str) -> dict[str, float]:
-    out = {}
-    for item in text.split(","):
-        name, _, value = item.partition("=")
-        if name.strip() not in ("Kp", "Ki", "Kd"):
-            raise ConfigError(f"--gains takes Kp=..,Ki=..,Kd=..; got {item!r}")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise ConfigError(f"--gains {item!r}: not a number") from None
-    return {k: out.get(k, 0.0) for k in ("Kp", "Ki", "Kd")}
-
-
 def cmd_pidtune(args: argparse.Namespace) -> int:
     from acjax._controllers import make_controller
     from acjax._pidtune import pidtune
 
     plant = get_plant(args.plant)
     if args.gains:
-        gains = _parse_gains(args.gains)
+        from acjax._cli_core import parse_params
+
+        items = [item for item in args.gains.split(",") if item.strip()]
+        gains = parse_params(items, ("Kp", "Ki", "Kd"), "PID", option="--gains", default=0.0)
         out = {
             "plant": plant.name,
             "gains": gains,
@@ -188,7 +176,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     common(lq)
     lq.add_argument("--Q", type=_args.floats, default=None,
                     help="diagonal of Q (default: the paper's)")  # fmt: skip
-    lq.add_argument("--R", type=float, default=None, help="input weight (default: the paper's)")
+    lq.add_argument("--R", type=_args.positive_number, default=None,
+                    help="input weight (default: the paper's)")
     lq.set_defaults(handler=cmd_lqr)
 
     pt = bsub.add_parser(
@@ -196,15 +185,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="frequency-domain PID tuner (or fixed published gains)",
         description="Pick the crossover for a target phase margin on the linearised plant "
         "(Ti = 4 Td, derivative filter Td/10), report margins and the MC metrics.",
-        epilog=textwrap.dedent("""\
-            examples:
-              acjax baseline pidtune --plant inverted_pendulum
-              acjax baseline pidtune --plant inverted_pendulum --gains Kp=1.18,Ki=1.94,Kd=0.18"""),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        **_args.examples(
+            "acjax baseline pidtune --plant inverted_pendulum",
+            "acjax baseline pidtune --plant inverted_pendulum --gains Kp=1.18,Ki=1.94,Kd=0.18",
+        ),
     )
     common(pt)
-    pt.add_argument("--phase-margin", type=float, default=60.0, help="degrees (default 60)")
-    pt.add_argument("--crossover", type=float, default=None, help="rad/s (default: chosen)")
+    pt.add_argument("--phase-margin", type=_args.degrees_of_margin, default=60.0,
+                    help="degrees (default 60)")
+    pt.add_argument("--crossover", type=_args.positive_number, default=None,
+                    help="rad/s (default: chosen)")
     pt.add_argument("--gains", default=None, help="evaluate fixed gains instead: Kp=..,Ki=..,Kd=..")
     pt.set_defaults(handler=cmd_pidtune)
 
@@ -219,7 +209,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     common(gr)
     _args.add_controller(gr, default="FSF")
-    gr.add_argument("--steps", type=int, default=200)
-    gr.add_argument("--learning-rate", type=float, default=0.05)
+    gr.add_argument("--steps", type=_args.positive, default=200, help="Adam's steps (default 200)")
+    gr.add_argument("--learning-rate", type=_args.positive_number, default=0.05,
+                    help="Adam's step, in units of each range's width (default 0.05)")
     gr.set_defaults(handler=cmd_grad)
     base.set_defaults(handler=lambda a: (base.print_help(), 2)[1])

@@ -11,29 +11,27 @@ from acjax._format import summary_table, table
 from plants import get_plant, list_plants
 
 
-def parse_params(items: list[str], valid: tuple[str, ...], controller: str) -> dict[str, float]:
-    """``["Kp=1.5", "Ki=2"]`` -> dict, with one-line errors listing the valid names."""
-    from acjax._montecarlo import MAX_ABS_GAIN
+def parse_params(
+    items: list[str], valid: tuple[str, ...], controller: str, *, option: str = "--param",
+    default: float | None = None,
+) -> dict[str, float]:
+    """``["Kp=1.5", "Ki=2"]`` -> dict, with one-line errors naming ``option`` and the valid
+    names; a name not given takes ``default`` (None: every name must be given)."""
+    from acjax._montecarlo import checked_gain
 
     out: dict[str, float] = {}
     for item in items:
         name, sep, value = item.partition("=")
         name = name.strip()
         if not sep:
-            raise ConfigError(f"--param {item!r} must look like NAME=VALUE ({', '.join(valid)})")
+            raise ConfigError(f"{option} {item!r} must look like NAME=VALUE ({', '.join(valid)})")
         if name not in valid:
             raise ConfigError(f"{controller} has no parameter {name!r}; valid: {', '.join(valid)}")
-        try:
-            number = float(value)
-        except ValueError:
-            raise ConfigError(f"--param {name}={value!r} is not a number") from None
-        if not abs(number) <= MAX_ABS_GAIN:
-            raise ConfigError(f"--param {name}={value} is out of range: |{name}| <= 1e6, finite")
-        out[name] = number
+        out[name] = checked_gain(name, value.strip(), option=option)
     missing = [n for n in valid if n not in out]
-    if missing:
-        raise ConfigError(f"{controller} needs --param for {', '.join(missing)}")
-    return out
+    if missing and default is None:
+        raise ConfigError(f"{controller} needs {option} for {', '.join(missing)}")
+    return {n: out.get(n, default) for n in valid}
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -212,14 +210,14 @@ def register_bench(sub: argparse._SubParsersAction) -> None:
     )
     _args.add_plant(mc, builtin_only=False)
     _args.add_samples(mc)
-    mc.add_argument("--population", type=_args.samples, default=64,
+    mc.add_argument("--population", type=_args.population, default=64,
                     help="candidates in the population call (default 64)")
-    mc.add_argument("--solver", choices=("euler", "rk4"), default="euler")
+    _args.add_solver(mc, default="euler")
     mc.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     mc.add_argument("--scenario", default="II", help="ladder id (default II: noise + disturbance)")
     mc.add_argument(
         "--repeats",
-        type=int,
+        type=_args.positive,
         default=21,
         help="timed calls per measure (default 21; the median is reported)",
     )

@@ -142,11 +142,20 @@ def gains_matrix(
                 + (f"missing: {', '.join(missing)}" if missing else "")
             )
         for c, n in enumerate(names):
-            v = float(row[n])
-            if not math.isfinite(v) or abs(v) > MAX_ABS_GAIN:
-                raise ConfigError(f"parameter {n}={row[n]!r} must be finite with |{n}| <= 1e6")
-            out[r, c] = v
+            out[r, c] = checked_gain(n, row[n])
     return out
+
+
+def checked_gain(name: str, value, *, option: str = "parameter") -> float:
+    """``value`` of the gain ``name`` as a float: a number, finite, of magnitude at most
+    :data:`MAX_ABS_GAIN`; else a ConfigError that names ``option``, the gain and the value."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{option} {name}={value!r} is not a number") from None
+    if not abs(number) <= MAX_ABS_GAIN:  # NaN too
+        raise ConfigError(f"{option} {name}={value!r} must be finite with |{name}| <= 1e6")
+    return number
 
 
 def evaluate(

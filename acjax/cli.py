@@ -1,8 +1,8 @@
 """The ``acjax`` command line. Its commands come from the Python entry points of group
 ``acjax.commands`` (each a ``register(subparsers)`` function): the core's (simulate, bench,
-plants, baseline) and the orchestrator's (run, sweep, controleval, report, compare, log,
-serve-local). Parsing imports nothing heavy; jax and a command's modules are imported when
-that command runs."""
+cache, plants, baseline) and the orchestrator's (run, sweep, report, design, controleval,
+plot, serve-local, compare, export, log). Parsing imports nothing heavy; jax and a command's
+modules are imported when that command runs."""
 
 from __future__ import annotations
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import textwrap
 
 from acjax import commandline
 from acjax.errors import ConfigError
@@ -115,7 +114,7 @@ def _add_design_options(parser: argparse.ArgumentParser) -> None:
         ("uncertainty", "0.2: +-20 %% on the uncertain parameters"),
     ):
         problem.add_argument(
-            f"--{name}", type=float, default=None,
+            f"--{name}", type=commandline.finite_at_least_zero, default=None,
             help=f"the spec-built ladder's {name} (default {default})",
         )  # fmt: skip
     for flag, what in (("mse", "the scenarios' MSE target"), ("ts", "the settling-time target [s]"),
@@ -499,7 +498,8 @@ def register_compare(sub: argparse._SubParsersAction) -> None:
     commandline.add_seed(cmp_)
     cmp_.add_argument("--scenarios", default="all", help="all or a comma list of ladder ids")
     cmp_.add_argument("--run", help="an agent run's .mcap: add its best parameters")
-    cmp_.add_argument("--grad-steps", type=int, default=100, help="gradient tuner steps (100)")
+    cmp_.add_argument("--grad-steps", type=commandline.positive, default=100,
+                      help="gradient tuner steps (100)")
     cmp_.add_argument("--markdown", help="also write the table to this Markdown file")
     commandline.add_json(cmp_)
     cmp_.set_defaults(handler=cmd_compare)
@@ -512,18 +512,16 @@ def register_run(sub: argparse._SubParsersAction) -> None:
         description="Run the AgenticControl workflow (Algorithm 1): controllers in order, the "
         "plant's scenario ladder, Actor -> Monte Carlo -> Critic -> Terminator, the Juror on "
         "failure. Without --model the builtin offline agents run (no LLM, no key, no network).",
-        epilog=textwrap.dedent(
-            """\
-            examples:
-              acjax run --plant dc_motor --controllers P --scenarios I
-              acjax run --plant ball_beam --controllers FSF --max-iterations 20 --out bb.mcap
-              acjax run --plant 'tf:[1]/[1,1]' --controllers PI \\
-                  --spec 'settling_time<=2, overshoot<=10'
-              acjax run --plant tests._user_plant:HANGING --ladder tests/_user_ladder.yaml
-              DEEPSEEK_API_KEY=... acjax run --plant ball_beam --model deepseek-v3
-              acjax log show bb.mcap --role actor"""
+        **commandline.examples(
+            "acjax run --plant dc_motor --controllers P --scenarios I",
+            "acjax run --plant ball_beam --controllers FSF --max-iterations 20 --out bb.mcap",
+            "acjax run --plant 'tf:[1]/[1,1]' --controllers PI \\\n"
+            "    --spec 'settling_time<=2, overshoot<=10'",
+            "acjax run --plant plants.examples.hanging:HANGING --controllers PD \\\n"
+            "    --spec 'settling_time<=2.5, overshoot<=15'",
+            "DEEPSEEK_API_KEY=... acjax run --plant ball_beam --model deepseek-v3",
+            "acjax log show bb.mcap --role actor",
         ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _add_design_options(run)
     commandline.add_model(run)
@@ -555,18 +553,15 @@ def register_sweep(sub: argparse._SubParsersAction) -> None:
         "by its endpoint's limits; one MCAP per run and a manifest. Rerunning the same "
         "command resumes: finished runs are skipped, unfinished ones continue from their last "
         "recorded answer. --replay DIR re-executes a recorded sweep without network.",
-        epilog=textwrap.dedent(
-            """\
-            examples:
-              acjax sweep --plant double_pendulum --controllers FSF --models builtin --seeds 3
-              acjax sweep --plant double_pendulum --controllers FSF \\
-                  --models deepseek-v3,deepseek-r1-70b,llama-4-17b,gpt-4o-mini,gemma2-27b \\
-                  --seeds 10 --out sweeps/dip
-              acjax sweep ... --out sweeps/dip-replay --replay sweeps/dip
-              acjax sweep ... --executor ray --ray-address auto --out /shared/sweeps/dip
-              acjax report sweeps/dip"""
+        **commandline.examples(
+            "acjax sweep --plant double_pendulum --controllers FSF --models builtin --seeds 3",
+            'acjax sweep --plant double_pendulum --controllers FSF \\\n'
+            '    --models deepseek-v3,deepseek-r1-70b,llama-4-17b,gpt-4o-mini,gemma2-27b \\\n'
+            "    --seeds 10 --out sweeps/dip",
+            "acjax sweep ... --out sweeps/dip-replay --replay sweeps/dip",
+            "acjax sweep ... --executor ray --ray-address auto --out /shared/sweeps/dip",
+            "acjax report sweeps/dip",
         ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _add_design_options(sw)
     commandline.add_models(sw, required=True)
@@ -619,17 +614,14 @@ def register_controleval(sub: argparse._SubParsersAction) -> None:
         "ControlEval's rule with its defects fixed; that verdict is the success. Prints ASR "
         "and AgSR per category; writes tasks.csv, summary.md and one MCAP per task and trial "
         "under --out. Rerunning the same command resumes: finished tasks are skipped.",
-        epilog=textwrap.dedent(
-            """\
-            examples:
-              acjax controleval ControlAgent/ControlEval
-              acjax controleval ControlEval/higher_order_data.json --ids 0,5,10 --json
-              acjax controleval ControlEval --categories first_order_w_delay --strict
-              acjax controleval ControlEval --models builtin,gpt-4o-mini --trials 5 \\
-                  --out controleval/compare
-              acjax report controleval/compare"""
+        **commandline.examples(
+            "acjax controleval ControlAgent/ControlEval",
+            "acjax controleval ControlEval/higher_order_data.json --ids 0,5,10 --json",
+            "acjax controleval ControlEval --categories first_order_w_delay --strict",
+            'acjax controleval ControlEval --models builtin,gpt-4o-mini --trials 5 \\\n'
+            "    --out controleval/compare",
+            "acjax report controleval/compare",
         ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     ce.add_argument("paths", nargs="+", metavar="PATH",
                     help="ControlEval *_data.json files or folders of them")  # fmt: skip
@@ -703,18 +695,15 @@ def register_design(sub: argparse._SubParsersAction) -> None:
         "max_pole_real <= -0.01 is added unless given. Prints the verdict, the judge's "
         "metrics, each miss and its amount, and C(s); writes OUT/design.mcap (acjax plot "
         "and acjax export read it) and OUT/design.json.",
-        epilog=textwrap.dedent(
-            """\
-            examples:
-              acjax design 'tf:[19.95]/[1,0.39]' \\
-                  --spec 'phase_margin>=60, settling_time<=3, steady_state_error<=0.01'
-              acjax design 'tf:[1.287]/[1,1.657]@0.251' --controllers PI,PID \\
-                  --spec 'phase_margin>=45, gain_margin>=2, settling_time in [1, 11]'
-              acjax design dc_motor --spec 'phase_margin>=50, overshoot<=5' --out dc
-              acjax design tests._user_plant:HANGING --spec 'phase_margin>=45' --dt 0.01
-              acjax plot design/design.mcap"""
+        **commandline.examples(
+            "acjax design 'tf:[19.95]/[1,0.39]' \\\n"
+            "    --spec 'phase_margin>=60, settling_time<=3, steady_state_error<=0.01'",
+            "acjax design 'tf:[1.287]/[1,1.657]@0.251' --controllers PI,PID \\\n"
+            "    --spec 'phase_margin>=45, gain_margin>=2, settling_time in [1, 11]'",
+            "acjax design dc_motor --spec 'phase_margin>=50, overshoot<=5' --out dc",
+            "acjax design plants.examples.hanging:HANGING --spec 'phase_margin>=45' --dt 0.01",
+            "acjax plot design/design.mcap",
         ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     des.add_argument("plant", metavar="PLANT",
                      help="tf:[NUM]/[DEN][@TAU], a registered plant or module:PLANT")  # fmt: skip
@@ -742,13 +731,10 @@ def register_plot(sub: argparse._SubParsersAction) -> None:
         "target lines. A ControlEval task: the closed loop's step response with the "
         "settling-time window and the steady-state bound, and the Bode plot of C G with its "
         "gain and phase margins.",
-        epilog=textwrap.dedent(
-            """\
-            examples:
-              acjax plot bb.mcap                       # writes bb/scenario-I-FSF.png, ...
-              acjax plot controleval/run/builtin/higher_order/15-trial0.mcap --out pics"""
+        **commandline.examples(
+            "acjax plot bb.mcap                       # writes bb/scenario-I-FSF.png, ...",
+            "acjax plot controleval/run/builtin/higher_order/15-trial0.mcap --out pics",
         ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     plot.add_argument("file", help="a run's or a ControlEval task's .mcap")
     plot.add_argument("--out", help="directory (default: beside the log, named after it)")
@@ -785,14 +771,11 @@ def register_export(sub: argparse._SubParsersAction) -> None:
         "coefficients (b, a in powers of z^-1, a[0] = 1); for FSF the gain K of u = -K x "
         "with the state names. orchestrator.load_design(path) returns it as a "
         "python-control TransferFunction.",
-        epilog=textwrap.dedent(
-            """\
-            examples:
-              acjax export run.mcap
-              acjax export run.mcap --dt 0.01
-              acjax export controleval/run/builtin/higher_order/0-trial0.mcap --dt 0.001 --json"""
+        **commandline.examples(
+            "acjax export run.mcap",
+            "acjax export run.mcap --dt 0.01",
+            "acjax export controleval/run/builtin/higher_order/0-trial0.mcap --dt 0.001 --json",
         ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     exp.add_argument("file", help="a run's or a ControlEval task's .mcap")
     exp.add_argument("--dt", type=commandline.seconds, default=None,

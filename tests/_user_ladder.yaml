@@ -1,4 +1,4 @@
-# A user's ladder for tests._user_plant:HANGING, in the shipped format; its targets are bounds.
+# A ladder for plants.examples.hanging:HANGING, in the shipped format; its targets are bounds.
 plant: hanging_pendulum
 scenarios:
   - id: I

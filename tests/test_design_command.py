@@ -17,7 +17,7 @@ from acjax.controleval import judge, linear_plant, natural_horizon, plant_task, 
 from orchestrator import load_design, read_log, records
 from orchestrator.controleval.context import plant_text
 from orchestrator.log.schema import RunConfigRecord
-from tests._user_plant import HANGING
+from plants.examples.hanging import HANGING
 
 TF = "tf:[19.95]/[1,0.39]"
 TF_SPEC = "phase_margin>=60, settling_time<=3, steady_state_error<=0.01"
@@ -77,7 +77,7 @@ def test_a_module_plant_is_designed_through_its_linearisation(tmp_path, capsys):
     task = plant_task(HANGING, "phase_margin>=45, settling_time<=3")
     assert "Hanging pendulum" in plant_text(task) and "G(s) = (8) / (s^2 + 0.4*s + 19.62)" in \
         plant_text(task)  # fmt: skip
-    out = _design(capsys, ["tests._user_plant:HANGING", "--spec",
+    out = _design(capsys, ["plants.examples.hanging:HANGING", "--spec",
                            "phase_margin>=45, settling_time<=3", "--controllers", "PID",
                            "--out", str(tmp_path)])  # fmt: skip
     assert out["success"]
@@ -104,7 +104,7 @@ def test_the_horizon_comes_from_the_spec_else_from_the_plant():
         ([TF, "--spec", "overshoot<=5, overshoot>=10"], "contradict each other"),
         (["tf:[1,2,3]/[1,1]", "--spec", "overshoot<=5"], "improper"),
         ([TF, "--spec", "overshoot<=5", "--controllers", "PD"], "unknown loop controller 'PD'"),
-        (["tests._user_plant:KINKED", "--spec", "phase_margin>=45"],
+        (["plants.examples.hanging:KINKED", "--spec", "phase_margin>=45"],
          "'kinked_pendulum' has no linearisation at its operating point"),
         (["no_such_plant", "--spec", "phase_margin>=45"], "unknown plant 'no_such_plant'"),
     ],

@@ -43,7 +43,7 @@ CASES = [
     ("double_pendulum", []),
     ("tf:[2]/[1,3,2]", ["--spec", "settling_time<=3, overshoot<=5, phase_margin>=50"]),
     ("tf:[1]/[1,-1]@0.2", ["--spec", "settling_time<=2, overshoot<=20"]),
-    ("tests._user_plant:HANGING", ["--spec", "settling_time<=2, overshoot<=10, mse<=0.2"]),
+    ("plants.examples.hanging:HANGING", ["--spec", "settling_time<=2, overshoot<=10, mse<=0.2"]),
 ]
 VERDICTS = {"met", "unreachable", "not converged", "rejected"}
 #: Metrics that may be +inf, flagged so (null in JSON): a time that never comes (never

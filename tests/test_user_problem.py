@@ -33,7 +33,7 @@ def _run_json(capsys, argv: list[str]) -> dict:
 def test_a_nonlinear_module_plant_meets_its_own_ladder(tmp_path, capsys):
     out = tmp_path / "hang.mcap"
     summary = _run_json(capsys, [
-        "run", "--plant", "tests._user_plant:HANGING", "--ladder",
+        "run", "--plant", "plants.examples.hanging:HANGING", "--ladder",
         str(HERE / "_user_ladder.yaml"), "--controllers", "PD", "--samples", "10",
         "--max-reconsiderations", "2", "--out", str(out),
     ])  # fmt: skip
@@ -120,7 +120,7 @@ def test_derived_ranges_follow_the_rule():
     assert ranges["Kp"] == pytest.approx((k / 100, 10 * k))
     assert ranges["Ki"] == pytest.approx((k * w / 100, 10 * k * w))
     assert ranges["Kd"] == pytest.approx((k / w / 100, 10 * k / w))
-    fsf = search_ranges(get_plant("tests._user_plant:HANGING"), "FSF")
+    fsf = search_ranges(get_plant("plants.examples.hanging:HANGING"), "FSF")
     assert set(fsf) == {"K1", "K2"} and all(0 < lo < hi for lo, hi in fsf.values())
     from acjax import Spec
 
@@ -154,7 +154,7 @@ def test_a_study_result_is_importable_from_the_top_level():
 
 def test_a_phase_margin_bound_met_in_acjax_run_is_python_controls(tmp_path, capsys):
     summary = _run_json(capsys, [
-        "run", "--plant", "tests._user_plant:HANGING", "--ladder",
+        "run", "--plant", "plants.examples.hanging:HANGING", "--ladder",
         str(HERE / "_user_ladder.yaml"), "--scenarios", "I", "--controllers", "PD",
         "--spec", "settling_time<=2.5, overshoot<=15, phase_margin>=50, gain_margin>=2",
         "--samples", "10", "--max-reconsiderations", "2", "--out", str(tmp_path / "m.mcap"),

@@ -21,7 +21,6 @@ from acjax import (
     METRIC_NAMES,
     Scenario,
     Spec,
-    Targets,
     load_ladder,
     load_scenario_file,
 )
@@ -68,8 +67,8 @@ from plants import Plant, get_plant
 
 DEFAULT_MAX_RECONSIDERATIONS = 10
 #: A scenario without targets: stable in every sample, the paper's three metrics unbounded
-NO_TARGETS = Spec.from_targets(Targets(mse=math.inf, settling_time=math.inf,
-                                       overshoot=math.inf))  # fmt: skip
+NO_TARGETS = functools.reduce(lambda spec, metric: spec.with_upper(metric, math.inf),
+                              ("mse", "settling_time", "overshoot"), Spec.from_targets(None))
 ON_UNREACHABLE = ("continue", "stop")
 
 

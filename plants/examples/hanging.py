@@ -1,6 +1,6 @@
-"""A nonlinear plant nobody here shipped, as a user writes one: a hanging pendulum with a
-torque at its pivot (loaded as ``tests._user_plant:HANGING``). It declares ranges for P only:
-the designer derives the others from its linearisation."""
+"""A plant written as a user writes one: a hanging pendulum with a torque at its pivot
+(loaded as ``plants.examples.hanging:HANGING``). It declares ranges for P only: the designer
+derives the others from its linearisation."""
 
 from __future__ import annotations
 
