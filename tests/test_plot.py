@@ -63,10 +63,12 @@ def test_a_scenarios_figure_draws_the_band_the_mean_and_the_targets(run_log):
     ax_y, ax_u = fig.axes
     lines = {line.get_label(): line for line in ax_y.lines}
     assert np.allclose(lines["mean"].get_ydata(), trajectory.y_mean)
-    overshoot = lines[f"overshoot target {scenario['targets']['overshoot']:g} %"].get_ydata()[0]
+    target = plot._target(scenario["targets"], "overshoot")
+    assert target == 10.0  # the dc motor's rung I: the paper's targets, logged as a spec
+    overshoot = lines[f"overshoot target {target:g} %"].get_ydata()[0]
     e0 = abs(trajectory.y_mean[0])
     side = -np.sign(trajectory.y_mean[0])  # past the target, on the far side from the start
-    assert overshoot == pytest.approx(side * scenario["targets"]["overshoot"] / 100 * e0)
+    assert overshoot == pytest.approx(side * target / 100 * e0)
     band = [p for p in ax_y.patches if p.get_label().startswith("settling band")][0]
     assert band.get_label() == f"settling band ±{0.05 * e0:.3g}"  # 5 % of |e0|, no noise
     assert ax_y.get_ylabel() == "theta" and "voltage" in ax_u.get_ylabel()

@@ -70,12 +70,12 @@ def scenario_figure(trajectory: Trajectory, scenario: dict | None, plant, profil
     band = profile.settling_band * e0 + profile.noise_sigmas * sigma
     ax_y.axhline(0.0, color="k", lw=0.6, label="target")
     ax_y.axhspan(-band, band, color="tab:green", alpha=0.15, label=f"settling band ±{band:.3g}")
-    targets = (scenario or {}).get("targets") or {}
-    if targets.get("overshoot") is not None and math.isfinite(targets["overshoot"]):
+    overshoot = _target((scenario or {}).get("targets"), "overshoot")
+    if overshoot is not None and math.isfinite(overshoot):
         side = -math.copysign(1.0, trajectory.y_mean[0] or 1.0)
-        level = side * targets["overshoot"] / 100.0 * e0
+        level = side * overshoot / 100.0 * e0
         ax_y.axhline(level, color="tab:red", ls="--", lw=1,
-                     label=f"overshoot target {targets['overshoot']:g} %")  # fmt: skip
+                     label=f"overshoot target {overshoot:g} %")  # fmt: skip
     ax_y.set_ylabel(plant.state_labels[plant.output_index])
     ax_y.legend(loc="upper right", fontsize=8)
     ax_u.fill_between(t, trajectory.u_p05, trajectory.u_p95, alpha=0.3, label="5-95 % of samples")
