@@ -23,7 +23,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "ConfigError": "acjax._errors",
         "ControlEvalTask": "acjax._controleval:Task",
         "Controller": "acjax._controllers",
-        "DEFAULT_SAMPLES": "acjax._montecarlo",
+        "DEFAULT_SAMPLES": "acjax._names",
         "Euler": "acjax._solvers",
         "FSFController": "acjax._controllers",
         "Ladder": "acjax._scenario",

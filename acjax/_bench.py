@@ -13,6 +13,7 @@ import numpy as np
 from acjax._controllers import make_controller
 from acjax._metrics import PaperProfile
 from acjax._montecarlo import DTYPES
+from acjax._names import DEFAULT_SAMPLES
 from acjax._reference import numpy_euler_monte_carlo, solve_ivp_monte_carlo
 from acjax._scenario import load_ladder
 from acjax._simulate import ScenarioArrays, batch_simulator, trace_count
@@ -58,7 +59,7 @@ def _median_ms(fn, repeats: int) -> float:
 def bench_mc(
     plant_name: str,
     *,
-    samples: int = 100,
+    samples: int = DEFAULT_SAMPLES,
     population: int = 64,
     solver: str = "euler",
     dtype: str = "float64",

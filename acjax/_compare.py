@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from acjax._controllers import make_controller
 from acjax._errors import AcjaxError
 from acjax._montecarlo import evaluate
+from acjax._names import DEFAULT_SAMPLES
 from acjax._scenario import load_ladder
 from plants import Plant
 
@@ -107,7 +108,7 @@ def _row(scenario, controller, source, params, result, paper) -> dict:
 def compare(
     plant: Plant,
     *,
-    samples: int = 100,
+    samples: int = DEFAULT_SAMPLES,
     seed: int = 0,
     scenarios: list[str] | None = None,
     run_best: dict[str, tuple[str, dict[str, float]]] | None = None,

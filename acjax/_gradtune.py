@@ -15,6 +15,7 @@ import optax
 
 from acjax._config import require_x64
 from acjax._controllers import Controller, make_controller
+from acjax._names import DEFAULT_SAMPLES
 from acjax._scenario import Scenario, Targets
 from acjax._simulate import (
     ScenarioArrays,
@@ -107,7 +108,7 @@ def gradtune(
     *,
     ranges: dict[str, tuple[float, float]] | None = None,
     steps: int = DEFAULT_STEPS,
-    samples: int = 100,
+    samples: int = DEFAULT_SAMPLES,
     seed: int = 0,
     learning_rate: float = DEFAULT_LEARNING_RATE,
     solver: Solver | str = Euler(),

@@ -39,7 +39,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "Proposal": "orchestrator.log.schema",
         "RateLimitError": "orchestrator.llm.errors",
         "ResponseFormatError": "orchestrator.llm.errors",
-        "RunConfig": "orchestrator.paper.workflow",
+        "RunConfig": "orchestrator.options",
         "RunConfigRecord": "orchestrator.log.schema",
         "RunLog": "orchestrator.log.mcap",
         "RunSummary": "orchestrator.log.schema",

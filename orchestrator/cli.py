@@ -11,6 +11,7 @@ import sys
 from acjax import commandline
 from acjax.errors import ConfigError
 from acjax.text import fmt
+from orchestrator.options import add_options
 
 
 def _executor_options(args: argparse.Namespace):
@@ -21,119 +22,12 @@ def _executor_options(args: argparse.Namespace):
                            cpus_per_run=args.ray_cpus_per_run)  # fmt: skip
 
 
-def _run_config(args: argparse.Namespace, *, model: str, seed: int, out: str | None):
-    """The RunConfig of the design options ``acjax run`` and ``acjax sweep`` share."""
-    from orchestrator.paper.workflow import RunConfig
+def _run_config(args: argparse.Namespace, **overrides):
+    """The RunConfig of the design options ``acjax run`` and ``acjax sweep`` share, with what
+    the command sets itself (a sweep's model, seed and log path)."""
+    from orchestrator.options import from_args
 
-    targets = {
-        k: v
-        for k, v in (
-            ("mse", args.target_mse),
-            ("settling_time", args.target_ts),
-            ("overshoot", args.target_os),
-        )
-        if v is not None
-    }
-    return RunConfig(
-        plant=args.plant,
-        model=model,
-        models_file=args.models_file,
-        controllers=args.controllers,
-        scenarios=args.scenarios.split(",") if args.scenarios else None,
-        max_iterations=args.max_iterations,
-        min_iterations=args.min_iterations,
-        max_reconsiderations=args.max_reconsiderations,
-        samples=args.samples,
-        seed=seed,
-        out=out,
-        profile=args.profile,
-        scenario_source=args.scenario_source,
-        targets=targets or None,
-        on_unreachable=args.on_unreachable,
-        limit=args.limit,
-        ladder=args.ladder,
-        spec=args.spec,
-        noise=args.noise,
-        disturbance=args.disturbance,
-        uncertainty=args.uncertainty,
-    )
-
-
-def _add_design_options(parser: argparse.ArgumentParser) -> None:
-    """The options of one design run (``acjax run`` and every run of ``acjax sweep``)."""
-    commandline.add_plant(parser, builtin_only=False)
-    commandline.add_models_file(parser)
-    commandline.add_controllers(parser)
-    parser.add_argument(
-        "--scenarios", default=None, help="ladder ids to run, e.g. I,II (default all)"
-    )
-    parser.add_argument(
-        "--max-iterations",
-        type=commandline.positive,
-        default=None,
-        help="per scenario round (default: the scenario file's)",
-    )
-    parser.add_argument(
-        "--min-iterations",
-        type=commandline.non_negative,
-        default=None,
-        help="before the Terminator may stop (default: the scenario file's)",
-    )
-    parser.add_argument(
-        "--max-reconsiderations",
-        type=commandline.non_negative,
-        default=10,
-        help="Juror rounds before switching controller (default 10)",
-    )
-    commandline.add_samples(parser)
-    commandline.add_profile(parser)
-    parser.add_argument(
-        "--scenario-source",
-        choices=("ladder", "agent"),
-        default="ladder",
-        help="ladder: the shipped scenarios (the paper's setup); agent: the Scenarist's",
-    )
-    problem = parser.add_argument_group(
-        "your own problem", "a ladder or a spec for any plant (a shipped plant's ladder is the "
-        "paper's unless replaced)",
-    )  # fmt: skip
-    problem.add_argument(
-        "--ladder", metavar="FILE.yaml",
-        help="the scenarios to design for: one scenario or a ladder, in the shipped format "
-        "(scenarios/*.yaml); replaces a shipped plant's ladder",
-    )  # fmt: skip
-    problem.add_argument(
-        "--spec", metavar="BOUNDS",
-        help="what every scenario must meet, e.g. 'settling_time<=2, overshoot<=5, mse<=0.1' "
-        "or 'settling_time in [1, 4]'; for a plant with no ladder it builds three: I nominal, "
-        "II with noise and a disturbance, III with parameter uncertainty",
-    )  # fmt: skip
-    for name, default in (
-        ("noise", "1 %% of the initial output"),
-        ("disturbance", "5 %% of u_max, or of the input that moves the output as far"),
-        ("uncertainty", "0.2: +-20 %% on the uncertain parameters"),
-    ):
-        problem.add_argument(
-            f"--{name}", type=commandline.finite_at_least_zero, default=None,
-            help=f"the spec-built ladder's {name} (default {default})",
-        )  # fmt: skip
-    for flag, what in (("mse", "the scenarios' MSE target"), ("ts", "the settling-time target [s]"),
-                       ("os", "the overshoot target [%%]")):  # fmt: skip
-        parser.add_argument(f"--target-{flag}", type=commandline.at_least_zero,
-                            help=f"override {what}")  # fmt: skip
-    parser.add_argument(
-        "--no-limit", dest="limit", action="store_false",
-        help="skip the best input within the actuator limit (trajectory optimisation, about "
-        "10 s a scenario) that a scenario not met reports beside LQR",
-    )  # fmt: skip
-    parser.add_argument(
-        "--on-unreachable",
-        choices=("continue", "stop"),
-        default="continue",
-        help="when the search converges and the best design still misses the spec: continue "
-        "the ladder with that design (default), or stop: reconsider the ranges until "
-        "--max-reconsiderations, then the next controller",
-    )
+    return from_args(args, **overrides)
 
 
 def _run_agents(coroutine):
@@ -161,7 +55,7 @@ def _emit(record) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.paper.workflow import default_out, prepare_out, run_design
 
-    config = _run_config(args, model=args.model, seed=args.seed, out=args.out)
+    config = _run_config(args, out=args.out)
     config.out = config.out or default_out(config)
     quiet = args.json or args.quiet
 
@@ -523,9 +417,7 @@ def register_run(sub: argparse._SubParsersAction) -> None:
             "acjax log show bb.mcap --role actor",
         ),
     )
-    _add_design_options(run)
-    commandline.add_model(run)
-    commandline.add_seed(run)
+    add_options(run)
     run.add_argument(
         "--out", help="MCAP log path (default runs/<plant>-<model>-seed<N>-<time>.mcap); an "
         "unfinished run of the same options there is resumed, anything else is refused "
@@ -563,7 +455,7 @@ def register_sweep(sub: argparse._SubParsersAction) -> None:
             "acjax report sweeps/dip",
         ),
     )
-    _add_design_options(sw)
+    add_options(sw, exclude=("model", "seed"))
     commandline.add_models(sw, required=True)
     sw.add_argument(
         "--seeds", type=commandline.positive, default=10, help="seeds 0..N-1 per model (10)"

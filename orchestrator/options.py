@@ -213,12 +213,12 @@ def _choices(annotation) -> tuple | None:
     return None
 
 
-def add_options(parser: argparse.ArgumentParser, model: type[BaseModel] = RunConfig, *,
+def add_options(parser: argparse.ArgumentParser, config_type: type[BaseModel] = RunConfig, *,
                 exclude: tuple[str, ...] = ()) -> None:  # fmt: skip
-    """Every field of ``model`` that has a :class:`Cli` (but ``exclude``) as a command-line
+    """Every field of ``config_type`` that has a :class:`Cli` (but ``exclude``) as a command-line
     option: its flag, checked type, choices, default and help."""
     groups: dict[tuple[str, str], argparse._ArgumentGroup] = {}
-    for name, field in model.model_fields.items():
+    for name, field in config_type.model_fields.items():
         cli = _cli_of(field)
         if cli is None or name in exclude:
             continue
@@ -241,18 +241,19 @@ def add_options(parser: argparse.ArgumentParser, model: type[BaseModel] = RunCon
         if choices:
             kwargs["choices"] = choices
         else:
-            kwargs["type"] = _checked_type(model, name, cli)
+            kwargs["type"] = _checked_type(config_type, name, cli)
         if cli.metavar:
             kwargs["metavar"] = cli.metavar
         target.add_argument(flag, **kwargs)
 
 
-def from_args(args: argparse.Namespace, model: type[BaseModel] = RunConfig,
+def from_args(args: argparse.Namespace, config_type: type[BaseModel] = RunConfig,
               **overrides: Any) -> BaseModel:  # fmt: skip
-    """The ``model`` of the options :func:`add_options` parsed into ``args``, ``overrides``
-    set instead (what a command sets itself: a sweep's model, seed and log path)."""
+    """The ``config_type`` of the options :func:`add_options` parsed into ``args``,
+    ``overrides`` set instead (what a command sets itself: a sweep's model, seed and log
+    path)."""
     values: dict[str, Any] = {}
-    for name, field in model.model_fields.items():
+    for name, field in config_type.model_fields.items():
         cli = _cli_of(field)
         if name in overrides or cli is None:
             continue
@@ -260,4 +261,4 @@ def from_args(args: argparse.Namespace, model: type[BaseModel] = RunConfig,
             values[name] = cli.read(args)
         elif hasattr(args, name):
             values[name] = getattr(args, name)
-    return model(**values, **overrides)
+    return config_type(**values, **overrides)

@@ -116,14 +116,17 @@ def test_sweep_refuses_a_bad_replay_folder(files, capsys, name):
 
 
 BAD_NUMBERS = [
-    (["run", "--plant", "dc_motor", "--seed", "-1"], "--seed", "must be >= 0"),
+    (["run", "--plant", "dc_motor", "--seed", "-1"], "--seed", "greater than or equal to 0"),
     (["simulate", "--plant", "dc_motor", "--controller", "P", "--param", "Kp=1", "--seed", "-3"],
      "--seed", "must be >= 0"),
     (["run", "--plant", "dc_motor", "--target-ts", "nan"], "--target-ts", "not nan"),
     (["run", "--plant", "dc_motor", "--target-os", "-1"], "--target-os", "must be >= 0"),
-    (["run", "--plant", "dc_motor", "--min-iterations", "-1"], "--min-iterations", ">= 0"),
+    (["run", "--plant", "dc_motor", "--min-iterations", "-1"], "--min-iterations",
+     "greater than or equal to 0"),
     (["run", "--plant", "dc_motor", "--max-reconsiderations", "-2"], "--max-reconsiderations",
-     ">= 0"),
+     "greater than or equal to 0"),
+    (["run", "--plant", "dc_motor", "--samples", "1e3"], "--samples", "valid integer"),
+    (["run", "--plant", "dc_motor", "--noise", "inf"], "--noise", "finite number"),
     (["design", "tf:[1]/[1,1]", "--spec", "overshoot<=5", "--dt", "0"], "--dt", "> 0"),
     (["export", "run.mcap", "--dt", "-0.01"], "--dt", "> 0"),
     (["serve-local", "--port", "99999"], "--port", "1 to 65535"),
@@ -151,11 +154,13 @@ def test_a_bound_no_design_can_meet_is_refused(capsys, argv, needle):
 
 
 @pytest.mark.parametrize(("options", "needle"), [
-    ({"seed": -1}, "seed must be an integer >= 0"),
-    ({"samples": 0}, "samples must be an integer >= 1"),
-    ({"min_iterations": -1}, "min_iterations must be an integer >= 0"),
-    ({"targets": {"mse": float("nan")}}, "the mse target must be >= 0"),
-    ({"on_unreachable": "later"}, "on_unreachable must be one of continue, stop"),
+    ({"seed": -1}, "option seed: Input should be greater than or equal to 0"),
+    ({"samples": 0}, "option samples: Input should be greater than or equal to 1"),
+    ({"samples": 2.5}, "option samples: Input should be a valid integer"),
+    ({"min_iterations": -1}, "option min_iterations: Input should be greater than or equal"),
+    ({"targets": {"mse": float("nan")}}, "option targets.mse: Input should be a finite"),
+    ({"on_unreachable": "later"}, "option on_unreachable: Input should be 'continue' or 'stop'"),
+    ({"controllers": ["LQG"]}, "option controllers: Value error, must name some of P, PI"),
 ])  # fmt: skip
 def test_a_run_config_refuses_bad_options_from_python(options, needle):
     from acjax import ConfigError

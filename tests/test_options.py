@@ -24,7 +24,7 @@ class WithSampleTime(RunConfig):
 
 
 def _parser(model=RunConfig) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="acjax run", exit_on_error=False)
+    parser = argparse.ArgumentParser(prog="acjax run")
     add_options(parser, model)
     return parser
 

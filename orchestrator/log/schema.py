@@ -9,6 +9,9 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from acjax import DEFAULT_SAMPLES
+from orchestrator.options import DEFAULT_MAX_RECONSIDERATIONS
+
 #: a metric value; null where it never happens (a settling time of +inf) or is not finite
 MetricValue = float | None
 
@@ -59,12 +62,12 @@ class RunConfigRecord(Record):
     plant: str
     model: str = "builtin"
     seed: int = 0
-    samples: int = 100
+    samples: int = DEFAULT_SAMPLES
     controllers: list[str] | None = None
     scenarios: list[str] | None = None
     max_iterations: int | None = None
     min_iterations: int | None = None
-    max_reconsiderations: int = 10
+    max_reconsiderations: int = DEFAULT_MAX_RECONSIDERATIONS
     profile: str = "paper"
     scenario_source: str = "ladder"
     targets: dict[str, float] | None = None
@@ -134,7 +137,7 @@ class Proposal(Record):
     strategy: str = "UNKNOWN"
     ranges: dict[str, list[float]] = Field(default_factory=dict)
     line: str = ""
-    samples: int = 100
+    samples: int = DEFAULT_SAMPLES
 
 
 class Trajectory(Record):

@@ -7,7 +7,7 @@ from acjax.lazy import lazy_exports
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
     {
-        "RunConfig": "orchestrator.paper.workflow",
+        "RunConfig": "orchestrator.options",
         "run_design": "orchestrator.paper.workflow",
         "metric_line": "orchestrator.paper.workflow",
         "PromptContext": "orchestrator.paper.context",

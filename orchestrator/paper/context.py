@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from acjax import Spec
+from acjax import DEFAULT_SAMPLES, Spec
 from acjax.text import fmt
 from orchestrator.design.agent import DesignContext
 from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k
@@ -31,7 +31,7 @@ class PromptContext(DesignContext):
 
     plant: Plant
     controller: str
-    samples: int = 100
+    samples: int = DEFAULT_SAMPLES
     juror_note: str | None = None
     reconsiderations: int = 0
     available_controllers: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)

@@ -9,7 +9,6 @@ import asyncio
 import functools
 import json
 import math
-import numbers
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -52,6 +51,7 @@ from orchestrator.log.schema import (
     Trajectory,
     WorkflowEvent,
 )
+from orchestrator.options import RunConfig
 from orchestrator.paper.actor import Actor
 from orchestrator.paper.context import PromptContext
 from orchestrator.paper.critic import Critic
@@ -63,77 +63,10 @@ from orchestrator.paper.results import RunResults, ScenarioResult, verdict_line
 from orchestrator.paper.scenarist import Scenarist, rung_fields
 from orchestrator.paper.selector import Selector
 from orchestrator.paper.terminator import STALLED_PERCENT, Terminator
-from plants import Plant, get_plant
 
-DEFAULT_MAX_RECONSIDERATIONS = 10
 #: A scenario without targets: stable in every sample, the paper's three metrics unbounded
 NO_TARGETS = functools.reduce(lambda spec, metric: spec.with_upper(metric, math.inf),
                               ("mse", "settling_time", "overshoot"), Spec.from_targets(None))
-ON_UNREACHABLE = ("continue", "stop")
-
-
-@dataclass
-class RunConfig:
-    """Every option of one design run. ``plant``: a registered name, ``module:PLANT``,
-    ``tf:[NUM]/[DEN][@TAU]`` or a :class:`plants.Plant`; its ladder: ``ladder`` (a scenario
-    file: one scenario or a ladder), else the shipped one, else three rungs built from
-    ``spec`` (:func:`acjax.problem.spec_ladder`, with the levels ``noise``, ``disturbance``
-    and ``uncertainty``); ``spec`` also replaces every rung's targets."""
-
-    plant: str | Plant
-    model: str = "builtin"
-    models_file: str | None = None
-    controllers: list[str] | None = None
-    scenarios: list[str] | None = None
-    max_iterations: int | None = None
-    min_iterations: int | None = None
-    samples: int = 100
-    seed: int = 0
-    out: str | None = None
-    max_reconsiderations: int = DEFAULT_MAX_RECONSIDERATIONS
-    profile: str = "paper"
-    scenario_source: str = "ladder"
-    targets: dict[str, float] | None = None  #: overrides of mse / settling_time / overshoot
-    #: a scenario whose spec the search cannot meet: "continue" the ladder with its best
-    #: design, or "stop" (the Juror until max_reconsiderations, then the next controller)
-    on_unreachable: str = "continue"
-    #: compute the best input within the actuator limit for every scenario not met
-    limit: bool = True
-    #: a folder where the runs of a study share each scenario's LQR reference and best
-    #: input (None: shared by the runs of this process only)
-    shared_dir: str | None = None
-    ladder: str | None = None  #: a scenario file (one scenario or a ladder)
-    spec: str | None = None  #: the spec every rung must meet (``acjax.Spec.parse``'s text)
-    noise: float | None = None  #: a spec-built ladder's levels (None: derived from the plant)
-    disturbance: float | None = None
-    uncertainty: float | None = None
-
-    def __post_init__(self) -> None:
-        counts = {"seed": (self.seed, 0), "samples": (self.samples, 1),
-                  "max_iterations": (self.max_iterations, 1),
-                  "min_iterations": (self.min_iterations, 0),
-                  "max_reconsiderations": (self.max_reconsiderations, 0)}  # fmt: skip
-        for name, (value, least) in counts.items():
-            if value is not None and not (isinstance(value, numbers.Integral) and value >= least):
-                raise acjax.ConfigError(f"{name} must be an integer >= {least}, got {value!r}")
-        for metric, upper in (self.targets or {}).items():
-            if not upper >= 0:  # NaN too
-                raise acjax.ConfigError(f"the {metric} target must be >= 0, got {upper!r}")
-        if self.on_unreachable not in ON_UNREACHABLE:
-            raise acjax.ConfigError(
-                f"on_unreachable must be one of {', '.join(ON_UNREACHABLE)}, "
-                f"got {self.on_unreachable!r}"
-            )
-
-    def public(self) -> dict:
-        """The options as JSON-ready values (a plant object by its name)."""
-        out = dict(self.__dict__)
-        if not isinstance(self.plant, str):
-            out["plant"] = self.plant.name
-        return out
-
-    def plant_object(self) -> Plant:
-        return get_plant(self.plant) if isinstance(self.plant, str) else self.plant
 
 
 def metric_line(attempt: Attempt, max_iterations: int, controller: str) -> str:

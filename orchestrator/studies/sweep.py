@@ -3,7 +3,6 @@ study driver (concurrent runs, resume after a crash, replay without network, pro
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 from dataclasses import dataclass
@@ -35,8 +34,8 @@ class SweepConfig:
 
     def run_config(self, model: str, seed: int) -> RunConfig:
         out = str(run_path(self.out, model, seed))
-        return dataclasses.replace(self.run, model=model, seed=seed, out=out,
-                                   shared_dir=self.shared_dir())  # fmt: skip
+        return self.run.model_copy(update={"model": model, "seed": seed, "out": out,
+                                           "shared_dir": self.shared_dir()})  # fmt: skip
 
     def shared_dir(self) -> str | None:
         """Where the runs share each scenario's LQR reference and best input: the study's
@@ -67,7 +66,7 @@ def run_path(out: str | Path, model: str, seed: int) -> Path:
 async def design_run(config: RunConfig, replay: str | None, backend, secrets, path) -> dict:
     """One sweep run (a study's work): the design run of ``config`` logged to ``path``,
     replayed from ``replay``, or resumed from what ``path`` already records."""
-    config = dataclasses.replace(config, out=str(path))
+    config = config.model_copy(update={"out": str(path)})
     if replay:
         summary = await run_design(config, replay=replay)
     else:
