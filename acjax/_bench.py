@@ -11,6 +11,7 @@ import jax
 import numpy as np
 
 from acjax._controllers import make_controller
+from acjax._errors import ConfigError
 from acjax._metrics import PaperProfile
 from acjax._montecarlo import DTYPES
 from acjax._names import DEFAULT_SAMPLES
@@ -71,7 +72,11 @@ def bench_mc(
     """Measure everything in one process; the baselines run the same plant, gains, horizon
     and scenario. NumPy and solve_ivp are timed on a subset of samples and scaled to N."""
     plant = get_plant(plant_name)
-    scenario = next(s for s in load_ladder(plant.name) if s.id == scenario_id)
+    by_id = {s.id: s for s in load_ladder(plant.name)}
+    if scenario_id not in by_id:
+        raise ConfigError(f"unknown scenario {scenario_id!r} for {plant.name}; valid: "
+                          f"{', '.join(by_id)}")  # fmt: skip
+    scenario = by_id[scenario_id]
     controller = make_controller("FSF", plant)
     jd = DTYPES[dtype]
     dt = scenario.dt or plant.dt

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from acjax._controllers import make_controller
-from acjax._errors import AcjaxError
+from acjax._errors import AcjaxError, ConfigError
 from acjax._montecarlo import evaluate
 from acjax._names import DEFAULT_SAMPLES
 from acjax._scenario import load_ladder
@@ -123,6 +123,10 @@ def compare(
     say = progress or (lambda s: None)
     ladder = load_ladder(plant.name)
     if scenarios:
+        unknown = [s for s in scenarios if s not in {rung.id for rung in ladder}]
+        if unknown:
+            raise ConfigError(f"unknown scenario {unknown[0]!r} for {plant.name}; valid: "
+                              f"{', '.join(rung.id for rung in ladder)}")  # fmt: skip
         ladder = [s for s in ladder if s.id in scenarios]
     rows: list[dict] = []
     paper_rows = PAPER_ROWS.get(plant.name, [])

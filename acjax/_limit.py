@@ -31,8 +31,10 @@ import numpy as np
 import optax
 
 from acjax._controllers import Controller
+from acjax._errors import ConfigError
 from acjax._metrics import METRIC_NAMES, MetricProfile, profile_named
 from acjax._montecarlo import MonteCarloResult, evaluate
+from acjax._names import MAX_ABS_GAIN
 from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
 from acjax._solvers import make_step, solver_named
@@ -233,6 +235,10 @@ def best_input(
     (``MonteCarloResult.u``), each a start whose own MSE the result never exceeds on any
     sample; ``feedback``: the gain K (u = -K x) that stabilises the search (none: a pure
     open-loop search)."""
+    if not plant.u_max <= MAX_ABS_GAIN:
+        raise ConfigError(f"{plant.name}'s actuator limit |u| <= {plant.u_max:g} is beyond the "
+                          f"largest input the simulator takes ({MAX_ABS_GAIN:g}): no best "
+                          "input within it is searched")  # fmt: skip
     profile = profile_named(profile)
     solver = solver_named(scenario.solver)
     dt = scenario.dt or plant.dt

@@ -6,17 +6,28 @@ and the command-line options (:func:`add_options`, :func:`from_args`). Light on 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import numbers
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    TypeAdapter,
+    ValidationError,
+    field_validator,
+)
 
 from acjax import DEFAULT_SAMPLES, commandline
 from acjax.errors import ConfigError, validation_text
 
 DEFAULT_MAX_RECONSIDERATIONS = 10
+TargetMetric = Literal["mse", "settling_time", "overshoot"]
 #: The paper's three targets a run may override, by metric: their command-line flags and
 #: what each help line says
 TARGET_FLAGS = {"mse": ("--target-mse", "the scenarios' MSE target"),
@@ -48,7 +59,7 @@ def _add_plant(parser: argparse.ArgumentParser) -> None:
 
 def _add_targets(parser: argparse.ArgumentParser) -> None:
     for flag, what in TARGET_FLAGS.values():
-        parser.add_argument(flag, type=commandline.at_least_zero,
+        parser.add_argument(flag, type=_text_type(Target, flag[2:]),
                             help=f"override {what.replace('%', '%%')}")  # fmt: skip
 
 
@@ -67,8 +78,22 @@ def option(default: Any, help: str) -> Any:
 FROM_FILE = "the scenario file's"
 OWN_PROBLEM = ("your own problem", "a ladder or a spec for any plant (a shipped plant's ladder "
                "is the paper's unless replaced)")  # fmt: skip
-Count = Annotated[int, Field(ge=0, strict=False)]
+
+
+def _integral(value: Any) -> Any:
+    """An integer as such: an int (numpy's too) or its digits; not a bool, a float or 1e3."""
+    if isinstance(value, str) and value.strip().lstrip("+-").isdigit():
+        return int(value)
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"must be an integer, got {value!r}")
+    return int(value)
+
+
+Integer = Annotated[int, BeforeValidator(_integral)]
+Count = Annotated[Integer, Field(ge=0)]
 Level = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+#: a target may be +inf (no bound), never negative or NaN
+Target = Annotated[float, Field(ge=0)]
 
 
 class RunConfig(BaseModel):
@@ -91,13 +116,13 @@ class RunConfig(BaseModel):
         None, "the families in the order tried")
     scenarios: Annotated[list[str] | None, Cli(split=True, default_text="all")] = option(
         None, "ladder ids to run, e.g. I,II")
-    max_iterations: Annotated[int | None, Field(ge=1),
+    max_iterations: Annotated[Integer | None, Field(ge=1),
                               Cli(default_text=FROM_FILE)] = option(None, "per scenario round")
     min_iterations: Annotated[Count | None, Cli(default_text=FROM_FILE)] = option(
         None, "before the Terminator may stop")
     max_reconsiderations: Annotated[Count, Cli()] = option(
         DEFAULT_MAX_RECONSIDERATIONS, "Juror rounds before switching controller")
-    samples: Annotated[int, Field(ge=1, le=commandline.MAX_SAMPLES), Cli()] = option(
+    samples: Annotated[Integer, Field(ge=1, le=commandline.MAX_SAMPLES), Cli()] = option(
         DEFAULT_SAMPLES, "Monte Carlo samples")
     seed: Annotated[Count, Cli()] = option(0, "PRNG seed")
     out: str | None = option(None, "the MCAP log's path")
@@ -121,8 +146,9 @@ class RunConfig(BaseModel):
     uncertainty: Annotated[Level | None, Cli(
         group=OWN_PROBLEM, default_text="0.2: +-20 % on the uncertain parameters")] = option(
         None, "the spec-built ladder's uncertainty")
-    targets: Annotated[dict[str, Level] | None, Cli(add=_add_targets, read=_read_targets)] = (
-        option(None, "overrides of the paper's targets: mse, settling_time, overshoot"))
+    targets: Annotated[dict[TargetMetric, Target] | None,
+                       Cli(add=_add_targets, read=_read_targets)] = option(
+        None, "overrides of the paper's targets (+inf: no bound)")
     limit: Annotated[bool, Cli(flag="--no-limit", action="store_false")] = option(
         True, "skip the best input within the actuator limit (trajectory optimisation, "
         "about 10 s a scenario) that a scenario not met reports beside LQR")
@@ -135,16 +161,23 @@ class RunConfig(BaseModel):
         "best input (None: shared by the runs of this process only)")
 
     def __init__(self, **data: Any) -> None:
-        try:
+        with _as_config_error():
             super().__init__(**data)
-        except ValidationError as exc:
-            raise ConfigError(f"bad run options: {validation_text(exc, 'option')}") from None
 
     def __setattr__(self, name: str, value: Any) -> None:
-        try:
+        with _as_config_error():
             super().__setattr__(name, value)
-        except ValidationError as exc:
-            raise ConfigError(f"bad run options: {validation_text(exc, 'option')}") from None
+
+    @classmethod
+    def model_validate(cls, obj: Any, **kwargs: Any) -> RunConfig:
+        if isinstance(obj, dict) and not kwargs:
+            return cls(**obj)  # through __init__: one ConfigError
+        with _as_config_error():
+            return super().model_validate(obj, **kwargs)
+
+    def replace(self, **changes: Any) -> RunConfig:
+        """A copy with ``changes``, validated as every RunConfig is (``model_copy`` is not)."""
+        return type(self)(**{**self.__dict__, **changes})
 
     @field_validator("plant")
     @classmethod
@@ -177,6 +210,15 @@ class RunConfig(BaseModel):
         return get_plant(self.plant) if isinstance(self.plant, str) else self.plant
 
 
+@contextlib.contextmanager
+def _as_config_error():
+    """A pydantic ValidationError of the options as one ConfigError naming each option."""
+    try:
+        yield
+    except ValidationError as exc:
+        raise ConfigError(f"bad run options: {validation_text(exc, 'option')}") from None
+
+
 def _cli_of(field) -> Cli | None:
     return next((m for m in field.metadata if isinstance(m, Cli)), None)
 
@@ -193,10 +235,15 @@ def _checked_type(model: type[BaseModel], name: str, cli: Cli) -> Callable[[str]
     """An argparse type for ``name``: the text (a comma list with ``split``) validated as the
     field is, so the command line refuses what the model refuses, in one line."""
     field = model.model_fields[name]
-    adapter = TypeAdapter(Annotated[field.annotation, *field.metadata])
+    return _text_type(Annotated[field.annotation, *field.metadata], name, split=cli.split)
+
+
+def _text_type(annotation: Any, name: str, *, split: bool = False) -> Callable[[str], Any]:
+    """An argparse type: the text (a comma list with ``split``) validated as ``annotation``."""
+    adapter = TypeAdapter(annotation)
 
     def check(text: str) -> Any:
-        value: Any = [x.strip() for x in text.split(",") if x.strip()] if cli.split else text
+        value: Any = [x.strip() for x in text.split(",") if x.strip()] if split else text
         try:
             return adapter.validate_python(value)
         except ValidationError as exc:

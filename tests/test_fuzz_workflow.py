@@ -4,13 +4,14 @@ on 127.0.0.1 whose answers are drawn from what real models send: gains inside th
 far outside, at 1e6 and beyond, negative, zero and destabilising; Juror ranges widened to
 absurd values; answers that miss keys, carry NaN or are no JSON at all. Every shipped plant
 runs every family on every rung, and so do a ``tf:`` plant and a module plant on a ladder
-built from a spec. Each run must exit 0 or 1 (never 2: nothing the endpoint says is the
-user's mistake), write a complete, readable summary and MCAP log, give every scenario of
-every family tried a verdict, and report only finite metrics, or times flagged as never
-reached (+inf, null in JSON).
+built from a spec. Each run must exit 0 (never 2: nothing the endpoint says is the user's
+mistake; nor 1: the scripted endpoint answers every request), write a complete, readable
+summary and MCAP log, give every scenario of every family tried a verdict, and report only
+finite metrics, or times and margins flagged as never reached (+inf, null in JSON).
 
-The draws are hypothesis's, derandomised: CI runs the same examples every time
-(``EXAMPLES`` a case). ``ACJAX_FUZZ_EXAMPLES=N`` runs N a case, with fresh draws."""
+CI runs two explicit examples a case: half the answers broken and 90 % of the values wild
+(the ladder continued), and a milder model whose runs stop at a scenario not met.
+``ACJAX_FUZZ_EXAMPLES=N`` adds N examples a case drawn by hypothesis."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ import re
 import textwrap
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
 from acjax.cli import main
@@ -32,8 +33,7 @@ from orchestrator import read_log
 from orchestrator.log.schema import RunSummary
 from tests._fake_server import FakeOpenAI, _ranges
 
-#: Examples a case in CI; ACJAX_FUZZ_EXAMPLES overrides it (and draws afresh)
-EXAMPLES = 2
+#: ACJAX_FUZZ_EXAMPLES=N: N drawn examples a case besides the two explicit ones (CI: none)
 FUZZ_EXAMPLES = int(os.environ.get("ACJAX_FUZZ_EXAMPLES", "0"))
 #: Every family on every rung: (plant, extra options)
 CASES = [
@@ -219,9 +219,12 @@ def fuzzed_run(tmp_path, plant: str, extra: list[str], model: Model, *,
 
 @pytest.mark.parametrize(("plant", "extra"), CASES, ids=[c[0] for c in CASES])
 @settings(
-    max_examples=FUZZ_EXAMPLES or EXAMPLES, derandomize=not FUZZ_EXAMPLES, deadline=None,
-    database=None, suppress_health_check=list(HealthCheck),
+    max_examples=FUZZ_EXAMPLES or 1, deadline=None, database=None,
+    phases=(Phase.explicit, Phase.generate) if FUZZ_EXAMPLES else (Phase.explicit,),
+    suppress_health_check=list(HealthCheck),
 )  # fmt: skip
+@example(seed=7, broken=0.5, wild=0.9, on_unreachable="continue")
+@example(seed=11, broken=0.15, wild=0.3, on_unreachable="stop")
 @given(
     seed=st.integers(0, 2**32 - 1),
     broken=st.sampled_from((0.0, 0.15, 0.5)),

@@ -19,7 +19,7 @@ import numpy as np
 from acjax import AcjaxError, Scenario, Spec, evaluate
 from acjax.limits import STEPS, InputLimit, best_input, monte_carlo_fingerprint
 from acjax.metrics import METRIC_NAMES, MetricProfile
-from acjax.problem import MARGIN_METRICS, loop_margins
+from acjax.problem import MARGIN_METRICS, MAX_ABS_GAIN, loop_margins
 from orchestrator.design.offload import simulate_off_loop
 
 T = TypeVar("T")
@@ -52,6 +52,8 @@ def _lqr_gain(plant) -> tuple[dict[str, float], np.ndarray] | None:
         result = lqr(plant)
     except AcjaxError:
         return None  # LQR does not apply (no FSF, or no stabilising solution)
+    if not np.all(np.abs(result.k) <= MAX_ABS_GAIN):  # NaN too: no gain the simulator takes
+        return None
     return result.gains, result.k
 
 

@@ -43,6 +43,7 @@ from orchestrator.design.runner import (
     ReplayBackend,
     backend_for,
 )
+from orchestrator.log.mcap import MAGIC as MCAP_MAGIC
 from orchestrator.log.mcap import LogError, RunLog, read_log, records
 from orchestrator.log.schema import (
     AgentCall,
@@ -523,8 +524,9 @@ def prepare_out(config: RunConfig, *, fresh: bool = False) -> bool:
         out.rename(aside)
         return False
     again = "choose another --out, or pass --fresh to move it aside and start afresh"
-    if out.stat().st_size == 0:
-        return False
+    head = out.read_bytes()[:len(MCAP_MAGIC)]
+    if MCAP_MAGIC.startswith(head):
+        return False  # empty, or cut inside its magic bytes
     try:
         messages, _ = read_log(out)
     except LogError:
@@ -537,7 +539,9 @@ def prepare_out(config: RunConfig, *, fresh: bool = False) -> bool:
     if any(m.topic == RunSummary.topic for m in messages):
         raise acjax.ConfigError(f"--out {out} holds a finished run: {again}")
     old, new = logged[0], run_definition(config)
-    new.pop("ladder")  # a file's path; the log keeps the scenarios it held
+    # a ladder file's path: the log keeps the scenarios it held, and an answer recorded for
+    # a scenario since changed matches no request of the resumed run, which asks it live
+    new.pop("ladder")
     changes = [f"{k}: {json.dumps(old.get(k))} -> {json.dumps(v)}"
                for k, v in new.items() if old.get(k, v) != v]  # fmt: skip
     if changes:

@@ -44,6 +44,11 @@ MODEL_FATAL_STATUS = (401, 402, 403)
 Work = Callable[[Any, list[str], Path], Awaitable[dict]]
 
 
+class RunLost(RuntimeError):
+    """A run whose process was lost (a Ray worker that died on every try): neither the
+    user's input nor a bug in acjax, so the study keeps no traceback of it."""
+
+
 @dataclass(frozen=True)
 class Run:
     """One run of a study: its key (unique in the study), model, MCAP path, the labels its
@@ -300,8 +305,8 @@ async def run_study(
         async with semaphores[run.model]:
             store.set(run, "running", started=time.time())
             try:
-                if run.model in model_errors:
-                    raise RuntimeError(model_errors[run.model])
+                if run.model in model_errors:  # the endpoint refused this model's key
+                    raise LLMError(model_errors[run.model], model=run.model)
                 result = await executor.run(run)
             except Exception as exc:  # one failed run never stops the others
                 reason = failure_reason(exc)
@@ -309,7 +314,7 @@ async def run_study(
                 if status in MODEL_FATAL_STATUS:
                     model_errors.setdefault(run.model, reason)
                 where = {}
-                if not isinstance(exc, AcjaxError | LLMError):  # a bug: keep its traceback
+                if not isinstance(exc, AcjaxError | RunLost):  # a bug: keep its traceback
                     where["traceback"] = store.keep_traceback(run, exc)
                     reason = f"Internal error (a bug; traceback in {where['traceback']}): {reason}"
                 store.set(run, "failed", error=reason, **where)

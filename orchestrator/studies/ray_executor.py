@@ -192,7 +192,9 @@ class RayExecutor:
             cause.add_note(f"on the Ray worker:\n{getattr(exc, 'traceback_str', exc)}")
             raise cause from None
         except WorkerCrashedError:
-            raise RuntimeError(
+            from orchestrator.studies.driver import RunLost
+
+            raise RunLost(
                 f"its worker process died on each of {self.retries + 1} tries (raise "
                 f"--ray-retries, now {self.retries}, to try more)"
             ) from None

@@ -34,8 +34,7 @@ class SweepConfig:
 
     def run_config(self, model: str, seed: int) -> RunConfig:
         out = str(run_path(self.out, model, seed))
-        return self.run.model_copy(update={"model": model, "seed": seed, "out": out,
-                                           "shared_dir": self.shared_dir()})  # fmt: skip
+        return self.run.replace(model=model, seed=seed, out=out, shared_dir=self.shared_dir())
 
     def shared_dir(self) -> str | None:
         """Where the runs share each scenario's LQR reference and best input: the study's
@@ -66,7 +65,7 @@ def run_path(out: str | Path, model: str, seed: int) -> Path:
 async def design_run(config: RunConfig, replay: str | None, backend, secrets, path) -> dict:
     """One sweep run (a study's work): the design run of ``config`` logged to ``path``,
     replayed from ``replay``, or resumed from what ``path`` already records."""
-    config = config.model_copy(update={"out": str(path)})
+    config = config.replace(out=str(path))
     if replay:
         summary = await run_design(config, replay=replay)
     else:
