@@ -63,14 +63,6 @@ def at_least_zero(text: str) -> float:
     return value
 
 
-def finite_at_least_zero(text: str) -> float:
-    """An argparse type: a finite number >= 0 (a level, a fraction)."""
-    value = _number(text)
-    if not 0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
-    return value
-
-
 def positive_number(text: str) -> float:
     """An argparse type: a finite number > 0 (a weight, a rate, a frequency)."""
     value = _number(text)

@@ -77,6 +77,9 @@ class MonteCarloResult:
     per_sample: dict[str, np.ndarray]
     y: np.ndarray | None = None
     u: np.ndarray | None = None
+    #: [P, N]: the samples whose adaptive solver could not finish a step (each counted as
+    #: failed there: not stable, its metrics over the steps before)
+    solver_failed: np.ndarray | None = None
     _summaries: dict[int, dict[str, dict[str, float]]] = field(default_factory=dict, repr=False)
 
     @property
@@ -154,7 +157,8 @@ def checked_gain(name: str, value, *, option: str = "parameter") -> float:
     except (TypeError, ValueError):
         raise ConfigError(f"{option} {name}={value!r} is not a number") from None
     if not abs(number) <= MAX_ABS_GAIN:  # NaN too
-        raise ConfigError(f"{option} {name}={value!r} must be finite with |{name}| <= 1e6")
+        raise ConfigError(f"{option} {name}={value!r} must be finite with |{name}| <= "
+                          f"{MAX_ABS_GAIN:g}")  # fmt: skip
     return number
 
 
@@ -176,9 +180,12 @@ def evaluate(
     """Simulate P candidate parameter sets under ``samples`` Monte Carlo draws of
     ``scenario`` in one compiled call and return per-sample metrics.
 
-    Every argument is checked as the user's input (a bad one is a :class:`ConfigError`);
-    ``internal``: the arguments are acjax's own (its agents' validated proposals, the
-    limit search's inputs), so a bad one is an :class:`InternalError`, a bug."""
+    Every argument is checked as the user's input (a bad one is a :class:`ConfigError`),
+    and an adaptive solver that cannot finish a step is a :class:`SolverError` saying what
+    to do. ``internal``: the arguments are acjax's own (its agents' validated proposals, the
+    limit search's inputs), so a bad one is an :class:`InternalError`, a bug, and a sample
+    whose solver failed counts as failed (``solver_failed``) instead: a proposal never ends
+    a run."""
     try:
         plant, controller, gains, solver, profile = _checked(
             plant, controller, params, scenario, samples, solver, profile, dtype
@@ -187,9 +194,16 @@ def evaluate(
         if internal:
             raise InternalError(f"acjax passed evaluate a bad argument: {exc}") from exc
         raise
-    return _simulate(plant, controller, gains, scenario, samples=samples, seed=seed,
-                     profile=profile, solver=solver, dtype=dtype, record=record,
-                     target=target)  # fmt: skip
+    result = _simulate(plant, controller, gains, scenario, samples=samples, seed=seed,
+                       profile=profile, solver=solver, dtype=dtype, record=record,
+                       target=target)  # fmt: skip
+    failed = result.solver_failed
+    if not internal and failed.any():  # the user's own call: say so, and what to do
+        raise SolverError(
+            f"{result.solver} failed on {int(failed.sum())} of {failed.size} trajectories "
+            f"(step-size controller hit max_steps); try a smaller dt or --solver rk4"
+        )
+    return result
 
 
 def _checked(plant, controller, params, scenario, samples, solver, profile, dtype):
@@ -209,8 +223,8 @@ def _checked(plant, controller, params, scenario, samples, solver, profile, dtyp
                               f"column a parameter), got shape {np.shape(params)}")  # fmt: skip
         bad = np.count_nonzero(~np.isfinite(gains) | (np.abs(gains) > MAX_ABS_GAIN))
         if bad:
-            raise ConfigError(f"{controller.kind} gains must be finite with magnitude <= 1e6: "
-                              f"{bad} of {gains.size} entries are not")  # fmt: skip
+            raise ConfigError(f"{controller.kind} gains must be finite with magnitude <= "
+                              f"{MAX_ABS_GAIN:g}: {bad} of {gains.size} are not")  # fmt: skip
     else:
         gains = gains_matrix(controller, params)
     if samples < 1:
@@ -250,12 +264,6 @@ def _simulate(plant, controller, gains, scenario, *, samples, seed, profile, sol
         np.asarray(target, jdtype),
     )
     out = jax.device_get(out)  # one transfer for the whole result tree
-    if not np.all(out["solver_ok"]):
-        bad = int(np.size(out["solver_ok"]) - np.count_nonzero(out["solver_ok"]))
-        raise SolverError(
-            f"{solver.name} failed on {bad} of {np.size(out['solver_ok'])} trajectories "
-            f"(step-size controller hit max_steps); try a smaller dt or --solver rk4"
-        )
     return MonteCarloResult(
         plant=plant.name,
         controller=controller.kind,
@@ -273,4 +281,5 @@ def _simulate(plant, controller, gains, scenario, *, samples, seed, profile, sol
         },
         y=np.asarray(out["y"]) if record else None,
         u=np.asarray(out["u"]) if record else None,
+        solver_failed=~np.asarray(out["solver_ok"], bool),
     )

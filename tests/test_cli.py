@@ -51,7 +51,7 @@ def test_simulate_json_reproduces_a_paper_row():
         (["--plant", "segway", "--controller", "P"], "valid: dc_motor, ball_beam"),
         (["--plant", "dc_motor", "--controller", "LQG"], "valid: P, PI, PD, PID, FSF"),
         (["--plant", "dc_motor", "--controller", "P", "--param", "Kd=1"], "valid: Kp"),
-        (["--plant", "dc_motor", "--controller", "P", "--param", "Kp=1e9"], "|Kp| <= 1e6"),
+        (["--plant", "dc_motor", "--controller", "P", "--param", "Kp=1e9"], "|Kp| <= 1e+06"),
         (["--plant", "dc_motor", "--controller", "P", "--param", "Kp=abc"], "not a number"),
         (["--plant", "dc_motor", "--controller", "PI", "--param", "Kp=1"], "needs --param"),
         (

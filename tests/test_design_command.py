@@ -104,7 +104,7 @@ def test_the_horizon_comes_from_the_spec_else_from_the_plant():
         ([TF, "--spec", "overshoot<=5, overshoot>=10"], "contradict each other"),
         (["tf:[1,2,3]/[1,1]", "--spec", "overshoot<=5"], "improper"),
         ([TF, "--spec", "overshoot<=5", "--controllers", "PD"], "unknown loop controller 'PD'"),
-        (["plants.examples.hanging:KINKED", "--spec", "phase_margin>=45"],
+        (["tests._kinked_plant:KINKED", "--spec", "phase_margin>=45"],
          "'kinked_pendulum' has no linearisation at its operating point"),
         (["no_such_plant", "--spec", "phase_margin>=45"], "unknown plant 'no_such_plant'"),
     ],

@@ -220,3 +220,61 @@ def test_run_out_resumes_an_unfinished_run_of_the_same_options(tmp_path):
     assert resumed["replayed_answers"] > 0
     assert resumed["verdicts"] == whole["verdicts"]
     assert resumed["scenarios"][0]["best_params"] == whole["scenarios"][0]["best_params"]
+
+
+def test_a_solver_that_cannot_finish_fails_the_sample_for_acjax_and_says_so_to_the_user():
+    """An adaptive solver that hits max_steps on a proposal ends that sample there (not
+    stable, its metrics over the steps before): a design run goes on; the user's own
+    evaluate is told, with what to do."""
+    from acjax import SolverError, Tsit5
+
+    acjax.configure()
+    scenario = load_ladder("dc_motor")[0]
+    kw = {"samples": 3, "solver": Tsit5(max_steps=1)}
+    with pytest.raises(SolverError, match="try a smaller dt or --solver rk4"):
+        evaluate("dc_motor", "P", {"Kp": 8.0}, scenario, **kw)
+    result = evaluate("dc_motor", "P", {"Kp": 8.0}, scenario, **kw, internal=True)
+    assert result.solver_failed.all() and result.stable_fraction() == 0.0
+    assert np.all(np.isfinite(result.per_sample["mse"]))
+    fine = evaluate("dc_motor", "P", {"Kp": 8.0}, scenario, samples=3, solver="tsit5",
+                    internal=True)  # fmt: skip
+    assert not fine.solver_failed.any() and fine.stable_fraction() == 1.0
+
+
+def test_a_limit_not_computed_says_why_and_the_verdict_stands():
+    from acjax import Spec
+    from orchestrator.log.schema import ScenarioSummary
+    from orchestrator.paper.results import not_computed, verdict_line
+
+    try:
+        raise TypeError("boom")
+    except TypeError as exc:
+        limit = not_computed(exc)
+    assert limit["not_computed"] == "internal error TypeError: boom" and not limit["metrics"]
+    assert "Traceback" in limit["traceback"] and 'raise TypeError("boom")' in limit["traceback"]
+    misses = Spec.parse("mse <= 0.1").misses({"mse": 0.5})
+    summary = ScenarioSummary(id="I", controller="P", verdict="unreachable", limit=limit,
+                              misses=[m.model_dump() for m in misses])  # fmt: skip
+    line = verdict_line(summary, 24.0)
+    assert line.startswith("scenario I [P]: unreachable: mse <= 0.1 missed: best 0.5 (P)")
+    assert "best input not computed (internal error TypeError: boom)" in line
+    user = not_computed(ConfigError("the actuator is unbounded"))
+    assert user["not_computed"] == "the actuator is unbounded"
+
+
+def test_every_range_stays_within_the_gains_the_simulator_takes():
+    import dataclasses
+
+    from acjax.problem import MAX_ABS_GAIN, search_ranges
+    from orchestrator.paper.juror import JurorAnswer
+
+    tiny = plants.get_plant("tf:[1e-9]/[1,1]")  # derived ranges would reach 1e10
+    for family in ("P", "PI", "PID"):
+        for lo, hi in search_ranges(tiny, family).values():
+            assert 0 <= lo < hi <= MAX_ABS_GAIN
+    wide = dataclasses.replace(plants.get_plant("dc_motor"),
+                               controller_ranges={"P": {"Kp": (0.0, 1e9)}})  # fmt: skip
+    with pytest.raises(ConfigError, match=r"declares P range Kp \[0, 1e\+09\]"):
+        search_ranges(wide, "P")
+    with pytest.raises(ValueError, match="must lie within"):
+        JurorAnswer(decision="RECONSIDER_RANGE", new_range={"Kp": (0.0, 1e7)}, reasoning="")
