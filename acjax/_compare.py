@@ -105,6 +105,15 @@ def _row(scenario, controller, source, params, result, paper) -> dict:
     }
 
 
+def _rungs(ladder: list, ids: list[str], plant_name: str) -> list:
+    """The rungs of ``ladder`` named by ``ids`` (an unknown id is a ConfigError)."""
+    unknown = [i for i in ids if i not in {rung.id for rung in ladder}]
+    if unknown:
+        raise ConfigError(f"unknown scenario {unknown[0]!r} for {plant_name}; valid: "
+                          f"{', '.join(rung.id for rung in ladder)}")  # fmt: skip
+    return [rung for rung in ladder if rung.id in ids]
+
+
 def compare(
     plant: Plant,
     *,
@@ -123,11 +132,7 @@ def compare(
     say = progress or (lambda s: None)
     ladder = load_ladder(plant.name)
     if scenarios:
-        unknown = [s for s in scenarios if s not in {rung.id for rung in ladder}]
-        if unknown:
-            raise ConfigError(f"unknown scenario {unknown[0]!r} for {plant.name}; valid: "
-                              f"{', '.join(rung.id for rung in ladder)}")  # fmt: skip
-        ladder = [s for s in ladder if s.id in scenarios]
+        ladder = _rungs(ladder, scenarios, plant.name)
     rows: list[dict] = []
     paper_rows = PAPER_ROWS.get(plant.name, [])
     lqr_result = lqr(plant) if "FSF" in plant.controllers() else None

@@ -229,9 +229,7 @@ def simulate_batch(
             plant, controller, g, x, cstate, noise_k, sine_k, dist_k, scen, dt, target
         )
         x_next, ok = step(t, x, u, p, dt)
-        # a step the adaptive solver could not finish ends its sample there (the next check
-        # finds a state that is not finite); a fixed-step solver always finishes, and XLA
-        # folds this away
+        # a step the adaptive solver could not finish ends its sample (the next check fails)
         x_next = tuple(jnp.where(ok, xi, jnp.nan) for xi in x_next)
         x_new = select(alive, x_next, x)
         cstate_new = select(alive, cstate_next, cstate)

@@ -123,7 +123,8 @@ BAD_NUMBERS = [
      "greater than or equal to 0"),
     (["run", "--plant", "dc_motor", "--max-iterations", "5.0"], "--max-iterations",
      "must be an integer"),
-    (["run", "--plant", "dc_motor", "--target-os", "-1"], "--target-os", "must be >= 0"),
+    (["run", "--plant", "dc_motor", "--target-os", "-1"], "--target-os",
+     "greater than or equal to 0"),
     (["run", "--plant", "dc_motor", "--min-iterations", "-1"], "--min-iterations",
      "greater than or equal to 0"),
     (["run", "--plant", "dc_motor", "--max-reconsiderations", "-2"], "--max-reconsiderations",
@@ -163,7 +164,7 @@ def test_a_bound_no_design_can_meet_is_refused(capsys, argv, needle):
     ({"seed": True}, "option seed: Value error, must be an integer"),
     ({"targets": {"rise": 1.0}}, "option targets.rise"),
     ({"min_iterations": -1}, "option min_iterations: Input should be greater than or equal"),
-    ({"targets": {"mse": float("nan")}}, "option targets.mse: Input should be a finite"),
+    ({"targets": {"mse": float("nan")}}, "option targets.mse: Input should be greater than"),
     ({"on_unreachable": "later"}, "option on_unreachable: Input should be 'continue' or 'stop'"),
     ({"controllers": ["LQG"]}, "option controllers: Value error, must name some of P, PI"),
 ])  # fmt: skip

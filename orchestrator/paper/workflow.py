@@ -525,7 +525,7 @@ def prepare_out(config: RunConfig, *, fresh: bool = False) -> bool:
         return False
     again = "choose another --out, or pass --fresh to move it aside and start afresh"
     head = out.read_bytes()[:len(MCAP_MAGIC)]
-    if MCAP_MAGIC.startswith(head):
+    if len(head) < len(MCAP_MAGIC) and MCAP_MAGIC.startswith(head):
         return False  # empty, or cut inside its magic bytes
     try:
         messages, _ = read_log(out)
