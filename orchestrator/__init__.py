@@ -47,7 +47,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "SweepConfig": "orchestrator.studies.sweep",
         "TaskOutcome": "orchestrator.controleval.study",
         "Trajectory": "orchestrator.log.schema",
-        "Usage": "orchestrator.log.schema",
+        "Usage": "orchestrator.llm.usage",
         "WorkflowEvent": "orchestrator.log.schema",
         "load_design": "orchestrator.studies.export",
         "load_models": "orchestrator.llm.models",

@@ -109,6 +109,17 @@ def test_the_core_imports_nothing_from_the_orchestrator():
     assert not re.search(r"^\s*(from|import) orchestrator", text, re.M)
 
 
+def test_the_llm_client_and_the_run_options_sit_below_the_rest_of_the_orchestrator():
+    """orchestrator.llm (endpoints, usage) and orchestrator.options import nothing of the
+    orchestrator's other areas: the log, the design loop and the studies build on them."""
+    edges = _edges()
+    for name, targets in edges.items():
+        if name.startswith("orchestrator.llm") or name == "orchestrator.options":
+            above = [t for t in targets if t.startswith("orchestrator.")
+                     and not t.startswith("orchestrator.llm")]  # fmt: skip
+            assert not above, (name, above)
+
+
 @pytest.mark.parametrize("package", ["acjax", "orchestrator", "plants"])
 def test_public_api_is_curated_sorted_and_resolves(package):
     module = __import__(package)

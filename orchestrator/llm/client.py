@@ -33,7 +33,7 @@ from orchestrator.llm.errors import (
     ServerError,
 )
 from orchestrator.llm.models import ModelSpec
-from orchestrator.log.schema import Usage
+from orchestrator.llm.usage import Usage
 
 # ---- retry policy ---------------------------------------------------------------------------
 RETRYABLE_STATUS = frozenset({408, 409, 429})  #: plus every 5xx

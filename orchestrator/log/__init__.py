@@ -15,7 +15,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "RunSummary": "orchestrator.log.schema",
         "ScenarioSummary": "orchestrator.log.schema",
         "Trajectory": "orchestrator.log.schema",
-        "Usage": "orchestrator.log.schema",
+        "Usage": "orchestrator.llm.usage",
         "WorkflowEvent": "orchestrator.log.schema",
         "RunLog": "orchestrator.log.mcap",
         "read_log": "orchestrator.log.mcap",

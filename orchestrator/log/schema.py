@@ -10,41 +10,11 @@ from typing import Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from acjax import DEFAULT_SAMPLES
+from orchestrator.llm.usage import Usage
 from orchestrator.options import DEFAULT_MAX_RECONSIDERATIONS
 
 #: a metric value; null where it never happens (a settling time of +inf) or is not finite
 MetricValue = float | None
-
-
-class Usage(BaseModel):
-    """What agents cost: calls (LLM calls: none for the builtin agents), tokens, dollars,
-    repairs (answers rejected and re-asked or replaced by a fallback), HTTP retries, failed
-    requests and seconds waited for answers. One record for a response, a run summary, a
-    ControlEval task outcome and a study's progress."""
-
-    llm_calls: int = 0
-    agent_calls: int = 0
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    cost_usd: float = 0.0
-    repairs: int = 0
-    retries: int = 0
-    errors: int = 0
-    latency_s: float = 0.0
-
-    @property
-    def tokens(self) -> int:
-        return self.prompt_tokens + self.completion_tokens
-
-    @classmethod
-    def of(cls, data: dict) -> Usage:
-        """The counters in ``data`` (a summary's or an outcome's JSON; missing ones 0)."""
-        return cls.model_validate({k: data[k] for k in cls.model_fields if k in data})
-
-    def __add__(self, other: Usage) -> Usage:
-        return Usage.model_validate(
-            {k: getattr(self, k) + getattr(other, k) for k in Usage.model_fields}
-        )
 
 
 class Record(BaseModel):
