@@ -10,7 +10,6 @@ import sys
 
 from acjax import commandline
 from acjax.errors import ConfigError
-from acjax.text import fmt
 from orchestrator.options import add_options
 
 
@@ -73,53 +72,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 1
     if args.json:
         return _emit(summary)
-    print(
-        f"\n{summary.plant} with {summary.model}: "
-        f"{'every scenario met' if summary.success else 'not every scenario met'}"
-        f" ({summary.wall_s:.0f} s)"
-    )
-    from orchestrator.paper.results import verdict_line
+    from orchestrator.paper.results import summary_lines
 
-    u_max = config.plant_object().u_max
-    last = summary.scenarios[-1].controller if summary.scenarios else None
-    for controller, verdicts in summary.verdicts.items():
-        if controller == last:
-            continue
-        print(f"  {controller}: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
-        designs = [d for d in summary.designs if d.controller == controller]
-        certificate = next((d.certificate for d in designs if d.certificate), None)
-        if certificate:
-            print(f"    not stabilizable: {certificate['reason']}")
-    for s in summary.scenarios:
-        m = s.best_metrics or {}
-        params = ", ".join(f"{k}={v:.4g}" for k, v in (s.best_params or {}).items())
-        if params:
-            print(
-                f"  scenario {s.id} [{s.controller}] {s.verdict}: {params} | MSE "
-                f"{fmt(m.get('mse'), 4)} Ts {fmt(m.get('settling_time'), 2)} OS "
-                f"{fmt(m.get('overshoot'), 2)}% | {s.iterations} iterations"
-            )
-        if s.verdict != "met":
-            print("    " + verdict_line(s, u_max))
-        if s.declared_success and not s.success:
-            print("    the Terminator declared success; the spec is not met")
-        ref = s.reference
-        if ref is not None and s.verdict != "met":
-            rm = ref["metrics"]
-            missed = ", ".join(x["metric"] for x in ref["misses"]) or "nothing"
-            print(
-                f"    reference {ref['design']} "
-                + ", ".join(f"{k}={v:.4g}" for k, v in ref["params"].items())
-                + f": MSE {fmt(rm.get('mse'), 4)} Ts {fmt(rm.get('settling_time'), 2)} "
-                f"OS {fmt(rm.get('overshoot'), 2)}%, misses {missed}"
-            )
-    print(
-        f"  agent calls {summary.agent_calls} (LLM {summary.llm_calls}), tokens "
-        f"{summary.prompt_tokens}+{summary.completion_tokens}, cost "
-        f"${summary.cost_usd:.4f}, repairs {summary.repairs}, retries "
-        f"{summary.retries}, errors {summary.errors}"
-    )
-    print(f"  log: {summary.mcap}")
+    print("\n".join(summary_lines(summary, config.plant_object().u_max)))
     return 0
 
 

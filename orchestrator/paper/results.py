@@ -11,7 +11,7 @@ from acjax import AcjaxError, Miss, Scenario, Spec
 from acjax.export import controller_design
 from acjax.text import fmt
 from orchestrator.design.analysis import Attempt
-from orchestrator.log.schema import ScenarioSummary
+from orchestrator.log.schema import RunSummary, ScenarioSummary
 from orchestrator.paper.evaluation import RunEvaluator
 from orchestrator.paper.references import ScenarioReferences
 
@@ -163,3 +163,57 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
             f", misses {', '.join(missed)}" if missed else ", meets the spec"
         )
     return line
+
+
+def summary_lines(summary: RunSummary, u_max: float) -> list[str]:
+    """What ``acjax run`` prints at its end: whether every scenario was met, each other
+    family's verdicts (and certificate), each scenario's final design with its verdict line,
+    LQR beside a scenario not met, the agents' usage and the log's path."""
+    met = "every scenario met" if summary.success else "not every scenario met"
+    lines = [f"\n{summary.plant} with {summary.model}: {met} ({summary.wall_s:.0f} s)"]
+    last = summary.scenarios[-1].controller if summary.scenarios else None
+    for controller, verdicts in summary.verdicts.items():
+        if controller == last:
+            continue
+        lines.append(f"  {controller}: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
+        designs = [d for d in summary.designs if d.controller == controller]
+        certificate = next((d.certificate for d in designs if d.certificate), None)
+        if certificate:
+            lines.append(f"    not stabilizable: {certificate['reason']}")
+    for s in summary.scenarios:
+        lines += _scenario_lines(s, u_max)
+    lines.append(
+        f"  agent calls {summary.agent_calls} (LLM {summary.llm_calls}), tokens "
+        f"{summary.prompt_tokens}+{summary.completion_tokens}, cost "
+        f"${summary.cost_usd:.4f}, repairs {summary.repairs}, retries "
+        f"{summary.retries}, errors {summary.errors}"
+    )
+    lines.append(f"  log: {summary.mcap}")
+    return lines
+
+
+def _scenario_lines(s: ScenarioSummary, u_max: float) -> list[str]:
+    lines = []
+    m = s.best_metrics or {}
+    params = ", ".join(f"{k}={v:.4g}" for k, v in (s.best_params or {}).items())
+    if params:
+        lines.append(
+            f"  scenario {s.id} [{s.controller}] {s.verdict}: {params} | MSE "
+            f"{fmt(m.get('mse'), 4)} Ts {fmt(m.get('settling_time'), 2)} OS "
+            f"{fmt(m.get('overshoot'), 2)}% | {s.iterations} iterations"
+        )
+    if s.verdict != "met":
+        lines.append("    " + verdict_line(s, u_max))
+    if s.declared_success and not s.success:
+        lines.append("    the Terminator declared success; the spec is not met")
+    ref = s.reference
+    if ref is not None and s.verdict != "met":
+        rm = ref["metrics"]
+        missed = ", ".join(x["metric"] for x in ref["misses"]) or "nothing"
+        lines.append(
+            f"    reference {ref['design']} "
+            + ", ".join(f"{k}={v:.4g}" for k, v in ref["params"].items())
+            + f": MSE {fmt(rm.get('mse'), 4)} Ts {fmt(rm.get('settling_time'), 2)} "
+            f"OS {fmt(rm.get('overshoot'), 2)}%, misses {missed}"
+        )
+    return lines
