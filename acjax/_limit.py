@@ -119,7 +119,11 @@ def finite_rows(inputs: np.ndarray) -> np.ndarray:
     return np.where(finite, inputs, 0.0)
 
 
-@functools.cache
+#: Compiled limit searches kept (least recently used first out)
+MAX_SEARCHES = 64
+
+
+@functools.lru_cache(maxsize=MAX_SEARCHES)
 def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
     step = make_step(plant, solver)
     out = plant.output_index
