@@ -238,3 +238,13 @@ class FakeOpenAI:
     def __exit__(self, *exc) -> None:
         self._server.shutdown()
         self._server.server_close()
+
+
+def models_file(folder: Path, url: str, name: str, **extra) -> str:
+    """A models file in ``folder`` whose model ``name`` is the server at ``url`` (no key),
+    with ``extra`` fields; its path."""
+    fields = {"base_url": url, "model": f"{name}-model", "response_format": "json_schema",
+              "timeout_s": 10, **extra}  # fmt: skip
+    path = Path(folder) / "models.yaml"
+    path.write_text(f"models:\n  {name}:\n" + "".join(f"    {k}: {v}\n" for k, v in fields.items()))
+    return str(path)

@@ -22,7 +22,6 @@ import math
 import os
 import random
 import re
-import textwrap
 
 import pytest
 from hypothesis import HealthCheck, Phase, example, given, settings
@@ -31,7 +30,7 @@ from hypothesis import strategies as st
 from acjax.cli import main
 from orchestrator import read_log
 from orchestrator.log.schema import RunSummary
-from tests._fake_server import FakeOpenAI, _ranges
+from tests._fake_server import FakeOpenAI, _ranges, models_file
 
 #: ACJAX_FUZZ_EXAMPLES=N: N drawn examples a case besides the two explicit ones (CI: none)
 FUZZ_EXAMPLES = int(os.environ.get("ACJAX_FUZZ_EXAMPLES", "0"))
@@ -150,20 +149,6 @@ class Model:
         return json.dumps(answer, allow_nan=True)
 
 
-def _models_file(tmp_path, url: str) -> str:
-    path = tmp_path / "models.yaml"
-    path.write_text(textwrap.dedent(f"""\
-        models:
-          fuzzed:
-            base_url: {url}
-            model: fuzzed-model
-            response_format: json_schema
-            timeout_s: 10
-            max_retries: 1
-        """))  # fmt: skip
-    return str(path)
-
-
 def _flagged_or_finite(name: str, value) -> bool:
     if value is None:  # JSON's null: a time that never comes
         return name in TIMES
@@ -206,8 +191,9 @@ def fuzzed_run(tmp_path, plant: str, extra: list[str], model: Model, *,
     out = tmp_path / "fuzz.mcap"
     out.unlink(missing_ok=True)
     with FakeOpenAI(respond=model) as server:
+        models = models_file(tmp_path, server.base_url, "fuzzed", max_retries=1)
         argv = ["run", "--plant", plant, "--controllers", "P,PI,PD,PID,FSF",
-                "--models-file", _models_file(tmp_path, server.base_url), "--model", "fuzzed",
+                "--models-file", models, "--model", "fuzzed",
                 "--max-iterations", "3", "--min-iterations", "1", "--max-reconsiderations",
                 "2", "--samples", "4", "--on-unreachable", on_unreachable, "--out", str(out),
                 "--json", "--quiet", *extra]  # fmt: skip

@@ -27,7 +27,7 @@ from acjax.metrics import PaperProfile
 from orchestrator import read_log
 from orchestrator.studies.driver import TRACEBACKS, Run, run_study
 from orchestrator.studies.executors import make_executor
-from tests._fake_server import FakeOpenAI, _ranges
+from tests._fake_server import FakeOpenAI, _ranges, models_file
 
 
 def cli(*argv: str) -> tuple[int, str, str]:
@@ -73,19 +73,6 @@ def test_evaluate_tells_the_users_bad_gains_from_its_own():
     assert not isinstance(info.value, acjax.AcjaxError)
 
 
-def _models_file(tmp_path, url: str) -> str:
-    path = tmp_path / "models.yaml"
-    path.write_text(textwrap.dedent(f"""\
-        models:
-          alpha:
-            base_url: {url}
-            model: scripted
-            response_format: json_schema
-            timeout_s: 10
-        """))  # fmt: skip
-    return str(path)
-
-
 def weak_model(seed: int):
     """A weak model: its first Actor answer :data:`DIVERGING`, every later one drawn at random
     inside the ranges the prompt gives."""
@@ -110,7 +97,7 @@ def test_ball_beam_fsf_with_random_gains_ends_with_every_verdict_and_its_limit(t
     with FakeOpenAI(respond=weak_model(0)) as server:
         code, stdout, stderr = cli(
             "run", "--plant", "ball_beam", "--controllers", "FSF", "--scenarios", "III",
-            "--models-file", _models_file(tmp_path, server.base_url), "--model", "alpha",
+            "--models-file", models_file(tmp_path, server.base_url, "alpha"), "--model", "alpha",
             "--max-iterations", "1", "--max-reconsiderations", "0", "--samples", "50",
             "--target-mse", "0.001", "--out", str(out), "--json",
         )  # fmt: skip
