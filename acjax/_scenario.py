@@ -170,13 +170,14 @@ def has_shipped_ladder(plant_name: str) -> bool:
     return resources.files("scenarios").joinpath(f"{plant_name}.yaml").is_file()
 
 
-def resolve_scenario(spec: str, plant_name: str, *, aliases: Collection[str] = ()) -> Scenario:
+def resolve_scenario(reference: str, plant_name: str, *,
+                     aliases: Collection[str] = ()) -> Scenario:  # fmt: skip
     """``nominal`` (the shipped ladder's first rung), one of its ids such as ``II``, a YAML
     file (its first scenario) or ``FILE.yaml:ID`` (that rung of a ladder file). A file
     written for a plant other than ``plant_name`` (or one of its ``aliases``, such as the
     name it was given by on the command line) is refused."""
-    by_rung = re.fullmatch(r"(.+\.ya?ml):([^/\\]+)", spec)
-    path, rung = by_rung.groups() if by_rung else (spec, "")
+    by_rung = re.fullmatch(r"(.+\.ya?ml):([^/\\]+)", reference)
+    path, rung = by_rung.groups() if by_rung else (reference, "")
     if path.endswith((".yaml", ".yml")) or Path(path).is_file():
         ladder = load_scenario_file(path, plant=(plant_name, *aliases))
         if not rung:
@@ -186,12 +187,12 @@ def resolve_scenario(spec: str, plant_name: str, *, aliases: Collection[str] = (
             raise ScenarioError(f"{path} has no scenario {rung!r}; valid: {', '.join(by_id)}")
         return by_id[rung]
     ladder = load_ladder(plant_name)
-    if spec == "nominal":
+    if reference == "nominal":
         return ladder[0]
     for scenario in ladder:
-        if scenario.id == spec:
+        if scenario.id == reference:
             return scenario
     valid = ", ".join(["nominal", *(s.id for s in ladder)])
     raise ScenarioError(
-        f"unknown scenario {spec!r} for {plant_name}; valid: {valid}, a .yaml or FILE.yaml:ID"
+        f"unknown scenario {reference!r} for {plant_name}; valid: {valid}, a .yaml or FILE.yaml:ID"
     )

@@ -1,6 +1,6 @@
 """What a scenario's verdict is compared with: LQR's design and the best input within the
 actuator limit under the run's Monte Carlo. Both depend on the plant, the scenario and its
-draws (samples, seed, metric profile) only, so every run of a process, and with a shared
+Monte Carlo (samples, seed, metric profile) only, so every run of a process, and with a shared
 folder every run of a study, computes each distinct one once (:class:`SharedReferences`);
 each run then takes every sample's best of that input and of its own designs'."""
 
@@ -28,8 +28,9 @@ UNSTABLE_REAL = 1e-9
 
 
 @dataclass(frozen=True)
-class Draws:
-    """A scenario's Monte Carlo: what the references depend on, and their key."""
+class MonteCarloSetup:
+    """A scenario's Monte Carlo configuration (plant, scenario, samples, seed, profile): what
+    the references depend on, and their key."""
 
     plant: Any
     scenario: Scenario
@@ -38,8 +39,8 @@ class Draws:
     profile: MetricProfile
 
     def key(self, kind: str) -> str:
-        """``kind`` of reference and the Monte Carlo's fingerprint (the draws themselves,
-        not the seed that drew them). Blocking (it may draw them)."""
+        """``kind`` of reference and the Monte Carlo's fingerprint (its draws themselves, not
+        the seed that drew them). Blocking (it may draw them)."""
         fingerprint = monte_carlo_fingerprint(self.plant, self.scenario, samples=self.samples,
                                               seed=self.seed, profile=self.profile)  # fmt: skip
         return f"{kind}-{STEPS}-{fingerprint}"
@@ -57,14 +58,14 @@ def _lqr_gain(plant) -> tuple[dict[str, float], np.ndarray] | None:
     return result.gains, result.k
 
 
-def lqr_reference(draws: Draws) -> dict | None:
-    """LQR's design under ``draws``: ``{"design": "LQR", "params", "metrics"}``, or None
+def lqr_reference(setup: MonteCarloSetup) -> dict | None:
+    """LQR's design under ``setup``: ``{"design": "LQR", "params", "metrics"}``, or None
     where LQR does not apply. Blocking."""
-    gain = _lqr_gain(draws.plant)
-    if gain is None or "FSF" not in draws.plant.controllers():
+    gain = _lqr_gain(setup.plant)
+    if gain is None or "FSF" not in setup.plant.controllers():
         return None
-    means = evaluate(draws.plant, "FSF", gain[0], draws.scenario, samples=draws.samples,
-                     seed=draws.seed, profile=draws.profile,
+    means = evaluate(setup.plant, "FSF", gain[0], setup.scenario, samples=setup.samples,
+                     seed=setup.seed, profile=setup.profile,
                      internal=True).means()  # fmt: skip
     return {"design": "LQR", "params": gain[0], "metrics": means}
 
@@ -81,18 +82,18 @@ def stabilising_feedback(plant) -> np.ndarray | None:
     return gain[1] if np.max(np.linalg.eigvals(a).real) > UNSTABLE_REAL else None
 
 
-def input_limit(draws: Draws) -> InputLimit:
-    """The best input found under ``draws``, started from LQR's applied input where LQR
+def input_limit(setup: MonteCarloSetup) -> InputLimit:
+    """The best input found under ``setup``, started from LQR's applied input where LQR
     applies, and searched with :func:`stabilising_feedback`. Blocking."""
-    gain = _lqr_gain(draws.plant)
-    starts, feedback = [], stabilising_feedback(draws.plant)
+    gain = _lqr_gain(setup.plant)
+    starts, feedback = [], stabilising_feedback(setup.plant)
     if gain is not None:
-        lqr_run = evaluate(draws.plant, "FSF", gain[0], draws.scenario, samples=draws.samples,
-                           seed=draws.seed, profile=draws.profile, record=True,
+        lqr_run = evaluate(setup.plant, "FSF", gain[0], setup.scenario, samples=setup.samples,
+                           seed=setup.seed, profile=setup.profile, record=True,
                            internal=True)  # fmt: skip
         starts = [lqr_run.u[0]]
-    return best_input(draws.plant, draws.scenario, samples=draws.samples, seed=draws.seed,
-                      profile=draws.profile, starts=starts, feedback=feedback)  # fmt: skip
+    return best_input(setup.plant, setup.scenario, samples=setup.samples, seed=setup.seed,
+                      profile=setup.profile, starts=starts, feedback=feedback)  # fmt: skip
 
 
 def _save_limit(path: Path, limit: InputLimit) -> None:
@@ -123,15 +124,15 @@ class SharedReferences:
         self._done: dict[str, Any] = {}
         self._pending: dict[str, asyncio.Future] = {}
 
-    async def reference(self, draws: Draws) -> dict | None:
-        key = await simulate_off_loop(draws.key, "lqr")
-        return await self._get(key, ".json", lambda: lqr_reference(draws),
+    async def reference(self, setup: MonteCarloSetup) -> dict | None:
+        key = await simulate_off_loop(setup.key, "lqr")
+        return await self._get(key, ".json", lambda: lqr_reference(setup),
                                _save_json, _load_json)  # fmt: skip
 
-    async def limit(self, draws: Draws, key: str | None = None) -> InputLimit:
-        """The limit of ``draws`` (``key``: its :meth:`Draws.key`, when known)."""
-        key = key or await simulate_off_loop(draws.key, "limit")
-        return await self._get(key, ".npz", lambda: input_limit(draws),
+    async def limit(self, setup: MonteCarloSetup, key: str | None = None) -> InputLimit:
+        """The limit of ``setup`` (``key``: its :meth:`MonteCarloSetup.key`, when known)."""
+        key = key or await simulate_off_loop(setup.key, "limit")
+        return await self._get(key, ".npz", lambda: input_limit(setup),
                                _save_limit, _load_limit)  # fmt: skip
 
     async def _get(self, key: str, suffix: str, compute: Callable[[], T],
@@ -198,15 +199,15 @@ class ScenarioReferences:
     seed: int
     profile: MetricProfile
     plant: Any
-    #: each Monte Carlo's limit so far, by its key (Draws.key)
+    #: each Monte Carlo's limit so far, by its key (MonteCarloSetup.key)
     limits: dict[str, InputLimit] = field(default_factory=dict)
 
-    def draws(self, scenario: Scenario) -> Draws:
-        return Draws(self.plant, scenario, self.samples, self.seed, self.profile)
+    def setup(self, scenario: Scenario) -> MonteCarloSetup:
+        return MonteCarloSetup(self.plant, scenario, self.samples, self.seed, self.profile)
 
     async def reference(self, scenario: Scenario, spec: Spec) -> dict | None:
         """LQR's design with the misses of ``spec`` (None where LQR does not apply)."""
-        reference = await self.shared.reference(self.draws(scenario))
+        reference = await self.shared.reference(self.setup(scenario))
         if reference is None:
             return None
         if any(m in spec.metrics() for m in MARGIN_METRICS):  # LQR's loop, at the input
@@ -222,9 +223,9 @@ class ScenarioReferences:
         recorded Monte Carlo, or None): the shared best input, each sample's better of it
         and of every design so far, searched again from the designs' inputs when one beats
         it on some sample."""
-        draws = self.draws(scenario)
-        key = await simulate_off_loop(draws.key, "limit")
-        limit = self.limits.get(key) or await self.shared.limit(draws, key)
+        setup = self.setup(scenario)
+        key = await simulate_off_loop(setup.key, "limit")
+        limit = self.limits.get(key) or await self.shared.limit(setup, key)
         if design is not None and limit.beaten_by(design).any():
             refined = await simulate_off_loop(
                 best_input, self.plant, scenario, samples=self.samples, seed=self.seed,
