@@ -5,7 +5,9 @@ Where: ``$ACJAX_CACHE_DIR``, else the platform's user cache directory (``$XDG_CA
 or ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS, ``%LOCALAPPDATA%`` on Windows)
 with ``acjax`` below it. ``ACJAX_CACHE_DIR=off`` (or ``--no-cache``) turns it off. Its size is
 bounded by ``$ACJAX_CACHE_MAX_MB`` (default 1024): JAX evicts the least recently used
-entries beyond it, under a file lock, so concurrent processes share one cache safely."""
+entries beyond it, under a file lock, so concurrent processes share one cache safely. A
+program that compiles faster than ``$ACJAX_CACHE_MIN_COMPILE_S`` seconds (default 0.05) is
+not written to it."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from acjax._errors import ConfigError
 
 CACHE_DIR_ENV = "ACJAX_CACHE_DIR"
 CACHE_MAX_MB_ENV = "ACJAX_CACHE_MAX_MB"
+CACHE_MIN_COMPILE_ENV = "ACJAX_CACHE_MIN_COMPILE_S"
 DEFAULT_MAX_MB = 1024
 OFF = ("off", "none", "0", "false", "no")
 #: Programs that compile faster than this are not worth a file (JAX's default is 1 s, which
@@ -49,13 +52,29 @@ def max_bytes() -> int:
     return int(text) * 2**20
 
 
+def min_compile_time_s() -> float:
+    """The compile time below which a program is not cached (``$ACJAX_CACHE_MIN_COMPILE_S``;
+    0 caches every program)."""
+    text = os.environ.get(CACHE_MIN_COMPILE_ENV)
+    if text is None:
+        return MIN_COMPILE_TIME_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0 <= value < float("inf"):
+        raise ConfigError(f"${CACHE_MIN_COMPILE_ENV} must be a number of seconds >= 0, got "
+                          f"{text!r}")  # fmt: skip
+    return value
+
+
 def enable(path: Path) -> None:
     """Point JAX's persistent compilation cache at ``path`` (made if missing)."""
     import jax
 
     path.mkdir(parents=True, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", str(path))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_TIME_S)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", min_compile_time_s())
     jax.config.update("jax_compilation_cache_max_size", max_bytes())
 
 

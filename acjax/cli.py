@@ -101,11 +101,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE
-    if getattr(args, "uses_jax", True):  # a command that computes nothing skips jax's start
-        from acjax._config import configure
-
-        configure(cache=not getattr(args, "no_cache", False))  # before it imports jax
     try:
+        if getattr(args, "uses_jax", True):  # a command that computes nothing skips jax
+            from acjax._config import configure
+
+            configure(cache=not getattr(args, "no_cache", False))  # before it imports jax
         return int(args.handler(args) or 0)
     except AcjaxError as exc:  # bad input
         print(f"acjax: error: {exc}", file=sys.stderr)

@@ -18,7 +18,9 @@ print(json.dumps({k: repr(v) for k, v in r.means().items()}))
 
 
 def _evaluate(cache: str) -> dict:
-    env = {**os.environ, "ACJAX_CACHE_DIR": cache}
+    # every program cached, however fast it compiles: the warm process then compiles none
+    # (at the default threshold a program near it may be cached by one process only)
+    env = {**os.environ, "ACJAX_CACHE_DIR": cache, "ACJAX_CACHE_MIN_COMPILE_S": "0"}
     proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True,
                           env=env, timeout=300, check=True)  # fmt: skip
     return json.loads(proc.stdout)
