@@ -524,7 +524,8 @@ def prepare_out(config: RunConfig, *, fresh: bool = False) -> bool:
         out.rename(aside)
         return False
     again = "choose another --out, or pass --fresh to move it aside and start afresh"
-    head = out.read_bytes()[:len(MCAP_MAGIC)]
+    with open(out, "rb") as f:
+        head = f.read(len(MCAP_MAGIC))
     if len(head) < len(MCAP_MAGIC) and MCAP_MAGIC.startswith(head):
         return False  # empty, or cut inside its magic bytes
     try:
