@@ -79,8 +79,6 @@ class RunResults:
             key, limit = await self.limit(scenario, controller, best)
             input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
             limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
-            if "not_computed" in limit:
-                key = ""  # no Monte Carlo's limit to share
         design = None
         if best is not None:
             design = controller_design(controller, best.params, self.evaluator.plant)
@@ -89,7 +87,7 @@ class RunResults:
             success=met, verdict=verdict, declared_success=declared, misses=misses,
             reference=reference, limit=limit, certificate=certificate, design=design,
         )  # fmt: skip
-        if key:
+        if key:  # none where the limit was not computed: nothing to share
             same = self._limited.setdefault(key, [])
             same.append(result)
             for earlier in same:  # the limit of a Monte Carlo is the same for every family
