@@ -55,20 +55,18 @@ nav:
       - reference/index.md
       - acjax: reference/acjax.md
       - acjax.baselines: reference/acjax.baselines.md
-      - acjax.commandline: reference/acjax.commandline.md
       - acjax.controleval: reference/acjax.controleval.md
       - acjax.errors: reference/acjax.errors.md
       - acjax.export: reference/acjax.export.md
-      - acjax.io: reference/acjax.io.md
-      - acjax.lazy: reference/acjax.lazy.md
       - acjax.limits: reference/acjax.limits.md
+      - acjax.linear: reference/acjax.linear.md
       - acjax.loops: reference/acjax.loops.md
       - acjax.metrics: reference/acjax.metrics.md
       - acjax.problem: reference/acjax.problem.md
-      - acjax.text: reference/acjax.text.md
       - orchestrator: reference/orchestrator.md
+      - orchestrator.agents: reference/orchestrator.agents.md
       - orchestrator.controleval: reference/orchestrator.controleval.md
-      - orchestrator.design: reference/orchestrator.design.md
+      - orchestrator.linear: reference/orchestrator.linear.md
       - orchestrator.llm: reference/orchestrator.llm.md
       - orchestrator.log: reference/orchestrator.log.md
       - orchestrator.paper: reference/orchestrator.paper.md

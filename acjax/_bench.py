@@ -15,10 +15,10 @@ from acjax._errors import ConfigError
 from acjax._metrics import PaperProfile
 from acjax._montecarlo import DTYPES
 from acjax._names import DEFAULT_SAMPLES
+from acjax._plants import resolve_plant
 from acjax._reference import numpy_euler_monte_carlo, solve_ivp_monte_carlo
 from acjax._scenario import load_ladder
 from acjax._simulate import ScenarioArrays, batch_simulator, trace_count
-from plants import get_plant
 
 #: Stabilising FSF gains per plant (paper / LQR values) used by the benchmark.
 BENCH_GAINS = {
@@ -71,7 +71,7 @@ def bench_mc(
 ) -> dict:
     """Measure everything in one process; the baselines run the same plant, gains, horizon
     and scenario. NumPy and solve_ivp are timed on a subset of samples and scaled to N."""
-    plant = get_plant(plant_name)
+    plant = resolve_plant(plant_name)
     by_id = {s.id: s for s in load_ladder(plant.name)}
     if scenario_id not in by_id:
         raise ConfigError(f"unknown scenario {scenario_id!r} for {plant.name}; valid: "

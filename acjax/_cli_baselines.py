@@ -6,7 +6,7 @@ import argparse
 
 from acjax import _args
 from acjax._format import fmt, table
-from plants import get_plant
+from acjax._plants import resolve_plant
 
 
 def _mc(plant, controller, params, args, **kw) -> dict:
@@ -37,7 +37,7 @@ def _print_metrics(mc: dict) -> None:
 def cmd_lqr(args: argparse.Namespace) -> int:
     from acjax._lqr import lqr
 
-    plant = get_plant(args.plant)
+    plant = resolve_plant(args.plant)
     result = lqr(plant, args.Q, args.R)
     mc = _mc(plant, "FSF", result.gains, args)
     out = result.to_json() | mc
@@ -68,7 +68,7 @@ def cmd_pidtune(args: argparse.Namespace) -> int:
     from acjax._controllers import make_controller
     from acjax._pidtune import pidtune
 
-    plant = get_plant(args.plant)
+    plant = resolve_plant(args.plant)
     if args.gains:
         from acjax._cli_core import parse_params
 
@@ -112,7 +112,7 @@ def cmd_grad(args: argparse.Namespace) -> int:
     from acjax._gradtune import gradtune
     from acjax._scenario import resolve_scenario
 
-    plant = get_plant(args.plant)
+    plant = resolve_plant(args.plant)
     scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
     result = gradtune(
         plant,

@@ -8,7 +8,8 @@ import textwrap
 from acjax import _args
 from acjax._errors import ConfigError
 from acjax._format import summary_table, table
-from plants import get_plant, list_plants
+from acjax._plants import plant_ranges, resolve_plant
+from plants import list_plants
 
 
 def parse_params(
@@ -39,7 +40,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from acjax._montecarlo import evaluate
     from acjax._scenario import resolve_scenario
 
-    plant = get_plant(args.plant)
+    plant = resolve_plant(args.plant)
     kind = args.controller
     controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter)
     params = parse_params(args.param, controller.param_names, kind)
@@ -112,7 +113,7 @@ def cmd_bench_mc(args: argparse.Namespace) -> int:
 
 def cmd_plants(args: argparse.Namespace) -> int:
     for name in list_plants():
-        plant = get_plant(name)
+        plant = resolve_plant(name)
         print(f"{name}: {plant.title}")
         print(textwrap.indent(textwrap.fill(plant.description, 88), "    "))
         print(
@@ -121,7 +122,7 @@ def cmd_plants(args: argparse.Namespace) -> int:
         )
         for ctrl in plant.controllers():
             ranges = ", ".join(
-                f"{p} [{lo:g}, {hi:g}]" for p, (lo, hi) in plant.default_ranges(ctrl).items()
+                f"{p} [{lo:g}, {hi:g}]" for p, (lo, hi) in plant_ranges(plant, ctrl).items()
             )
             print(f"    {ctrl}: {ranges}")
     return 0

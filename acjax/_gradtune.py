@@ -16,6 +16,7 @@ import optax
 from acjax._config import require_x64
 from acjax._controllers import Controller, make_controller
 from acjax._names import DEFAULT_SAMPLES
+from acjax._plants import plant_ranges
 from acjax._scenario import Scenario, Targets
 from acjax._simulate import (
     ScenarioArrays,
@@ -117,7 +118,7 @@ def gradtune(
     ranges after every step, from the middle of the ranges."""
     require_x64("float64")
     controller = make_controller(controller_kind, plant)
-    ranges = ranges or plant.default_ranges(controller.kind)
+    ranges = ranges or plant_ranges(plant, controller.kind)
     lo = jnp.asarray([ranges[n][0] for n in controller.param_names])
     hi = jnp.asarray([ranges[n][1] for n in controller.param_names])
     targets = scenario.spec()

@@ -22,10 +22,11 @@ from acjax._metrics import (
     profile_named,
 )
 from acjax._names import DEFAULT_SAMPLES, MAX_ABS_GAIN
+from acjax._plants import resolve_plant
 from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
 from acjax._solvers import Solver, solver_named
-from plants import Plant, get_plant
+from plants import Plant
 
 SUMMARY_STATS = ("mean", "std", "p05", "p50", "p95", "worst")
 DTYPES = {"float64": jnp.float64, "float32": jnp.float32}
@@ -208,7 +209,7 @@ def evaluate(
 
 def _checked(plant, controller, params, scenario, samples, solver, profile, dtype):
     """evaluate's arguments checked: (plant, controller, gains [P, G], solver, profile)."""
-    plant = get_plant(plant) if isinstance(plant, str) else plant
+    plant = resolve_plant(plant)
     if isinstance(controller, str):
         if controller.upper() not in CONTROLLER_KINDS:
             raise ConfigError(

@@ -28,6 +28,7 @@ import numpy as np
 
 from acjax._errors import AcjaxError, ConfigError
 from acjax._names import MARGIN_METRICS, MAX_ABS_GAIN
+from acjax._plants import plant_ranges
 from acjax._scenario import Scenario
 from acjax._spec import Spec
 
@@ -55,7 +56,7 @@ def search_ranges(plant, controller: str, *, horizon: float | None = None) -> Ra
     ConfigError where neither exists (no linearisation, or an unknown family)."""
     controller = controller.upper()
     if controller in plant.controllers():
-        declared = dict(plant.default_ranges(controller))
+        declared = dict(plant_ranges(plant, controller))
         for name, (lo, hi) in declared.items():
             if not (-MAX_ABS_GAIN <= lo < hi <= MAX_ABS_GAIN):
                 raise ConfigError(

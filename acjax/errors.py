@@ -8,7 +8,6 @@ from acjax._errors import (
     InternalError,
     ScenarioError,
     SolverError,
-    validation_text,
 )
 
 __all__ = [
@@ -17,5 +16,4 @@ __all__ = [
     "InternalError",
     "ScenarioError",
     "SolverError",
-    "validation_text",
 ]

@@ -2,7 +2,6 @@
 feedback, and C(s)'s Tustin discretisation as difference-equation coefficients."""
 
 from acjax._export import (
-    OUTPUT_FAMILIES,
     controller_design,
     controller_tf,
     difference_equation,
@@ -10,7 +9,6 @@ from acjax._export import (
 )
 
 __all__ = [
-    "OUTPUT_FAMILIES",
     "controller_design",
     "controller_tf",
     "difference_equation",

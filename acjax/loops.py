@@ -6,12 +6,9 @@ from acjax._loopcontrollers import (
     LOOP_CONTROLLERS,
     PI,
     PID,
-    LeadLag,
     LoopController,
-    loop_controller_named,
 )
 from acjax._loops import (
-    SETTLING_THRESHOLD,
     closed_loop_poles,
     loop_metrics,
     loop_tf,
@@ -22,13 +19,10 @@ from acjax._loops import (
 
 __all__ = [
     "LOOP_CONTROLLERS",
-    "LeadLag",
     "LoopController",
     "PI",
     "PID",
-    "SETTLING_THRESHOLD",
     "closed_loop_poles",
-    "loop_controller_named",
     "loop_metrics",
     "loop_tf",
     "margins",

@@ -18,10 +18,10 @@ import numpy as np
 
 import acjax
 from acjax import Spec
-from orchestrator.design import cma as actor_module
-from orchestrator.design.agent import recommended_strategy
-from orchestrator.design.analysis import Attempt, score
-from orchestrator.design.answers import CriticAnswer
+from orchestrator.agents import cma as actor_module
+from orchestrator.agents.agent import recommended_strategy
+from orchestrator.agents.analysis import Attempt, score
+from orchestrator.agents.answers import CriticAnswer
 from orchestrator.paper import Actor, PromptContext
 from plants import get_plant
 

@@ -17,8 +17,7 @@ import scipy.linalg
 
 import acjax
 import plants
-from acjax._gradtune import gradtune
-from acjax._lqr import linearize, lqr
+from acjax.baselines import gradtune, linearize, lqr
 
 acjax.configure()
 

@@ -24,11 +24,12 @@ from pathlib import Path
 import numpy as np
 
 import acjax
-from acjax._bench import machine_speed_probe_s
-from acjax._controleval import LoopEvaluator, judge, load_tasks
-from acjax._loopcontrollers import LOOP_CONTROLLERS
-from orchestrator.controleval.actor import from_unit
-from orchestrator.controleval.actor import screen as actor_screen
+from acjax._internal import machine_speed_probe_s
+from acjax.controleval import load_tasks
+from acjax.linear import LoopEvaluator, judge
+from acjax.loops import LOOP_CONTROLLERS
+from orchestrator.linear.actor import from_unit
+from orchestrator.linear.actor import screen as actor_screen
 
 acjax.configure()
 

@@ -27,17 +27,17 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import acjax  # noqa: E402
-from acjax._bench import machine_speed_probe_s  # noqa: E402
-from orchestrator import RunConfig, run_design  # noqa: E402
-from orchestrator.studies.sweep import SweepConfig, run_sweep  # noqa: E402
-from tests._fake_server import FakeOpenAI  # noqa: E402
+from acjax._internal import machine_speed_probe_s  # noqa: E402
+from orchestrator import RunConfig, run_ladder  # noqa: E402
+from orchestrator.llm.scripted import ScriptedEndpoint  # noqa: E402
+from orchestrator.paper.sweep import SweepConfig, run_sweep  # noqa: E402
 
 acjax.configure()
 
 
 def _serve(latency: float, queue, stop) -> None:
     """The scripted server in its own process, so that it does not share the sweep's GIL."""
-    with FakeOpenAI(latency_s=latency) as server:
+    with ScriptedEndpoint(latency_s=latency) as server:
         queue.put(server.base_url)
         stop.wait()
         queue.put(server.peak_in_flight)
@@ -89,12 +89,12 @@ def main() -> None:
         # model and seed; every run makes the same number of requests to the scripted server),
         # each computing its own references (a folder of its own: nothing shared)
         warm = RunConfig(model=names[0], seed=99, out=str(tmp / "w.mcap"), **common)
-        asyncio.run(run_design(warm))
+        asyncio.run(run_ladder(warm))
         singles = []
         for model, seed in ((names[0], 0), (names[-1], args.seeds - 1)):
             start = time.monotonic()
             asyncio.run(
-                run_design(
+                run_ladder(
                     RunConfig(model=model, seed=seed, out=str(tmp / f"s{seed}.mcap"),
                               shared_dir=str(tmp / f"alone{seed}"), **common)  # fmt: skip
                 )

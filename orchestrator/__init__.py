@@ -3,35 +3,36 @@ offline agents) that design controllers through one design loop, the paper's Alg
 ControlEval studies, sweeps on this machine or on Ray, and MCAP run logs.
 
 Subpackages: ``llm`` (client, endpoint gates, models file, local server), ``log`` (records,
-MCAP), ``design`` (the agent base, the runner, the one design loop, the search), ``paper``
-(the workflow and its six agents), ``controleval`` (the loop agents and the benchmark),
-``studies`` (the study driver, sweeps, executors, Ray, reports). Importing this package
+MCAP), ``agents`` (the agent base, the runner, the one design loop, the search), ``paper``
+(the workflow over a ladder, its six agents, sweeps), ``linear`` (the linear-loop designer:
+the loop agents, ``acjax design``), ``controleval`` (the benchmark, through ``linear``),
+``studies`` (the study driver, executors, Ray, reports). Importing this package
 imports none of them: each public name is loaded on first use.
 """
 
 from __future__ import annotations
 
-from acjax.lazy import lazy_exports
+from acjax._internal import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
     {
         "APIConnectionError": "orchestrator.llm.errors",
         "APIStatusError": "orchestrator.llm.errors",
-        "Agent": "orchestrator.design.agent",
-        "AgentBackend": "orchestrator.design.runner",
+        "Agent": "orchestrator.agents.agent",
+        "AgentBackend": "orchestrator.agents.runner",
         "AgentCall": "orchestrator.log.schema",
-        "AgentRunner": "orchestrator.design.runner",
-        "Attempt": "orchestrator.design.analysis",
+        "AgentRunner": "orchestrator.agents.runner",
+        "Attempt": "orchestrator.agents.analysis",
         "AuthenticationError": "orchestrator.llm.errors",
         "BadRequestError": "orchestrator.llm.errors",
         "ControlEvalConfig": "orchestrator.controleval.study",
-        "DesignContext": "orchestrator.design.agent",
+        "SearchContext": "orchestrator.agents.agent",
         "ExecutorOptions": "orchestrator.studies.executors",
         "StudyResult": "orchestrator.studies.driver",
         "LLMClient": "orchestrator.llm.client",
         "LLMError": "orchestrator.llm.errors",
-        "LoopContext": "orchestrator.controleval.context",
+        "LoopContext": "orchestrator.linear.context",
         "ModelSpec": "orchestrator.llm.models",
         "ModelsFileError": "orchestrator.llm.errors",
         "PaymentRequiredError": "orchestrator.llm.errors",
@@ -44,8 +45,8 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "RunLog": "orchestrator.log.mcap",
         "RunSummary": "orchestrator.log.schema",
         "ServerError": "orchestrator.llm.errors",
-        "SweepConfig": "orchestrator.studies.sweep",
-        "TaskOutcome": "orchestrator.controleval.study",
+        "SweepConfig": "orchestrator.paper.sweep",
+        "TaskOutcome": "orchestrator.linear.outcome",
         "Trajectory": "orchestrator.log.schema",
         "Usage": "orchestrator.llm.usage",
         "WorkflowEvent": "orchestrator.log.schema",
@@ -54,7 +55,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "read_log": "orchestrator.log.mcap",
         "records": "orchestrator.log.mcap",
         "run_controleval": "orchestrator.controleval.study",
-        "run_design": "orchestrator.paper.workflow",
-        "run_sweep": "orchestrator.studies.sweep",
+        "run_ladder": "orchestrator.paper.workflow",
+        "run_sweep": "orchestrator.paper.sweep",
     },
 )

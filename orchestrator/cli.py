@@ -8,7 +8,7 @@ import argparse
 import json
 import sys
 
-from acjax import commandline
+from acjax import _internal as commandline
 from acjax.errors import ConfigError
 from orchestrator.options import add_options
 
@@ -52,7 +52,7 @@ def _emit(record) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from orchestrator.paper.workflow import default_out, prepare_out, run_design
+    from orchestrator.paper.workflow import default_out, prepare_out, run_ladder
 
     config = _run_config(args, out=args.out)
     config.out = config.out or default_out(config)
@@ -66,7 +66,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if resume and not args.quiet:
         print(f"resuming the unfinished run in {config.out}: its recorded answers first",
               file=sys.stderr)  # fmt: skip
-    summary = _run_agents(run_design(config, progress=progress, replay=args.replay,
+    summary = _run_agents(run_ladder(config, progress=progress, replay=args.replay,
                                      resume=resume))  # fmt: skip
     if summary is None:
         return 1
@@ -128,7 +128,7 @@ def cmd_log_show(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     import asyncio
 
-    from orchestrator.studies.sweep import SweepConfig, run_sweep
+    from orchestrator.paper.sweep import SweepConfig, run_sweep
 
     models = args.models
     config = SweepConfig(
@@ -217,11 +217,11 @@ def cmd_controleval(args: argparse.Namespace) -> int:
 
 
 def cmd_design(args: argparse.Namespace) -> int:
-    from acjax.controleval import plant_task
-    from orchestrator.controleval.design import DesignConfig, design_loop, outcome_lines
+    from acjax.linear import plant_task
+    from orchestrator.linear.designer import LoopDesignConfig, design_loop, outcome_lines
     from orchestrator.studies.export import export_text, final_design
 
-    config = DesignConfig(plant=args.plant, spec=args.spec, controllers=args.controllers,
+    config = LoopDesignConfig(plant=args.plant, spec=args.spec, controllers=args.controllers,
                           model=args.model, models_file=args.models_file,
                           max_iterations=args.max_iterations, out=args.out)  # fmt: skip
     task = plant_task(config.plant, config.spec)
@@ -302,10 +302,10 @@ def _run_best(path: str, plant: str) -> dict[str, tuple[str, dict[str, float]]]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from acjax import resolve_plant
     from acjax.baselines import compare, markdown
-    from plants import get_plant
 
-    plant = get_plant(args.plant)
+    plant = resolve_plant(args.plant)
     scenarios = None if args.scenarios == "all" else args.scenarios.split(",")
     run_best = _run_best(args.run, plant.name) if args.run else None
     report = compare(
@@ -509,7 +509,7 @@ def register_controleval(sub: argparse._SubParsersAction) -> None:
 
 
 #: A loop design's families in the order tried, and its Actor iterations per family
-#: (orchestrator.controleval.task's defaults; here as text, so that parsing imports nothing)
+#: (orchestrator.linear.task's defaults; here as text, so that parsing imports nothing)
 LOOP_FAMILIES, LOOP_MAX_ITERATIONS = ("PI", "LEADLAG", "PID"), 10
 
 

@@ -23,8 +23,10 @@ from pydantic import (
     field_validator,
 )
 
-from acjax import DEFAULT_SAMPLES, commandline
-from acjax.errors import ConfigError, validation_text
+from acjax import DEFAULT_SAMPLES
+from acjax import _internal as commandline
+from acjax._internal import validation_text
+from acjax.errors import ConfigError
 
 DEFAULT_MAX_RECONSIDERATIONS = 10
 TargetMetric = Literal["mse", "settling_time", "overshoot"]
@@ -205,9 +207,9 @@ class RunConfig(BaseModel):
         return out
 
     def plant_object(self):
-        from plants import get_plant
+        from acjax import resolve_plant
 
-        return get_plant(self.plant) if isinstance(self.plant, str) else self.plant
+        return resolve_plant(self.plant)
 
 
 @contextlib.contextmanager

@@ -15,8 +15,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from acjax.errors import ConfigError
-from acjax.lazy import lazy_exports
+from plants._errors import PlantError
 
 if TYPE_CHECKING:
     from plants._base import Plant
@@ -41,10 +40,18 @@ _EXPORTS = {
     "parse_transfer_function_text": "plants._transfer_function",
     "transfer_function": "plants._transfer_function",
 }  # fmt: skip
-_names, __getattr__, _ = lazy_exports(__name__, _EXPORTS)
-__all__ = sorted([*_names, "get_plant", "list_plants", "register_plant"])
+__all__ = sorted([*_EXPORTS, "PlantError", "get_plant", "list_plants", "register_plant"])
 
 _REGISTRY: dict[str, Plant] = {}
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: a plant module (and jax) is imported when one of its names is first used
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'plants' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
 
 
 def __dir__() -> list[str]:
@@ -74,7 +81,7 @@ def _load(target: str) -> Any:
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
-        raise ConfigError(f"cannot import plant module {module_name!r}: {exc}") from None
+        raise PlantError(f"cannot import plant module {module_name!r}: {exc}") from None
     return getattr(module, attr, None)
 
 
@@ -91,14 +98,16 @@ def get_plant(name: str) -> Plant:
 
         try:
             return parse_transfer_function(name)
+        except PlantError:
+            raise
         except ValueError as exc:
-            raise ConfigError(str(exc)) from None
+            raise PlantError(str(exc)) from None
     if ":" in name:
         plant = _load(name)
         if not isinstance(plant, Plant):
-            raise ConfigError(f"{name!r} is not a plants.Plant instance")
+            raise PlantError(f"{name!r} is not a plants.Plant instance")
         return register_plant(plant, replace=True)
-    raise ConfigError(unknown_plant_message(name))
+    raise PlantError(unknown_plant_message(name))
 
 
 def unknown_plant_message(name: str) -> str:

@@ -10,7 +10,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
-from acjax.errors import ConfigError
+from plants._errors import PlantError
 
 #: A parameter's search range: (low, high)
 Range = tuple[float, float]
@@ -128,7 +128,7 @@ class Plant(eqx.Module):
             if ctrl == controller:
                 return dict(params)
         valid = ", ".join(self.controllers())
-        raise ConfigError(
+        raise PlantError(
             f"plant {self.name!r} has no controller {controller!r}; valid: {valid}"
         )
 

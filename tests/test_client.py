@@ -4,6 +4,7 @@ timeouts, dropped connections, errors that must not be retried, usage and cost."
 from __future__ import annotations
 
 import asyncio
+from pathlib import Path
 
 import httpx
 import pytest
@@ -16,8 +17,11 @@ from orchestrator import (
     ModelSpec,
     ServerError,
 )
+from orchestrator.llm import ScriptedEndpoint
 from orchestrator.llm.client import MAX_BACKOFF_S, backoff_delay, parse_retry_after, strip_think
-from tests._fake_server import CERT, FakeOpenAI
+
+#: a self-signed certificate for localhost and 127.0.0.1 (its key beside it)
+CERT = Path(__file__).with_name("certs") / "localhost.pem"
 
 ACTOR_MESSAGES = [
     {"role": "system", "content": "You are the ACTOR in a control system optimization framework."},
@@ -41,7 +45,7 @@ def spec(url: str, **kw) -> ModelSpec:
     return ModelSpec(**(base | kw))
 
 
-async def chat(server: FakeOpenAI, **kw):
+async def chat(server: ScriptedEndpoint, **kw):
     async with LLMClient(spec(server.base_url, **kw), initial_backoff_s=0.05) as client:
         return await client.chat(ACTOR_MESSAGES, schema={"type": "object"})
 
@@ -52,7 +56,7 @@ def _key(monkeypatch):
 
 
 def test_success_usage_cost_and_auth_header():
-    with FakeOpenAI() as server:
+    with ScriptedEndpoint() as server:
         result = asyncio.run(chat(server))
     assert result.retries == 0 and result.usage.prompt_tokens == 100
     assert result.cost_usd == pytest.approx((100 * 1.0 + 20 * 2.0) / 1e6)
@@ -61,7 +65,7 @@ def test_success_usage_cost_and_auth_header():
 
 
 def test_429_honours_retry_after():
-    with FakeOpenAI(faults={1: "429"}) as server:
+    with ScriptedEndpoint(faults={1: "429"}) as server:
         result = asyncio.run(chat(server))
     assert result.retries == 1 and len(server.requests) == 2
     assert server.arrivals[1] - server.arrivals[0] >= 0.95  # Retry-After: 1
@@ -69,26 +73,26 @@ def test_429_honours_retry_after():
 
 
 def test_500_is_retried_with_backoff():
-    with FakeOpenAI(faults={1: "500", 2: "500"}) as server:
+    with ScriptedEndpoint(faults={1: "500", 2: "500"}) as server:
         result = asyncio.run(chat(server))
     assert result.retries == 2 and len(server.requests) == 3
 
 
 def test_500_every_time_raises_server_error_after_max_retries():
-    with FakeOpenAI(faults={i: "500" for i in range(1, 10)}) as server:
+    with ScriptedEndpoint(faults={i: "500" for i in range(1, 10)}) as server:
         with pytest.raises(ServerError, match="model scripted: HTTP 500") as err:
             asyncio.run(chat(server, max_retries=2))
     assert err.value.retries == 2 and len(server.requests) == 3
 
 
 def test_stall_past_timeout_is_retried():
-    with FakeOpenAI(faults={1: "stall"}, stall_s=1.5) as server:
+    with ScriptedEndpoint(faults={1: "stall"}, stall_s=1.5) as server:
         result = asyncio.run(chat(server, timeout_s=0.5))
     assert result.retries == 1 and "no answer within 0.5 s" in result.faults[0]
 
 
 def test_dropped_connection_is_retried():
-    with FakeOpenAI(faults={1: "drop"}) as server:
+    with ScriptedEndpoint(faults={1: "drop"}) as server:
         result = asyncio.run(chat(server))
     assert result.retries == 1 and "cannot reach" in result.faults[0]
 
@@ -97,7 +101,7 @@ def test_dropped_connection_is_retried():
     ("fault", "error"), [("401", AuthenticationError), ("400", BadRequestError)]
 )
 def test_client_errors_are_not_retried_and_hide_the_key(fault, error):
-    with FakeOpenAI(faults={1: fault}) as server:
+    with ScriptedEndpoint(faults={1: fault}) as server:
         with pytest.raises(error) as err:
             asyncio.run(chat(server))
     assert len(server.requests) == 1
@@ -114,7 +118,7 @@ def test_connection_refused_names_the_endpoint():
 def test_https_endpoint_trusted_through_ssl_cert_file(monkeypatch):
     # a self-signed endpoint: refused with the default CAs, reached once $SSL_CERT_FILE
     # names its certificate (as for a company's own CA)
-    with FakeOpenAI(tls=True) as server:
+    with ScriptedEndpoint(certificate=CERT) as server:
         assert server.base_url.startswith("https://127.0.0.1:")
         monkeypatch.delenv("SSL_CERT_FILE", raising=False)
         monkeypatch.delenv("SSL_CERT_DIR", raising=False)
@@ -132,7 +136,7 @@ def test_concurrency_limit_is_respected():
         async with LLMClient(spec(server.base_url, max_concurrency=2)) as client:
             await asyncio.gather(*(client.chat(ACTOR_MESSAGES) for _ in range(6)))
 
-    with FakeOpenAI(latency_s=0.2) as server:
+    with ScriptedEndpoint(latency_s=0.2) as server:
         asyncio.run(many(server))
     assert len(server.requests) == 6 and server.peak_in_flight == 2
 
@@ -160,7 +164,7 @@ def test_retry_after_parsing_and_backoff_bounds():
 def test_think_blocks_are_stripped_and_kept():
     text, thoughts = strip_think('<think>step 1</think>\n{"a": 1}')
     assert text == '{"a": 1}' and thoughts == "step 1"
-    with FakeOpenAI(think=True) as server:
+    with ScriptedEndpoint(think=True) as server:
         result = asyncio.run(chat(server))
     assert result.reasoning == "private chain of thought" and result.text.startswith("{")
 
@@ -170,7 +174,7 @@ def test_requests_per_minute_limit_spaces_requests():
         async with LLMClient(spec(server.base_url, rpm=120, max_concurrency=8)) as client:
             await asyncio.gather(*(client.chat(ACTOR_MESSAGES) for _ in range(3)))
 
-    with FakeOpenAI() as server:
+    with ScriptedEndpoint() as server:
         asyncio.run(three(server))
     gaps = [b - a for a, b in zip(server.arrivals, server.arrivals[1:], strict=False)]
     assert len(server.requests) == 3 and min(gaps) >= 0.45  # 120 rpm: 0.5 s apart

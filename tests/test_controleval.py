@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from acjax import ConfigError
-from acjax._controleval import judge, load_tasks
+from acjax._controleval import load_tasks
+from acjax._linear import judge
 
 TASK = {
     "id": 3, "num": [2.0], "den": [1.0, 1.0], "phase_margin_min": 60.0,
@@ -95,7 +96,8 @@ def test_the_shared_subset_loads():
 def test_batched_metrics_agree_with_the_judge():
     """The JAX metrics of 40 random PI designs per task give the judge's verdicts (designs
     within a sample of a settling-window edge or 0.2 deg of the phase margin aside)."""
-    from acjax._controleval import Task, evaluate_designs
+    from acjax._controleval import Task
+    from acjax._linear import evaluate_designs
 
     tasks = [
         Task(file="f", category="c", id=0, num=[19.95], den=[1, 0.39], phase_margin_min=60,

@@ -15,21 +15,22 @@ import numpy as np
 import pytest
 
 from acjax import Bound, Spec
-from acjax._controleval import LoopEvaluator, _evaluate, judge, load_tasks
+from acjax._controleval import load_tasks
+from acjax._linear import LoopEvaluator, _evaluate, judge
 from acjax._loopcontrollers import LOOP_CONTROLLERS
 from acjax.cli import main
+from orchestrator.agents.analysis import loop_scores
 from orchestrator.controleval.study import (
     ControlEvalConfig,
     json_result,
     run_controleval,
     task_outcomes,
 )
-from orchestrator.controleval.task import trial_seed
-from orchestrator.design.analysis import loop_scores
+from orchestrator.linear.task import trial_seed
+from orchestrator.llm.scripted import ScriptedEndpoint
 from orchestrator.log.mcap import read_log, records
 from orchestrator.log.schema import RunConfigRecord
 from orchestrator.studies.driver import StudyResult
-from tests._fake_server import FakeOpenAI
 
 BASE = {"gain_margin_min": 2.0, "overshoot_max": 20.0, "scenario": "x", "metadata": ""}
 #: one task of each plant kind, in ControlEval's format (stable, unstable second order, delay,
@@ -203,7 +204,7 @@ def test_llm_agents_through_a_scripted_server_and_a_two_model_report(tmp_path, c
     folder = _task_dir(tmp_path)
     out = tmp_path / "compare"
     faults = {2: "text", 5: "out_of_range", 9: "500"}
-    with FakeOpenAI(faults=faults) as server:
+    with ScriptedEndpoint(faults=faults) as server:
         config = ControlEvalConfig(
             paths=[str(folder)], categories=["first_order_stable_fast", "higher_order"],
             models=["builtin", "scripted"], models_file=_models_file(tmp_path, server.base_url),
@@ -258,7 +259,7 @@ def test_a_design_the_judge_rejects_is_searched_again_with_the_bound_tightened(
     """A judge that reads every settling time longer than the loop metrics do (by a factor
     that puts the first design 5 % past the window's upper edge) rejects it; the search goes
     on with that bound moved inward until the judge accepts."""
-    import orchestrator.controleval.task as task_module
+    import orchestrator.linear.task as task_module
     from acjax import Miss
 
     (task,) = load_tasks([_task_dir(tmp_path)], categories=["first_order_stable_fast"])

@@ -13,9 +13,9 @@ import pytest
 
 from acjax import Spec
 from acjax.cli import main
-from acjax.controleval import judge, linear_plant, natural_horizon, plant_task, spec_task
+from acjax.linear import judge, linear_plant, natural_horizon, plant_task, spec_task
 from orchestrator import load_design, read_log, records
-from orchestrator.controleval.context import plant_text
+from orchestrator.linear.context import plant_text
 from orchestrator.log.schema import RunConfigRecord
 from plants.examples.hanging import HANGING
 

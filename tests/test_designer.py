@@ -14,8 +14,8 @@ import acjax
 import plants
 from acjax import PaperProfile, Spec, Targets
 from acjax._metrics import crossings, sign_changes
-from orchestrator import Attempt, PromptContext, RunConfig, run_design
-from orchestrator.design.answers import CriticAnswer
+from orchestrator import Attempt, PromptContext, RunConfig, run_ladder
+from orchestrator.agents.answers import CriticAnswer
 from orchestrator.paper import Actor
 
 
@@ -137,7 +137,7 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
         plant="dc_motor", controllers=["P"], scenarios=["I"], out=str(tmp_path / "dc.mcap"),
         samples=10,
     )  # fmt: skip
-    summary = asyncio.run(run_design(config))
+    summary = asyncio.run(run_ladder(config))
     (s,) = summary.scenarios
     assert s.verdict == "unreachable" and not s.success and not summary.success
     assert summary.verdicts == {"P": {"I": "unreachable"}}
@@ -153,7 +153,7 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
 
 def test_the_offline_designer_meets_the_ball_and_beam_ladder(tmp_path):
     config = RunConfig(plant="ball_beam", controllers=["FSF"], out=str(tmp_path / "bb.mcap"))
-    summary = asyncio.run(run_design(config))
+    summary = asyncio.run(run_ladder(config))
     assert summary.success and summary.verdicts == {
         "FSF": dict.fromkeys(("I", "II", "III"), "met")
     }
@@ -187,7 +187,7 @@ def test_the_pendulums_limit_is_at_most_lqr_the_same_for_every_family_and_below_
         samples=20, max_iterations=5, min_iterations=5, max_reconsiderations=0,
         out=str(tmp_path / "ip.mcap"),
     )  # fmt: skip
-    summary = asyncio.run(run_design(config))
+    summary = asyncio.run(run_ladder(config))
     designs = summary.designs
     assert {d.controller for d in designs} == {"P", "PD"}
     for scenario in ("I", "III"):

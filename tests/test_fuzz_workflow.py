@@ -29,8 +29,8 @@ from hypothesis import strategies as st
 
 from acjax.cli import main
 from orchestrator import read_log
+from orchestrator.llm.scripted import ScriptedEndpoint, _ranges, models_file
 from orchestrator.log.schema import RunSummary
-from tests._fake_server import FakeOpenAI, _ranges, models_file
 
 #: ACJAX_FUZZ_EXAMPLES=N: N drawn examples a case besides the two explicit ones (CI: none)
 FUZZ_EXAMPLES = int(os.environ.get("ACJAX_FUZZ_EXAMPLES", "0"))
@@ -190,7 +190,7 @@ def fuzzed_run(tmp_path, plant: str, extra: list[str], model: Model, *,
                on_unreachable: str) -> dict:  # fmt: skip
     out = tmp_path / "fuzz.mcap"
     out.unlink(missing_ok=True)
-    with FakeOpenAI(respond=model) as server:
+    with ScriptedEndpoint(respond=model) as server:
         models = models_file(tmp_path, server.base_url, "fuzzed", max_retries=1)
         argv = ["run", "--plant", plant, "--controllers", "P,PI,PD,PID,FSF",
                 "--models-file", models, "--model", "fuzzed",

@@ -109,15 +109,34 @@ def test_the_core_imports_nothing_from_the_orchestrator():
     assert not re.search(r"^\s*(from|import) orchestrator", text, re.M)
 
 
-def test_the_llm_client_and_the_run_options_sit_below_the_rest_of_the_orchestrator():
-    """orchestrator.llm (endpoints, usage) and orchestrator.options import nothing of the
-    orchestrator's other areas: the log, the design loop and the studies build on them."""
+#: The project's areas, lowest first: each imports only areas before it (the plant models
+#: stand alone; the core builds on them; the LLM client and the run options sit below the
+#: log, the agents' machinery below the studies and the designers that use it)
+LAYERS = ("plants", "scenarios", "acjax", "orchestrator.llm", "orchestrator.options",
+          "orchestrator.log", "orchestrator.agents", "orchestrator.studies",
+          "orchestrator.linear", "orchestrator.paper", "orchestrator.controleval",
+          "orchestrator.cli", "orchestrator")  # fmt: skip
+
+
+def _area(module: str) -> str:
+    parts = module.split(".")
+    return ".".join(parts[:2]) if parts[0] == "orchestrator" and len(parts) > 1 else parts[0]
+
+
+def _upward(edges: dict[str, set[str]]) -> list[str]:
+    """The imports from an area of one at its level or above it (by LAYERS)."""
+    rank = {area: i for i, area in enumerate(LAYERS)}
+    return sorted(f"{a} -> {b}" for a, targets in edges.items() for b in targets
+                  if _area(a) != _area(b) and rank[_area(b)] >= rank[_area(a)])  # fmt: skip
+
+
+def test_every_import_between_areas_points_down_the_layers():
     edges = _edges()
-    for name, targets in edges.items():
-        if name.startswith("orchestrator.llm") or name == "orchestrator.options":
-            above = [t for t in targets if t.startswith("orchestrator.")
-                     and not t.startswith("orchestrator.llm")]  # fmt: skip
-            assert not above, (name, above)
+    assert {_area(m) for m in MODULES} == set(LAYERS)  # every area has its layer
+    assert not _upward(edges)
+    assert _upward({"acjax._x": {"plants._y"}, "plants": {"acjax.errors"}}) == [
+        "plants -> acjax.errors"
+    ]
 
 
 @pytest.mark.parametrize("package", ["acjax", "orchestrator", "plants"])
@@ -164,13 +183,38 @@ def _private_imports(tree: ast.Module) -> list[str]:
     return found
 
 
-def test_the_orchestrator_imports_only_public_names_of_the_core():
-    bad = {name: found for name, path in MODULES.items() if name.startswith("orchestrator")
-           and (found := _private_imports(ast.parse(path.read_text())))}  # fmt: skip
+#: The one private module of the core that the project's other packages may import: the
+#: plumbing they share (command-line options, lazy exports, formatting), not user API
+INTERNAL = "acjax._internal"
+
+
+def _bench_trees() -> dict[str, ast.Module]:
+    return {f"bench.{p.stem}": ast.parse(p.read_text()) for p in (ROOT / "bench").glob("*.py")}
+
+
+def test_the_orchestrator_and_bench_import_only_public_names_of_the_core():
+    trees = {n: ast.parse(p.read_text()) for n, p in MODULES.items() if n.startswith("orch")}
+    trees |= _bench_trees()
+    assert len(trees) > 60
+    private = {name: [f for f in _private_imports(tree) if not f.startswith(INTERNAL)]
+               for name, tree in trees.items()}  # fmt: skip
+    bad = {name: found for name, found in private.items() if found}
     assert not bad
     planted = ast.parse("from acjax._limit import best_input\nfrom acjax import _args\n")
     assert _private_imports(planted) == ["acjax._limit", "acjax._limit.best_input",
                                          "acjax._args"]  # fmt: skip
+
+
+def test_the_product_imports_neither_tests_nor_bench():
+    trees = {n: ast.parse(p.read_text()) for n, p in MODULES.items()} | _bench_trees()
+    found = []
+    for name, tree in trees.items():
+        for node in ast.walk(tree):
+            targets = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                       [node.module or ""] if isinstance(node, ast.ImportFrom) else [])  # fmt: skip
+            found += [f"{name}: {t}" for t in targets if t.split(".")[0] == "tests"
+                      or (t.split(".")[0] == "bench" and not name.startswith("bench"))]  # fmt: skip
+    assert not found
 
 
 def test_no_exported_name_is_shadowed_by_a_submodule():
@@ -209,7 +253,7 @@ def test_the_cli_names_agree_with_the_registries():
     assert tuple(PROFILES) == PROFILE_NAMES and tuple(SOLVERS) == SOLVER_NAMES
     assert tuple(LOOP_CONTROLLERS) == LOOP_CONTROLLER_NAMES
     from orchestrator import cli
-    from orchestrator.controleval import task
+    from orchestrator.linear import task
 
     assert cli.LOOP_FAMILIES == task.DEFAULT_CONTROLLERS
     assert cli.LOOP_MAX_ITERATIONS == task.DEFAULT_MAX_ITERATIONS

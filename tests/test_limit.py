@@ -12,8 +12,9 @@ import pytest
 import acjax
 import plants
 from acjax import evaluate, load_ladder
+from acjax._limit import without_disturbance
 from acjax.baselines import lqr
-from acjax.limits import OpenLoopInput, best_input, without_disturbance
+from acjax.limits import OpenLoopInput, best_input
 from acjax.metrics import PaperProfile
 
 PROFILE = PaperProfile().noise_robust()

@@ -27,7 +27,7 @@ pytest.importorskip(
 )
 
 from orchestrator import RunConfig, read_log  # noqa: E402
-from orchestrator.studies.sweep import SweepConfig, run_sweep  # noqa: E402
+from orchestrator.paper.sweep import SweepConfig, run_sweep  # noqa: E402
 
 
 def _free_port() -> int:
@@ -131,7 +131,8 @@ def test_local_gemma_sweep_end_to_end(local_server, tmp_path):
 def test_local_gemma_designs_controleval_tasks(local_server, tmp_path):
     """Two ControlEval tasks through Gemma: every answer it gives is validated, repaired or
     replaced, each final design is judged by python-control, and nothing crashes."""
-    from acjax.controleval import judge, load_tasks
+    from acjax.controleval import load_tasks
+    from acjax.linear import judge
     from orchestrator.controleval.study import ControlEvalConfig, run_controleval, task_outcomes
 
     folder = tmp_path / "ControlEval"

@@ -11,7 +11,7 @@ import pytest
 from pydantic import Field
 
 from acjax import ConfigError
-from orchestrator import read_log, records, run_design
+from orchestrator import read_log, records, run_ladder
 from orchestrator.log.schema import RunConfigRecord
 from orchestrator.options import Cli, RunConfig, add_options, from_args, option
 
@@ -43,7 +43,7 @@ def test_a_new_field_is_an_option_a_check_and_a_logged_value(tmp_path, capsys):
     assert "argument --sample-time: input should be greater than 0" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="option sample_time"):
         WithSampleTime(plant="dc_motor", sample_time=float("nan"))
-    asyncio.run(run_design(config))
+    asyncio.run(run_ladder(config))
     (logged,) = records(read_log(config.out)[0], RunConfigRecord)
     assert logged.model_extra["sample_time"] == 0.01 and logged.samples == 4
 

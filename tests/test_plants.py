@@ -61,10 +61,14 @@ def test_registry_and_errors():
         "inverted_pendulum",
         "double_pendulum",
     )
-    with pytest.raises(ConfigError, match="valid: dc_motor, ball_beam"):
+    with pytest.raises(plants.PlantError, match="valid: dc_motor, ball_beam"):
         plants.get_plant("segway")
-    with pytest.raises(ConfigError, match="valid: P, PI, PD, PID, FSF"):
+    with pytest.raises(plants.PlantError, match="valid: P, PI, PD, PID, FSF"):
         plants.DC_MOTOR.default_ranges("LQG")
+    # acjax takes the same names and reports a bad one as the user's ConfigError
+    with pytest.raises(ConfigError, match="valid: dc_motor, ball_beam"):
+        acjax.resolve_plant("segway")
+    assert acjax.resolve_plant("dc_motor") is plants.DC_MOTOR
     assert plants.DC_MOTOR.default_ranges("P") == {"Kp": (10.0, 60.0)}
     assert plants.BALL_BEAM.default_ranges("FSF")["K1"] == (0.01, 12.495)
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from acjax.cli import main
-from orchestrator import RunConfig, read_log, records, run_design
+from orchestrator import RunConfig, read_log, records, run_ladder
 from orchestrator.controleval.study import ControlEvalConfig, run_controleval, task_outcomes
 from orchestrator.log.schema import Proposal, RunConfigRecord, Trajectory
 from orchestrator.studies import plot
@@ -25,7 +25,7 @@ def run_log(tmp_path_factory):
     config = RunConfig(plant="dc_motor", controllers=["P"], scenarios=["I", "II"], samples=4,
                        max_iterations=3, min_iterations=3, max_reconsiderations=0,
                        out=str(out), limit=False)  # fmt: skip
-    asyncio.run(run_design(config))
+    asyncio.run(run_ladder(config))
     return out
 
 

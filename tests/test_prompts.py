@@ -10,13 +10,13 @@ import pytest
 
 import plants
 from acjax import Spec, Targets
-from orchestrator.design.analysis import (
+from orchestrator.agents.analysis import (
     Attempt,
     exploration_statistics,
     improvement_analysis,
     parameter_convergence,
 )
-from orchestrator.design.answers import CriticAnswer
+from orchestrator.agents.answers import CriticAnswer
 from orchestrator.paper import Actor, Critic, Juror, PromptContext, Scenarist, Selector, Terminator
 
 GOLDEN = Path(__file__).parent / "golden"

@@ -27,9 +27,9 @@ import pytest
 
 from orchestrator import RunConfig, read_log
 from orchestrator.controleval.study import ControlEvalConfig, run_controleval, task_outcomes
+from orchestrator.llm.scripted import ScriptedEndpoint
+from orchestrator.paper.sweep import SweepConfig, run_sweep
 from orchestrator.studies.executors import ExecutorOptions
-from orchestrator.studies.sweep import SweepConfig, run_sweep
-from tests._fake_server import FakeOpenAI
 
 if importlib.util.find_spec("ray") is None:
     pytest.skip("the [ray] extra is not installed", allow_module_level=True)
@@ -124,7 +124,7 @@ def test_ray_sweep_matches_local_and_holds_each_model_limit(cluster, tmp_path):
     on_ray = ExecutorOptions(kind="ray", address=cluster, results="driver", cpus_per_run=0.5)
     results = {}
     for name, executor in (("local", None), ("ray", on_ray)):
-        with FakeOpenAI(latency_s=0.2) as good, FakeOpenAI(faults=bad_faults) as bad:
+        with ScriptedEndpoint(latency_s=0.2) as good, ScriptedEndpoint(faults=bad_faults) as bad:
             models_file = _models_file(tmp_path, good.base_url, bad.base_url)
             config = SweepConfig(run=_run(models_file), models=["scripted", "builtin", "bad"],
                                  seeds=3, out=str(tmp_path / name), executor=executor)  # fmt: skip

@@ -25,9 +25,9 @@ from acjax.errors import InternalError
 from acjax.limits import best_input
 from acjax.metrics import PaperProfile
 from orchestrator import read_log
+from orchestrator.llm.scripted import ScriptedEndpoint, _ranges, models_file
 from orchestrator.studies.driver import TRACEBACKS, Run, run_study
 from orchestrator.studies.executors import make_executor
-from tests._fake_server import FakeOpenAI, _ranges, models_file
 
 
 def cli(*argv: str) -> tuple[int, str, str]:
@@ -94,7 +94,7 @@ def test_ball_beam_fsf_with_random_gains_ends_with_every_verdict_and_its_limit(t
     work lost. The targets are tightened so that no design meets them: every rung computes
     its limit, from designs some of whose samples diverge."""
     out = tmp_path / "r.mcap"
-    with FakeOpenAI(respond=weak_model(0)) as server:
+    with ScriptedEndpoint(respond=weak_model(0)) as server:
         code, stdout, stderr = cli(
             "run", "--plant", "ball_beam", "--controllers", "FSF", "--scenarios", "III",
             "--models-file", models_file(tmp_path, server.base_url, "alpha"), "--model", "alpha",
@@ -122,7 +122,7 @@ def test_an_internal_error_shows_its_traceback_and_exits_1(tmp_path):
         async def broken(self):
             raise TypeError()  # a bug, with no message
 
-        workflow.DesignRun.run = broken
+        workflow.LadderRun.run = broken
         sys.exit(main(sys.argv[1:]))
         """)  # fmt: skip
     done = subprocess.run(

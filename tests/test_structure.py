@@ -17,7 +17,7 @@ import plants
 from acjax import Spec, Targets
 from acjax._solvers import solver_named
 from orchestrator import Attempt, PromptContext, Proposal, RunSummary, read_log, records
-from orchestrator.design.schemas import AnswerError
+from orchestrator.agents.schemas import AnswerError
 from orchestrator.paper import Actor, Critic, Juror, Scenarist, Selector, Terminator
 
 AGENTS = [Actor(lambda c: []), Critic(), Terminator(), Juror(), Selector(), Scenarist()]
@@ -30,8 +30,8 @@ def test_an_agent_is_one_module(agent):
     for method in ("messages", "schema", "validate", "fallback", "policy"):
         assert getattr(type(agent), method).__module__ in (
             module.__name__,
-            "orchestrator.design.agent",
-            "orchestrator.design.terminator",  # what both families' Terminators share
+            "orchestrator.agents.agent",
+            "orchestrator.agents.terminator",  # what both families' Terminators share
         )
     assert (agent.answer_model is None) == (agent.role == "actor")
 
@@ -54,7 +54,7 @@ def test_builtin_actor_screens_with_its_evaluator_and_proposes_the_best():
         # a known optimum at Kp = 20: the score is the distance to it
         return [Attempt(0, c, {"mse": 1.0}, 1.0, abs(c["Kp"] - 20.0)) for c in candidates]
 
-    from orchestrator.design.cma import GENERATIONS, POPULATION
+    from orchestrator.agents.cma import GENERATIONS, POPULATION
 
     global_rng = np.random.get_state()[1].copy()
     answer = Actor(evaluator).policy(_ctx())
@@ -79,14 +79,14 @@ def test_mcap_schemas_are_real_and_old_logs_read(tmp_path):
     from mcap.reader import make_reader
     from mcap.writer import Writer
 
-    from orchestrator import RunConfig, run_design
+    from orchestrator import RunConfig, run_ladder
 
     out = tmp_path / "run.mcap"
     config = RunConfig(
         plant="dc_motor", controllers=["P"], scenarios=["I"], out=str(out),
         max_iterations=2, min_iterations=1, max_reconsiderations=0, samples=4,
     )  # fmt: skip
-    asyncio.run(run_design(config))
+    asyncio.run(run_ladder(config))
     with open(out, "rb") as f:
         schemas = {
             s.name: json.loads(s.data) for s in make_reader(f).get_summary().schemas.values()

@@ -13,10 +13,10 @@ import time
 
 import pytest
 
-from orchestrator import RunConfig, read_log, run_design
+from orchestrator import RunConfig, read_log, run_ladder
+from orchestrator.llm.scripted import ScriptedEndpoint
 from orchestrator.log.mcap import LogError
-from orchestrator.studies.sweep import SweepConfig, run_sweep
-from tests._fake_server import FakeOpenAI
+from orchestrator.paper.sweep import SweepConfig, run_sweep
 
 
 def _models_file(tmp_path, good_url: str, bad_url: str) -> str:
@@ -62,7 +62,7 @@ def _sweep(tmp_path, out, models, models_file, replay=None):
 def test_offload_runs_at_most_two_simulations_at_once():
     import threading
 
-    from orchestrator.design.offload import SIMULATION_WORKERS, simulate_off_loop
+    from orchestrator.agents.offload import SIMULATION_WORKERS, simulate_off_loop
 
     lock = threading.Lock()
     running, peak = [0], [0]
@@ -124,7 +124,8 @@ def test_study_store_keeps_every_change_and_reads_back_after_a_cut_line(tmp_path
 def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
     monkeypatch.setenv("ACJAX_TEST_KEY", "sk-test-sweep")
     out = tmp_path / "sweep"
-    with FakeOpenAI() as good, FakeOpenAI(faults={i: "401" for i in range(1, 50)}) as bad:
+    refusing = ScriptedEndpoint(faults={i: "401" for i in range(1, 50)})
+    with ScriptedEndpoint() as good, refusing as bad:
         models_file = _models_file(tmp_path, good.base_url, bad.base_url)
         data = _sweep(tmp_path, out, ["good", "other", "bad"], models_file)
         sent = [r["seed"] for r in good.requests]
@@ -175,12 +176,12 @@ def test_llm_sweep_failing_model_replay_and_report(tmp_path, monkeypatch):
 
 
 def test_replay_of_a_request_not_recorded_is_an_error(tmp_path):
-    from orchestrator import RunConfig, run_design
-    from orchestrator.design.runner import ReplayError
+    from orchestrator import RunConfig, run_ladder
+    from orchestrator.agents.runner import ReplayError
 
     run = tmp_path / "a.mcap"
     asyncio.run(
-        run_design(
+        run_ladder(
             RunConfig(
                 plant="dc_motor",
                 controllers=["P"],
@@ -194,7 +195,7 @@ def test_replay_of_a_request_not_recorded_is_an_error(tmp_path):
     )
     try:  # another seed changes the simulated metrics, so the prompts differ
         asyncio.run(
-            run_design(
+            run_ladder(
                 RunConfig(
                     plant="dc_motor",
                     controllers=["P"],
@@ -346,7 +347,7 @@ def test_a_sweep_computes_each_distinct_limit_once_and_every_run_gets_its_own(tm
     for seed in (0, 1):
         alone = RunConfig(**{**run.__dict__, "seed": seed, "out": str(tmp_path / f"{seed}.mcap"),
                              "shared_dir": str(tmp_path / f"alone{seed}")})  # fmt: skip
-        summary = asyncio.run(run_design(alone))
+        summary = asyncio.run(run_ladder(alone))
         result = data.runs[f"builtin/seed{seed}"].result
         theirs_all = json.loads(summary.model_dump_json())["scenarios"]
         for mine, theirs in zip(result["scenarios"], theirs_all, strict=True):

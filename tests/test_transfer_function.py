@@ -105,9 +105,9 @@ def test_a_plant_starts_at_rest_at_its_initial_output(spec):
 
 def test_bad_transfer_functions_are_clear_errors():
     with pytest.raises(ConfigError, match="tf:\\[b0,b1,...\\]"):
-        get_plant("tf:19.95/1,0.39")
+        acjax.resolve_plant("tf:19.95/1,0.39")
     with pytest.raises(ConfigError, match="strictly proper"):
-        get_plant("tf:[1,2]/[1,3]")
+        acjax.resolve_plant("tf:[1,2]/[1,3]")
     with pytest.raises(ValueError, match="tau"):
         transfer_function([1.0], [1.0, 1.0], tau=-1)
     assert parse_transfer_function("tf:[1]/[1,1]@0.5").n_states == 6  # 1 + Pade order 5

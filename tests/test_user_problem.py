@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from acjax._problem import CROSSOVER_PER_HORIZON
 from acjax.cli import main
 from acjax.export import controller_tf, tustin
-from acjax.problem import CROSSOVER_PER_HORIZON, search_ranges, spec_ladder
+from acjax.problem import search_ranges, spec_ladder
 from orchestrator import StudyResult, load_design, read_log, records
 from orchestrator.log.schema import RunConfigRecord
 from plants import get_plant
@@ -175,7 +176,7 @@ def test_a_user_plant_compiles_once_per_shape_not_per_iteration(tmp_path):
     import asyncio
 
     from acjax import _simulate
-    from orchestrator import RunConfig, run_design
+    from orchestrator import RunConfig, run_ladder
 
     def run(iterations: int, name: str) -> int:
         before = _simulate.trace_count()
@@ -183,7 +184,7 @@ def test_a_user_plant_compiles_once_per_shape_not_per_iteration(tmp_path):
                            spec="settling_time<=2", samples=8, max_iterations=iterations,
                            min_iterations=iterations, max_reconsiderations=0, limit=False,
                            out=str(tmp_path / name))  # fmt: skip
-        asyncio.run(run_design(config))
+        asyncio.run(run_ladder(config))
         return _simulate.trace_count() - before
 
     first = run(2, "a.mcap")

@@ -10,8 +10,8 @@ import textwrap
 
 import pytest
 
-from orchestrator import RunConfig, read_log, run_design
-from tests._fake_server import FakeOpenAI
+from orchestrator import RunConfig, read_log, run_ladder
+from orchestrator.llm.scripted import ScriptedEndpoint
 
 SECRET = "sk-test-SECRET-456"
 
@@ -23,7 +23,7 @@ def test_builtin_dc_motor_p_finds_the_target_unreachable(tmp_path):
     config = RunConfig(
         plant="dc_motor", controllers=["P"], scenarios=["I"], out=str(out), max_reconsiderations=2
     )
-    summary = asyncio.run(run_design(config))
+    summary = asyncio.run(run_ladder(config))
     best = summary.scenarios[0]
     assert best.verdict == "unreachable" and not summary.success
     assert "mse" in {m["metric"] for m in best.misses}
@@ -46,7 +46,7 @@ def test_builtin_ball_beam_fsf_meets_nominal_targets(tmp_path):
         out=str(tmp_path / "bb.mcap"),
         max_reconsiderations=3,
     )
-    summary = asyncio.run(run_design(config))
+    summary = asyncio.run(run_ladder(config))
     best = summary.scenarios[0]
     assert best.best_metrics["mse"] < 0.2 and best.best_metrics["settling_time"] < 6.0
     assert best.success and summary.success
@@ -76,7 +76,7 @@ def _models_file(tmp_path, url: str, **extra) -> str:
 def _llm_run(tmp_path, faults: dict[int, str], monkeypatch, **config_kw):
     monkeypatch.setenv("ACJAX_TEST_KEY", SECRET)
     out = tmp_path / "llm.mcap"
-    with FakeOpenAI(faults=faults, stall_s=3.0) as server:
+    with ScriptedEndpoint(faults=faults, stall_s=3.0) as server:
         config = RunConfig(
             plant="dc_motor",
             model="scripted",
@@ -90,7 +90,7 @@ def _llm_run(tmp_path, faults: dict[int, str], monkeypatch, **config_kw):
             out=str(out),
             **config_kw,
         )
-        summary = asyncio.run(run_design(config))
+        summary = asyncio.run(run_ladder(config))
     messages, complete = read_log(out)
     assert complete
     assert SECRET.encode() not in out.read_bytes()
@@ -303,7 +303,7 @@ def test_missing_api_key_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.delenv("DEEPSEEK_API_KEY", raising=False)
     with pytest.raises(acjax.ConfigError, match=r"set \$DEEPSEEK_API_KEY"):
         asyncio.run(
-            run_design(
+            run_ladder(
                 RunConfig(plant="dc_motor", model="deepseek-v3", out=str(tmp_path / "x.mcap"))
             )
         )
@@ -314,13 +314,13 @@ def test_a_terminator_claiming_success_is_recorded_as_a_claim(tmp_path, monkeypa
     for P) is judged by code: success is false, the claim is kept beside it."""
     monkeypatch.setenv("ACJAX_TEST_KEY", SECRET)
     claim = {"decision": "TERMINATE_SUCCESS", "reasoning": "all targets met", "recommendations": ""}
-    with FakeOpenAI(answers={"terminator": claim}) as server:
+    with ScriptedEndpoint(answers={"terminator": claim}) as server:
         config = RunConfig(
             plant="dc_motor", model="scripted", models_file=_models_file(tmp_path, server.base_url),
             controllers=["P"], scenarios=["I"], max_iterations=3, min_iterations=1,
             max_reconsiderations=0, samples=8, out=str(tmp_path / "claim.mcap"),
         )  # fmt: skip
-        summary = asyncio.run(run_design(config))
+        summary = asyncio.run(run_ladder(config))
     (s,) = summary.scenarios
     assert s.declared_success and not s.success and not summary.success
     assert s.verdict in ("unreachable", "not converged") and s.misses

@@ -1,21 +1,14 @@
-"""Linear loops: the loop agents and their context, a loop through the design loop, ControlEval."""
+"""ControlEval, the ControlAgent benchmark: every task and trial through the linear designer."""
 
 from __future__ import annotations
 
-from acjax.lazy import lazy_exports
+from acjax._internal import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
     {
-        "LoopActor": "orchestrator.controleval.actor",
-        "LoopCritic": "orchestrator.controleval.critic",
-        "LoopTerminator": "orchestrator.controleval.terminator",
-        "LoopContext": "orchestrator.controleval.context",
         "ControlEvalConfig": "orchestrator.controleval.study",
-        "TaskOutcome": "orchestrator.controleval.study",
+        "TaskOutcome": "orchestrator.linear.outcome",
         "run_controleval": "orchestrator.controleval.study",
-        "design_task": "orchestrator.controleval.study",
-        "DesignConfig": "orchestrator.controleval.design",
-        "design_loop": "orchestrator.controleval.design",
     },
 )

@@ -1,5 +1,5 @@
 """``acjax controleval``: every ControlEval task and trial designed by the design loop
-(:mod:`orchestrator.controleval.task`) through the study driver, tasks concurrently, each
+(:mod:`orchestrator.linear.task`) through the study driver, tasks concurrently, each
 final design re-checked by the independent python-control judge; one MCAP per task and
 trial, the manifest and ``tasks.jsonl`` (resume), ``tasks.csv``, ``summary.md`` and the
 ASR/AgSR tables."""
@@ -18,14 +18,14 @@ import numpy as np
 from acjax import Miss
 from acjax.controleval import Task, load_tasks
 from acjax.errors import ConfigError
-from orchestrator.controleval.outcome import TaskOutcome
-from orchestrator.controleval.task import (
+from orchestrator.linear.outcome import TaskOutcome
+from orchestrator.linear.task import (
     DEFAULT_CONTROLLERS,
     DEFAULT_MAX_ITERATIONS,
     DEFAULT_MIN_ITERATIONS,
     TaskOptions,
-    design_task,
     family_names,
+    run_loop_task,
 )
 from orchestrator.llm.models import check_model_names
 from orchestrator.studies.driver import (
@@ -93,7 +93,7 @@ def task_path(out: str | Path, model: str, task: Task, trial: int) -> Path:
 async def task_work(task: Task, trial: int, model: str, options: TaskOptions,
                     backend, secrets, path) -> dict:  # fmt: skip
     """One task and trial (a study's work)."""
-    outcome = await design_task(task, trial=trial, model=model, backend=backend,
+    outcome = await run_loop_task(task, trial=trial, model=model, backend=backend,
                                 options=options, path=path, secrets=secrets)  # fmt: skip
     return outcome.model_dump(mode="json")
 

@@ -1,8 +1,8 @@
-"""LLM endpoints: the OpenAI-compatible client, gates, models file, errors, local server."""
+"""LLM endpoints: the OpenAI-compatible client, models file, errors, local and scripted servers."""
 
 from __future__ import annotations
 
-from acjax.lazy import lazy_exports
+from acjax._internal import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
@@ -23,7 +23,9 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "ResponseFormatError": "orchestrator.llm.errors",
         "ServerError": "orchestrator.llm.errors",
         "ModelSpec": "orchestrator.llm.models",
+        "ScriptedEndpoint": "orchestrator.llm.scripted",
         "get_model": "orchestrator.llm.models",
         "load_models": "orchestrator.llm.models",
+        "models_file": "orchestrator.llm.scripted",
     },
 )

@@ -1,14 +1,16 @@
-"""The paper's Algorithm 1 (the workflow) and its six agents, one module each."""
+"""The paper's Algorithm 1 (the workflow over a ladder), its six agents and sweeps of it."""
 
 from __future__ import annotations
 
-from acjax.lazy import lazy_exports
+from acjax._internal import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
     {
         "RunConfig": "orchestrator.options",
-        "run_design": "orchestrator.paper.workflow",
+        "run_ladder": "orchestrator.paper.workflow",
+        "SweepConfig": "orchestrator.paper.sweep",
+        "run_sweep": "orchestrator.paper.sweep",
         "metric_line": "orchestrator.paper.workflow",
         "PromptContext": "orchestrator.paper.context",
         "Actor": "orchestrator.paper.actor",

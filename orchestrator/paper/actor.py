@@ -8,16 +8,16 @@ from typing import Any, ClassVar, Protocol, final
 
 import numpy as np
 
-from orchestrator.design.agent import Agent, critic_strategy
-from orchestrator.design.analysis import Attempt, best_k
-from orchestrator.design.cma import (
+from orchestrator.agents.agent import Agent, critic_strategy
+from orchestrator.agents.analysis import Attempt, best_k
+from orchestrator.agents.cma import (
     EXPLORE_SIGMA,
     cma_refine,
     proposal_in_ranges,
     strategy_sigma,
 )
-from orchestrator.design.offload import simulate_off_loop
-from orchestrator.design.params import (
+from orchestrator.agents.offload import simulate_off_loop
+from orchestrator.agents.params import (
     Params,
     Ranges,
     answer_format,

@@ -1,5 +1,5 @@
 """The run state the paper's agents see (:class:`PromptContext`, a
-:class:`~orchestrator.design.agent.DesignContext`) and the blocks their prompts are built
+:class:`~orchestrator.agents.agent.SearchContext`) and the blocks their prompts are built
 from, filled into the paper's templates (``templates/*.txt``)."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from acjax import DEFAULT_SAMPLES, Spec
-from acjax.text import fmt
-from orchestrator.design.agent import DesignContext
-from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k
-from orchestrator.design.templates import render
+from acjax._internal import fmt
+from orchestrator.agents.agent import SearchContext
+from orchestrator.agents.analysis import ANALYSIS_WINDOW, Attempt, best_k
+from orchestrator.agents.templates import render
 from plants import Plant
 
 TREND_METRICS = (
@@ -25,7 +25,7 @@ TREND_METRICS = (
 
 
 @dataclass(kw_only=True)
-class PromptContext(DesignContext):
+class PromptContext(SearchContext):
     """Everything a paper agent's prompt (and its builtin policy) may look at: the search
     state, the plant and controller, and the ladder; filled by the workflow."""
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 from typing import Any, ClassVar, final
 
 from acjax import Miss
-from orchestrator.design.agent import Agent, recommended_strategy
-from orchestrator.design.analysis import best_k
-from orchestrator.design.answers import CriticAnswer
+from orchestrator.agents.agent import Agent, recommended_strategy
+from orchestrator.agents.analysis import best_k
+from orchestrator.agents.answers import CriticAnswer
 from orchestrator.paper.context import (
     PromptContext,
     messages,

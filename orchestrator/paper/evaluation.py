@@ -12,8 +12,8 @@ import numpy as np
 
 from acjax import MetricProfile, MonteCarloResult, Scenario, Spec, evaluate
 from acjax.problem import MARGIN_METRICS, loop_margins
-from orchestrator.design.analysis import Attempt, score
-from orchestrator.design.offload import simulate_off_loop
+from orchestrator.agents.analysis import Attempt, score
+from orchestrator.agents.offload import simulate_off_loop
 
 TRAJECTORY_STRIDE = 10  #: keep every 10th step of the best proposal's trajectories
 

@@ -10,9 +10,9 @@ from typing import Annotated, Any, ClassVar, Literal, final
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from acjax.problem import MAX_ABS_GAIN, search_ranges
-from orchestrator.design.agent import Agent
-from orchestrator.design.analysis import best_k, exploration_statistics
-from orchestrator.design.schemas import AnswerError, validate_model
+from orchestrator.agents.agent import Agent
+from orchestrator.agents.analysis import best_k, exploration_statistics
+from orchestrator.agents.schemas import AnswerError, validate_model
 from orchestrator.paper.context import PromptContext, messages
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]

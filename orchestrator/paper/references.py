@@ -17,10 +17,11 @@ from typing import Any, TypeVar
 import numpy as np
 
 from acjax import AcjaxError, Scenario, Spec, evaluate
-from acjax.limits import STEPS, InputLimit, best_input, monte_carlo_fingerprint
+from acjax._internal import STEPS, monte_carlo_fingerprint
+from acjax.limits import InputLimit, best_input
 from acjax.metrics import METRIC_NAMES, MetricProfile
 from acjax.problem import MARGIN_METRICS, MAX_ABS_GAIN, loop_margins
-from orchestrator.design.offload import simulate_off_loop
+from orchestrator.agents.offload import simulate_off_loop
 
 T = TypeVar("T")
 #: A mode of the linearisation whose real part exceeds this is unstable

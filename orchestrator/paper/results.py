@@ -8,9 +8,9 @@ import traceback
 from dataclasses import dataclass, field
 
 from acjax import AcjaxError, Miss, Scenario, Spec
+from acjax._internal import fmt
 from acjax.export import controller_design
-from acjax.text import fmt
-from orchestrator.design.analysis import Attempt
+from orchestrator.agents.analysis import Attempt
 from orchestrator.log.schema import RunSummary, ScenarioSummary
 from orchestrator.paper.evaluation import RunEvaluator
 from orchestrator.paper.references import ScenarioReferences

@@ -8,7 +8,7 @@ from typing import Annotated, Any, ClassVar, final
 from pydantic import BaseModel, ConfigDict, Field
 
 from acjax import Scenario
-from orchestrator.design.agent import Agent
+from orchestrator.agents.agent import Agent
 from orchestrator.paper.context import PromptContext, messages, system_fields
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]

@@ -6,8 +6,8 @@ from typing import Annotated, Any, ClassVar, Literal, final
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from orchestrator.design.agent import Agent
-from orchestrator.design.schemas import AnswerError, validate_model
+from orchestrator.agents.agent import Agent
+from orchestrator.agents.schemas import AnswerError, validate_model
 from orchestrator.paper.context import PromptContext, messages, system_fields
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]

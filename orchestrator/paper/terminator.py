@@ -6,13 +6,13 @@ from __future__ import annotations
 import json
 from typing import final
 
-from orchestrator.design.agent import critic_strategy
-from orchestrator.design.analysis import (
+from orchestrator.agents.agent import critic_strategy
+from orchestrator.agents.analysis import (
     improvement_analysis,
     parameter_convergence,
     success_spec,
 )
-from orchestrator.design.terminator import TerminatorBase
+from orchestrator.agents.terminator import TerminatorBase
 from orchestrator.paper.context import (
     PromptContext,
     messages,

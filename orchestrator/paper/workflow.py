@@ -1,7 +1,7 @@
 """Algorithm 1 of the paper: select a controller, walk the scenario ladder, design each
 scenario with the design loop (Actor -> Monte Carlo -> Critic -> Terminator), ask the Juror
 when a round fails, switch controller after too many range reconsiderations. Each step is
-one method of :class:`DesignRun`."""
+one method of :class:`LadderRun`."""
 
 from __future__ import annotations
 
@@ -23,19 +23,18 @@ from acjax import (
     load_ladder,
     load_scenario_file,
 )
+from acjax._internal import fmt, has_shipped_ladder, profile_named
 from acjax.limits import Certificate, certify
-from acjax.metrics import profile_named
-from acjax.problem import MARGIN_METRICS, has_shipped_ladder, search_ranges, spec_ladder
-from acjax.text import fmt
-from orchestrator.design.analysis import (
+from acjax.problem import MARGIN_METRICS, search_ranges, spec_ladder
+from orchestrator.agents.analysis import (
     ANALYSIS_WINDOW,
     Attempt,
     best_k,
     improvement_analysis,
 )
-from orchestrator.design.loop import SearchProblem, StopPolicy, proposals_converged, search
-from orchestrator.design.offload import simulate_off_loop
-from orchestrator.design.runner import (
+from orchestrator.agents.loop import SearchProblem, StopPolicy, proposals_converged, search
+from orchestrator.agents.offload import simulate_off_loop
+from orchestrator.agents.runner import (
     BUILTIN_NAME,
     AgentBackend,
     AgentRunner,
@@ -99,7 +98,7 @@ class ScenarioSearch:
     ended: str = ""
 
 
-class DesignRun:
+class LadderRun:
     """One run of the workflow for one plant and one agent backend."""
 
     def __init__(
@@ -558,7 +557,7 @@ def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, li
     return backend_for(config.model, models_file=config.models_file, transport=transport)
 
 
-async def run_design(
+async def run_ladder(
     config: RunConfig,
     *,
     backend: AgentBackend | None = None,
@@ -595,7 +594,7 @@ async def run_design(
             )
     try:  # a bad plant, ladder or spec is refused before the log is created; building
         # the ladder and ranges may linearise the plant: off the event loop
-        run = await simulate_off_loop(DesignRun, config, backend, None, progress=progress)
+        run = await simulate_off_loop(LadderRun, config, backend, None, progress=progress)
     except BaseException:
         if owned:
             await live.aclose()

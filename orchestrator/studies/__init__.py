@@ -1,15 +1,13 @@
-"""Studies: the one driver, sweeps, executors (this process or Ray) and reports."""
+"""Studies: the one driver, executors (this process or Ray), progress, reports, plots, export."""
 
 from __future__ import annotations
 
-from acjax.lazy import lazy_exports
+from acjax._internal import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
     {
         "ExecutorOptions": "orchestrator.studies.executors",
-        "SweepConfig": "orchestrator.studies.sweep",
-        "run_sweep": "orchestrator.studies.sweep",
         "write_report": "orchestrator.studies.report",
     },
 )

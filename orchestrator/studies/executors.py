@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from acjax import ConfigError
-from orchestrator.design.runner import AgentBackend, backend_for
+from orchestrator.agents.runner import AgentBackend, backend_for
 from orchestrator.studies.driver import Executor, Run
 
 EXECUTORS = ("local", "ray")

@@ -39,9 +39,9 @@ def final_design(path: str | Path) -> dict:
     if design is None:  # a log of a version that wrote no design: build it from the gains
         if not last.best_params:
             raise LogError(f"{path}: the run's last scenario has no design ({last.verdict})")
-        from plants import get_plant
+        from acjax import resolve_plant
 
-        design = controller_design(last.controller, last.best_params, get_plant(config.plant))
+        design = controller_design(last.controller, last.best_params, resolve_plant(config.plant))
     return {**design, "scenario": last.id, "source": f"scenario {last.id}'s best design"}
 
 

@@ -166,7 +166,7 @@ def task_design(messages, config: RunConfigRecord) -> tuple[Any, dict, str, list
 def _loop(plant: tuple, c_num, c_den):
     import control
 
-    from acjax.controleval import delayed_plant
+    from acjax._internal import delayed_plant
 
     return control.tf(c_num, c_den) * delayed_plant(*plant)
 
@@ -264,8 +264,8 @@ def _save(fig, path: Path) -> Path:
 def plot_log(source: str | Path, out: str | Path | None = None) -> list[Path]:
     """Every figure of one MCAP log as PNG files under ``out`` (default: beside the log, in
     a folder named after it); their paths."""
-    from acjax.metrics import profile_named
-    from plants import get_plant
+    from acjax import resolve_plant
+    from acjax._internal import profile_named
 
     source = Path(source)
     messages, config = read_run(source)
@@ -275,7 +275,7 @@ def plot_log(source: str | Path, out: str | Path | None = None) -> list[Path]:
         scenario = next((p.scenario for p in records(messages, Proposal)), source.stem)
         return [_save(step_figure(messages, config, scenario), out / "step.png"),
                 _save(bode_figure(messages, config, scenario), out / "bode.png")]  # fmt: skip
-    plant = get_plant(config.plant)
+    plant = resolve_plant(config.plant)
     profile = profile_named(config.profile).noise_robust()
     scenarios = _scenarios(messages)
     paths = []

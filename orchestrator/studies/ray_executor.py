@@ -104,7 +104,7 @@ def _work_path(final: Path, results: str) -> tuple[Path, Path | None]:
 def _backend(model: str, endpoint: tuple | None):
     """The run's backend on a worker: the model's spec (read by the driver: no models file is
     needed on the nodes; API keys come from each node's environment) and its permits."""
-    from orchestrator.design.runner import backend_for
+    from orchestrator.agents.runner import backend_for
 
     if endpoint is None:
         return backend_for(model)

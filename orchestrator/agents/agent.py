@@ -12,9 +12,9 @@ from typing import Any, ClassVar, Generic, Literal, TypeVar, cast
 from pydantic import BaseModel
 
 from acjax import Spec
-from orchestrator.design.analysis import Attempt
-from orchestrator.design.answers import CriticAnswer
-from orchestrator.design.schemas import model_schema, validate_model
+from orchestrator.agents.analysis import Attempt
+from orchestrator.agents.answers import CriticAnswer
+from orchestrator.agents.schemas import model_schema, validate_model
 
 Ranges = dict[str, tuple[float, float]]
 #: "Early in the process (first 30% of iterations) ... EXPLORE"
@@ -22,7 +22,7 @@ EXPLORE_FRACTION = 0.3
 
 
 @dataclass(kw_only=True)
-class DesignContext:
+class SearchContext:
     """The state of one search that every agent may look at: the parameter ranges, the spec,
     the iteration and its limits, the attempts so far, the latest one and the Critic's
     latest answer. Each agent family extends it with what its prompts show."""
@@ -38,7 +38,7 @@ class DesignContext:
     seed: int = 0
 
 
-def recommended_strategy(ctx: DesignContext) -> Literal["EXPLORE", "EXPLOIT"]:
+def recommended_strategy(ctx: SearchContext) -> Literal["EXPLORE", "EXPLOIT"]:
     """The prompts' schedule: EXPLORE in the first 30 % of the iterations or while the latest
     design is unstable, else EXPLOIT."""
     early = ctx.iteration <= math.ceil(EXPLORE_FRACTION * ctx.max_iterations)
@@ -46,18 +46,18 @@ def recommended_strategy(ctx: DesignContext) -> Literal["EXPLORE", "EXPLOIT"]:
     return "EXPLORE" if early or poor else "EXPLOIT"
 
 
-def critic_strategy(ctx: DesignContext) -> str:
+def critic_strategy(ctx: SearchContext) -> str:
     """The strategy of the Critic's latest answer (EXPLORE before its first)."""
     return ctx.feedback.strategy if ctx.feedback is not None else "EXPLORE"
 
 
-Context = TypeVar("Context", bound=DesignContext)
+Context = TypeVar("Context", bound=SearchContext)
 Answer = TypeVar("Answer")
 
 
 class Agent(abc.ABC, Generic[Context, Answer]):
     """One role over the run state ``Context`` answering ``Answer``. A design loop asks an
-    agent through an :class:`~orchestrator.design.runner.AgentRunner`; it never needs to know
+    agent through an :class:`~orchestrator.agents.runner.AgentRunner`; it never needs to know
     the role's details.
 
     - :meth:`messages`: the chat messages for the current run state;

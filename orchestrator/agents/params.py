@@ -7,8 +7,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from orchestrator.design.answers import CriticAnswer
-from orchestrator.design.schemas import AnswerError
+from orchestrator.agents.answers import CriticAnswer
+from orchestrator.agents.schemas import AnswerError
 
 Params = dict[str, float]
 Ranges = Mapping[str, tuple[float, float]]

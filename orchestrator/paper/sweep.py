@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator.llm.models import check_model_names
-from orchestrator.paper.workflow import RunConfig, run_design
+from orchestrator.paper.workflow import RunConfig, run_ladder
 from orchestrator.studies.driver import Run, StudyResult, read_manifest, run_study
 from orchestrator.studies.executors import ExecutorOptions, make_executor
 from orchestrator.studies.progress import Progress
@@ -67,9 +67,9 @@ async def design_run(config: RunConfig, replay: str | None, backend, secrets, pa
     replayed from ``replay``, or resumed from what ``path`` already records."""
     config = config.replace(out=str(path))
     if replay:
-        summary = await run_design(config, replay=replay)
+        summary = await run_ladder(config, replay=replay)
     else:
-        summary = await run_design(config, backend=backend, secrets=secrets, resume=True)
+        summary = await run_ladder(config, backend=backend, secrets=secrets, resume=True)
     return json.loads(summary.model_dump_json())  # strict JSON: a time never reached is null
 
 

@@ -8,11 +8,11 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, Generic, Literal
 
-from orchestrator.design.agent import Agent, Context, critic_strategy
-from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k, parameter_convergence
-from orchestrator.design.answers import CriticAnswer, TerminatorAnswer
-from orchestrator.design.params import Params
-from orchestrator.design.runner import AgentRunner
+from orchestrator.agents.agent import Agent, Context, critic_strategy
+from orchestrator.agents.analysis import ANALYSIS_WINDOW, Attempt, best_k, parameter_convergence
+from orchestrator.agents.answers import CriticAnswer, TerminatorAnswer
+from orchestrator.agents.params import Params
+from orchestrator.agents.runner import AgentRunner
 from orchestrator.log.schema import Proposal, WorkflowEvent
 
 #: How a search round ends: the spec met (a problem that stops there), the Terminator's

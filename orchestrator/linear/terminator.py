@@ -5,7 +5,10 @@ from __future__ import annotations
 
 from typing import final
 
-from orchestrator.controleval.context import (
+from orchestrator.agents.agent import critic_strategy
+from orchestrator.agents.analysis import best_k
+from orchestrator.agents.terminator import TerminatorBase
+from orchestrator.linear.context import (
     LoopContext,
     history_text,
     messages,
@@ -13,9 +16,6 @@ from orchestrator.controleval.context import (
     params_text,
     system_fields,
 )
-from orchestrator.design.agent import critic_strategy
-from orchestrator.design.analysis import best_k
-from orchestrator.design.terminator import TerminatorBase
 
 #: The search has stalled when the best score has not improved over this many iterations.
 STALLED_ITERATIONS = 2

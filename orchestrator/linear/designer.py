@@ -10,21 +10,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from acjax import Miss, Spec
-from acjax.controleval import SpecTask, plant_task
+from acjax._internal import fmt
 from acjax.errors import ConfigError
-from acjax.text import fmt
-from orchestrator.controleval.context import METRIC_LABELS, value_text
-from orchestrator.controleval.outcome import TaskOutcome
-from orchestrator.controleval.task import (
+from acjax.linear import SpecTask, plant_task
+from orchestrator.agents.offload import simulate_off_loop
+from orchestrator.agents.runner import backend_for
+from orchestrator.linear.context import METRIC_LABELS, value_text
+from orchestrator.linear.outcome import TaskOutcome
+from orchestrator.linear.task import (
     DEFAULT_CONTROLLERS,
     DEFAULT_MAX_ITERATIONS,
     DEFAULT_MIN_ITERATIONS,
     TaskOptions,
-    design_task,
     family_names,
+    run_loop_task,
 )
-from orchestrator.design.offload import simulate_off_loop
-from orchestrator.design.runner import backend_for
 
 #: The log and the outcome in ``out``
 MCAP_NAME, OUTCOME_NAME = "design.mcap", "design.json"
@@ -34,7 +34,7 @@ OUTCOME_METRICS = ("phase_margin", "gain_margin", "settling_time", "overshoot",
 
 
 @dataclass(kw_only=True)
-class DesignConfig:
+class LoopDesignConfig:
     """One loop design: the plant (``tf:`` text, a registered or ``module:PLANT`` name, or a
     :class:`plants.Plant`, linearised), the spec (text or a Spec), the families in order, the
     model and where the MCAP and the outcome are written (``out``, a folder)."""
@@ -61,10 +61,10 @@ class DesignConfig:
 
 
 async def design_loop(
-    config: DesignConfig, task: SpecTask | None = None, *,
+    config: LoopDesignConfig, task: SpecTask | None = None, *,
     progress: Callable[[str], None] | None = None,
 ) -> TaskOutcome:  # fmt: skip
-    """Design ``config``'s loop (``task``: its :func:`acjax.controleval.plant_task`, if
+    """Design ``config``'s loop (``task``: its :func:`acjax.linear.plant_task`, if
     already built), each attempt's line to ``progress``; writes ``out/design.mcap`` and
     ``out/design.json``."""
     if task is None:  # a module plant is linearised by jax: off the event loop
@@ -72,7 +72,7 @@ async def design_loop(
     backend, secrets = backend_for(config.model, models_file=config.models_file)
     out = Path(config.out)
     try:
-        outcome = await design_task(task, trial=config.trial, model=config.model,
+        outcome = await run_loop_task(task, trial=config.trial, model=config.model,
                                     backend=backend, options=config.options(),
                                     path=out / MCAP_NAME, secrets=secrets,
                                     progress=progress)  # fmt: skip

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from acjax import AcjaxError, ConfigError
-from orchestrator.design.agent import Agent, Answer, Context, DesignContext
-from orchestrator.design.schemas import AnswerError, extract_json
+from orchestrator.agents.agent import Agent, Answer, Context, SearchContext
+from orchestrator.agents.schemas import AnswerError, extract_json
 from orchestrator.llm.client import ChatResult, LLMClient, dumps, strip_think
 from orchestrator.llm.errors import (
     APIConnectionError,
@@ -45,7 +45,7 @@ class AgentRequest:
     agent: Agent[Any, Any]
     messages: list[dict]
     schema: dict
-    context: DesignContext
+    context: SearchContext
     seed: int | None = None
 
     @property

@@ -28,7 +28,7 @@ class Attempt:
     score: float
     strategy: str = "UNKNOWN"
     #: the mean and p05/p95 of the output and command over time, when the evaluation
-    #: recorded them (the ``/eval/trajectory`` payload, see ``DesignRun``)
+    #: recorded them (the ``/eval/trajectory`` payload, see ``LadderRun``)
     trajectory: dict | None = field(default=None, repr=False, compare=False)
 
     @property

@@ -6,7 +6,9 @@ from __future__ import annotations
 from typing import Any, ClassVar, final
 
 from acjax import Miss
-from orchestrator.controleval.context import (
+from orchestrator.agents.agent import Agent, recommended_strategy
+from orchestrator.agents.answers import CriticAnswer
+from orchestrator.linear.context import (
     LoopContext,
     history_text,
     messages,
@@ -15,8 +17,6 @@ from orchestrator.controleval.context import (
     ranges_text,
     system_fields,
 )
-from orchestrator.design.agent import Agent, recommended_strategy
-from orchestrator.design.answers import CriticAnswer
 
 #: What to change for each missed requirement, per controller family: (too low, too high)
 _ADVICE = {

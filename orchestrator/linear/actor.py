@@ -11,18 +11,11 @@ from typing import Any, ClassVar, final
 import numpy as np
 
 from acjax import Spec
-from orchestrator.controleval.context import (
-    LoopContext,
-    history_text,
-    messages,
-    ranges_text,
-    system_fields,
-)
-from orchestrator.design.agent import Agent, critic_strategy
-from orchestrator.design.analysis import Attempt, best_k, loop_scores
-from orchestrator.design.cma import cma_refine, proposal_in_ranges, strategy_sigma
-from orchestrator.design.offload import simulate_off_loop
-from orchestrator.design.params import (
+from orchestrator.agents.agent import Agent, critic_strategy
+from orchestrator.agents.analysis import Attempt, best_k, loop_scores
+from orchestrator.agents.cma import cma_refine, proposal_in_ranges, strategy_sigma
+from orchestrator.agents.offload import simulate_off_loop
+from orchestrator.agents.params import (
     Params,
     Ranges,
     answer_format,
@@ -31,6 +24,13 @@ from orchestrator.design.params import (
     feedback_text,
     in_ranges,
     params_schema,
+)
+from orchestrator.linear.context import (
+    LoopContext,
+    history_text,
+    messages,
+    ranges_text,
+    system_fields,
 )
 
 #: The builtin Actor's first screen: this many log-spaced values per parameter (the first

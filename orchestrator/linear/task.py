@@ -15,18 +15,19 @@ from pathlib import Path
 import numpy as np
 
 from acjax import Spec
-from acjax.controleval import LoopEvaluator, LoopTask, judge
+from acjax._internal import loop_controller_named
 from acjax.errors import ConfigError
-from acjax.loops import LOOP_CONTROLLERS, LoopController, loop_controller_named
-from orchestrator.controleval.actor import LoopActor
-from orchestrator.controleval.context import LoopContext, params_text
-from orchestrator.controleval.critic import LoopCritic
-from orchestrator.controleval.outcome import ControllerReport, TaskOutcome
-from orchestrator.controleval.terminator import LoopTerminator
-from orchestrator.design.analysis import Attempt, best_k, loop_scores
-from orchestrator.design.loop import SearchProblem, StopPolicy, search
-from orchestrator.design.offload import simulate_off_loop
-from orchestrator.design.runner import AgentBackend, AgentRunner
+from acjax.linear import LoopEvaluator, LoopTask, judge
+from acjax.loops import LOOP_CONTROLLERS, LoopController
+from orchestrator.agents.analysis import Attempt, best_k, loop_scores
+from orchestrator.agents.loop import SearchProblem, StopPolicy, search
+from orchestrator.agents.offload import simulate_off_loop
+from orchestrator.agents.runner import AgentBackend, AgentRunner
+from orchestrator.linear.actor import LoopActor
+from orchestrator.linear.context import LoopContext, params_text
+from orchestrator.linear.critic import LoopCritic
+from orchestrator.linear.outcome import ControllerReport, TaskOutcome
+from orchestrator.linear.terminator import LoopTerminator
 from orchestrator.log.mcap import RunLog
 from orchestrator.log.schema import AgentCall, RunConfigRecord, WorkflowEvent
 
@@ -237,7 +238,7 @@ async def judged_design(
         ))  # fmt: skip
 
 
-async def design_task(
+async def run_loop_task(
     task: LoopTask, *, trial: int, model: str, backend: AgentBackend, options: TaskOptions,
     path: str | Path, secrets: list[str] | None = None,
     progress: Callable[[str], None] | None = None,

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from typing import Any, ClassVar, Generic
 
-from orchestrator.design.agent import Agent, Context
-from orchestrator.design.answers import TerminatorAnswer
+from orchestrator.agents.agent import Agent, Context
+from orchestrator.agents.answers import TerminatorAnswer
 
 
 class TerminatorBase(Agent[Context, TerminatorAnswer], Generic[Context]):

@@ -7,16 +7,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from acjax import Spec
-from acjax.controleval import LoopTask
+from acjax._internal import fmt
+from acjax.linear import LoopTask
 from acjax.loops import LoopController
-from acjax.text import fmt
-from orchestrator.design.agent import DesignContext
-from orchestrator.design.analysis import ANALYSIS_WINDOW, Attempt, best_k
-from orchestrator.design.templates import render
+from orchestrator.agents.agent import SearchContext
+from orchestrator.agents.analysis import ANALYSIS_WINDOW, Attempt, best_k
+from orchestrator.agents.templates import render
 
 
 @dataclass(kw_only=True)
-class LoopContext(DesignContext):
+class LoopContext(SearchContext):
     """Everything a loop-design prompt (and a builtin agent) may look at: the search state,
     the task and the controller family."""
 
@@ -137,4 +137,4 @@ def system_fields(ctx: LoopContext) -> dict:
 
 
 def messages(role: str, system: dict, user: dict) -> list[dict]:
-    return render("orchestrator.controleval", role, system, user)
+    return render("orchestrator.linear", role, system, user)
