@@ -28,6 +28,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "METRIC_NAMES": "acjax._names",
         "MetricProfile": "acjax._metrics",
         "Miss": "acjax._spec",
+        "MonteCarloOptions": "acjax._montecarlo",
         "MonteCarloResult": "acjax._montecarlo",
         "PaperProfile": "acjax._metrics",
         "RK4": "acjax._solvers",

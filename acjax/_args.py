@@ -6,10 +6,14 @@ from __future__ import annotations
 
 import argparse
 
-from acjax._names import CONTROLLER_KINDS, DEFAULT_SAMPLES, PROFILE_NAMES, SOLVER_NAMES
+from acjax._names import (
+    CONTROLLER_KINDS,
+    DEFAULT_SAMPLES,
+    MAX_SAMPLES,
+    PROFILE_NAMES,
+    SOLVER_NAMES,
+)
 
-#: The most Monte Carlo samples ``--samples`` takes
-MAX_SAMPLES = 100_000
 #: The most candidates ``--population`` takes
 MAX_POPULATION = 10_000
 
@@ -163,13 +167,8 @@ def plant_name(*, builtin_only: bool):
 def add_plant(parser: argparse.ArgumentParser, *, builtin_only: bool = True) -> None:
     """``--plant``: a shipped plant, or (``builtin_only=False``) also ``module:PLANT`` and ``tf:``
     plants."""
-    from plants import BUILTIN_PLANTS
-
-    names = ", ".join(BUILTIN_PLANTS)
-    parser.add_argument(
-        "--plant", required=True, type=plant_name(builtin_only=builtin_only), metavar="PLANT",
-        help=names if builtin_only else f"{names}, module:ATTRIBUTE or tf:[NUM]/[DEN][@TAU]",
-    )  # fmt: skip
+    parser.add_argument("--plant", required=True, type=plant_name(builtin_only=builtin_only),
+                        metavar="PLANT", help=plant_help(builtin_only=builtin_only))  # fmt: skip
 
 
 def add_samples(parser: argparse.ArgumentParser, default: int = DEFAULT_SAMPLES) -> None:
@@ -212,15 +211,30 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
+#: ``--model``'s default: the builtin offline agents
+DEFAULT_MODEL = "builtin"
+#: What ``--model`` and ``--models-file`` take (every command that has them says the same)
+MODEL_HELP = "builtin (the offline agents) or a name from the models file"
+MODELS_FILE_HELP = "YAML file adding or overriding model endpoints"
+
+
+def plant_help(*, builtin_only: bool) -> str:
+    """What ``--plant`` takes."""
+    from plants import BUILTIN_PLANTS
+
+    names = ", ".join(BUILTIN_PLANTS)
+    return names if builtin_only else f"{names}, module:ATTRIBUTE or tf:[NUM]/[DEN][@TAU]"
+
+
 def add_models_file(parser: argparse.ArgumentParser) -> None:
     """``--models-file``: a YAML file adding or overriding model endpoints."""
-    parser.add_argument("--models-file", help="YAML file adding or overriding model endpoints")
+    parser.add_argument("--models-file", help=MODELS_FILE_HELP)
 
 
 def add_model(parser: argparse.ArgumentParser) -> None:
     """``--model``: builtin (the offline agents) or a name from the models file."""
-    parser.add_argument("--model", default="builtin",
-                        help="builtin (default: offline agents) or a name from the models file")
+    parser.add_argument("--model", default=DEFAULT_MODEL,
+                        help=f"{MODEL_HELP} (default {DEFAULT_MODEL})")  # fmt: skip
 
 
 def add_models(parser: argparse.ArgumentParser, *, required: bool, also: str = "") -> None:
@@ -228,12 +242,6 @@ def add_models(parser: argparse.ArgumentParser, *, required: bool, also: str = "
     parser.add_argument("--models", type=comma_list, required=required,
                         help="comma list of model names (builtin, or names from the models "
                         f"file){also}")  # fmt: skip
-
-
-def add_controllers(parser: argparse.ArgumentParser) -> None:
-    """``--controllers``: the controller kinds in the order tried."""
-    parser.add_argument("--controllers", type=controllers, default=None,
-                        help=f"comma list in order (default {','.join(CONTROLLER_KINDS)})")
 
 
 def controller_kind(text: str) -> str:

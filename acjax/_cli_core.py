@@ -37,7 +37,7 @@ def parse_params(
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from acjax._controllers import make_controller
-    from acjax._montecarlo import evaluate
+    from acjax._montecarlo import MonteCarloOptions, evaluate
     from acjax._scenario import resolve_scenario
 
     plant = resolve_plant(args.plant)
@@ -45,17 +45,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter)
     params = parse_params(args.param, controller.param_names, kind)
     scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
-    result = evaluate(
-        plant,
-        controller,
-        params,
-        scenario,
-        samples=args.samples,
-        seed=args.seed,
-        profile=args.profile,
-        solver=args.solver,
-        record=bool(args.plot),
-    )
+    options = MonteCarloOptions(samples=args.samples, seed=args.seed, profile=args.profile,
+                                solver=args.solver)  # fmt: skip
+    result = evaluate(plant, controller, params, scenario, options, record=bool(args.plot))
     if args.plot:
         from acjax._plot import plot_monte_carlo
 

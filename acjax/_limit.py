@@ -32,8 +32,8 @@ import optax
 
 from acjax._controllers import Controller
 from acjax._errors import ConfigError
-from acjax._metrics import METRIC_NAMES, MetricProfile, profile_named
-from acjax._montecarlo import MonteCarloResult, evaluate
+from acjax._metrics import METRIC_NAMES
+from acjax._montecarlo import MonteCarloOptions, MonteCarloResult, evaluate
 from acjax._names import MAX_ABS_GAIN
 from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
@@ -202,21 +202,26 @@ def _plant_text(plant) -> str:
     return repr(plant)
 
 
-def monte_carlo_fingerprint(plant, scenario: Scenario, *, samples: int, seed: int,
-                            profile: MetricProfile | str) -> str:  # fmt: skip
+def _solver(options: MonteCarloOptions, scenario: Scenario):
+    return options.solver or solver_named(scenario.solver)
+
+
+def monte_carlo_fingerprint(plant, scenario: Scenario, options: MonteCarloOptions) -> str:
     """A key that two Monte Carlos share exactly when they judge every controller alike:
-    the plant, the scenario's simulated fields, the metric profile and the draws themselves
-    (initial states, parameters, noise, disturbance), so seeds that draw the same numbers (a
-    nominal scenario's) share it."""
+    the plant, the scenario's simulated fields, the metric profile, the solver and the draws
+    themselves (initial states, parameters, noise, disturbance), so seeds that draw the same
+    numbers (a nominal scenario's) share it."""
     dt = scenario.dt or plant.dt
     n_steps = int(round((scenario.horizon or plant.horizon) / dt))
-    sim = batch_simulator(plant, OpenLoopInput(n_steps), solver=solver_named(scenario.solver),
-                          profile=profile_named(profile), n_steps=n_steps,
-                          n_samples=samples)  # fmt: skip
+    solver, profile = _solver(options, scenario), options.profile
+    sim = batch_simulator(plant, OpenLoopInput(n_steps), solver=solver, profile=profile,
+                          n_steps=n_steps, n_samples=options.samples)  # fmt: skip
     digest = hashlib.sha256()
     fields = scenario.model_dump(mode="json", exclude=_UNSIMULATED)
-    digest.update(f"{_plant_text(plant)}|{profile_named(profile)!r}|{samples}|{fields}".encode())
-    for array in sim.draws(ScenarioArrays.from_scenario(scenario), seed, np.float64):
+    digest.update(f"{_plant_text(plant)}|{profile!r}|{solver!r}|{options.samples}|{fields}"
+                  .encode())  # fmt: skip
+    draws = sim.draws(ScenarioArrays.from_scenario(scenario), options.seed, np.float64)
+    for array in draws:
         digest.update(np.ascontiguousarray(np.asarray(array)).tobytes())
     return digest.hexdigest()[:24]
 
@@ -224,18 +229,16 @@ def monte_carlo_fingerprint(plant, scenario: Scenario, *, samples: int, seed: in
 def best_input(
     plant,
     scenario: Scenario,
+    options: MonteCarloOptions,
     *,
-    samples: int,
-    seed: int,
-    profile: MetricProfile | str,
     starts: list[np.ndarray] = (),
     feedback: np.ndarray | None = None,
     steps: int = STEPS,
     learning_rate: float = LEARNING_RATE,
 ) -> InputLimit:
-    """The best input found within +-u_max for each sample of the Monte Carlo (``samples``,
-    ``seed``) of ``scenario``, judged by that Monte Carlo's own metrics. ``starts``: inputs
-    that controllers applied in it, one [samples, n_steps] array each
+    """The best input found within +-u_max for each sample of the Monte Carlo ``options`` of
+    ``scenario`` (in float64, for the gradients), judged by that Monte Carlo's own metrics.
+    ``starts``: inputs that controllers applied in it, one [samples, n_steps] array each
     (``MonteCarloResult.u``), each a start whose own MSE the result never exceeds on any
     sample; ``feedback``: the gain K (u = -K x) that stabilises the search (none: a pure
     open-loop search)."""
@@ -243,8 +246,8 @@ def best_input(
         raise ConfigError(f"{plant.name}'s actuator limit |u| <= {plant.u_max:g} is beyond the "
                           f"largest input the simulator takes ({MAX_ABS_GAIN:g}): no best "
                           "input within it is searched")  # fmt: skip
-    profile = profile_named(profile)
-    solver = solver_named(scenario.solver)
+    samples, seed, profile = options.samples, options.seed, options.profile
+    solver = _solver(options, scenario)
     dt = scenario.dt or plant.dt
     n_steps = int(round((scenario.horizon or plant.horizon) / dt))
     quiet = without_disturbance(scenario)
@@ -269,8 +272,8 @@ def best_input(
     found = np.asarray(found).reshape(rep, samples, n_steps)
     best = finite_rows(found[np.argmin(losses, axis=0), np.arange(samples)])  # [N, T]
     candidates = np.concatenate([best, *applied])  # judged by the simulator itself
-    result = evaluate(plant, OpenLoopInput(n_steps), candidates, quiet, samples=samples,
-                      seed=seed, profile=profile, solver=solver, internal=True)  # fmt: skip
+    result = evaluate(plant, OpenLoopInput(n_steps), candidates, quiet,
+                      options.replace(solver=solver, dtype="float64"), internal=True)
     # each sample's metrics under its own input (candidate c * N + j on sample j), the
     # candidate of the lowest MSE
     idx = np.arange(samples)

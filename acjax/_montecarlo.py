@@ -3,6 +3,7 @@ call, with per-candidate summaries (mean, std, p05/p50/p95, worst, stable fracti
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from acjax._metrics import (
     PaperProfile,
     profile_named,
 )
-from acjax._names import DEFAULT_SAMPLES, MAX_ABS_GAIN
+from acjax._names import DEFAULT_SAMPLES, MAX_ABS_GAIN, MAX_SAMPLES
 from acjax._plants import resolve_plant
 from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
@@ -30,6 +31,44 @@ from plants import Plant
 
 SUMMARY_STATS = ("mean", "std", "p05", "p50", "p95", "worst")
 DTYPES = {"float64": jnp.float64, "float32": jnp.float32}
+
+
+@dataclass(frozen=True, kw_only=True)
+class MonteCarloOptions:
+    """How a Monte Carlo is drawn and judged, passed whole to :func:`evaluate`: ``samples``
+    draws of a scenario from ``seed``, metrics by ``profile``, integrated by ``solver`` (None:
+    the scenario's own) in ``dtype``. A profile or solver may be given by name (``"standard"``,
+    ``"rk4"``); every field is checked here, a bad one a :class:`ConfigError`."""
+
+    samples: int = DEFAULT_SAMPLES
+    seed: int = 0
+    profile: MetricProfile = PaperProfile()
+    solver: Solver | None = None
+    dtype: str = "float64"
+
+    def __post_init__(self) -> None:
+        for name in ("samples", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise ConfigError(f"{name} must be an integer, got {value!r}")
+        if not 1 <= self.samples <= MAX_SAMPLES:
+            raise ConfigError(f"samples must be in [1, {MAX_SAMPLES}], got {self.samples}")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {self.seed}")
+        if self.dtype not in DTYPES:
+            raise ConfigError(f"unknown dtype {self.dtype!r}; valid: {', '.join(DTYPES)}")
+        try:
+            object.__setattr__(self, "profile", profile_named(self.profile))
+            if self.solver is not None:
+                object.__setattr__(self, "solver", solver_named(self.solver))
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        object.__setattr__(self, "samples", int(self.samples))
+        object.__setattr__(self, "seed", int(self.seed))
+
+    def replace(self, **changes) -> MonteCarloOptions:
+        """These options with ``changes`` (checked again)."""
+        return dataclasses.replace(self, **changes)
 
 
 def _percentile(values: np.ndarray, q: float) -> float:
@@ -168,35 +207,39 @@ def evaluate(
     controller: str | Controller,
     params: Mapping[str, float] | Sequence[Mapping[str, float]] | np.ndarray,
     scenario: Scenario,
+    options: MonteCarloOptions | None = None,
     *,
-    samples: int = DEFAULT_SAMPLES,
-    seed: int = 0,
-    profile: MetricProfile | str = PaperProfile(),
+    samples: int | None = None,
+    seed: int | None = None,
+    profile: MetricProfile | str | None = None,
     solver: Solver | str | None = None,
-    dtype: str = "float64",
+    dtype: str | None = None,
     record: bool = False,
     target: float = 0.0,
     internal: bool = False,
 ) -> MonteCarloResult:
-    """Simulate P candidate parameter sets under ``samples`` Monte Carlo draws of
+    """Simulate P candidate parameter sets under ``options.samples`` Monte Carlo draws of
     ``scenario`` in one compiled call and return per-sample metrics.
 
-    Every argument is checked as the user's input (a bad one is a :class:`ConfigError`),
-    and an adaptive solver that cannot finish a step is a :class:`SolverError` saying what
-    to do. ``internal``: the arguments are acjax's own (its agents' validated proposals, the
-    limit search's inputs), so a bad one is an :class:`InternalError`, a bug, and a sample
-    whose solver failed counts as failed (``solver_failed``) instead: a proposal never ends
-    a run."""
+    ``options``: the Monte Carlo's :class:`MonteCarloOptions` (its defaults when None); a
+    keyword among ``samples``, ``seed``, ``profile``, ``solver`` and ``dtype`` overrides its
+    field. Every argument is checked as the user's input (a bad one is a
+    :class:`ConfigError`), and an adaptive solver that cannot finish a step is a
+    :class:`SolverError` saying what to do. ``internal``: the arguments are acjax's own (its
+    agents' validated proposals, the limit search's inputs), so a bad one is an
+    :class:`InternalError`, a bug, and a sample whose solver failed counts as failed
+    (``solver_failed``) instead: a proposal never ends a run."""
+    overrides = {"samples": samples, "seed": seed, "profile": profile, "solver": solver,
+                 "dtype": dtype}  # fmt: skip
+    overrides = {k: v for k, v in overrides.items() if v is not None}
     try:
-        plant, controller, gains, solver, profile = _checked(
-            plant, controller, params, scenario, samples, solver, profile, dtype
-        )
+        options = (options or MonteCarloOptions()).replace(**overrides)
+        plant, controller, gains = _checked(plant, controller, params)
     except ConfigError as exc:
         if internal:
             raise InternalError(f"acjax passed evaluate a bad argument: {exc}") from exc
         raise
-    result = _simulate(plant, controller, gains, scenario, samples=samples, seed=seed,
-                       profile=profile, solver=solver, dtype=dtype, record=record,
+    result = _simulate(plant, controller, gains, scenario, options, record=record,
                        target=target)  # fmt: skip
     failed = result.solver_failed
     if not internal and failed.any():  # the user's own call: say so, and what to do
@@ -207,8 +250,8 @@ def evaluate(
     return result
 
 
-def _checked(plant, controller, params, scenario, samples, solver, profile, dtype):
-    """evaluate's arguments checked: (plant, controller, gains [P, G], solver, profile)."""
+def _checked(plant, controller, params):
+    """evaluate's arguments checked: (plant, controller, gains [P, G])."""
     plant = resolve_plant(plant)
     if isinstance(controller, str):
         if controller.upper() not in CONTROLLER_KINDS:
@@ -228,21 +271,17 @@ def _checked(plant, controller, params, scenario, samples, solver, profile, dtyp
                               f"{MAX_ABS_GAIN:g}: {bad} of {gains.size} are not")  # fmt: skip
     else:
         gains = gains_matrix(controller, params)
-    if samples < 1:
-        raise ConfigError("samples must be >= 1")
-    solver = solver or scenario.solver
+    return plant, controller, gains
+
+
+def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *, record,
+              target) -> MonteCarloResult:  # fmt: skip
+    """The Monte Carlo of checked arguments (see :func:`evaluate`)."""
+    samples, seed, profile, dtype = options.samples, options.seed, options.profile, options.dtype
     try:
-        solver, profile = solver_named(solver), profile_named(profile)
+        solver = options.solver or solver_named(scenario.solver)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
-    if dtype not in DTYPES:
-        raise ConfigError(f"unknown dtype {dtype!r}; valid: {', '.join(DTYPES)}")
-    return plant, controller, gains, solver, profile
-
-
-def _simulate(plant, controller, gains, scenario, *, samples, seed, profile, solver, dtype,
-              record, target) -> MonteCarloResult:  # fmt: skip
-    """The Monte Carlo of checked arguments (see :func:`evaluate`)."""
     require_x64(dtype)
     jdtype = DTYPES[dtype]
     horizon = scenario.horizon or plant.horizon

@@ -49,7 +49,7 @@ class ScenarioArrays(eqx.Module):
 
     ic_lo: Array
     ic_hi: Array
-    noise_sigma: Array
+    randomness_level: Array
     disturbance_level: Array
     disturbance_frequency_hz: Array
     sine_weight: Array
@@ -67,7 +67,7 @@ class ScenarioArrays(eqx.Module):
         return cls(
             ic_lo=a(lo),
             ic_hi=a(hi),
-            noise_sigma=a(scenario.randomness_level),
+            randomness_level=a(scenario.randomness_level),
             disturbance_level=a(scenario.disturbance_level),
             disturbance_frequency_hz=a(scenario.disturbance_frequency_hz),
             sine_weight=a(1.0 if "sine" in model else 0.0),
@@ -128,7 +128,7 @@ def draw_samples(
             lambda: jnp.zeros(shape, jnp.float32),
         )
 
-    noise = gaussian(k_noise, (n_steps, plant.n_states, n_samples), scen.noise_sigma)
+    noise = gaussian(k_noise, (n_steps, plant.n_states, n_samples), scen.randomness_level)
     dist = gaussian(k_dist, (n_steps, n_samples), scen.disturbance_level * scen.gaussian_weight)
     return x0, params, noise, dist
 
@@ -153,7 +153,7 @@ def closed_loop_input(
     Gaussian) is added before saturation.
     """
     dtype = x[0].dtype
-    x_meas = tuple(xi + scen.noise_sigma * noise_k[i].astype(dtype) for i, xi in enumerate(x))
+    x_meas = tuple(xi + scen.randomness_level * noise_k[i].astype(dtype) for i, xi in enumerate(x))
     error = target - x_meas[plant.output_index]
     u_cmd, cstate_next = controller(gains, cstate, error, jnp.stack(x_meas), dt)
     disturbance = scen.disturbance_level * (
@@ -287,7 +287,7 @@ def noise_bands(controller: Controller, profile: MetricProfile, gains: Array,
     """The noise bands of the error (one for all) and of each candidate's command [P], as the
     profile's ``noise_sigmas`` asks (zero bands without)."""
     k_noise = profile.noise_sigmas
-    h_e = k_noise * scen.noise_sigma
+    h_e = k_noise * scen.randomness_level
     if k_noise > 0:
         disturbance = scen.disturbance_level * (scen.sine_weight + k_noise * scen.gaussian_weight)
         noise_gains = jax.vmap(controller.noise_gain, in_axes=(0, None))(gains, dt)

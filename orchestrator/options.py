@@ -11,7 +11,7 @@ import numbers
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -28,6 +28,9 @@ from acjax import _internal as commandline
 from acjax._internal import validation_text
 from acjax.errors import ConfigError
 
+if TYPE_CHECKING:
+    from acjax import MonteCarloOptions
+
 DEFAULT_MAX_RECONSIDERATIONS = 10
 TargetMetric = Literal["mse", "settling_time", "overshoot"]
 #: The paper's three targets a run may override, by metric: their command-line flags and
@@ -43,7 +46,8 @@ class Cli:
     metadata): its ``flag`` (default ``--field-name``), ``split`` (a comma list), an
     argparse ``action`` (such as ``store_false`` for ``--no-limit``), ``metavar``, the argument
     ``group`` (title, description) it belongs to, ``default_text`` (what the help says of a
-    None default), and for an option of its own kind ``add(parser)`` and ``read(args)``."""
+    None default), ``type`` (the argparse type, where not the field's own check), and for an
+    option of its own kind ``add(parser)`` and ``read(args)``."""
 
     flag: str | None = None
     split: bool = False
@@ -51,12 +55,9 @@ class Cli:
     metavar: str | None = None
     group: tuple[str, str] | None = None
     default_text: str | None = None
+    type: Callable[[str], Any] | None = None
     add: Callable[[argparse.ArgumentParser], None] | None = None
     read: Callable[[argparse.Namespace], Any] | None = None
-
-
-def _add_plant(parser: argparse.ArgumentParser) -> None:
-    commandline.add_plant(parser, builtin_only=False)
 
 
 def _add_targets(parser: argparse.ArgumentParser) -> None:
@@ -109,13 +110,14 @@ class RunConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True,
                               arbitrary_types_allowed=True)  # fmt: skip
 
-    plant: Annotated[Any, Cli(add=_add_plant)] = option(..., "the plant")
-    model: Annotated[str, Cli(add=commandline.add_model)] = option(
-        "builtin", "builtin (the offline agents) or a name from the models file")
-    models_file: Annotated[str | None, Cli(add=commandline.add_models_file)] = option(
-        None, "YAML file adding or overriding model endpoints")
-    controllers: Annotated[list[str] | None, Cli(add=commandline.add_controllers)] = option(
-        None, "the families in the order tried")
+    plant: Annotated[Any, Cli(type=commandline.plant_name(builtin_only=False),
+                              metavar="PLANT")] = option(
+        ..., commandline.plant_help(builtin_only=False))  # fmt: skip
+    model: Annotated[str, Cli()] = option(commandline.DEFAULT_MODEL, commandline.MODEL_HELP)
+    models_file: Annotated[str | None, Cli()] = option(None, commandline.MODELS_FILE_HELP)
+    controllers: Annotated[list[str] | None, Cli(
+        type=commandline.controllers, default_text="the plant's families, else all five")] = (
+        option(None, "comma list of the families in the order tried"))  # fmt: skip
     scenarios: Annotated[list[str] | None, Cli(split=True, default_text="all")] = option(
         None, "ladder ids to run, e.g. I,II")
     max_iterations: Annotated[Integer | None, Field(ge=1),
@@ -206,6 +208,15 @@ class RunConfig(BaseModel):
             out["plant"] = self.plant.name
         return out
 
+    def monte_carlo(self) -> MonteCarloOptions:
+        """The Monte Carlo every proposal of the run is judged by: its samples and seed, and
+        its profile made noise-robust (every decision is judged with the noise band)."""
+        from acjax import MonteCarloOptions
+        from acjax._internal import profile_named
+
+        profile = profile_named(self.profile).noise_robust()
+        return MonteCarloOptions(samples=self.samples, seed=self.seed, profile=profile)
+
     def plant_object(self):
         from acjax import resolve_plant
 
@@ -230,7 +241,7 @@ def _default_text(field, cli: Cli) -> str:
     for a None that means "not given"."""
     if cli.default_text is not None:
         return f" (default: {cli.default_text})"
-    return "" if field.default is None else f" (default {field.default})"
+    return "" if field.is_required() or field.default is None else f" (default {field.default})"
 
 
 def _checked_type(model: type[BaseModel], name: str, cli: Cli) -> Callable[[str], Any]:
@@ -284,13 +295,16 @@ def add_options(parser: argparse.ArgumentParser, config_type: type[BaseModel] = 
             target.add_argument(flag, dest=name, action=cli.action, help=help_text)
             continue
         default = _default_text(field, cli).replace("%", "%%")
-        kwargs: dict[str, Any] = {"dest": name, "default": field.default,
-                                  "help": help_text + default}  # fmt: skip
+        kwargs: dict[str, Any] = {"dest": name, "help": help_text + default}
+        if field.is_required():
+            kwargs["required"] = True
+        else:
+            kwargs["default"] = field.default
         choices = _choices(field.annotation)
         if choices:
             kwargs["choices"] = choices
         else:
-            kwargs["type"] = _checked_type(config_type, name, cli)
+            kwargs["type"] = cli.type or _checked_type(config_type, name, cli)
         if cli.metavar:
             kwargs["metavar"] = cli.metavar
         target.add_argument(flag, **kwargs)

@@ -252,7 +252,7 @@ def test_the_cli_names_agree_with_the_registries():
     assert CONTROLLER_KINDS == ("P", "PI", "PD", "PID", "FSF")
     assert tuple(PROFILES) == PROFILE_NAMES and tuple(SOLVERS) == SOLVER_NAMES
     assert tuple(LOOP_CONTROLLERS) == LOOP_CONTROLLER_NAMES
-    from orchestrator import cli
+    from orchestrator.cli import common as cli
     from orchestrator.linear import task
 
     assert cli.LOOP_FAMILIES == task.DEFAULT_CONTROLLERS

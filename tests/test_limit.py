@@ -11,7 +11,7 @@ import pytest
 
 import acjax
 import plants
-from acjax import evaluate, load_ladder
+from acjax import MonteCarloOptions, evaluate, load_ladder
 from acjax._limit import without_disturbance
 from acjax.baselines import lqr
 from acjax.limits import OpenLoopInput, best_input
@@ -47,7 +47,7 @@ def _runs(name: str, index: int, samples: int, design: tuple[str, dict]):
 
 def test_the_inverted_pendulums_limit_is_at_most_lqr_and_below_a_worse_design():
     plant, scenario, lqr_run, p_run = _runs("inverted_pendulum", 0, 100, ("P", {"Kp": 5.0}))
-    limit = best_input(plant, scenario, samples=100, seed=0, profile=PROFILE,
+    limit = best_input(plant, scenario, MonteCarloOptions(profile=PROFILE),
                        starts=[lqr_run.u[0]], feedback=lqr(plant).k)  # fmt: skip
     report = limit.to_json()
     assert report["design"] == "optimal input" and "local optimisation" in report["note"]
@@ -66,9 +66,10 @@ def test_the_stabilising_feedback_lets_the_search_improve_an_unstable_plants_des
     # fall over, so the search never leaves a good start; around the start's trajectory
     # with LQR's gain it does
     plant, scenario, _, p_run = _runs("inverted_pendulum", 0, 8, ("P", {"Kp": 5.0}))
-    kw = {"samples": 8, "seed": 0, "profile": PROFILE, "starts": [p_run.u[0]]}
-    open_loop = best_input(plant, scenario, **kw)
-    stabilised = best_input(plant, scenario, **kw, feedback=lqr(plant).k)
+    options = MonteCarloOptions(samples=8, profile=PROFILE)
+    open_loop = best_input(plant, scenario, options, starts=[p_run.u[0]])
+    stabilised = best_input(plant, scenario, options, starts=[p_run.u[0]],
+                            feedback=lqr(plant).k)  # fmt: skip
     design = p_run.means()["mse"]
     assert open_loop.means()["mse"] == pytest.approx(design, rel=1e-9)
     assert stabilised.means()["mse"] < design - 1e-3
@@ -76,7 +77,7 @@ def test_the_stabilising_feedback_lets_the_search_improve_an_unstable_plants_des
 
 def test_the_dc_motors_limit_is_below_what_p_control_reaches():
     plant, scenario, _, design = _runs("dc_motor", 0, 100, ("P", {"Kp": 8.63}))
-    limit = best_input(plant, scenario, samples=100, seed=0, profile=PROFILE,
+    limit = best_input(plant, scenario, MonteCarloOptions(profile=PROFILE),
                        starts=[design.u[0]])  # fmt: skip
     assert design.means()["mse"] > 0.9 > limit.means()["mse"]
 
@@ -87,5 +88,5 @@ def test_the_optimiser_improves_on_its_starts():
     n_steps = round(scenario.horizon / scenario.dt)
     idle = evaluate(plant, OpenLoopInput(n_steps), np.zeros((1, n_steps)), scenario, samples=4,
                     profile=PROFILE)  # fmt: skip
-    limit = best_input(plant, scenario, samples=4, seed=0, profile=PROFILE, steps=100)
+    limit = best_input(plant, scenario, MonteCarloOptions(samples=4, profile=PROFILE), steps=100)
     assert limit.means()["mse"] < 0.5 * idle.means()["mse"]

@@ -71,3 +71,36 @@ def test_bad_parameters_are_clear_errors():
         acjax.evaluate("dc_motor", "P", {"Kp": float("nan")}, scenario, samples=1)
     with pytest.raises(acjax.ConfigError, match="valid: P, PI, PD, PID, FSF"):
         acjax.evaluate("dc_motor", "LQG", {"Kp": 1.0}, scenario, samples=1)
+
+
+def test_the_monte_carlo_options_travel_whole_and_are_checked_once():
+    scenario = acjax.load_ladder("dc_motor")[1]
+    options = acjax.MonteCarloOptions(samples=6, seed=3, profile="standard", solver="rk4")
+    assert options.profile == acjax.StandardProfile() and options.solver == acjax.RK4()
+    with pytest.raises(AttributeError):
+        options.samples = 7  # immutable: one object shared by every holder
+    whole = acjax.evaluate("dc_motor", "PI", {"Kp": 20.0, "Ki": 5.0}, scenario, options)
+    keywords = acjax.evaluate("dc_motor", "PI", {"Kp": 20.0, "Ki": 5.0}, scenario, samples=6,
+                              seed=3, profile="standard", solver="rk4")  # fmt: skip
+    assert whole.samples == 6 and whole.seed == 3 and whole.solver == "rk4"
+    np.testing.assert_array_equal(whole.per_sample["mse"], keywords.per_sample["mse"])
+    # a keyword overrides its field of the options, the others stand
+    other = acjax.evaluate("dc_motor", "PI", {"Kp": 20.0, "Ki": 5.0}, scenario, options, seed=4)
+    assert other.seed == 4 and other.samples == 6 and other.profile == "standard"
+    assert not np.array_equal(other.per_sample["mse"], whole.per_sample["mse"])
+    bad_fields = [({"samples": 0}, "samples must be in"), ({"seed": -1}, "seed"),
+                  ({"samples": 2.5}, "integer"), ({"profile": "nosuch"}, "profile"),
+                  ({"solver": "nosuch"}, "solver"), ({"dtype": "float16"}, "dtype")]
+    for bad, message in bad_fields:
+        with pytest.raises(acjax.ConfigError, match=message):
+            acjax.MonteCarloOptions(**bad)
+        with pytest.raises(acjax.ConfigError, match=message):
+            options.replace(**bad)
+
+
+def test_a_runs_options_give_its_monte_carlo():
+    from orchestrator import RunConfig
+
+    options = RunConfig(plant="dc_motor", samples=12, seed=5, profile="standard").monte_carlo()
+    assert (options.samples, options.seed) == (12, 5)
+    assert options.profile == acjax.StandardProfile().noise_robust()

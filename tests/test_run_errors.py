@@ -19,7 +19,7 @@ import pytest
 
 import acjax
 import plants
-from acjax import ConfigError, evaluate, load_ladder
+from acjax import ConfigError, MonteCarloOptions, evaluate, load_ladder
 from acjax.cli import main
 from acjax.errors import InternalError
 from acjax.limits import best_input
@@ -53,7 +53,7 @@ def test_a_limit_search_takes_no_start_from_a_diverged_sample():
                       record=True)  # fmt: skip
     broken = design.u[0].copy()
     broken[0, 5], broken[3] = np.nan, np.inf  # and starts that are not finite at all
-    limit = best_input(plant, scenario, samples=50, seed=0, profile=profile,
+    limit = best_input(plant, scenario, MonteCarloOptions(samples=50, profile=profile),
                        starts=[design.u[0], broken], steps=20)  # fmt: skip
     assert np.all(np.isfinite(limit.inputs)) and np.all(np.abs(limit.inputs) <= plant.u_max)
     assert np.isfinite(limit.means()["mse"])

@@ -17,10 +17,12 @@ ROLE = re.compile(r":(?:func|class|meth|mod|data|attr|exc|obj):`(~?)([^`]+)`")
 
 
 def public_modules() -> list[str]:
-    """Every public module: the three packages, acjax's submodules, orchestrator's subpackages."""
+    """Every public module: the three packages, acjax's submodules, orchestrator's subpackages
+    (but its command line, ``orchestrator.cli``, which is the ``acjax`` command's)."""
     import acjax
 
-    subpackages = sorted(p.parent.name for p in (ROOT / "orchestrator").glob("*/__init__.py"))
+    subpackages = sorted(p.parent.name for p in (ROOT / "orchestrator").glob("*/__init__.py")
+                         if p.parent.name != "cli")  # fmt: skip
     return ["acjax", *(f"acjax.{s}" for s in acjax.SUBMODULES), "orchestrator",
             *(f"orchestrator.{s}" for s in subpackages), "plants"]  # fmt: skip
 

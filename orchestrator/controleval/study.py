@@ -94,7 +94,7 @@ async def task_work(task: Task, trial: int, model: str, options: TaskOptions,
                     backend, secrets, path) -> dict:  # fmt: skip
     """One task and trial (a study's work)."""
     outcome = await run_loop_task(task, trial=trial, model=model, backend=backend,
-                                options=options, path=path, secrets=secrets)  # fmt: skip
+                                  options=options, path=path, secrets=secrets)  # fmt: skip
     return outcome.model_dump(mode="json")
 
 

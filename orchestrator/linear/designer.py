@@ -73,9 +73,9 @@ async def design_loop(
     out = Path(config.out)
     try:
         outcome = await run_loop_task(task, trial=config.trial, model=config.model,
-                                    backend=backend, options=config.options(),
-                                    path=out / MCAP_NAME, secrets=secrets,
-                                    progress=progress)  # fmt: skip
+                                      backend=backend, options=config.options(),
+                                      path=out / MCAP_NAME, secrets=secrets,
+                                      progress=progress)  # fmt: skip
     finally:
         await backend.aclose()
     (out / OUTCOME_NAME).write_text(json.dumps(outcome.model_dump(mode="json"), indent=2))

@@ -1,4 +1,4 @@
-"""How a design run judges proposals: the run's Monte Carlo (its samples, seed and
+"""How a ladder run judges proposals: the run's Monte Carlo (its options: samples, seed,
 noise-robust profile) as attempts with their scores (with the margins of the loop
 linearised at the operating point where the spec bounds them), and the trajectory summary
 the MCAP log keeps of a scenario's best design."""
@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from acjax import MetricProfile, MonteCarloResult, Scenario, Spec, evaluate
+from acjax import MonteCarloOptions, MonteCarloResult, Scenario, Spec, evaluate
 from acjax.problem import MARGIN_METRICS, loop_margins
 from orchestrator.agents.analysis import Attempt, score
 from orchestrator.agents.offload import simulate_off_loop
@@ -23,17 +23,14 @@ class RunEvaluator:
     """The Monte Carlo every proposal of one run is judged by; counts its evaluations."""
 
     plant: Any
-    samples: int
-    seed: int
-    profile: MetricProfile
+    options: MonteCarloOptions
     evaluations: int = field(default=0)
 
     def monte_carlo(self, controller: str, params, scenario: Scenario, *,
                     record: bool) -> MonteCarloResult:  # fmt: skip
         """The run's Monte Carlo of ``params`` (blocking)."""
-        return evaluate(self.plant, controller, params, scenario, samples=self.samples,
-                        seed=self.seed, profile=self.profile, record=record,
-                        internal=True)  # fmt: skip
+        return evaluate(self.plant, controller, params, scenario, self.options, record=record,
+                        internal=True)
 
     def attempts(self, controller: str, params: list[dict], scenario: Scenario, spec: Spec,
                  *, record: bool = False) -> list[Attempt]:  # fmt: skip

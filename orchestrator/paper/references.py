@@ -1,8 +1,9 @@
 """What a scenario's verdict is compared with: LQR's design and the best input within the
 actuator limit under the run's Monte Carlo. Both depend on the plant, the scenario and its
-Monte Carlo (samples, seed, metric profile) only, so every run of a process, and with a shared
-folder every run of a study, computes each distinct one once (:class:`SharedReferences`);
-each run then takes every sample's best of that input and of its own designs'."""
+Monte Carlo options (samples, seed, metric profile, solver) only, so every run of a process,
+and with a shared folder every run of a study, computes each distinct one once
+(:class:`SharedReferences`); each run then takes every sample's best of that input and of its
+own designs'."""
 
 from __future__ import annotations
 
@@ -16,10 +17,10 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from acjax import AcjaxError, Scenario, Spec, evaluate
+from acjax import AcjaxError, MonteCarloOptions, Scenario, Spec, evaluate
 from acjax._internal import STEPS, monte_carlo_fingerprint
 from acjax.limits import InputLimit, best_input
-from acjax.metrics import METRIC_NAMES, MetricProfile
+from acjax.metrics import METRIC_NAMES
 from acjax.problem import MARGIN_METRICS, MAX_ABS_GAIN, loop_margins
 from orchestrator.agents.offload import simulate_off_loop
 
@@ -30,20 +31,17 @@ UNSTABLE_REAL = 1e-9
 
 @dataclass(frozen=True)
 class MonteCarloSetup:
-    """A scenario's Monte Carlo configuration (plant, scenario, samples, seed, profile): what
+    """A scenario's Monte Carlo (plant, scenario, and the run's Monte Carlo options): what
     the references depend on, and their key."""
 
     plant: Any
     scenario: Scenario
-    samples: int
-    seed: int
-    profile: MetricProfile
+    options: MonteCarloOptions
 
     def key(self, kind: str) -> str:
         """``kind`` of reference and the Monte Carlo's fingerprint (its draws themselves, not
         the seed that drew them). Blocking (it may draw them)."""
-        fingerprint = monte_carlo_fingerprint(self.plant, self.scenario, samples=self.samples,
-                                              seed=self.seed, profile=self.profile)  # fmt: skip
+        fingerprint = monte_carlo_fingerprint(self.plant, self.scenario, self.options)
         return f"{kind}-{STEPS}-{fingerprint}"
 
 
@@ -65,9 +63,8 @@ def lqr_reference(setup: MonteCarloSetup) -> dict | None:
     gain = _lqr_gain(setup.plant)
     if gain is None or "FSF" not in setup.plant.controllers():
         return None
-    means = evaluate(setup.plant, "FSF", gain[0], setup.scenario, samples=setup.samples,
-                     seed=setup.seed, profile=setup.profile,
-                     internal=True).means()  # fmt: skip
+    means = evaluate(setup.plant, "FSF", gain[0], setup.scenario, setup.options,
+                     internal=True).means()
     return {"design": "LQR", "params": gain[0], "metrics": means}
 
 
@@ -89,12 +86,11 @@ def input_limit(setup: MonteCarloSetup) -> InputLimit:
     gain = _lqr_gain(setup.plant)
     starts, feedback = [], stabilising_feedback(setup.plant)
     if gain is not None:
-        lqr_run = evaluate(setup.plant, "FSF", gain[0], setup.scenario, samples=setup.samples,
-                           seed=setup.seed, profile=setup.profile, record=True,
-                           internal=True)  # fmt: skip
+        lqr_run = evaluate(setup.plant, "FSF", gain[0], setup.scenario, setup.options,
+                           record=True, internal=True)
         starts = [lqr_run.u[0]]
-    return best_input(setup.plant, setup.scenario, samples=setup.samples, seed=setup.seed,
-                      profile=setup.profile, starts=starts, feedback=feedback)  # fmt: skip
+    return best_input(setup.plant, setup.scenario, setup.options, starts=starts,
+                      feedback=feedback)
 
 
 def _save_limit(path: Path, limit: InputLimit) -> None:
@@ -196,15 +192,13 @@ class ScenarioReferences:
     so that a scenario's limit is the same for every family and at most each design."""
 
     shared: SharedReferences
-    samples: int
-    seed: int
-    profile: MetricProfile
+    options: MonteCarloOptions
     plant: Any
     #: each Monte Carlo's limit so far, by its key (MonteCarloSetup.key)
     limits: dict[str, InputLimit] = field(default_factory=dict)
 
     def setup(self, scenario: Scenario) -> MonteCarloSetup:
-        return MonteCarloSetup(self.plant, scenario, self.samples, self.seed, self.profile)
+        return MonteCarloSetup(self.plant, scenario, self.options)
 
     async def reference(self, scenario: Scenario, spec: Spec) -> dict | None:
         """LQR's design with the misses of ``spec`` (None where LQR does not apply)."""
@@ -229,8 +223,7 @@ class ScenarioReferences:
         limit = self.limits.get(key) or await self.shared.limit(setup, key)
         if design is not None and limit.beaten_by(design).any():
             refined = await simulate_off_loop(
-                best_input, self.plant, scenario, samples=self.samples, seed=self.seed,
-                profile=self.profile, starts=[design.u[0], limit.inputs],
+                best_input, self.plant, scenario, self.options, starts=[design.u[0], limit.inputs],
                 feedback=stabilising_feedback(self.plant),
             )  # fmt: skip
             limit = _better(limit, refined).with_design(design)

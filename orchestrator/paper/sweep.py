@@ -9,7 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator.llm.models import check_model_names
-from orchestrator.paper.workflow import RunConfig, run_ladder
+from orchestrator.options import RunConfig
+from orchestrator.paper.workflow import run_ladder
 from orchestrator.studies.driver import Run, StudyResult, read_manifest, run_study
 from orchestrator.studies.executors import ExecutorOptions, make_executor
 from orchestrator.studies.progress import Progress

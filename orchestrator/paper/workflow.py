@@ -7,25 +7,15 @@ from __future__ import annotations
 
 import asyncio
 import functools
-import json
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import acjax
-from acjax import (
-    CONTROLLER_KINDS,
-    METRIC_NAMES,
-    Scenario,
-    Spec,
-    load_ladder,
-    load_scenario_file,
-)
-from acjax._internal import fmt, has_shipped_ladder, profile_named
+from acjax import Scenario, Spec
+from acjax._internal import fmt
 from acjax.limits import Certificate, certify
-from acjax.problem import MARGIN_METRICS, search_ranges, spec_ladder
 from orchestrator.agents.analysis import (
     ANALYSIS_WINDOW,
     Attempt,
@@ -42,15 +32,8 @@ from orchestrator.agents.runner import (
     ReplayBackend,
     backend_for,
 )
-from orchestrator.log.mcap import MAGIC as MCAP_MAGIC
-from orchestrator.log.mcap import LogError, RunLog, read_log, records
-from orchestrator.log.schema import (
-    AgentCall,
-    RunConfigRecord,
-    RunSummary,
-    Trajectory,
-    WorkflowEvent,
-)
+from orchestrator.log.mcap import RunLog
+from orchestrator.log.schema import RunConfigRecord, RunSummary
 from orchestrator.options import RunConfig
 from orchestrator.paper.actor import Actor
 from orchestrator.paper.context import PromptContext
@@ -59,14 +42,13 @@ from orchestrator.paper.evaluation import RunEvaluator
 from orchestrator.paper.juror import Juror
 from orchestrator.paper.juror import can_help as juror_can_help
 from orchestrator.paper.references import ScenarioReferences, shared_references
-from orchestrator.paper.results import RunResults, ScenarioResult, verdict_line
+from orchestrator.paper.reporter import RunReporter
+from orchestrator.paper.results import RunResults
+from orchestrator.paper.resume import default_out, recorded_calls, resumable_calls
 from orchestrator.paper.scenarist import Scenarist, rung_fields
 from orchestrator.paper.selector import Selector
+from orchestrator.paper.setup import LadderSetup
 from orchestrator.paper.terminator import STALLED_PERCENT, Terminator
-
-#: A scenario without targets: stable in every sample, the paper's three metrics unbounded
-NO_TARGETS = functools.reduce(lambda spec, metric: spec.with_upper(metric, math.inf),
-                              ("mse", "settling_time", "overshoot"), Spec.from_targets(None))
 
 
 def metric_line(attempt: Attempt, max_iterations: int, controller: str) -> str:
@@ -99,87 +81,21 @@ class ScenarioSearch:
 
 
 class LadderRun:
-    """One run of the workflow for one plant and one agent backend."""
+    """The state machine of one run (Algorithm 1), one step a method: ``setup``'s problem
+    designed by ``backend``'s agents, its record kept by ``reporter``."""
 
-    def __init__(
-        self,
-        config: RunConfig,
-        backend: AgentBackend,
-        log: RunLog | None,
-        *,
-        progress: Callable[[str], None] | None = None,
-    ) -> None:
-        self.config = config
-        self.plant = config.plant_object()
-        self.backend = backend
-        self.log = log
-        self.progress = progress or (lambda line: None)
-        self.runner = AgentRunner(backend, self._log_call, seed=config.seed)
-        self.ladder = self._ladder()
-        declared = self.plant.controllers() or CONTROLLER_KINDS  # else every family, derived
-        self.controllers = [c.upper() for c in (config.controllers or declared)]
-        horizon = self.ladder[0].horizon  # derived ranges suit the first scenario's horizon
-        self.ranges = {c: search_ranges(self.plant, c, horizon=horizon)
-                       for c in self.controllers}  # fmt: skip
-        self._stage: tuple[str | None, str | None] = (None, None)  #: (scenario, controller)
-        #: every decision is judged with the noise band (see acjax.MetricProfile)
-        self.profile = profile_named(config.profile).noise_robust()
-        self.evaluator = RunEvaluator(self.plant, config.samples, config.seed, self.profile)
-        references = ScenarioReferences(shared_references(config.shared_dir), config.samples,
-                                        config.seed, self.profile, self.plant)  # fmt: skip
-        self.results = RunResults(references, self.evaluator, config.limit)
+    def __init__(self, setup: LadderSetup, backend: AgentBackend, reporter: RunReporter) -> None:
+        self.setup, self.config, self.plant = setup, setup.config, setup.plant
+        self.ladder, self.controllers, self.ranges = setup.ladder, setup.controllers, setup.ranges
+        self.monte_carlo = setup.monte_carlo
+        self.backend, self.report = backend, reporter
+        self.runner = AgentRunner(backend, reporter.call, seed=self.config.seed)
+        self.evaluator = RunEvaluator(self.plant, self.monte_carlo)
+        references = ScenarioReferences(shared_references(self.config.shared_dir),
+                                        self.monte_carlo, self.plant)  # fmt: skip
+        self.results = RunResults(references, self.evaluator, self.config.limit)
         self.selector, self.scenarist = Selector(), Scenarist()
         self.critic, self.terminator, self.juror = Critic(), Terminator(), Juror()
-
-    # ---- helpers -----------------------------------------------------------------------
-    def _ladder(self) -> list[Scenario]:
-        config, plant = self.config, self.plant
-        known = (*METRIC_NAMES, *MARGIN_METRICS)
-        spec = Spec.parse(config.spec, known=known) if config.spec else None
-        names = {plant.name, config.public()["plant"]}
-        if config.ladder:
-            ladder = load_scenario_file(config.ladder, plant=names)
-        elif has_shipped_ladder(plant.name):
-            ladder = load_ladder(plant.name)
-        elif spec is not None:
-            ladder = spec_ladder(plant, spec, noise=config.noise,
-                                 disturbance=config.disturbance,
-                                 uncertainty=config.uncertainty)  # fmt: skip
-        else:
-            raise acjax.ConfigError(
-                f"no scenario ladder is shipped for plant {plant.name!r}: give --ladder "
-                "FILE.yaml (one scenario or a ladder) or --spec (e.g. 'mse<=0.1, "
-                "settling_time<=2') for a ladder built from the plant"
-            )
-        if spec is not None:
-            ladder = [s.model_copy(update={"targets": spec}) for s in ladder]
-        if self.config.scenarios:
-            by_id = {s.id: s for s in ladder}
-            unknown = [s for s in self.config.scenarios if s not in by_id]
-            if unknown:
-                raise acjax.ConfigError(
-                    f"unknown scenario {unknown[0]!r}; valid: {', '.join(by_id)}"
-                )
-            ladder = [by_id[s] for s in self.config.scenarios]
-        return ladder
-
-    def _log_call(self, record: AgentCall) -> None:
-        record.scenario, record.controller = self._stage
-        self.log.write(record)
-
-    def event(self, kind: str, **data) -> None:
-        self.log.write(WorkflowEvent(event=kind, **data))
-
-    def _limits(self, scenario: Scenario) -> tuple[int, int, Spec]:
-        """The scenario's iteration limits and spec (after the run's overrides)."""
-        max_it = self.config.max_iterations or scenario.max_iterations
-        min_it = self.config.min_iterations
-        if min_it is None:
-            min_it = min(scenario.min_iterations, max_it)
-        spec = scenario.spec() if scenario.targets is not None else NO_TARGETS
-        for metric, upper in (self.config.targets or {}).items():  # the run's overrides
-            spec = spec.with_upper(metric, upper)
-        return max_it, min_it, spec
 
     # ---- agents ------------------------------------------------------------------------
     async def select_controller(self, remaining: list[str], spec: Spec, max_it: int) -> str:
@@ -227,10 +143,11 @@ class LadderRun:
             evaluate=functools.partial(self.evaluator.attempt, scenario, ctx.spec, ctx.controller),
             line=lambda a, c: metric_line(a, c.max_iterations, c.controller),
             policy=StopPolicy(until_met=False),
-            samples=self.config.samples,
+            samples=self.monte_carlo.samples,
             round=ctx.reconsiderations,
         )
-        end = await search(problem, ctx, self.runner, self.log.write, progress=self.progress)
+        end = await search(problem, ctx, self.runner, self.report.log.write,
+                           progress=self.report.show)  # fmt: skip
         s.declared = s.declared or end.declared_success
         s.iterations += len(ctx.history)
         s.ended = end.ending
@@ -243,7 +160,7 @@ class LadderRun:
                 **ctx.ranges,
                 **{k: (float(lo), float(hi)) for k, (lo, hi) in answer.new_range.items()},
             }
-        self.event(
+        self.report.event(
             "juror_decision",
             decision=answer.decision,
             old_range={k: list(v) for k, v in old.items()},
@@ -251,18 +168,14 @@ class LadderRun:
             reasoning=answer.reasoning,
             reconsiderations=ctx.reconsiderations + 1,
         )
-        self.progress(
+        self.report.show(
             f"juror: {answer.decision} -> "
             + ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in ctx.ranges.items())
         )
 
     async def log_best_trajectory(self, controller: str, scenario: Scenario, best: Attempt) -> None:
         trajectory = await self.evaluator.trajectory(controller, scenario, best)
-        self.log.write(
-            Trajectory(
-                scenario=scenario.id, controller=controller, params=best.params, **trajectory
-            )
-        )
+        self.report.trajectory(scenario.id, controller, best.params, trajectory)
 
     # ---- the state machine, one step a method -------------------------------------------
     async def run(self) -> RunSummary:
@@ -274,17 +187,17 @@ class LadderRun:
             controller = await self.next_controller(remaining)
             success = await self.walk_ladder(controller, remaining)
         summary = self.summary(success, time.monotonic() - started)
-        self.log.write(summary)
+        self.report.summary(summary)
         return summary
 
     async def next_controller(self, remaining: list[str]) -> str:
         """The Selector's pick among ``remaining`` (removed from it)."""
-        max_it, _, spec = self._limits(self.ladder[0])
-        self._stage = (None, None)
+        max_it, _, spec = self.setup.limits(self.ladder[0])
+        self.report.stage = (None, None)
         controller = await self.select_controller(remaining, spec, max_it)
         remaining.remove(controller)
-        self.event("controller_selected", controller=controller, remaining=remaining)
-        self.progress(
+        self.report.event("controller_selected", controller=controller, remaining=remaining)
+        self.report.show(
             f"controller {controller} "
             f"({self.backend.name if self.backend.is_llm else BUILTIN_NAME})"
         )
@@ -306,7 +219,7 @@ class LadderRun:
             await self.conclude(s, verdict, best)
             verdicts.append(verdict)
             if verdict != "met" and self.config.on_unreachable != "continue":
-                self.event(
+                self.report.event(
                     "controller_switch",
                     controller=controller,
                     scenario=s.scenario.id,
@@ -321,19 +234,19 @@ class LadderRun:
     async def certified(self, controller: str, certificate: Certificate) -> None:
         """Every rung ``unreachable`` for ``controller`` at once, with the certificate that no
         gains of it make the linearised loop Hurwitz: nothing is searched."""
-        self.progress(f"{controller}: not stabilizable: {certificate.reason}")
+        self.report.show(f"{controller}: not stabilizable: {certificate.reason}")
         for level, rung in enumerate(self.ladder):
-            self._stage = (rung.id, controller)
-            _, _, spec = self._limits(rung)
+            self.report.stage = (rung.id, controller)
+            _, _, spec = self.setup.limits(rung)
             result = await self.results.record(
                 rung, controller, None, 0, "unreachable", False, spec,
                 certificate=certificate.to_json(),
             )  # fmt: skip
-            self.event(
+            self.report.event(
                 "scenario_verdict", scenario=rung.id, controller=controller, level=level + 1,
                 verdict="unreachable", iterations=0, certificate=result.certificate,
             )  # fmt: skip
-            self.progress(self._verdict_line(result))
+            self.report.verdict(result, self.plant.u_max)
 
     async def start_scenario(
         self,
@@ -346,9 +259,9 @@ class LadderRun:
         """The scenario of ``rung`` (the Scenarist's, if asked) and its search state: the
         design continues from ``start`` within ``start_ranges`` (else the shipped ranges)."""
         ranges = start_ranges or self.ranges[controller]
-        self._stage = (rung.id, controller)
+        self.report.stage = (rung.id, controller)
         scenario = await self.design_scenario(level + 1, rung, controller, ranges)
-        max_it, min_it, spec = self._limits(scenario)
+        max_it, min_it, spec = self.setup.limits(scenario)
         ctx = PromptContext(
             plant=self.plant,
             controller=controller,
@@ -356,17 +269,17 @@ class LadderRun:
             spec=spec,
             max_iterations=max_it,
             min_iterations=min_it,
-            samples=self.config.samples,
+            samples=self.monte_carlo.samples,
             seed=self.config.seed,
             scenario_level=level + 1,
             n_levels=len(self.ladder),
             start=start,
         )
-        self.event(
+        self.report.event(
             "scenario_start", scenario=scenario.model_dump(), controller=controller,
             level=level + 1,
         )  # fmt: skip
-        self.progress(
+        self.report.show(
             f"scenario {scenario.id} ({level + 1}/{len(self.ladder)}): {scenario.description}"
         )
         return ScenarioSearch(scenario, ctx)
@@ -388,7 +301,7 @@ class LadderRun:
                 assert best is not None
                 s.ctx.reconsiderations += 1
                 s.ctx.start = dict(best.params)
-                self.event(
+                self.report.event(
                     "search_continued",
                     scenario=s.scenario.id,
                     controller=s.ctx.controller,
@@ -427,7 +340,7 @@ class LadderRun:
         )
         if best is not None:
             await self.log_best_trajectory(controller, s.scenario, best)
-        self.event(
+        self.report.event(
             "scenario_verdict",
             scenario=s.scenario.id,
             controller=controller,
@@ -438,10 +351,7 @@ class LadderRun:
             reference=result.reference,
             limit=result.limit,
         )
-        self.progress(self._verdict_line(result))
-
-    def _verdict_line(self, r: ScenarioResult) -> str:
-        return verdict_line(r.summary(), self.plant.u_max)
+        self.report.verdict(result, self.plant.u_max)
 
     def summary(self, success: bool, wall_s: float) -> RunSummary:
         results = self.results
@@ -456,7 +366,7 @@ class LadderRun:
             **self.runner.usage().model_dump(),
             evaluations=self.evaluator.evaluations,
             wall_s=round(wall_s, 2),
-            mcap=str(self.log.path),
+            mcap=str(self.report.log.path),
         )
 
 
@@ -469,87 +379,6 @@ def search_converged(attempts: list[Attempt]) -> bool:
     return proposals_converged(attempts) or bool(
         improvement_analysis(window)["mse_change"] < STALLED_PERCENT
     )
-
-
-def default_out(config: RunConfig) -> str:
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    return str(Path("runs") / f"{config.plant}-{config.model}-seed{config.seed}-{stamp}.mcap")
-
-
-def recorded_calls(path: str | Path) -> list[AgentCall]:
-    """The agent calls of a (possibly unfinished) run log."""
-    messages, _ = read_log(path)
-    return records(messages, AgentCall)
-
-
-def resumable_calls(path: str | Path) -> list[AgentCall]:
-    """:func:`recorded_calls` of a run's own log to resume, none where a crash left it
-    empty or cut inside its first bytes (the run then starts over and rewrites it)."""
-    try:
-        return recorded_calls(path)
-    except LogError:
-        return []
-
-
-#: The options that say where a run is logged and how its model is reached, not what it
-#: designs: a log of other values of these is still the same run
-NOT_DEFINING = ("out", "models_file", "shared_dir")
-
-
-def run_definition(config: RunConfig) -> dict:
-    """What defines a run's result: every option but :data:`NOT_DEFINING`, as JSON."""
-    public = {k: v for k, v in config.public().items() if k not in NOT_DEFINING}
-    return json.loads(json.dumps(public, default=str))
-
-
-def prepare_out(config: RunConfig, *, fresh: bool = False) -> bool:
-    """Make ``config.out`` ready for the run; True where it holds an unfinished run of the
-    same options, to resume (its recorded answers replayed, then live). Nothing is ever
-    overwritten: with ``fresh`` a file already there is moved aside to
-    ``NAME.old-TIME.mcap``; without it, a finished run, a run of other options or a file
-    that is no run log is a ConfigError that names what is there. An empty log, or one cut
-    inside its first bytes (a crash at the start), holds nothing and is started over."""
-    out = Path(config.out or default_out(config))
-    if not out.exists():
-        return False
-    if out.is_dir():
-        raise acjax.ConfigError(f"--out {out} is a folder: give the path of a .mcap log")
-    if fresh:
-        stamp = time.strftime("%Y%m%d-%H%M%S")
-        aside, n = out.with_name(f"{out.stem}.old-{stamp}{out.suffix}"), 1
-        while aside.exists():
-            n += 1
-            aside = out.with_name(f"{out.stem}.old-{stamp}-{n}{out.suffix}")
-        out.rename(aside)
-        return False
-    again = "choose another --out, or pass --fresh to move it aside and start afresh"
-    with open(out, "rb") as f:
-        head = f.read(len(MCAP_MAGIC))
-    if len(head) < len(MCAP_MAGIC) and MCAP_MAGIC.startswith(head):
-        return False  # empty, or cut inside its magic bytes
-    try:
-        messages, _ = read_log(out)
-    except LogError:
-        raise acjax.ConfigError(f"--out {out} is not a run log: {again}") from None
-    if not messages:
-        return False  # cut before its first record
-    logged = [m.data for m in messages if m.topic == RunConfigRecord.topic]
-    if not logged:
-        raise acjax.ConfigError(f"--out {out} holds no acjax run: {again}")
-    if any(m.topic == RunSummary.topic for m in messages):
-        raise acjax.ConfigError(f"--out {out} holds a finished run: {again}")
-    old, new = logged[0], run_definition(config)
-    # a ladder file's path: the log keeps the scenarios it held, and an answer recorded for
-    # a scenario since changed matches no request of the resumed run, which asks it live
-    new.pop("ladder")
-    changes = [f"{k}: {json.dumps(old.get(k))} -> {json.dumps(v)}"
-               for k, v in new.items() if old.get(k, v) != v]  # fmt: skip
-    if changes:
-        raise acjax.ConfigError(
-            f"--out {out} holds an unfinished run of other options ({'; '.join(changes)}): "
-            f"{again}"
-        )
-    return True
 
 
 def make_backend(config: RunConfig, *, transport=None) -> tuple[AgentBackend, list[str]]:
@@ -594,12 +423,13 @@ async def run_ladder(
             )
     try:  # a bad plant, ladder or spec is refused before the log is created; building
         # the ladder and ranges may linearise the plant: off the event loop
-        run = await simulate_off_loop(LadderRun, config, backend, None, progress=progress)
+        setup = await simulate_off_loop(LadderSetup.from_config, config)
     except BaseException:
         if owned:
             await live.aclose()
         raise
-    log = run.log = RunLog(out, secrets=secrets)
+    log = RunLog(out, secrets=secrets)
+    run = LadderRun(setup, backend, RunReporter(log, progress))
     try:
         public = config.public() | {
             "out": out,

@@ -1,0 +1,81 @@
+"""``acjax design``: one linear loop of a plant designed to a spec."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from acjax import _internal as commandline
+from orchestrator.cli.common import add_loop_options, emit, run_agents
+
+
+def cmd_design(args: argparse.Namespace) -> int:
+    from acjax.linear import plant_task
+    from orchestrator.linear.designer import LoopDesignConfig, design_loop, outcome_lines
+    from orchestrator.studies.export import export_text, final_design
+
+    config = LoopDesignConfig(plant=args.plant, spec=args.spec, controllers=args.controllers,
+                              model=args.model, models_file=args.models_file,
+                              max_iterations=args.max_iterations, out=args.out)  # fmt: skip
+    task = plant_task(config.plant, config.spec)
+    quiet = args.json or args.quiet
+
+    def progress(line: str) -> None:
+        if not quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    progress(f"designing {task.file} with {config.model} ({', '.join(config.controllers)} in "
+             f"order): {task.spec().describe()}")  # fmt: skip
+    outcome = run_agents(design_loop(config, task, progress=progress))
+    if outcome is None:
+        return 1
+    if args.json:
+        return emit(outcome)
+    print("\n".join(outcome_lines(outcome, task)))
+    if outcome.controller is not None:
+        print(export_text(final_design(outcome.mcap), args.dt))
+    path = outcome.mcap
+    print(f"written: {path} (acjax plot {path}; acjax export {path} --dt 0.01)")
+    return 0
+
+
+def register_design(sub: argparse._SubParsersAction) -> None:
+    des = sub.add_parser(
+        "design",
+        help="design one linear loop of your plant to your spec (ControlEval's path)",
+        description="Design a controller C(s) for PLANT in a unity negative feedback loop so "
+        "that the loop meets SPEC, as a ControlEval task is designed: controller families in "
+        "order (PI, LEADLAG, PID by default) until one meets the spec, each a round of Actor "
+        "-> exact batched loop metrics in JAX -> Critic -> Terminator; the final design is "
+        "re-checked by the independent python-control judge, and a design the judge rejects "
+        "is searched for again with the missed bounds tightened. PLANT is a transfer "
+        "function tf:[NUM]/[DEN][@TAU] (TAU an input delay, by a Pade approximation), or a "
+        "registered or module:PLANT plant through its linearisation at its operating point "
+        "(every state zero) from its input to its measured output. SPEC bounds the loop's "
+        "metrics: " + ", ".join(commandline.LOOP_METRICS) + "; the stability bound "
+        "max_pole_real <= -0.01 is added unless given. Prints the verdict, the judge's "
+        "metrics, each miss and its amount, and C(s); writes OUT/design.mcap (acjax plot "
+        "and acjax export read it) and OUT/design.json.",
+        **commandline.examples(
+            "acjax design 'tf:[19.95]/[1,0.39]' \\\n"
+            "    --spec 'phase_margin>=60, settling_time<=3, steady_state_error<=0.01'",
+            "acjax design 'tf:[1.287]/[1,1.657]@0.251' --controllers PI,PID \\\n"
+            "    --spec 'phase_margin>=45, gain_margin>=2, settling_time in [1, 11]'",
+            "acjax design dc_motor --spec 'phase_margin>=50, overshoot<=5' --out dc",
+            "acjax design plants.examples.hanging:HANGING --spec 'phase_margin>=45' --dt 0.01",
+            "acjax plot design/design.mcap",
+        ),
+    )
+    des.add_argument("plant", metavar="PLANT",
+                     help="tf:[NUM]/[DEN][@TAU], a registered plant or module:PLANT")  # fmt: skip
+    des.add_argument("--spec", required=True,
+                     help="the loop's bounds: 'phase_margin>=45, settling_time<=2'")  # fmt: skip
+    add_loop_options(des)
+    commandline.add_model(des)
+    commandline.add_models_file(des)
+    des.add_argument("--dt", type=commandline.seconds, default=None,
+                     help="also print C(s)'s Tustin form at this sample time [s]")  # fmt: skip
+    des.add_argument("--out", default="design", help="folder of design.mcap (default design)")
+    commandline.add_json(des, "the outcome")
+    commandline.add_quiet(des)
+    des.set_defaults(handler=cmd_design)
