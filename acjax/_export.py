@@ -37,18 +37,24 @@ def controller_tf(
 
 
 def controller_design(family: str, params: Mapping[str, float], plant,
-                      derivative_filter_tau: float = 0.0) -> dict:  # fmt: skip
+                      derivative_filter_tau: float = 0.0, *, dt: float | None = None) -> dict:
     """The design as the next tool takes it: ``{"family", "params", "num", "den"}`` (C(s)),
     or for FSF ``{"family", "params", "K", "states"}`` (u = -K x, K in the order of the
-    plant's states, its sign convention applied: K_i = s_i K_i of the params)."""
+    plant's states, its sign convention applied: K_i = s_i K_i of the params). With ``dt``,
+    the law the simulator ran at that step: ``law`` (:func:`discrete_law`), and C(s) the
+    proper approximation of it (a derivative filtered with ``tau = max(tau, dt)``)."""
     family = family.upper()
-    state_names = plant.state_names
+    law = None if dt is None else discrete_law(family, params, plant, dt=dt,
+                                               derivative_filter_tau=derivative_filter_tau)
     if family == "FSF":
         gains = [sign * float(params[f"K{i + 1}"]) for i, sign in enumerate(plant.fsf_signs)]
-        return {"family": family, "params": dict(params), "K": gains,
-                "states": list(state_names)}  # fmt: skip
-    num, den = controller_tf(family, params, derivative_filter_tau)
-    return {"family": family, "params": dict(params), "num": num, "den": den}
+        design = {"family": family, "params": dict(params), "K": gains,
+                  "states": list(plant.state_names)}  # fmt: skip
+    else:
+        tau = derivative_filter_tau if law is None else max(derivative_filter_tau, dt)
+        num, den = controller_tf(family, params, tau if "D" in family[1:] else 0.0)
+        design = {"family": family, "params": dict(params), "num": num, "den": den}
+    return design if law is None else {**design, "law": law}
 
 
 def tustin(num: Sequence[float], den: Sequence[float], dt: float) -> tuple[list, list]:
@@ -84,3 +90,67 @@ def difference_equation(b: Sequence[float], a: Sequence[float]) -> str:
     terms += [(coeff, "e[k]" if i == 0 else f"e[k-{i}]") for i, coeff in enumerate(b)]
     text = " ".join(f"{'-' if v < 0 else '+'} {abs(v):.10g} {x}" for v, x in terms if v != 0)
     return "u[k] = " + (text.removeprefix("+ ") if text else "0")
+
+
+def pid_discrete_tf(family: str, params: Mapping[str, float], dt: float,
+                    derivative_filter_tau: float = 0.0) -> tuple[list, list]:  # fmt: skip
+    """(num, den) in powers of z, highest first (den[0] = 1), of the simulator's own law at
+    the step ``dt`` (:class:`acjax.PIDController`): u_k = C(z) e_k with
+    ``C(z) = Kp + Ki dt z / (z - 1) + Kd (z - 1) / ((tau + dt) z - tau)`` (the integral a
+    rectangle sum that includes e_k, the derivative a backward difference, filtered by
+    backward Euler where ``tau`` > 0)."""
+    family = family.upper()
+    if family not in OUTPUT_FAMILIES:
+        raise ConfigError(f"{family} has no transfer function; families with one: "
+                          f"{', '.join(OUTPUT_FAMILIES)}")  # fmt: skip
+    kp, ki, kd = (float(params.get(n, 0.0)) for n in ("Kp", "Ki", "Kd"))
+    tau = float(derivative_filter_tau)
+    integ, deriv = "I" in family[1:], "D" in family[1:]
+    d_den = np.array([tau + dt, -tau]) if deriv else np.array([1.0])
+    i_den = np.array([1.0, -1.0]) if integ else np.array([1.0])
+    den = np.polymul(i_den, d_den)
+    num = kp * den
+    if integ:
+        num = np.polyadd(num, ki * dt * np.polymul([1.0, 0.0], d_den))
+    if deriv:
+        num = np.polyadd(num, kd * np.polymul([1.0, -1.0], i_den))
+    num = np.concatenate([np.zeros(den.size - num.size), num])  # proper: as long as den
+    return (num / den[0]).tolist(), (den / den[0]).tolist()
+
+
+#: How each law's state starts (the Monte Carlo's start; a reset controller starts so too)
+PID_START = {"integral": 0.0, "derivative": 0.0,
+             "previous_error": "the first error e_0 (no derivative kick at the first step)"}
+PID_UPDATE = ("e_k = target - y_k; I_k = I_(k-1) + dt e_k; "
+              "D_k = (tau D_(k-1) + Kd (e_k - e_(k-1))) / (tau + dt); "
+              "u_k = clip(Kp e_k + Ki I_k + D_k, -u_max, u_max)")  # fmt: skip
+
+
+def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
+                 derivative_filter_tau: float = 0.0) -> dict:  # fmt: skip
+    """The law the Monte Carlo ran, at its sample time ``dt`` (the simulation step: the
+    command computed from the measurement at t = k dt and held until the next step), as the
+    next tool takes it: its update, its state's start, the saturation at the plant's
+    actuator limit (no anti-windup: the integral keeps summing while the command is
+    clipped), and for the output families its linear part ``discrete`` (C(z), powers of z)
+    and ``continuous``, a proper C(s) that approximates it (the derivative filtered with
+    ``tau = max(tau, dt)``), which is not what was checked."""
+    family = family.upper()
+    if not (math.isfinite(dt) and dt > 0):
+        raise ConfigError(f"the sample time dt must be a positive number of seconds, got {dt}")
+    common = {"dt": float(dt), "u_max": float(plant.u_max), "anti_windup": "none"}
+    if family == "FSF":
+        gains = [sign * float(params[f"K{i + 1}"]) for i, sign in enumerate(plant.fsf_signs)]
+        return {"form": "state feedback", **common, "K": gains,
+                "states": list(plant.state_names),
+                "update": "u_k = clip(-K x_k, -u_max, u_max), x_k the measured state",
+                "start": {}}  # fmt: skip
+    tau = float(derivative_filter_tau)
+    num, den = pid_discrete_tf(family, params, dt, tau)
+    gains = {n: float(params.get(n, 0.0)) for n in ("Kp", "Ki", "Kd")}
+    c_num, c_den = controller_tf(family, params, max(tau, dt) if "D" in family[1:] else tau)
+    return {"form": "PID", **common, "gains": gains, "derivative_filter_tau": tau,
+            "discrete": {"num": num, "den": den, "dt": float(dt)},
+            "continuous": {"num": c_num, "den": c_den,
+                           "note": "a proper approximation of the law (not what was checked)"},
+            "update": PID_UPDATE, "start": PID_START}  # fmt: skip

@@ -75,6 +75,11 @@ def command_registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
 
 def emit_json(obj) -> None:
     """Print one strict JSON object (non-finite floats become null)."""
+    print(json_text(obj), end="")
+
+
+def json_text(obj) -> str:
+    """One strict JSON object as text, a newline at its end (non-finite floats: null)."""
 
     def clean(v):
         if isinstance(v, float) and not math.isfinite(v):
@@ -85,7 +90,7 @@ def emit_json(obj) -> None:
             return [clean(x) for x in v]
         return v
 
-    print(json.dumps(clean(obj), indent=2, allow_nan=False))
+    return json.dumps(clean(obj), indent=2, allow_nan=False) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from acjax._problem import CROSSOVER_PER_HORIZON
 from acjax.cli import main
-from acjax.export import controller_tf, tustin
+from acjax.export import controller_tf, pid_discrete_tf, tustin
 from acjax.problem import search_ranges, spec_ladder
 from orchestrator import StudyResult, load_design, read_log, records
 from orchestrator.log.schema import RunConfigRecord
@@ -42,7 +42,11 @@ def test_a_nonlinear_module_plant_meets_its_own_ladder(tmp_path, capsys):
     design = summary["scenarios"][-1]["design"]
     params = summary["scenarios"][-1]["best_params"]
     assert design["family"] == "PD" and design["params"] == params
-    assert design["num"] == [params["Kd"], params["Kp"]] and design["den"] == [1.0]
+    # the law the simulator ran, and C(s) as its proper approximation (the derivative
+    # filtered with the sample time)
+    dt = design["law"]["dt"]
+    assert (design["num"], design["den"]) == tuple(controller_tf("PD", params, dt))
+    assert design["law"]["discrete"]["num"] == pid_discrete_tf("PD", params, dt)[0]
     (config,) = records(read_log(out)[0], RunConfigRecord)
     assert [s["id"] for s in config.ladder] == ["I", "II"]
     assert config.ladder[0]["targets"]["bounds"][0] == {"metric": "settling_time",
@@ -61,11 +65,11 @@ def test_a_transfer_function_plant_meets_a_spec_built_ladder_and_exports(tmp_pat
     # the design handed over is the one judged: C(s) = Kp + Ki / s
     first = summary["scenarios"][0]
     kp, ki = first["best_params"]["Kp"], first["best_params"]["Ki"]
-    exported = load_design(out)  # the run's last design (scenario III)
+    exported = load_design(out)  # the run's last design (scenario III), as it was run
     last = summary["scenarios"][-1]["best_params"]
-    assert isinstance(exported, control.TransferFunction)
-    np.testing.assert_allclose(exported.num[0][0], [last["Kp"], last["Ki"]])
-    np.testing.assert_allclose(exported.den[0][0], [1.0, 0.0])
+    assert isinstance(exported, control.TransferFunction) and exported.dt == 0.01
+    np.testing.assert_allclose(exported.num[0][0], [last["Kp"] + 0.01 * last["Ki"], -last["Kp"]])
+    np.testing.assert_allclose(exported.den[0][0], [1.0, -1.0])
     # independent simulations of scenario I's design: the simulator's sampled loop (Euler
     # steps, the command held over each, the integral summed) in NumPy, and the
     # continuous loop y' = -y + u, u = Kp e + Ki int e, e = -y, y(0) = 1 by solve_ivp
@@ -96,20 +100,6 @@ def test_tustin_is_python_controls():
         np.testing.assert_allclose(ours.frequency_response(w).complex,
                                    reference.frequency_response(w).complex,
                                    rtol=1e-9)  # fmt: skip
-
-
-def test_acjax_export_prints_c_of_s_and_its_difference_equation(tmp_path, capsys):
-    out = tmp_path / "p.mcap"
-    _run_json(capsys, ["run", "--plant", TF, "--controllers", "PI", "--spec",
-                       "settling_time<=2, overshoot<=10", "--scenarios", "I", *FAST,
-                       "--no-limit", "--out", str(out)])  # fmt: skip
-    assert main(["export", str(out), "--dt", "0.01"]) == 0
-    text = capsys.readouterr().out
-    assert "C(s) = (" in text and "Tustin, dt = 0.01 s" in text and "u[k] = " in text
-    assert main(["export", str(out), "--dt", "0.01", "--json"]) == 0
-    data = json.loads(capsys.readouterr().out)
-    b, a = tustin(data["num"], data["den"], 0.01)
-    assert data["tustin"] == {"dt": 0.01, "b": b, "a": a} and data["family"] == "PI"
 
 
 def test_derived_ranges_follow_the_rule():

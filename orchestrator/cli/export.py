@@ -3,45 +3,70 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from acjax import _internal as commandline
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from orchestrator.studies.export import export_text, final_design
+    from orchestrator.studies.export import design_code, export_text, final_design, law_at
 
     design = final_design(args.file)
-    if args.json:
-        from acjax.cli import emit_json
+    if args.format != "text":
+        text = design_code(design, args.format, args.dt)
+    elif args.json:
         from acjax.export import tustin
 
-        if args.dt is not None and design["family"] != "FSF":
+        if args.dt is not None and "law" in design:
+            design["at_dt"] = law_at(design, args.dt)
+        elif args.dt is not None and design["family"] != "FSF":
             b, a = tustin(design["num"], design["den"], args.dt)
             design["tustin"] = {"dt": args.dt, "b": b, "a": a}
-        emit_json(design)
-        return 0
-    print(export_text(design, args.dt))
+        from acjax.cli import json_text
+
+        text = json_text(design)
+    else:
+        text = export_text(design, args.dt) + "\n"
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text(text)
+        print(f"written: {args.output}")
+    else:
+        print(text, end="")
     return 0
 
 
 def register_export(sub: argparse._SubParsersAction) -> None:
     exp = sub.add_parser(
         "export",
-        help="the designed controller: C(s), its discrete form, or the FSF gain",
-        description="Print the final design of a run's or a ControlEval task's MCAP log as "
-        "the next tool takes it: C(s) = num(s) / den(s) of the output families (u = C(s) e, "
-        "e = target - y), with --dt its Tustin discretisation as difference-equation "
-        "coefficients (b, a in powers of z^-1, a[0] = 1); for FSF the gain K of u = -K x "
-        "with the state names. orchestrator.load_design(path) returns it as a "
+        help="the designed controller: the checked discrete law, as text, JSON, C or Python",
+        description="Hand over the final design of a run's or a loop task's MCAP log. A "
+        "run's design is the law its Monte Carlo ran, at its sample time (the simulation "
+        "step): its update, the state it starts from, the saturation at the actuator limit "
+        "and no anti-windup, and its linear part C(z) (u_k = C(z) e_k, e = target - y; powers "
+        "of z, highest first) with its difference equation; C(s) is printed only as the "
+        "proper approximation it is. --format c writes a C99 header (acjax_ctrl, "
+        "acjax_ctrl_init, acjax_ctrl_step(c, measurement, target)), --format python a "
+        "module with a class Controller (reset(), step(measurement, target=0.0)); the "
+        "measurement is the measured output, or the state vector for FSF. --dt TS gives the "
+        "same law at TS, which the Monte Carlo did not check. A loop task's design "
+        "(ControlEval, acjax design) is the C(s) judged in continuous time, with --dt its "
+        "Tustin form. orchestrator.load_design(path) returns C(z) (or C(s)) as a "
         "python-control TransferFunction.",
         **commandline.examples(
             "acjax export run.mcap",
-            "acjax export run.mcap --dt 0.01",
+            "acjax export run.mcap --format c --output controller.h",
+            "acjax export run.mcap --format python --output controller.py",
+            "acjax export run.mcap --json",
             "acjax export controleval/run/builtin/higher_order/0-trial0.mcap --dt 0.001 --json",
         ),
     )
-    exp.add_argument("file", help="a run's or a ControlEval task's .mcap")
+    exp.add_argument("file", help="a run's or a loop task's .mcap")
+    exp.add_argument("--format", choices=("text", "c", "python"), default="text",
+                     help="text (default), a C99 header or a Python module")  # fmt: skip
+    exp.add_argument("--output", metavar="FILE", help="write it there (default: stdout)")
     exp.add_argument("--dt", type=commandline.seconds, default=None,
-                     help="sample time [s] of the Tustin discretisation")  # fmt: skip
+                     help="sample time [s]: a run's law at it (unchecked there), or a loop "
+                     "task's Tustin form")  # fmt: skip
     commandline.add_json(exp, "the design")
     exp.set_defaults(handler=cmd_export, uses_jax=False)

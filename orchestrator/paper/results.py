@@ -81,7 +81,9 @@ class RunResults:
             limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
         design = None
         if best is not None:
-            design = controller_design(controller, best.params, self.evaluator.plant)
+            plant = self.evaluator.plant  # the law as the Monte Carlo ran it, at its step
+            design = controller_design(controller, best.params, plant,
+                                       dt=scenario.dt or plant.dt)  # fmt: skip
         result = ScenarioResult(
             id=scenario.id, controller=controller, best=best, iterations=iterations,
             success=met, verdict=verdict, declared_success=declared, misses=misses,

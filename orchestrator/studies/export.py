@@ -1,6 +1,7 @@
-"""``acjax export`` and :func:`load_design`: the final design of a run's or a ControlEval
-task's MCAP log as the next tool takes it (C(s), its Tustin form, a python-control object,
-or state feedback's gain vector with its state names)."""
+"""``acjax export`` and :func:`load_design`: the final design of a run's or a loop task's
+MCAP log as the next tool takes it. A run's design is the discrete law its Monte Carlo ran
+(its update, start, saturation, C(z); as C or Python code too); a loop task's (ControlEval,
+``acjax design``) is C(s), judged in continuous time, with its Tustin form at a given dt."""
 
 from __future__ import annotations
 
@@ -9,7 +10,15 @@ from pathlib import Path
 
 import numpy as np
 
-from acjax.export import controller_design, difference_equation, tustin
+from acjax.errors import ConfigError
+from acjax.export import (
+    c_source,
+    controller_design,
+    difference_equation,
+    pid_discrete_tf,
+    python_source,
+    tustin,
+)
 from orchestrator.log.mcap import LogError, records
 from orchestrator.log.schema import RunSummary
 from orchestrator.studies.plot import is_task_log, read_run, task_design
@@ -36,37 +45,71 @@ def final_design(path: str | Path) -> dict:
         raise LogError(f"{path} holds no final design (its run stopped before its summary)")
     last = summaries[-1].scenarios[-1]
     design = last.design
-    if design is None:  # a log of a version that wrote no design: build it from the gains
+    if design is None or "law" not in design:  # an older log: rebuilt from the gains
         if not last.best_params:
             raise LogError(f"{path}: the run's last scenario has no design ({last.verdict})")
         from acjax import resolve_plant
 
-        design = controller_design(last.controller, last.best_params, resolve_plant(config.plant))
+        plant = resolve_plant(config.plant)
+        rung = next((s for s in config.ladder or [] if s.get("id") == last.id), {})
+        design = controller_design(last.controller, last.best_params, plant,
+                                   dt=rung.get("dt") or plant.dt)  # fmt: skip
     return {**design, "scenario": last.id, "source": f"scenario {last.id}'s best design"}
 
 
+def law_at(design: dict, dt: float) -> dict:
+    """A run's law run at another sample time ``dt``: the same update, its C(z) at ``dt``.
+    The Monte Carlo checked it at ``design["law"]["dt"]`` only."""
+    law = dict(design["law"], dt=float(dt))
+    if law["form"] == "PID":
+        num, den = pid_discrete_tf(design["family"], law["gains"], dt,
+                                   law["derivative_filter_tau"])  # fmt: skip
+        law["discrete"] = {"num": num, "den": den, "dt": float(dt)}
+    return law
+
+
+def design_code(design: dict, language: str, dt: float | None = None) -> str:
+    """A run's law as ``language`` (``c`` or ``python``) source, at ``dt`` if given; a
+    ConfigError for a loop task's design, which has no checked discrete law."""
+    if "law" not in design:
+        raise ConfigError(
+            "this log's design is a C(s) judged in continuous time (a loop task): no discrete "
+            "law was checked to write as code; 'acjax export FILE --dt TS' gives its Tustin form"
+        )
+    law = design["law"] if dt is None else law_at(design, dt)
+    return {"c": c_source, "python": python_source}[language](law)
+
+
 def load_design(path: str | Path):
-    """The final design of a run's or a ControlEval task's MCAP log: a
-    ``control.TransferFunction`` C(s) (u = C(s) e, e = target - y), or for full-state
-    feedback a :class:`StateFeedback` (u = -K x)."""
+    """The final design of a run's or a loop task's MCAP log as python-control takes it:
+    for a run's output family the discrete law its Monte Carlo ran, a
+    ``control.TransferFunction`` C(z) with its ``dt`` (u_k = C(z) e_k, e = target - y; the
+    saturation is the law's ``u_max``); for a loop task C(s), as it was judged; for
+    full-state feedback a :class:`StateFeedback` (u = -K x)."""
     design = final_design(path)
     if design["family"] == "FSF":
         return StateFeedback(np.asarray(design["K"], float), tuple(design["states"]))
     import control
 
+    if "law" in design:
+        discrete = design["law"]["discrete"]
+        return control.tf(discrete["num"], discrete["den"], discrete["dt"])
     return control.tf(design["num"], design["den"])
 
 
 def export_text(design: dict, dt: float | None) -> str:
-    """C(s) and, with ``dt``, its Tustin difference equation, for a person to read."""
+    """The design for a person to read: a run's law (its update, start, saturation and C(z),
+    at ``dt`` if given, said to be unchecked there), or a loop task's C(s) and, with ``dt``,
+    its Tustin difference equation."""
     head = f"{design['family']} ({design['source']}): " + ", ".join(
         f"{k}={v:.6g}" for k, v in design["params"].items()
     )
+    if "law" in design:
+        return "\n".join([head, *_law_lines(design, dt)])
     if design["family"] == "FSF":
-        gains = ", ".join(f"{k:.6g} {s}" for k, s in zip(design["K"], design["states"],
-                                                        strict=True))  # fmt: skip
-        return f"{head}\nu = -({gains})"
-    lines = [head, f"C(s) = {_poly(design['num'])} / {_poly(design['den'])}"]
+        return f"{head}\nu = -({_gains(design)})"
+    lines = [head, f"C(s) = {_poly(design['num'])} / {_poly(design['den'])} (judged in "
+             "continuous time)"]  # fmt: skip
     if dt is not None:
         b, a = tustin(design["num"], design["den"], dt)
         lines += [f"Tustin, dt = {dt:g} s: b = {_coeffs(b)}, a = {_coeffs(a)}",
@@ -74,17 +117,41 @@ def export_text(design: dict, dt: float | None) -> str:
     return "\n".join(lines)
 
 
+def _gains(design: dict) -> str:
+    return ", ".join(f"{k:.6g} {s}" for k, s in zip(design["K"], design["states"], strict=True))
+
+
+def _law_lines(design: dict, dt: float | None) -> list[str]:
+    checked = design["law"]
+    law = checked if dt is None else law_at(design, dt)
+    rate = f"every {law['dt']:g} s, the command held between samples"
+    if dt is not None and dt != checked["dt"]:
+        rate += f" (NOT CHECKED: the Monte Carlo ran it every {checked['dt']:g} s)"
+    lines = [f"the law the Monte Carlo checked, {rate}:", f"  {law['update']}",
+             f"  saturation |u| <= {law['u_max']:g}, anti-windup: {law['anti_windup']}"]
+    if law["form"] == "state feedback":
+        return [*lines, f"  u = -({_gains(design)})"]
+    b, a = law["discrete"]["num"], law["discrete"]["den"]
+    lines += ["  start: integral 0, derivative 0, previous error = the first error",
+              f"  C(z) = {_poly(b, 'z')} / {_poly(a, 'z')}, dt = {law['dt']:g} s",
+              f"  {difference_equation(b, a)}"]  # fmt: skip
+    cont = design["num"], design["den"]
+    lines.append(f"C(s) = {_poly(cont[0])} / {_poly(cont[1])}: a proper approximation, not "
+                 "what was checked")  # fmt: skip
+    return lines
+
+
 def _coeffs(values) -> str:
     return "[" + ", ".join(f"{v:.10g}" for v in values) + "]"
 
 
-def _poly(coeffs) -> str:
+def _poly(coeffs, var: str = "s") -> str:
     degree = len(coeffs) - 1
     terms = []
     for i, c in enumerate(coeffs):
         k = degree - i
         if c == 0:
             continue
-        power = "" if k == 0 else ("s" if k == 1 else f"s^{k}")
+        power = "" if k == 0 else (var if k == 1 else f"{var}^{k}")
         terms.append(f"{c:.6g}" + (f" {power}" if power else ""))
     return "(" + " + ".join(terms or ["0"]) + ")"

@@ -1,0 +1,155 @@
+"""The controller handed over is the one the Monte Carlo ran: its discrete law C(z) against
+the simulator's own PID, the generated Python module and the C header (compiled with the
+system compiler) against the simulator's commands step for step, a NumPy replay of the
+exported law on the plant against the run's metrics, and ``acjax export`` end to end."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+import subprocess
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+import acjax
+import plants
+from acjax._reference import dc_motor as dc_motor_field
+from acjax.cli import main
+from acjax.export import c_source, controller_design, discrete_law, pid_discrete_tf
+from orchestrator import load_design
+
+DC = plants.get_plant("dc_motor")
+GAINS = {"P": {"Kp": 9.0}, "PI": {"Kp": 9.0, "Ki": 2.0}, "PD": {"Kp": 9.0, "Kd": 1.5},
+         "PID": {"Kp": 9.0, "Ki": 2.0, "Kd": 1.5}}  # fmt: skip
+#: the DC motor's rung I, with a command that saturates at +-24 V at first
+NOMINAL = acjax.Scenario(id="n", initial_condition_range=(np.pi, np.pi), horizon=4.0, dt=0.01,
+                         solver="euler")  # fmt: skip
+
+
+def _simulated(family: str, scenario=NOMINAL, plant=DC, params=None):
+    params = params or GAINS[family]
+    run = acjax.evaluate(plant, family, params, scenario, samples=1, record=True)
+    return run, run.y[0, 0], run.u[0, 0]
+
+
+def _module(law: dict, tmp_path):
+    path = tmp_path / "controller.py"
+    path.write_text(acjax.export.python_source(law))
+    spec = importlib.util.spec_from_file_location("exported_controller", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("family", ["P", "PI", "PD", "PID"])
+@pytest.mark.parametrize("tau", [0.0, 0.05])
+def test_c_of_z_is_the_simulators_law(family, tau):
+    dt = 0.01
+    controller = acjax.make_controller(family, DC, derivative_filter_tau=tau)
+    gains = jnp.asarray(list(GAINS[family].values()))
+    rng = np.random.default_rng(1)
+    errors = np.concatenate([[0.0], rng.normal(size=200)])  # e_-1 = e_0: zero start
+    state, simulated = controller.init_state(), []
+    for e in errors:
+        u, state = controller(gains, state, jnp.asarray(e), None, jnp.asarray(dt))
+        simulated.append(float(u))
+    num, den = pid_discrete_tf(family, GAINS[family], dt, tau)
+    assert len(num) == len(den) and den[0] == 1.0
+    np.testing.assert_allclose(lfilter(num, den, errors), simulated, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("family", ["P", "PI", "PD", "PID"])
+def test_the_python_module_gives_the_simulators_commands(family, tmp_path):
+    _, y, u = _simulated(family)
+    assert np.max(np.abs(u)) == DC.u_max  # the clip is part of the law
+    law = discrete_law(family, GAINS[family], DC, dt=NOMINAL.dt)
+    controller = _module(law, tmp_path).Controller()
+    ours = [controller.step(v) for v in y]
+    np.testing.assert_allclose(ours, u, rtol=0, atol=1e-12)
+    controller.reset()  # a reset controller starts as the Monte Carlo's
+    assert controller.step([y[0]]) == pytest.approx(u[0], abs=1e-12)
+
+
+def test_the_python_module_of_state_feedback_gives_the_simulators_commands(tmp_path):
+    plant = plants.get_plant("tf:[1]/[1,1]")  # one state: the output itself
+    _, y, u = _simulated("FSF", NOMINAL.model_copy(update={"dt": 0.01}), plant, {"K1": 3.0})
+    controller = _module(discrete_law("FSF", {"K1": 3.0}, plant, dt=0.01), tmp_path).Controller()
+    np.testing.assert_allclose([controller.step([v]) for v in y], u, rtol=0, atol=1e-12)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                    reason="no C compiler on this machine (cc or gcc)")  # fmt: skip
+@pytest.mark.parametrize("family", ["PI", "PID"])
+def test_the_c_header_compiles_and_gives_the_simulators_commands(family, tmp_path):
+    _, y, u = _simulated(family)
+    (tmp_path / "acjax_ctrl.h").write_text(
+        c_source(discrete_law(family, GAINS[family], DC, dt=NOMINAL.dt))
+    )
+    (tmp_path / "main.c").write_text(
+        '#include <stdio.h>\n#include "acjax_ctrl.h"\n'
+        "int main(void) {\n  acjax_ctrl c;\n  double y;\n  acjax_ctrl_init(&c);\n"
+        '  while (scanf("%lf", &y) == 1) printf("%.17g\\n", acjax_ctrl_step(&c, &y, 0.0));\n'
+        "  return 0;\n}\n"
+    )
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Werror", "-o", "ctrl", "main.c"],
+                   cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
+    out = subprocess.run([str(tmp_path / "ctrl")], input="\n".join(map(repr, y.tolist())),
+                         capture_output=True, text=True, check=True).stdout  # fmt: skip
+    np.testing.assert_allclose(np.array(out.split(), float), u, rtol=0, atol=1e-12)
+
+
+def test_a_numpy_replay_of_the_exported_law_gives_the_runs_metrics(tmp_path):
+    run, y, u = _simulated("PID")
+    controller = _module(discrete_law("PID", GAINS["PID"], DC, dt=NOMINAL.dt),
+                         tmp_path).Controller()  # fmt: skip
+    x, p, dt = np.array(DC.x0, float), np.array(DC.nominal_params), NOMINAL.dt
+    ys, errors = [], []
+    for _ in range(round(NOMINAL.horizon / dt)):  # Euler, the command held over the step
+        ys.append(x[DC.output_index])
+        errors.append(-x[DC.output_index])
+        x = x + dt * dc_motor_field(x, controller.step(x[DC.output_index]), p)
+    np.testing.assert_allclose(ys, y, rtol=1e-9, atol=1e-12)
+    assert np.mean(np.square(errors)) == pytest.approx(run.means()["mse"], rel=1e-9)
+
+
+def test_the_design_carries_its_law_and_a_proper_c_of_s():
+    design = controller_design("PD", {"Kp": 2.0, "Kd": 0.5}, DC, dt=0.01)
+    law = design["law"]
+    assert law["dt"] == 0.01 and law["u_max"] == 24.0 and law["anti_windup"] == "none"
+    assert law["discrete"]["num"] == pytest.approx([2.0 + 50.0, -50.0])
+    assert law["discrete"]["den"] == pytest.approx([1.0, 0.0])
+    # C(s) only as the proper approximation: Kp + Kd s / (dt s + 1)
+    assert design["num"] == pytest.approx([2.0 * 0.01 + 0.5, 2.0]) and design["den"] == [0.01, 1]
+
+
+def test_acjax_export_hands_over_the_checked_law(tmp_path, capsys):
+    out = tmp_path / "p.mcap"
+    assert main(["run", "--plant", "tf:[1]/[1,1]", "--controllers", "PI", "--spec",
+                 "settling_time<=2, overshoot<=10", "--scenarios", "I", "--samples", "8",
+                 "--max-iterations", "6", "--max-reconsiderations", "0", "--no-limit",
+                 "--out", str(out), "--json"]) == 0  # fmt: skip
+    summary = json.loads(capsys.readouterr().out)
+    params = summary["scenarios"][-1]["best_params"]
+    assert main(["export", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "the law the Monte Carlo checked, every 0.01 s" in text and "C(z) = " in text
+    assert "not what was checked" in text
+    assert main(["export", str(out), "--dt", "0.05"]) == 0
+    assert "NOT CHECKED" in capsys.readouterr().out
+    assert main(["export", str(out), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    num, den = pid_discrete_tf("PI", params, 0.01)
+    assert data["law"]["discrete"] == {"num": num, "den": den, "dt": 0.01}
+    c = load_design(out)
+    assert c.dt == 0.01 and np.allclose(c.num[0][0], num) and np.allclose(c.den[0][0], den)
+    markers = {"c": "double acjax_ctrl_step(acjax_ctrl *c", "python": "class Controller"}
+    for fmt, marker in markers.items():
+        path = tmp_path / f"ctrl.{fmt}"
+        assert main(["export", str(out), "--format", fmt, "--output", str(path)]) == 0
+        assert marker in path.read_text()
+    capsys.readouterr()
