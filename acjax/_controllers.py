@@ -34,9 +34,11 @@ class Controller(eqx.Module):
 
     @abc.abstractmethod
     def __call__(
-        self, gains: Array, state: tuple[Array, ...], error: Array, x_meas: Array, dt: Array
+        self, gains: Array, state: tuple[Array, ...], error: Array, x_meas: Array, dt: Array,
+        target: Array | float = 0.0,
     ) -> tuple[Array, tuple[Array, ...]]:
-        """Return (unsaturated command, new state) for one step."""
+        """Return (unsaturated command, new state) for one step; ``error`` = ``target`` - the
+        measured output."""
 
     @abc.abstractmethod
     def noise_gain(self, gains: Array, dt: Array) -> Array:
@@ -72,7 +74,7 @@ class PIDController(Controller):
         zero = jnp.zeros((), dtype)
         return (zero, zero, zero, zero)
 
-    def __call__(self, gains, state, error, x_meas, dt):
+    def __call__(self, gains, state, error, x_meas, dt, target=0.0):
         names = self.param_names
         kp = gains[0]
         ki = gains[names.index("Ki")] if "Ki" in names else 0.0
@@ -99,14 +101,20 @@ class PIDController(Controller):
 
 @final
 class FSFController(Controller):
-    """Full-state feedback u = -sum_i s_i K_i (x_i - x_ref_i) on the measured state.
+    """Full-state feedback u = -sum_i s_i K_i (x_i - r x_ref_i) + r u_ref on the measured
+    state, r the set-point (0 in regulation: u = -sum_i s_i K_i x_i).
 
     ``signs`` is the plant's convention that lets all gains be positive magnitudes (ball and
-    beam: u = K1 r + K2 r' - K3 alpha - K4 alpha'); the reference state is the origin.
+    beam: u = K1 r + K2 r' - K3 alpha - K4 alpha'). ``rest_state`` and ``rest_input``: the
+    state and the input that hold the output at 1 at rest, by the linearisation at the
+    origin (exact for a linear plant; empty where none exists: the reference is then the
+    origin).
     """
 
     signs: tuple[float, ...] = eqx.field(static=True)
     kind: str = eqx.field(static=True, default="FSF", kw_only=True)
+    rest_state: tuple[float, ...] = eqx.field(static=True, default=(), kw_only=True)
+    rest_input: float = eqx.field(static=True, default=0.0, kw_only=True)
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -115,10 +123,13 @@ class FSFController(Controller):
     def init_state(self, dtype=jnp.float64) -> tuple[Array, ...]:
         return ()
 
-    def __call__(self, gains, state, error, x_meas, dt):
+    def __call__(self, gains, state, error, x_meas, dt, target=0.0):
         # an explicit sum: XLA fuses it with its neighbours, a 4-element reduce it does not
-        u = -sum(sign * gains[i] * x_meas[i] for i, sign in enumerate(self.signs))
-        return u, state
+        if not self.rest_state:
+            return -sum(sign * gains[i] * x_meas[i] for i, sign in enumerate(self.signs)), state
+        u = -sum(sign * gains[i] * (x_meas[i] - target * self.rest_state[i])
+                 for i, sign in enumerate(self.signs))  # fmt: skip
+        return u + target * self.rest_input, state
 
     def noise_gain(self, gains, dt):
         return jnp.sqrt(sum(gains[i] ** 2 for i in range(len(self.signs))))
@@ -128,7 +139,10 @@ def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0) -> 
     """Build the controller ``kind`` (P, PI, PD, PID or FSF) for ``plant``."""
     kind = kind.upper()
     if kind == "FSF":
-        return FSFController(signs=tuple(plant.fsf_signs))
+        from acjax._lqr import rest_point
+
+        state, u = rest_point(plant)
+        return FSFController(signs=tuple(plant.fsf_signs), rest_state=state, rest_input=u)
     if kind in _PID_PARAMS:
         return PIDController(kind=kind, derivative_filter_tau=float(derivative_filter_tau))
     raise ValueError(f"unknown controller {kind!r}; valid: {', '.join(CONTROLLER_KINDS)}")

@@ -35,11 +35,12 @@ UNBOUNDED_TARGETS = Targets(mse=1.0, settling_time=1.0, overshoot=100.0)
 
 
 def smooth_cost_terms(
-    plant: Plant, controller: Controller, step, gains, x0, params, noise, dist, scen, dt
-):
-    """(MSE, ITAE / |e0|, smooth overshoot in %) of one trajectory, differentiable in gains."""
+    plant: Plant, controller: Controller, step, gains, x0, params, noise, dist, scen, dt,
+    reference,
+):  # fmt: skip
+    """(MSE, ITAE / |e0|, smooth overshoot in %) of one trajectory, differentiable in gains;
+    ``reference``: the scenario's set-point (0: regulation to the origin)."""
     dtype = x0.dtype
-    zero = jnp.zeros((), dtype)  # regulation to the origin
     two_pi_f = 2.0 * jnp.pi * scen.disturbance_frequency_hz
     n = noise.shape[0]
     horizon = n * dt
@@ -50,7 +51,7 @@ def smooth_cost_terms(
         t = k.astype(dtype) * dt
         sine_k = jnp.sin(two_pi_f * t)
         e, u, cstate = closed_loop_input(
-            plant, controller, gains, x, cstate, noise_k, sine_k, dist_k, scen, dt, zero
+            plant, controller, gains, x, cstate, noise_k, sine_k, dist_k, scen, dt, reference
         )
         x_next, _ = step(t, x, u, params, dt)
         x_next = tuple(jnp.clip(jnp.nan_to_num(xi), -STATE_CLIP, STATE_CLIP) for xi in x_next)
@@ -74,11 +75,11 @@ def _cost_and_grad(
 ):
     step = make_step(plant, solver)
 
-    def cost(gains, scen, key, dt, targets):
+    def cost(gains, scen, key, dt, targets, reference):
         x0, params, noise, dist = draw_samples(plant, scen, key, n_samples, n_steps, gains.dtype)
         terms = jax.vmap(
             lambda a, b, c, d: smooth_cost_terms(
-                plant, controller, step, gains, a, b, c, d, scen, dt
+                plant, controller, step, gains, a, b, c, d, scen, dt, reference
             ),
             in_axes=(1, 1, 2, 1),  # draw_samples puts the sample axis last
         )(x0, params, noise, dist)
@@ -147,7 +148,8 @@ def gradtune(
     best_z, best_cost = z, np.inf
     for _ in range(steps):
         gains = lo + z * (hi - lo)
-        (total, _aux), grad = fn(gains, scen, key, jnp.asarray(dt), target_arr)
+        (total, _aux), grad = fn(gains, scen, key, jnp.asarray(dt), target_arr,
+                                 jnp.asarray(scenario.reference))  # fmt: skip
         total = float(total)
         curve.append(total)
         if np.isfinite(total) and total < best_cost:

@@ -63,7 +63,7 @@ class OpenLoopInput(Controller):
     def init_state(self, dtype=jnp.float64):
         return (jnp.zeros((), dtype),)
 
-    def __call__(self, gains, state, error, x_meas, dt):
+    def __call__(self, gains, state, error, x_meas, dt, target=0.0):
         k = jnp.minimum(state[0].astype(jnp.int32), self.n_steps - 1)
         return gains[k], (state[0] + 1.0,)
 
@@ -266,7 +266,7 @@ def best_input(
     found, losses = run(
         jnp.asarray(np.concatenate(initial)), jnp.asarray(k),
         jnp.asarray(np.tile(x0, (rep, 1))), jnp.asarray(np.tile(params, (rep, 1))),
-        jnp.asarray(np.tile(noise_out, (rep, 1))), quiet.randomness_level, dt, 0.0,
+        jnp.asarray(np.tile(noise_out, (rep, 1))), quiet.randomness_level, dt, quiet.reference,
     )  # fmt: skip
     losses = np.asarray(losses).reshape(rep, samples)
     found = np.asarray(found).reshape(rep, samples, n_steps)

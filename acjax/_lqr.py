@@ -51,6 +51,26 @@ def _jacobians(plant: Plant, p: jax.Array) -> tuple[jax.Array, jax.Array]:
     return a, b
 
 
+@functools.lru_cache(maxsize=64)
+def rest_point(plant: Plant) -> tuple[tuple[float, ...], float]:
+    """The state and the input that hold ``plant``'s output at 1 at rest, by its
+    linearisation at the origin: ``A x + B u = 0``, ``x_out = 1`` (exact for a linear plant);
+    ``((), 0.0)`` where no unique one exists or the plant cannot be linearised there."""
+    try:
+        a, b = linearize(plant)
+    except Exception:  # noqa: BLE001  a vector field jax cannot differentiate: no rest
+        return (), 0.0
+    n = a.shape[0]
+    m = np.zeros((n + 1, n + 1))
+    m[:n, :n], m[:n, n:], m[n, plant.output_index] = a, b, 1.0
+    rhs = np.zeros(n + 1)
+    rhs[n] = 1.0
+    if not np.all(np.isfinite(m)) or np.linalg.matrix_rank(m) < n + 1:
+        return (), 0.0
+    solution = np.linalg.solve(m, rhs)
+    return tuple(float(v) for v in solution[:n]), float(solution[n])
+
+
 def lyapunov_cost(k: jax.Array, a, b, q, r, sigma0) -> jax.Array:
     """J(k) = tr(P_k Sigma0), P_k solving (A - Bk)^T P + P (A - Bk) + Q + k^T R k = 0.
 

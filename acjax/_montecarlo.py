@@ -215,7 +215,6 @@ def evaluate(
     solver: Solver | str | None = None,
     dtype: str | None = None,
     record: bool = False,
-    target: float = 0.0,
     internal: bool = False,
 ) -> MonteCarloResult:
     """Simulate P candidate parameter sets under ``options.samples`` Monte Carlo draws of
@@ -239,8 +238,7 @@ def evaluate(
         if internal:
             raise InternalError(f"acjax passed evaluate a bad argument: {exc}") from exc
         raise
-    result = _simulate(plant, controller, gains, scenario, options, record=record,
-                       target=target)  # fmt: skip
+    result = _simulate(plant, controller, gains, scenario, options, record=record)
     failed = result.solver_failed
     if not internal and failed.any():  # the user's own call: say so, and what to do
         raise SolverError(
@@ -274,8 +272,8 @@ def _checked(plant, controller, params):
     return plant, controller, gains
 
 
-def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *, record,
-              target) -> MonteCarloResult:  # fmt: skip
+def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *,
+              record) -> MonteCarloResult:  # fmt: skip
     """The Monte Carlo of checked arguments (see :func:`evaluate`)."""
     samples, seed, profile, dtype = options.samples, options.seed, options.profile, options.dtype
     try:
@@ -301,7 +299,7 @@ def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *,
         ScenarioArrays.from_scenario(scenario, jdtype),
         seed,
         np.asarray(dt, jdtype),
-        np.asarray(target, jdtype),
+        np.asarray(scenario.reference, jdtype),  # the set-point: 0 regulates
     )
     out = jax.device_get(out)  # one transfer for the whole result tree
     return MonteCarloResult(

@@ -11,10 +11,12 @@ The rule for a family without declared ranges:
   k = 1 / |G(j w)| makes the loop gain one at w; Kp within [k / 100, 10 k], Ki within
   [k w / 100, 10 k w] and Kd within [k / (100 w), 10 k / w].
 
-The spec-built ladder (:func:`spec_ladder`): the output starts at y0 (the plant's initial
-output, 1 where that is 0) and is brought to 0. I is nominal; II adds measurement noise
-(default 1 % of |y0|) and a sine disturbance at w on the input (default 5 % of the input
-scale: u_max, or for an unbounded input the input k |y0| that moves the output by y0 at w);
+The spec-built ladder (:func:`spec_ladder`) poses the problem engineers pose, a set-point
+step: the plant at rest at its operating point, the reference stepped at t = 0 to A (the
+``step`` given, else the size of the plant's initial output, 1 where that is 0, as for every
+``tf:`` plant). I is nominal; II adds measurement noise (default 1 % of A) and a sine
+disturbance at w on the input (default 5 % of the input scale: u_max, or for an unbounded
+input the input k A that moves the output by A at w);
 III adds uncertainty on the plant's uncertain parameters (default +-20 %) to II. The
 horizon is three times the spec's longest settling time, at most the plant's; the crossover
 w of the rule above is taken at that horizon too."""
@@ -38,7 +40,7 @@ BELOW, ABOVE = 0.01, 10.0
 CROSSOVER_PER_HORIZON = 10.0
 
 #: The spec-built ladder's default levels
-NOISE_FRACTION = 0.01  #: of |y0|
+NOISE_FRACTION = 0.01  #: of the step A
 DISTURBANCE_FRACTION = 0.05  #: of the input scale
 UNCERTAINTY = 0.2  #: the spec-built ladder's rung III: +-20 % on the uncertain parameters
 #: A spec-built ladder's horizon: this many times the spec's longest settling time (at most
@@ -127,12 +129,15 @@ def _output_ranges(plant, controller: str, horizon: float | None) -> Ranges:
 
 def spec_ladder(
     plant, spec: Spec, *, noise: float | None = None, disturbance: float | None = None,
-    uncertainty: float | None = None,
+    uncertainty: float | None = None, step: float | None = None,
 ) -> list[Scenario]:  # fmt: skip
     """Three rungs for ``plant`` under ``spec``, by the module's rule (``noise``: the
     measurement noise's standard deviation; ``disturbance``: the sine's amplitude on the
-    input; ``uncertainty``: the fraction each uncertain parameter may be off)."""
-    y0 = float(plant.x0[plant.output_index]) or 1.0
+    input; ``uncertainty``: the fraction each uncertain parameter may be off; ``step``: the
+    set-point step's size)."""
+    if step is not None and not (math.isfinite(step) and step != 0):
+        raise ConfigError(f"--step must be a finite number other than 0, got {step}")
+    y0 = step if step is not None else abs(float(plant.x0[plant.output_index])) or 1.0
     # long enough for the slowest settling the spec allows, and no longer than the plant's
     horizon = plant.horizon
     if math.isfinite(spec.upper("settling_time")):
@@ -148,14 +153,14 @@ def spec_ladder(
             raise ConfigError(f"--{name} must be a finite number >= 0, got {value}")
     if uncertainty >= 1:
         raise ConfigError(f"--uncertainty is a fraction below 1, got {uncertainty}")
-    common = {"initial_condition_range": (y0, y0), "targets": spec, "horizon": horizon,
-              "dt": plant.dt}  # fmt: skip
+    common = {"initial_condition_range": (0.0, 0.0), "reference": y0, "targets": spec,
+              "horizon": horizon, "dt": plant.dt}  # fmt: skip
     noisy = {"randomness_level": noise, "disturbance_level": disturbance,
              "disturbance_model": "sine", "disturbance_frequency_hz": w / (2 * math.pi)}
     uncertain = ", ".join(plant.uncertain_params) or "none declared"
     return [
-        Scenario(id="I", description=f"nominal: {plant.output_name} from {y0:g} to 0",
-                 **common),
+        Scenario(id="I", description=f"nominal: a set-point step of {plant.output_name} from 0 "
+                 f"to {y0:g}", **common),
         Scenario(id="II", description=f"measurement noise {noise:.3g} and a "
                  f"{w / (2 * math.pi):.3g} Hz disturbance {disturbance:.3g} on the input",
                  **common, **noisy),

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from acjax._errors import ConfigError, ScenarioError, validation_text
 from acjax._names import MARGIN_METRICS, METRIC_NAMES
@@ -48,6 +48,12 @@ class Scenario(BaseModel):
     Measurement noise: N(0, randomness_level) on every measured state, each step.
     Parametric uncertainty: each of the plant's uncertain parameters scaled by
     U(1 - p, 1 + p), drawn once per Monte Carlo sample.
+
+    The problem: with ``reference`` 0 (the paper's), regulation: the plant starts from the
+    initial output drawn from ``initial_condition_range`` and is brought to the origin. With
+    ``reference`` r != 0, a set-point step: the plant starts at rest at its operating point
+    (``initial_condition_range`` [0, 0]), the controller at rest, and the reference steps to
+    r at t = 0 (the error is e = r - y).
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -55,6 +61,8 @@ class Scenario(BaseModel):
     id: str = Field(min_length=1)
     description: str = ""
     initial_condition_range: tuple[float, float]
+    #: the set-point step's size r (0: regulation from the initial state; see above)
+    reference: Annotated[float, Field(allow_inf_nan=False)] = 0.0
     randomness_level: NonNegative = 0.0
     disturbance_level: NonNegative = 0.0
     disturbance_model: Literal["sine", "gaussian", "sine+gaussian"] = "sine"
@@ -94,6 +102,25 @@ class Scenario(BaseModel):
             except ConfigError as exc:
                 raise ValueError(str(exc)) from None
         return value
+
+    @model_validator(mode="after")
+    def _at_rest(self) -> Scenario:
+        if self.reference != 0.0 and self.initial_condition_range != (0.0, 0.0):
+            raise ValueError(
+                "reference: a set-point step starts the plant at rest, so its "
+                "initial_condition_range must be [0, 0] (or set reference to 0 to regulate "
+                "from the initial state)"
+            )
+        return self
+
+    def problem(self, output: str = "the output") -> str:
+        """The problem in words, for a person and for the agents' prompts."""
+        if self.reference == 0.0:
+            lo, hi = self.initial_condition_range
+            start = f"{lo:g}" if lo == hi else f"[{lo:g}, {hi:g}]"
+            return f"regulation: {output} from {start} back to 0"
+        return (f"a set-point step: the plant at rest, the reference for {output} stepped from "
+                f"0 to {self.reference:g} at t = 0")  # fmt: skip
 
     def spec(self) -> Spec:
         """What a design must meet here: the targets, and stable in every sample."""

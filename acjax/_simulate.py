@@ -155,7 +155,7 @@ def closed_loop_input(
     dtype = x[0].dtype
     x_meas = tuple(xi + scen.randomness_level * noise_k[i].astype(dtype) for i, xi in enumerate(x))
     error = target - x_meas[plant.output_index]
-    u_cmd, cstate_next = controller(gains, cstate, error, jnp.stack(x_meas), dt)
+    u_cmd, cstate_next = controller(gains, cstate, error, jnp.stack(x_meas), dt, target)
     disturbance = scen.disturbance_level * (
         scen.sine_weight * sine_k + scen.gaussian_weight * dist_k.astype(dtype)
     )

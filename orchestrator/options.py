@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -92,9 +93,17 @@ def _integral(value: Any) -> Any:
     return int(value)
 
 
+def _nonzero(value: float) -> float:
+    if value == 0:
+        raise ValueError("must not be 0")
+    return value
+
+
 Integer = Annotated[int, BeforeValidator(_integral)]
 Count = Annotated[Integer, Field(ge=0)]
 Level = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+#: a set-point step: any finite size but 0
+NonZero = Annotated[float, Field(allow_inf_nan=False), AfterValidator(_nonzero)]
 #: a target may be +inf (no bound), never negative or NaN
 Target = Annotated[float, Field(ge=0)]
 
@@ -141,8 +150,12 @@ class RunConfig(BaseModel):
         None, "what every scenario must meet, e.g. 'settling_time<=2, overshoot<=5, "
         "mse<=0.1' or 'settling_time in [1, 4]'; for a plant with no ladder it builds three: "
         "I nominal, II with noise and a disturbance, III with parameter uncertainty")
+    step: Annotated[NonZero | None, Cli(
+        group=OWN_PROBLEM, default_text="the size of the plant's initial output, 1 for tf:")] = (
+        option(None, "the spec-built ladder's set-point step (the plant at rest, the "
+               "reference stepped to it at t = 0)"))  # fmt: skip
     noise: Annotated[Level | None, Cli(group=OWN_PROBLEM,
-                                       default_text="1 % of the initial output")] = option(
+                                       default_text="1 % of the step")] = option(
         None, "the spec-built ladder's noise")
     disturbance: Annotated[Level | None, Cli(
         group=OWN_PROBLEM, default_text="5 % of u_max, or of the input that moves the "

@@ -45,7 +45,7 @@ def test_the_checks_find_what_is_missing(tmp_path):
     # a comment above a run of assignments documents each; a trailing one its own line
     assert api.constant_comment("acjax.limits", "LEARNING_RATE").startswith("Adam's steps")
     assert api.constant_comment("acjax.problem", "NOISE_FRACTION") == (
-        "The spec-built ladder's default levels of |y0|"
+        "The spec-built ladder's default levels of the step A"
     )
     assert api.constant_comment("acjax", "NO_SUCH_CONSTANT") is None
     (tmp_path / "reference").mkdir()

@@ -70,22 +70,25 @@ def test_a_transfer_function_plant_meets_a_spec_built_ladder_and_exports(tmp_pat
     assert isinstance(exported, control.TransferFunction) and exported.dt == 0.01
     np.testing.assert_allclose(exported.num[0][0], [last["Kp"] + 0.01 * last["Ki"], -last["Kp"]])
     np.testing.assert_allclose(exported.den[0][0], [1.0, -1.0])
-    # independent simulations of scenario I's design: the simulator's sampled loop (Euler
-    # steps, the command held over each, the integral summed) in NumPy, and the
-    # continuous loop y' = -y + u, u = Kp e + Ki int e, e = -y, y(0) = 1 by solve_ivp
+    # independent simulations of scenario I's design, a set-point step to 1 from rest: the
+    # simulator's sampled loop (Euler steps, the command held over each, the integral
+    # summed) in NumPy, and the continuous loop y' = -y + u, u = Kp e + Ki int e, e = 1 - y,
+    # y(0) = 0 by solve_ivp
+    assert config.ladder[0]["reference"] == 1.0
+    assert config.ladder[0]["initial_condition_range"] == [0.0, 0.0]
     dt, n = 0.01, 600
-    y, integral, errors = 1.0, 0.0, []
+    y, integral, errors = 0.0, 0.0, []
     for _ in range(n):
-        e = -y
+        e = 1.0 - y
         integral += e * dt
         errors.append(e)
         y += dt * (-y + kp * e + ki * integral)
     assert first["best_metrics"]["mse"] == pytest.approx(np.mean(np.square(errors)), rel=1e-9)
     t = np.arange(n) * dt
-    loop = solve_ivp(lambda _, x: [-x[0] - kp * x[0] + ki * x[1], -x[0]], (0, t[-1]),
-                     [1.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12).y[0]  # fmt: skip
-    assert first["best_metrics"]["mse"] == pytest.approx(np.mean(loop**2), rel=0.1)
-    assert 100 * np.max(-loop) <= 10.0 + 1.0  # the overshoot bound holds for C(s) too
+    loop = solve_ivp(lambda _, x: [-x[0] + kp * (1 - x[0]) + ki * x[1], 1 - x[0]], (0, t[-1]),
+                     [0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12).y[0]  # fmt: skip
+    assert first["best_metrics"]["mse"] == pytest.approx(np.mean((1 - loop) ** 2), rel=0.1)
+    assert 100 * np.max(loop - 1) <= 10.0 + 1.0  # the overshoot bound holds for C(s) too
 
 
 def test_tustin_is_python_controls():

@@ -40,6 +40,9 @@ class PromptContext(SearchContext):
     ladder_rung: dict | None = None
     #: where the Actor starts when the round has no history: the previous scenario's best
     start: dict[str, float] | None = None
+    #: the scenario's problem when it is not the paper's regulation (a set-point step), in
+    #: words (acjax.Scenario.problem); empty for regulation, whose prompts are the paper's
+    problem: str = ""
 
 
 def num(value: float, digits: int = 4) -> str:
@@ -137,7 +140,7 @@ def best_block(ctx: PromptContext, title: str = "BEST PERFORMING ATTEMPTS:") -> 
     return "\n".join(lines)
 
 
-def controller_details(plant: Plant, controller: str) -> str:
+def controller_details(plant: Plant, controller: str, problem: str = "") -> str:
     if controller == "FSF":
         names = [f"K{i + 1}" for i in range(plant.n_states)]
         terms = " ".join(
@@ -149,6 +152,9 @@ def controller_details(plant: Plant, controller: str) -> str:
             f"- Control law: u = {terms.lstrip('+ ')} (all gains positive)",
         ]
         lines += [f"- K{i + 1} controls feedback from {n}" for i, n in enumerate(plant.state_names)]
+        if problem:
+            lines.append(f"- Problem: {problem}; the gains act on the state's distance from "
+                         "the state at rest at the set-point")  # fmt: skip
         return "\n".join(lines)
     parts = {
         "Kp": "- Kp: Proportional gain (response speed vs overshoot)",
@@ -160,6 +166,8 @@ def controller_details(plant: Plant, controller: str) -> str:
         f"{controller} CONTROLLER DETAILS:",
         f"- Output feedback controller using {plant.output_name}",
     ]
+    if problem:
+        lines.append(f"- Problem: {problem} (error e = reference - {plant.output_name})")
     return "\n".join(lines + [parts[n] for n in names[controller]])
 
 

@@ -34,8 +34,11 @@ class ScenaristAnswer(BaseModel):
     reasoning: str = ""
 
     def apply(self, rung: Scenario) -> Scenario:
-        """``rung`` with the fields this answer chooses."""
+        """``rung`` with the fields this answer chooses (a set-point step's rung keeps its
+        plant at rest: its initial condition is not the Scenarist's to move)."""
         lo, hi = sorted(self.initial_condition_range)
+        if rung.reference != 0.0:
+            lo, hi = rung.initial_condition_range
         return rung.model_copy(
             update={
                 "id": self.id or rung.id,

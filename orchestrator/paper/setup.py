@@ -76,7 +76,7 @@ def build_ladder(config: RunConfig, plant) -> list[Scenario]:
         ladder = load_ladder(plant.name)
     elif spec is not None:
         ladder = spec_ladder(plant, spec, noise=config.noise, disturbance=config.disturbance,
-                             uncertainty=config.uncertainty)  # fmt: skip
+                             uncertainty=config.uncertainty, step=config.step)  # fmt: skip
     else:
         raise ConfigError(
             f"no scenario ladder is shipped for plant {plant.name!r}: give --ladder "

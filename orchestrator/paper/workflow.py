@@ -274,6 +274,7 @@ class LadderRun:
             scenario_level=level + 1,
             n_levels=len(self.ladder),
             start=start,
+            problem=scenario.problem(self.plant.output_name) if scenario.reference else "",
         )
         self.report.event(
             "scenario_start", scenario=scenario.model_dump(), controller=controller,
