@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 
 from acjax._names import (
+    ANTI_WINDUP,
     CONTROLLER_KINDS,
     DEFAULT_SAMPLES,
     MAX_SAMPLES,
@@ -169,6 +170,24 @@ def add_plant(parser: argparse.ArgumentParser, *, builtin_only: bool = True) -> 
     plants."""
     parser.add_argument("--plant", required=True, type=plant_name(builtin_only=builtin_only),
                         metavar="PLANT", help=plant_help(builtin_only=builtin_only))  # fmt: skip
+
+
+#: What ``--u-max`` takes (every command that has it says the same)
+U_MAX_HELP = "the actuator limit |u| <= U_MAX (default: the plant's own; a tf: plant has none)"
+
+
+def add_u_max(parser: argparse.ArgumentParser) -> None:
+    """``--u-max``: the plant's actuator limit instead of its own."""
+    parser.add_argument("--u-max", type=positive_number, default=None, metavar="U_MAX",
+                        help=U_MAX_HELP)  # fmt: skip
+
+
+def add_anti_windup(parser: argparse.ArgumentParser) -> None:
+    """``--anti-windup``: the integral's law against a clipped command."""
+    parser.add_argument("--anti-windup", choices=ANTI_WINDUP, default="none",
+                        help="the integral's law against a clipped command: none (the "
+                        "paper's law; default), clamp (conditional integration) or "
+                        "back-calculation (tracking time Kp / Ki)")  # fmt: skip
 
 
 def add_samples(parser: argparse.ArgumentParser, default: int = DEFAULT_SAMPLES) -> None:

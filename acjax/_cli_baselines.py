@@ -37,7 +37,7 @@ def _print_metrics(mc: dict) -> None:
 def cmd_lqr(args: argparse.Namespace) -> int:
     from acjax._lqr import lqr
 
-    plant = resolve_plant(args.plant)
+    plant = resolve_plant(args.plant, u_max=args.u_max)
     result = lqr(plant, args.Q, args.R)
     mc = _mc(plant, "FSF", result.gains, args)
     out = result.to_json() | mc
@@ -68,7 +68,7 @@ def cmd_pidtune(args: argparse.Namespace) -> int:
     from acjax._controllers import make_controller
     from acjax._pidtune import pidtune
 
-    plant = resolve_plant(args.plant)
+    plant = resolve_plant(args.plant, u_max=args.u_max)
     if args.gains:
         from acjax._cli_core import parse_params
 
@@ -112,7 +112,7 @@ def cmd_grad(args: argparse.Namespace) -> int:
     from acjax._gradtune import gradtune
     from acjax._scenario import resolve_scenario
 
-    plant = resolve_plant(args.plant)
+    plant = resolve_plant(args.plant, u_max=args.u_max)
     scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
     result = gradtune(
         plant,
@@ -161,6 +161,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     def common(p):
         _args.add_plant(p)
+        _args.add_u_max(p)
         _args.add_scenario(p)
         _args.add_samples(p)
         _args.add_seed(p)

@@ -40,9 +40,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from acjax._montecarlo import MonteCarloOptions, evaluate
     from acjax._scenario import resolve_scenario
 
-    plant = resolve_plant(args.plant)
+    plant = resolve_plant(args.plant, u_max=args.u_max)
     kind = args.controller
-    controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter)
+    controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter,
+                                 anti_windup=args.anti_windup)  # fmt: skip
     params = parse_params(args.param, controller.param_names, kind)
     scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
     options = MonteCarloOptions(samples=args.samples, seed=args.seed, profile=args.profile,
@@ -159,6 +160,8 @@ def register_simulate(sub: argparse._SubParsersAction) -> None:
         ),
     )
     _args.add_plant(sim, builtin_only=False)
+    _args.add_u_max(sim)
+    _args.add_anti_windup(sim)
     _args.add_controller(sim)
     sim.add_argument(
         "--param",

@@ -17,7 +17,8 @@ def _header(law: dict, comment: str) -> list[str]:
              "Monte Carlo checked. Call init once (and to reset), then step every dt seconds",
              "with the measurement; hold the returned command until the next step.",
              f"Update: {law['update']}.",
-             f"Saturation: |u| <= {law['u_max']:g}; anti-windup: {law['anti_windup']}."]
+             f"Saturation: |u| <= {law['u_max']:g}; anti-windup: "
+             f"{law.get('anti_windup_law', law['anti_windup'])}."]
     if law["form"] == "state feedback":
         lines.append("Measurement: the state vector (" + ", ".join(law["states"]) + ").")
     else:
@@ -49,6 +50,17 @@ def c_source(law: dict) -> str:
                 f"    u = -(0.0 + {terms});", *clip]  # fmt: skip
     else:
         g, tau, dt = law["gains"], _num(law["derivative_filter_tau"]), _num(law["dt"])
+        kp, ki = _num(g["Kp"]), _num(g["Ki"])
+        command = f"    u = {kp} * e + {ki} * c->integral + c->derivative;"
+        windup = {
+            "none": [],
+            "clamp": [f"    if ((u > {u_max} && e > 0.0) || (u < -{u_max} && e < 0.0)) {{",
+                      "        c->integral = previous;", f"    {command}", "    }"],
+            "back-calculation": [
+                f"    if ({kp} > 0.0) {{",
+                f"        double u_sat = u > {u_max} ? {u_max} : (u < -{u_max} ? -{u_max} : u);",
+                f"        c->integral = c->integral + {dt} * (u_sat - u) / {kp};", "    }"],
+        }[law["anti_windup"]]  # fmt: skip
         out += ["typedef struct {", "    double integral;", "    double previous_error;",
                 "    double derivative;", "    int started;", "} acjax_ctrl;", "",
                 "static inline void acjax_ctrl_init(acjax_ctrl *c) {",
@@ -58,13 +70,15 @@ def c_source(law: dict) -> str:
                 "                                     double target) {",
                 "    double e = target - measurement[0];",
                 "    double e_prev = c->started ? c->previous_error : e;",
+                "    double previous = c->integral;",
                 "    double u;",
                 f"    c->integral = c->integral + e * {dt};",
                 f"    c->derivative = ({tau} * c->derivative + {_num(g['Kd'])} * (e - e_prev))"
                 f" / ({tau} + {dt});",
                 "    c->previous_error = e;", "    c->started = 1;",
-                f"    u = {_num(g['Kp'])} * e + {_num(g['Ki'])} * c->integral + c->derivative;",
-                *clip]  # fmt: skip
+                command, *windup, *clip]  # fmt: skip
+        if law["anti_windup"] != "clamp":
+            out.remove("    double previous = c->integral;")
     return "\n".join([*out, "", "#endif /* ACJAX_CTRL_H */", ""])
 
 
@@ -87,6 +101,16 @@ def python_source(law: dict) -> str:
                 "        u = -sum(k * x for k, x in zip(self.K, measurement))", *clip]  # fmt: skip
     else:
         g = law["gains"]
+        windup = {
+            "none": [],
+            "clamp": ["        if (u > self.u_max and e > 0.0) or (u < -self.u_max and e < 0.0):",
+                      "            self.integral = previous",
+                      "            u = self.Kp * e + self.Ki * self.integral + self.derivative"],
+            "back-calculation": [
+                "        if self.Kp > 0.0:",
+                "            u_sat = max(-self.u_max, min(self.u_max, u))",
+                "            self.integral = self.integral + self.dt * (u_sat - u) / self.Kp"],
+        }[law["anti_windup"]]  # fmt: skip
         out += [f"    Kp, Ki, Kd = {_num(g['Kp'])}, {_num(g['Ki'])}, {_num(g['Kd'])}",
                 f"    tau = {_num(law['derivative_filter_tau'])}", "",
                 "    def reset(self):",
@@ -99,11 +123,14 @@ def python_source(law: dict) -> str:
                 "            y = y[0]",
                 "        e = target - y",
                 "        e_prev = self.previous_error if self.started else e",
+                "        previous = self.integral",
                 "        self.integral = self.integral + e * self.dt",
                 "        kick = self.Kd * (e - e_prev)",
                 "        tau, dt = self.tau, self.dt",
                 "        self.derivative = (tau * self.derivative + kick) / (tau + dt)",
                 "        self.previous_error, self.started = e, True",
                 "        u = self.Kp * e + self.Ki * self.integral + self.derivative",
-                *clip]  # fmt: skip
+                *windup, *clip]  # fmt: skip
+        if law["anti_windup"] != "clamp":
+            out.remove("        previous = self.integral")
     return "\n".join(out) + "\n"

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import abc
+import math
 from typing import final
 
 import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
-from acjax._names import CONTROLLER_KINDS  # noqa: F401  (re-exported)
+from acjax._names import ANTI_WINDUP, CONTROLLER_KINDS  # noqa: F401  (re-exported)
 
 _PID_PARAMS = {"P": ("Kp",), "PI": ("Kp", "Ki"), "PD": ("Kp", "Kd"), "PID": ("Kp", "Ki", "Kd")}
 
@@ -55,16 +56,26 @@ class PIDController(Controller):
     ``D_k = (tau D_{k-1} + Kd (e_k - e_{k-1})) / (tau + dt)`` (backward Euler of
     Kd s / (tau s + 1)); ``tau = 0`` gives the paper's raw ``Kd (e_k - e_{k-1}) / dt``.
     The first step has no derivative kick (e_{-1} = e_0). State: (integral, e_prev, D, started).
+
+    ``anti_windup`` against a command beyond ``u_max`` (the actuator limit): ``none`` (the
+    paper's law: the integral keeps summing), ``clamp`` (conditional integration: the step's
+    error is not integrated when the command is beyond the limit and the error drives it
+    further) or ``back-calculation`` (the integral term tracks the saturated command with the
+    tracking time Tt = Ti = Kp / Ki: the integral gains dt (u_sat - u) / Kp).
     """
 
     kind: str = eqx.field(static=True)
     derivative_filter_tau: float = eqx.field(static=True, default=0.0)
+    anti_windup: str = eqx.field(static=True, default="none", kw_only=True)
+    u_max: float = eqx.field(static=True, default=math.inf, kw_only=True)
 
     def __check_init__(self) -> None:
         if self.kind not in _PID_PARAMS:
             raise ValueError(f"PIDController kind must be one of {tuple(_PID_PARAMS)}")
         if self.derivative_filter_tau < 0:
             raise ValueError("derivative_filter_tau must be >= 0")
+        if self.anti_windup not in ANTI_WINDUP:
+            raise ValueError(f"anti_windup must be one of {', '.join(ANTI_WINDUP)}")
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -79,13 +90,20 @@ class PIDController(Controller):
         kp = gains[0]
         ki = gains[names.index("Ki")] if "Ki" in names else 0.0
         kd = gains[names.index("Kd")] if "Kd" in names else 0.0
-        integral, e_prev, deriv, started = state
+        previous, e_prev, deriv, started = state
         e_prev = jnp.where(started > 0, e_prev, error)
-        integral = integral + error * dt
+        integral = previous + error * dt
         deriv = (self.derivative_filter_tau * deriv + kd * (error - e_prev)) / (
             self.derivative_filter_tau + dt
         )
         u = kp * error + ki * integral + deriv
+        if "I" in self.kind[1:] and self.anti_windup == "clamp":
+            winding = ((u > self.u_max) & (error > 0)) | ((u < -self.u_max) & (error < 0))
+            integral = jnp.where(winding, previous, integral)
+            u = kp * error + ki * integral + deriv
+        elif "I" in self.kind[1:] and self.anti_windup == "back-calculation":
+            u_sat = jnp.clip(u, -self.u_max, self.u_max)
+            integral = integral + jnp.where(kp > 0, dt * (u_sat - u) / kp, 0.0)
         return u, (integral, error, deriv, jnp.ones_like(error))
 
     def noise_gain(self, gains, dt):
@@ -135,8 +153,10 @@ class FSFController(Controller):
         return jnp.sqrt(sum(gains[i] ** 2 for i in range(len(self.signs))))
 
 
-def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0) -> Controller:
-    """Build the controller ``kind`` (P, PI, PD, PID or FSF) for ``plant``."""
+def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0,
+                    anti_windup: str = "none") -> Controller:  # fmt: skip
+    """Build the controller ``kind`` (P, PI, PD, PID or FSF) for ``plant`` (its actuator
+    limit the one ``anti_windup`` acts against)."""
     kind = kind.upper()
     if kind == "FSF":
         from acjax._lqr import rest_point
@@ -144,5 +164,6 @@ def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0) -> 
         state, u = rest_point(plant)
         return FSFController(signs=tuple(plant.fsf_signs), rest_state=state, rest_input=u)
     if kind in _PID_PARAMS:
-        return PIDController(kind=kind, derivative_filter_tau=float(derivative_filter_tau))
+        return PIDController(kind=kind, derivative_filter_tau=float(derivative_filter_tau),
+                             anti_windup=anti_windup, u_max=float(plant.u_max))
     raise ValueError(f"unknown controller {kind!r}; valid: {', '.join(CONTROLLER_KINDS)}")

@@ -37,7 +37,8 @@ def controller_tf(
 
 
 def controller_design(family: str, params: Mapping[str, float], plant,
-                      derivative_filter_tau: float = 0.0, *, dt: float | None = None) -> dict:
+                      derivative_filter_tau: float = 0.0, *, dt: float | None = None,
+                      anti_windup: str = "none") -> dict:  # fmt: skip
     """The design as the next tool takes it: ``{"family", "params", "num", "den"}`` (C(s)),
     or for FSF ``{"family", "params", "K", "states"}`` (u = -K x, K in the order of the
     plant's states, its sign convention applied: K_i = s_i K_i of the params). With ``dt``,
@@ -45,7 +46,8 @@ def controller_design(family: str, params: Mapping[str, float], plant,
     proper approximation of it (a derivative filtered with ``tau = max(tau, dt)``)."""
     family = family.upper()
     law = None if dt is None else discrete_law(family, params, plant, dt=dt,
-                                               derivative_filter_tau=derivative_filter_tau)
+                                               derivative_filter_tau=derivative_filter_tau,
+                                               anti_windup=anti_windup)  # fmt: skip
     if family == "FSF":
         gains = [sign * float(params[f"K{i + 1}"]) for i, sign in enumerate(plant.fsf_signs)]
         design = {"family": family, "params": dict(params), "K": gains,
@@ -126,19 +128,35 @@ PID_UPDATE = ("e_k = target - y_k; I_k = I_(k-1) + dt e_k; "
               "u_k = clip(Kp e_k + Ki I_k + D_k, -u_max, u_max)")  # fmt: skip
 
 
+#: What each anti-windup law does to the integral (acjax.PIDController)
+ANTI_WINDUP_TEXT = {
+    "none": "none (the integral keeps summing while the command is clipped)",
+    "clamp": "clamp (I_k = I_(k-1) when the command is beyond u_max and e_k drives it further;"
+             " u_k then recomputed)",
+    "back-calculation": "back-calculation (I_k += dt (clip(u_k) - u_k) / Kp after u_k: the "
+                        "tracking time Tt = Kp / Ki)",
+}  # fmt: skip
+
+
 def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
-                 derivative_filter_tau: float = 0.0) -> dict:  # fmt: skip
+                 derivative_filter_tau: float = 0.0, anti_windup: str = "none") -> dict:
     """The law the Monte Carlo ran, at its sample time ``dt`` (the simulation step: the
     command computed from the measurement at t = k dt and held until the next step), as the
     next tool takes it: its update, its state's start, the saturation at the plant's
-    actuator limit (no anti-windup: the integral keeps summing while the command is
-    clipped), and for the output families its linear part ``discrete`` (C(z), powers of z)
-    and ``continuous``, a proper C(s) that approximates it (the derivative filtered with
-    ``tau = max(tau, dt)``), which is not what was checked."""
+    actuator limit with its ``anti_windup`` (for a family with an integral; see
+    :class:`acjax.PIDController`), and for the output families its linear part ``discrete``
+    (C(z), powers of z) and ``continuous``, a proper C(s) that approximates it (the
+    derivative filtered with ``tau = max(tau, dt)``), which is not what was checked."""
     family = family.upper()
     if not (math.isfinite(dt) and dt > 0):
         raise ConfigError(f"the sample time dt must be a positive number of seconds, got {dt}")
-    common = {"dt": float(dt), "u_max": float(plant.u_max), "anti_windup": "none"}
+    if anti_windup not in ANTI_WINDUP_TEXT:
+        raise ConfigError(f"unknown anti-windup {anti_windup!r}; valid: "
+                          f"{', '.join(ANTI_WINDUP_TEXT)}")  # fmt: skip
+    if "I" not in family[1:]:
+        anti_windup = "none"  # nothing winds up
+    common = {"dt": float(dt), "u_max": float(plant.u_max), "anti_windup": anti_windup,
+              "anti_windup_law": ANTI_WINDUP_TEXT[anti_windup]}  # fmt: skip
     if family == "FSF":
         gains = [sign * float(params[f"K{i + 1}"]) for i, sign in enumerate(plant.fsf_signs)]
         return {"form": "state feedback", **common, "K": gains,

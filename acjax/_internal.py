@@ -8,6 +8,7 @@ from acjax._lazy import lazy_exports
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,
     {
+        "ANTI_WINDUP": "acjax._names",
         "BENCH_GAINS": "acjax._bench",
         "CONTROLLER_KINDS": "acjax._names",
         "DEFAULT_MODEL": "acjax._args",
@@ -22,6 +23,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "PROFILE_NAMES": "acjax._names",
         "SOLVER_NAMES": "acjax._names",
         "STEPS": "acjax._limit",
+        "U_MAX_HELP": "acjax._args",
         "add_executor": "acjax._args",
         "add_fresh": "acjax._args",
         "add_json": "acjax._args",
@@ -33,6 +35,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "add_quiet": "acjax._args",
         "add_samples": "acjax._args",
         "add_seed": "acjax._args",
+        "add_u_max": "acjax._args",
         "at_least_zero": "acjax._args",
         "bench_mc": "acjax._bench",
         "comma_list": "acjax._args",

@@ -15,6 +15,8 @@ SOLVER_NAMES = ("euler", "rk4", "tsit5")
 LOOP_CONTROLLER_NAMES = ("PI", "PID", "LEADLAG")
 #: The Monte Carlo's samples per candidate unless told otherwise (the paper's 100)
 DEFAULT_SAMPLES = 100
+#: The anti-windup laws of the families with an integral (acjax.PIDController)
+ANTI_WINDUP = ("none", "clamp", "back-calculation")
 #: The most Monte Carlo samples a call (and ``--samples``) takes
 MAX_SAMPLES = 100_000
 #: The largest gain magnitude the simulator takes (a larger one is an input error; search

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING
@@ -23,12 +25,18 @@ def plant_errors() -> Iterator[None]:
         raise ConfigError(str(exc)) from None
 
 
-def resolve_plant(plant: str | Plant) -> Plant:
-    """``plant`` itself, or the plant that a name, ``module:ATTRIBUTE`` or ``tf:`` names."""
-    if not isinstance(plant, str):
+def resolve_plant(plant: str | Plant, *, u_max: float | None = None) -> Plant:
+    """``plant`` itself, or the plant that a name, ``module:ATTRIBUTE`` or ``tf:`` names;
+    with ``u_max``, that plant with its actuator limit |u| <= ``u_max`` instead (the only way
+    to give a ``tf:`` plant one)."""
+    if isinstance(plant, str):
+        with plant_errors():
+            plant = get_plant(plant)
+    if u_max is None:
         return plant
-    with plant_errors():
-        return get_plant(plant)
+    if not (math.isfinite(u_max) and u_max > 0):
+        raise ConfigError(f"the actuator limit --u-max must be a positive number, got {u_max}")
+    return dataclasses.replace(plant, u_max=float(u_max))
 
 
 def plant_ranges(plant: Plant, controller: str) -> dict[str, Range]:

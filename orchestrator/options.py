@@ -102,6 +102,7 @@ def _nonzero(value: float) -> float:
 Integer = Annotated[int, BeforeValidator(_integral)]
 Count = Annotated[Integer, Field(ge=0)]
 Level = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+PositiveNumber = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 #: a set-point step: any finite size but 0
 NonZero = Annotated[float, Field(allow_inf_nan=False), AfterValidator(_nonzero)]
 #: a target may be +inf (no bound), never negative or NaN
@@ -124,6 +125,11 @@ class RunConfig(BaseModel):
         ..., commandline.plant_help(builtin_only=False))  # fmt: skip
     model: Annotated[str, Cli()] = option(commandline.DEFAULT_MODEL, commandline.MODEL_HELP)
     models_file: Annotated[str | None, Cli()] = option(None, commandline.MODELS_FILE_HELP)
+    u_max: Annotated[PositiveNumber | None, Cli(metavar="U_MAX")] = option(
+        None, commandline.U_MAX_HELP)
+    anti_windup: Annotated[Literal[commandline.ANTI_WINDUP], Cli()] = option(  # type: ignore
+        "none", "the integral's law against a clipped command: none (the paper's law), clamp "
+        "(conditional integration) or back-calculation (tracking time Kp / Ki)")
     controllers: Annotated[list[str] | None, Cli(
         type=commandline.controllers, default_text="the plant's families, else all five")] = (
         option(None, "comma list of the families in the order tried"))  # fmt: skip
@@ -231,9 +237,10 @@ class RunConfig(BaseModel):
         return MonteCarloOptions(samples=self.samples, seed=self.seed, profile=profile)
 
     def plant_object(self):
+        """The plant, with the run's actuator limit where it gives one."""
         from acjax import resolve_plant
 
-        return resolve_plant(self.plant)
+        return resolve_plant(self.plant, u_max=self.u_max)
 
 
 @contextlib.contextmanager

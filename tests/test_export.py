@@ -153,3 +153,62 @@ def test_acjax_export_hands_over_the_checked_law(tmp_path, capsys):
         assert main(["export", str(out), "--format", fmt, "--output", str(path)]) == 0
         assert marker in path.read_text()
     capsys.readouterr()
+
+
+#: a set-point step that saturates a first-order plant limited to |u| <= 2
+LIMITED = plants.transfer_function([1.0], [1.0, 1.0], u_max=2.0, horizon=6.0, dt=0.01)
+STEP = acjax.Scenario(id="step", initial_condition_range=(0.0, 0.0), reference=1.0,
+                      horizon=6.0, dt=0.01, solver="rk4")  # fmt: skip
+PI_FAST = {"Kp": 5.0, "Ki": 5.0}
+
+
+@pytest.mark.parametrize("anti_windup", ["none", "clamp", "back-calculation"])
+def test_anti_windup_is_simulated_and_exported_as_one_law(anti_windup, tmp_path):
+    controller = acjax.make_controller("PI", LIMITED, anti_windup=anti_windup)
+    run = acjax.evaluate(LIMITED, controller, PI_FAST, STEP, samples=1, record=True)
+    y, u = run.y[0, 0], run.u[0, 0]
+    assert np.max(np.abs(u)) == 2.0  # the command is clipped at the start
+    law = discrete_law("PI", PI_FAST, LIMITED, dt=STEP.dt, anti_windup=anti_windup)
+    assert law["anti_windup"] == anti_windup and anti_windup in law["anti_windup_law"]
+    python = _module(law, tmp_path).Controller()
+    np.testing.assert_allclose([python.step(v, target=1.0) for v in y], u, rtol=0, atol=1e-12)
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler on this machine (cc or gcc)")
+    (tmp_path / "acjax_ctrl.h").write_text(c_source(law))
+    (tmp_path / "main.c").write_text(
+        '#include <stdio.h>\n#include "acjax_ctrl.h"\n'
+        "int main(void) {\n  acjax_ctrl c;\n  double y;\n  acjax_ctrl_init(&c);\n"
+        '  while (scanf("%lf", &y) == 1) printf("%.17g\\n", acjax_ctrl_step(&c, &y, 1.0));\n'
+        "  return 0;\n}\n"
+    )
+    subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Werror", "-o", "ctrl", "main.c"],
+                   cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
+    out = subprocess.run([str(tmp_path / "ctrl")], input="\n".join(map(repr, y.tolist())),
+                         capture_output=True, text=True, check=True).stdout  # fmt: skip
+    np.testing.assert_allclose(np.array(out.split(), float), u, rtol=0, atol=1e-12)
+
+
+def test_anti_windup_stops_the_wound_up_overshoot():
+    overshoot = {
+        law: acjax.evaluate(LIMITED, acjax.make_controller("PI", LIMITED, anti_windup=law),
+                            PI_FAST, STEP, samples=1).means()["overshoot"]
+        for law in ("none", "clamp", "back-calculation")
+    }  # fmt: skip
+    assert overshoot["none"] > 5.0  # the integral wound up while the command was clipped
+    assert overshoot["clamp"] < 0.5 * overshoot["none"]
+    assert overshoot["back-calculation"] < 0.5 * overshoot["none"]
+
+
+def test_a_run_with_an_actuator_limit_and_anti_windup_hands_both_over(tmp_path, capsys):
+    out = tmp_path / "aw.mcap"
+    assert main(["run", "--plant", "tf:[1]/[1,1]", "--controllers", "PI", "--u-max", "2",
+                 "--anti-windup", "clamp", "--spec", "settling_time<=2, overshoot<=10",
+                 "--scenarios", "I", "--samples", "8", "--max-iterations", "6",
+                 "--max-reconsiderations", "0", "--no-limit", "--out", str(out),
+                 "--json"]) == 0  # fmt: skip
+    summary = json.loads(capsys.readouterr().out)
+    law = summary["scenarios"][-1]["design"]["law"]
+    assert law["u_max"] == 2.0 and law["anti_windup"] == "clamp"
+    assert main(["export", str(out), "--format", "c"]) == 0
+    assert "c->integral = previous;" in capsys.readouterr().out

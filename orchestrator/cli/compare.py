@@ -37,7 +37,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from acjax import resolve_plant
     from acjax.baselines import compare, markdown
 
-    plant = resolve_plant(args.plant)
+    plant = resolve_plant(args.plant, u_max=args.u_max)
     scenarios = None if args.scenarios == "all" else args.scenarios.split(",")
     run_best = _run_best(args.run, plant.name) if args.run else None
     report = compare(
@@ -75,6 +75,7 @@ def register_compare(sub: argparse._SubParsersAction) -> None:
                                "acjax compare --plant ball_beam --run bb.mcap --json"),
     )
     commandline.add_plant(cmp_)
+    commandline.add_u_max(cmp_)
     commandline.add_samples(cmp_)
     commandline.add_seed(cmp_)
     cmp_.add_argument("--scenarios", default="all", help="all or a comma list of ladder ids")

@@ -51,6 +51,8 @@ class RunConfigRecord(Record):
     spec: list[dict[str, Any]] | str | None = None
     #: a design run's ladder, as designed (every scenario's fields)
     ladder: list[dict[str, Any]] | None = None
+    #: the actuator limit the run gave its plant (None: the plant's own)
+    u_max: float | None = None
 
 
 class CallAttempt(BaseModel):

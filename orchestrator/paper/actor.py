@@ -93,7 +93,8 @@ class Actor(Agent[PromptContext, Params]):
         feedback_block = feedback_text(ctx.feedback)
         json_format = answer_format(ctx.ranges)
         user = {
-            "controller_details": controller_details(ctx.plant, ctx.controller, ctx.problem),
+            "controller_details": controller_details(ctx.plant, ctx.controller, ctx.problem,
+                                                     ctx.anti_windup),
             "parameter_constraints": "\n".join(
                 f"- {n}: [{lo:.4f}, {hi:.4f}]" for n, (lo, hi) in ctx.ranges.items()
             ),

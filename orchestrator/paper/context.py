@@ -43,6 +43,8 @@ class PromptContext(SearchContext):
     #: the scenario's problem when it is not the paper's regulation (a set-point step), in
     #: words (acjax.Scenario.problem); empty for regulation, whose prompts are the paper's
     problem: str = ""
+    #: the integral's law against a clipped command (acjax.PIDController)
+    anti_windup: str = "none"
 
 
 def num(value: float, digits: int = 4) -> str:
@@ -140,7 +142,8 @@ def best_block(ctx: PromptContext, title: str = "BEST PERFORMING ATTEMPTS:") -> 
     return "\n".join(lines)
 
 
-def controller_details(plant: Plant, controller: str, problem: str = "") -> str:
+def controller_details(plant: Plant, controller: str, problem: str = "",
+                       anti_windup: str = "none") -> str:  # fmt: skip
     if controller == "FSF":
         names = [f"K{i + 1}" for i in range(plant.n_states)]
         terms = " ".join(
@@ -168,6 +171,9 @@ def controller_details(plant: Plant, controller: str, problem: str = "") -> str:
     ]
     if problem:
         lines.append(f"- Problem: {problem} (error e = reference - {plant.output_name})")
+    if anti_windup != "none" and "I" in controller[1:]:
+        lines.append(f"- Anti-windup: {anti_windup} (the integral stops winding up while the "
+                     f"command is clipped at +-{plant.u_max:g})")  # fmt: skip
     return "\n".join(lines + [parts[n] for n in names[controller]])
 
 

@@ -10,7 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from acjax import MonteCarloOptions, MonteCarloResult, Scenario, Spec, evaluate
+from acjax import (
+    Controller,
+    MonteCarloOptions,
+    MonteCarloResult,
+    Scenario,
+    Spec,
+    evaluate,
+    make_controller,
+)
 from acjax.problem import MARGIN_METRICS, loop_margins
 from orchestrator.agents.analysis import Attempt, score
 from orchestrator.agents.offload import simulate_off_loop
@@ -24,13 +32,19 @@ class RunEvaluator:
 
     plant: Any
     options: MonteCarloOptions
+    #: the anti-windup law of the families with an integral (acjax.PIDController)
+    anti_windup: str = "none"
     evaluations: int = field(default=0)
+
+    def law(self, controller: str) -> Controller:
+        """The law the run judges ``controller``'s proposals with."""
+        return make_controller(controller, self.plant, anti_windup=self.anti_windup)
 
     def monte_carlo(self, controller: str, params, scenario: Scenario, *,
                     record: bool) -> MonteCarloResult:  # fmt: skip
         """The run's Monte Carlo of ``params`` (blocking)."""
-        return evaluate(self.plant, controller, params, scenario, self.options, record=record,
-                        internal=True)
+        return evaluate(self.plant, self.law(controller), params, scenario, self.options,
+                        record=record, internal=True)  # fmt: skip
 
     def attempts(self, controller: str, params: list[dict], scenario: Scenario, spec: Spec,
                  *, record: bool = False) -> list[Attempt]:  # fmt: skip

@@ -83,7 +83,8 @@ class RunResults:
         if best is not None:
             plant = self.evaluator.plant  # the law as the Monte Carlo ran it, at its step
             design = controller_design(controller, best.params, plant,
-                                       dt=scenario.dt or plant.dt)  # fmt: skip
+                                       dt=scenario.dt or plant.dt,
+                                       anti_windup=self.evaluator.anti_windup)  # fmt: skip
         result = ScenarioResult(
             id=scenario.id, controller=controller, best=best, iterations=iterations,
             success=met, verdict=verdict, declared_success=declared, misses=misses,

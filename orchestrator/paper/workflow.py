@@ -90,7 +90,7 @@ class LadderRun:
         self.monte_carlo = setup.monte_carlo
         self.backend, self.report = backend, reporter
         self.runner = AgentRunner(backend, reporter.call, seed=self.config.seed)
-        self.evaluator = RunEvaluator(self.plant, self.monte_carlo)
+        self.evaluator = RunEvaluator(self.plant, self.monte_carlo, self.config.anti_windup)
         references = ScenarioReferences(shared_references(self.config.shared_dir),
                                         self.monte_carlo, self.plant)  # fmt: skip
         self.results = RunResults(references, self.evaluator, self.config.limit)
@@ -275,6 +275,7 @@ class LadderRun:
             n_levels=len(self.ladder),
             start=start,
             problem=scenario.problem(self.plant.output_name) if scenario.reference else "",
+            anti_windup=self.config.anti_windup,
         )
         self.report.event(
             "scenario_start", scenario=scenario.model_dump(), controller=controller,

@@ -50,7 +50,7 @@ def final_design(path: str | Path) -> dict:
             raise LogError(f"{path}: the run's last scenario has no design ({last.verdict})")
         from acjax import resolve_plant
 
-        plant = resolve_plant(config.plant)
+        plant = resolve_plant(config.plant, u_max=config.u_max)
         rung = next((s for s in config.ladder or [] if s.get("id") == last.id), {})
         design = controller_design(last.controller, last.best_params, plant,
                                    dt=rung.get("dt") or plant.dt)  # fmt: skip

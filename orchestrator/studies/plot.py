@@ -275,7 +275,7 @@ def plot_log(source: str | Path, out: str | Path | None = None) -> list[Path]:
         scenario = next((p.scenario for p in records(messages, Proposal)), source.stem)
         return [_save(step_figure(messages, config, scenario), out / "step.png"),
                 _save(bode_figure(messages, config, scenario), out / "bode.png")]  # fmt: skip
-    plant = resolve_plant(config.plant)
+    plant = resolve_plant(config.plant, u_max=config.u_max)
     profile = profile_named(config.profile).noise_robust()
     scenarios = _scenarios(messages)
     paths = []
