@@ -130,11 +130,14 @@ def _output_ranges(plant, controller: str, horizon: float | None) -> Ranges:
 def spec_ladder(
     plant, spec: Spec, *, noise: float | None = None, disturbance: float | None = None,
     uncertainty: float | None = None, step: float | None = None,
+    notes: list[str] | None = None,
 ) -> list[Scenario]:  # fmt: skip
     """Three rungs for ``plant`` under ``spec``, by the module's rule (``noise``: the
     measurement noise's standard deviation; ``disturbance``: the sine's amplitude on the
     input; ``uncertainty``: the fraction each uncertain parameter may be off; ``step``: the
-    set-point step's size)."""
+    set-point step's size). A rung that would perturb nothing its predecessor does not (no
+    noise and no disturbance; no uncertain parameter, or no uncertainty) is left out, and
+    why is appended to ``notes``."""
     if step is not None and not (math.isfinite(step) and step != 0):
         raise ConfigError(f"--step must be a finite number other than 0, got {step}")
     y0 = step if step is not None else abs(float(plant.x0[plant.output_index])) or 1.0
@@ -157,17 +160,27 @@ def spec_ladder(
               "horizon": horizon, "dt": plant.dt}  # fmt: skip
     noisy = {"randomness_level": noise, "disturbance_level": disturbance,
              "disturbance_model": "sine", "disturbance_frequency_hz": w / (2 * math.pi)}
-    uncertain = ", ".join(plant.uncertain_params) or "none declared"
-    return [
-        Scenario(id="I", description=f"nominal: a set-point step of {plant.output_name} from 0 "
-                 f"to {y0:g}", **common),
-        Scenario(id="II", description=f"measurement noise {noise:.3g} and a "
-                 f"{w / (2 * math.pi):.3g} Hz disturbance {disturbance:.3g} on the input",
-                 **common, **noisy),
-        Scenario(id="III", description=f"II and +-{uncertainty:.0%} on the uncertain "
-                 f"parameters ({uncertain})", **common, **noisy,
-                 param_uncertainty=uncertainty),
-    ]  # fmt: skip
+    uncertain = ", ".join(plant.uncertain_params)
+    ladder = [Scenario(id="I", description=f"nominal: a set-point step of {plant.output_name} "
+                       f"from 0 to {y0:g}", **common)]  # fmt: skip
+    dropped = []
+    if noise > 0 or disturbance > 0:
+        ladder.append(Scenario(id="II", description=f"measurement noise {noise:.3g} and a "
+                               f"{w / (2 * math.pi):.3g} Hz disturbance {disturbance:.3g} on "
+                               "the input", **common, **noisy))  # fmt: skip
+    else:
+        dropped.append("rung II left out: no noise and no disturbance, so it would be rung I")
+    if uncertain and uncertainty > 0:
+        ladder.append(Scenario(id="III", description=f"II and +-{uncertainty:.0%} on the "
+                               f"uncertain parameters ({uncertain})", **common, **noisy,
+                               param_uncertainty=uncertainty))  # fmt: skip
+    else:
+        why = "the plant declares no uncertain parameter" if not uncertain else "no uncertainty"
+        dropped.append(f"rung III left out: {why}, so it would be rung II again (no robustness "
+                       "is checked)")  # fmt: skip
+    if notes is not None:
+        notes.extend(dropped)
+    return ladder
 
 
 

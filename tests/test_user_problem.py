@@ -18,7 +18,7 @@ from acjax.cli import main
 from acjax.export import controller_tf, pid_discrete_tf, tustin
 from acjax.problem import search_ranges, spec_ladder
 from orchestrator import StudyResult, load_design, read_log, records
-from orchestrator.log.schema import RunConfigRecord
+from orchestrator.log.schema import RunConfigRecord, WorkflowEvent
 from plants import get_plant
 
 HERE = Path(__file__).resolve().parent
@@ -58,9 +58,11 @@ def test_a_transfer_function_plant_meets_a_spec_built_ladder_and_exports(tmp_pat
     spec = "settling_time<=2, overshoot<=10"
     summary = _run_json(capsys, ["run", "--plant", TF, "--controllers", "PI", "--spec", spec,
                                  *FAST, "--out", str(out)])  # fmt: skip
-    assert summary["verdicts"] == {"PI": dict.fromkeys(("I", "II", "III"), "met")}
+    assert summary["verdicts"] == {"PI": dict.fromkeys(("I", "II"), "met")}
     (config,) = records(read_log(out)[0], RunConfigRecord)
-    assert [s["id"] for s in config.ladder] == ["I", "II", "III"] and config.spec == spec
+    assert [s["id"] for s in config.ladder] == ["I", "II"] and config.spec == spec
+    events = records(read_log(out)[0], WorkflowEvent)
+    assert [e.reason for e in events if e.event == "rung_left_out"][0].startswith("rung III")
     assert config.ladder[1]["randomness_level"] > 0 and config.ladder[0]["horizon"] == 6.0
     # the design handed over is the one judged: C(s) = Kp + Ki / s
     first = summary["scenarios"][0]
@@ -118,9 +120,19 @@ def test_derived_ranges_follow_the_rule():
     assert set(fsf) == {"K1", "K2"} and all(0 < lo < hi for lo, hi in fsf.values())
     from acjax import Spec
 
-    ladder = spec_ladder(plant, Spec.parse("settling_time<=2"), noise=0.02, uncertainty=0.1)
-    assert [s.id for s in ladder] == ["I", "II", "III"]
-    assert ladder[1].randomness_level == 0.02 and ladder[2].param_uncertainty == 0.1
+    notes: list[str] = []
+    ladder = spec_ladder(plant, Spec.parse("settling_time<=2"), noise=0.02, uncertainty=0.1,
+                         notes=notes)  # fmt: skip
+    # a tf: plant declares no uncertain parameter: rung III would be rung II again
+    assert [s.id for s in ladder] == ["I", "II"] and ladder[1].randomness_level == 0.02
+    assert notes == ["rung III left out: the plant declares no uncertain parameter, so it "
+                     "would be rung II again (no robustness is checked)"]  # fmt: skip
+    hanging = get_plant("plants.examples.hanging:HANGING")
+    full = spec_ladder(hanging, Spec.parse("settling_time<=2"), uncertainty=0.1)
+    assert [s.id for s in full] == ["I", "II", "III"] and full[2].param_uncertainty == 0.1
+    quiet = spec_ladder(hanging, Spec.parse("settling_time<=2"), noise=0, disturbance=0,
+                        notes=notes)  # fmt: skip
+    assert [s.id for s in quiet] == ["I", "III"] and "rung II left out" in notes[-1]
 
 
 @pytest.mark.parametrize(

@@ -140,6 +140,7 @@ EventKind = Literal[
     "search_continued",
     "juror_decision",
     "controller_switch",
+    "rung_left_out",
     "spec_tightened",
 ]
 #: Events that logs of older versions hold: read, never written

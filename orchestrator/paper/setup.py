@@ -39,17 +39,21 @@ class LadderSetup:
     controllers: tuple[str, ...]
     ranges: dict[str, dict[str, tuple[float, float]]]
     monte_carlo: MonteCarloOptions
+    #: why a spec-built ladder left a rung out (a rung that would perturb nothing new)
+    notes: tuple[str, ...] = ()
 
     @classmethod
     def from_config(cls, config: RunConfig) -> LadderSetup:
         """The set-up of ``config`` (blocking: derived ranges linearise the plant)."""
         plant = config.plant_object()
-        ladder = tuple(build_ladder(config, plant))
+        notes: list[str] = []
+        ladder = tuple(build_ladder(config, plant, notes))
         declared = plant.controllers() or CONTROLLER_KINDS  # else every family, derived
         controllers = tuple(c.upper() for c in (config.controllers or declared))
         horizon = ladder[0].horizon  # derived ranges suit the first scenario's horizon
         ranges = {c: search_ranges(plant, c, horizon=horizon) for c in controllers}
-        return cls(config, plant, ladder, controllers, ranges, config.monte_carlo())
+        return cls(config, plant, ladder, controllers, ranges, config.monte_carlo(),
+                   tuple(notes))
 
     def limits(self, scenario: Scenario) -> tuple[int, int, Spec]:
         """The scenario's iteration limits and spec (after the run's overrides)."""
@@ -64,9 +68,10 @@ class LadderSetup:
         return max_it, min_it, spec
 
 
-def build_ladder(config: RunConfig, plant) -> list[Scenario]:
+def build_ladder(config: RunConfig, plant, notes: list[str] | None = None) -> list[Scenario]:
     """The run's scenarios: its ladder file, the plant's shipped ladder or one built from its
-    spec, each with the run's spec as its targets, and only the scenarios it names."""
+    spec (why it left a rung out appended to ``notes``), each with the run's spec as its
+    targets, and only the scenarios it names."""
     known = (*METRIC_NAMES, *MARGIN_METRICS)
     spec = Spec.parse(config.spec, known=known) if config.spec else None
     names = {plant.name, config.public()["plant"]}
@@ -76,7 +81,8 @@ def build_ladder(config: RunConfig, plant) -> list[Scenario]:
         ladder = load_ladder(plant.name)
     elif spec is not None:
         ladder = spec_ladder(plant, spec, noise=config.noise, disturbance=config.disturbance,
-                             uncertainty=config.uncertainty, step=config.step)  # fmt: skip
+                             uncertainty=config.uncertainty, step=config.step,
+                             notes=notes)  # fmt: skip
     else:
         raise ConfigError(
             f"no scenario ladder is shipped for plant {plant.name!r}: give --ladder "

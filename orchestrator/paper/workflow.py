@@ -181,6 +181,9 @@ class LadderRun:
     async def run(self) -> RunSummary:
         """Controllers in the Selector's order until one meets every scenario."""
         started = time.monotonic()
+        for note in self.setup.notes:
+            self.report.event("rung_left_out", reason=note)
+            self.report.show(note)
         remaining = list(self.controllers)
         success = False
         while remaining and not success:
