@@ -50,7 +50,7 @@ def register_run(sub: argparse._SubParsersAction) -> None:
             "acjax run --plant ball_beam --controllers FSF --max-iterations 20 --out bb.mcap",
             "acjax run --plant 'tf:[1]/[1,1]' --controllers PI \\\n"
             "    --spec 'settling_time<=2, overshoot<=10'",
-            "acjax run --plant plants.examples.hanging:HANGING --controllers PD \\\n"
+            "acjax run --plant plants.examples.hanging:HANGING --controllers PID \\\n"
             "    --spec 'settling_time<=2.5, overshoot<=15'",
             "DEEPSEEK_API_KEY=... acjax run --plant ball_beam --model deepseek-v3",
             "acjax log show bb.mcap --role actor",
