@@ -182,6 +182,18 @@ def add_u_max(parser: argparse.ArgumentParser) -> None:
                         help=U_MAX_HELP)  # fmt: skip
 
 
+#: What ``--controller-dt`` takes (every command that has it says the same)
+CONTROLLER_DT_HELP = ("the controller's sample time [s]: it samples the output every TS and "
+                      "holds its command between samples (a whole number of integration "
+                      "steps; default: every step)")  # fmt: skip
+
+
+def add_controller_dt(parser: argparse.ArgumentParser) -> None:
+    """``--controller-dt``: the controller's own sample time."""
+    parser.add_argument("--controller-dt", type=seconds, default=None, metavar="TS",
+                        help=CONTROLLER_DT_HELP)  # fmt: skip
+
+
 def add_anti_windup(parser: argparse.ArgumentParser) -> None:
     """``--anti-windup``: the integral's law against a clipped command."""
     parser.add_argument("--anti-windup", choices=ANTI_WINDUP, default="none",

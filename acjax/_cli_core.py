@@ -42,10 +42,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     plant = resolve_plant(args.plant, u_max=args.u_max)
     kind = args.controller
-    controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter,
-                                 anti_windup=args.anti_windup)  # fmt: skip
-    params = parse_params(args.param, controller.param_names, kind)
+    from acjax._controllers import sample_steps
+
     scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
+    every = sample_steps(args.controller_dt, scenario.dt or plant.dt)
+    controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter,
+                                 anti_windup=args.anti_windup, every=every)  # fmt: skip
+    params = parse_params(args.param, controller.param_names, kind)
     options = MonteCarloOptions(samples=args.samples, seed=args.seed, profile=args.profile,
                                 solver=args.solver)  # fmt: skip
     result = evaluate(plant, controller, params, scenario, options, record=bool(args.plot))
@@ -162,6 +165,7 @@ def register_simulate(sub: argparse._SubParsersAction) -> None:
     _args.add_plant(sim, builtin_only=False)
     _args.add_u_max(sim)
     _args.add_anti_windup(sim)
+    _args.add_controller_dt(sim)
     _args.add_controller(sim)
     sim.add_argument(
         "--param",

@@ -10,6 +10,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
+from acjax._errors import ConfigError
 from acjax._names import ANTI_WINDUP, CONTROLLER_KINDS  # noqa: F401  (re-exported)
 
 _PID_PARAMS = {"P": ("Kp",), "PI": ("Kp", "Ki"), "PD": ("Kp", "Kd"), "PID": ("Kp", "Ki", "Kd")}
@@ -153,10 +154,69 @@ class FSFController(Controller):
         return jnp.sqrt(sum(gains[i] ** 2 for i in range(len(self.signs))))
 
 
+@final
+class SampledController(Controller):
+    """``inner`` run every ``every`` simulation steps, its sample time ``every`` dt: it reads
+    the measurement at those steps only and its command is held in between (a zero-order
+    hold), with no computation delay. State: the inner law's, the phase and the held command.
+    """
+
+    inner: Controller
+    every: int = eqx.field(static=True)
+    kind: str = eqx.field(static=True, init=False)
+
+    def __post_init__(self) -> None:
+        self.kind = self.inner.kind
+
+    def __check_init__(self) -> None:
+        if self.every < 1:
+            raise ValueError("a sampled controller runs every >= 1 steps")
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return self.inner.param_names
+
+    def init_state(self, dtype=jnp.float64) -> tuple[Array, ...]:
+        zero = jnp.zeros((), dtype)
+        return (*self.inner.init_state(dtype), zero, zero)
+
+    def __call__(self, gains, state, error, x_meas, dt, target=0.0):
+        inner_state, phase, held = state[:-2], state[-2], state[-1]
+        u_new, inner_next = self.inner(gains, inner_state, error, x_meas, dt * self.every,
+                                       target)  # fmt: skip
+        now = phase == 0
+        u = jnp.where(now, u_new, held)
+        kept = tuple(jnp.where(now, a, b) for a, b in zip(inner_next, inner_state, strict=True))
+        phase = jnp.where(phase + 1 >= self.every, jnp.zeros_like(phase), phase + 1)
+        return u, (*kept, phase, u)
+
+    def noise_gain(self, gains, dt):
+        return self.inner.noise_gain(gains, dt * self.every)
+
+
+def sample_steps(controller_dt: float | None, dt: float) -> int:
+    """How many integration steps of ``dt`` one controller sample time ``controller_dt`` is
+    (1 where None: the controller runs every step); a ConfigError unless it is a whole
+    number of them."""
+    if controller_dt is None:
+        return 1
+    every = round(controller_dt / dt)
+    if every < 1 or abs(every * dt - controller_dt) > 1e-9 * controller_dt:
+        raise ConfigError(f"the controller's sample time {controller_dt:g} s must be a whole "
+                          f"number of integration steps dt = {dt:g} s")  # fmt: skip
+    return every
+
+
 def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0,
-                    anti_windup: str = "none") -> Controller:  # fmt: skip
+                    anti_windup: str = "none", every: int = 1) -> Controller:  # fmt: skip
     """Build the controller ``kind`` (P, PI, PD, PID or FSF) for ``plant`` (its actuator
-    limit the one ``anti_windup`` acts against)."""
+    limit the one ``anti_windup`` acts against), run ``every`` simulation steps
+    (:class:`SampledController`; 1: every step)."""
+    law = _make_law(kind, plant, derivative_filter_tau, anti_windup)
+    return law if every == 1 else SampledController(law, every)
+
+
+def _make_law(kind: str, plant, derivative_filter_tau: float, anti_windup: str) -> Controller:
     kind = kind.upper()
     if kind == "FSF":
         from acjax._lqr import rest_point

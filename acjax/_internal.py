@@ -10,6 +10,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
     {
         "ANTI_WINDUP": "acjax._names",
         "BENCH_GAINS": "acjax._bench",
+        "CONTROLLER_DT_HELP": "acjax._args",
         "CONTROLLER_KINDS": "acjax._names",
         "DEFAULT_MODEL": "acjax._args",
         "DEFAULT_SAMPLES": "acjax._names",
@@ -24,6 +25,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "SOLVER_NAMES": "acjax._names",
         "STEPS": "acjax._limit",
         "U_MAX_HELP": "acjax._args",
+        "add_controller_dt": "acjax._args",
         "add_executor": "acjax._args",
         "add_fresh": "acjax._args",
         "add_json": "acjax._args",
@@ -58,6 +60,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "positive": "acjax._args",
         "profile_named": "acjax._metrics",
         "safe_load": "acjax._yaml",
+        "sample_steps": "acjax._controllers",
         "seconds": "acjax._args",
         "standard_normal": "acjax._rng",
         "summary_table": "acjax._format",

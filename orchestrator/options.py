@@ -130,6 +130,8 @@ class RunConfig(BaseModel):
     anti_windup: Annotated[Literal[commandline.ANTI_WINDUP], Cli()] = option(  # type: ignore
         "none", "the integral's law against a clipped command: none (the paper's law), clamp "
         "(conditional integration) or back-calculation (tracking time Kp / Ki)")
+    controller_dt: Annotated[PositiveNumber | None, Cli(metavar="TS")] = option(
+        None, commandline.CONTROLLER_DT_HELP)
     controllers: Annotated[list[str] | None, Cli(
         type=commandline.controllers, default_text="the plant's families, else all five")] = (
         option(None, "comma list of the families in the order tried"))  # fmt: skip

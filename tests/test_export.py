@@ -10,6 +10,7 @@ import json
 import shutil
 import subprocess
 
+import control
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -200,15 +201,44 @@ def test_anti_windup_stops_the_wound_up_overshoot():
     assert overshoot["back-calculation"] < 0.5 * overshoot["none"]
 
 
-def test_a_run_with_an_actuator_limit_and_anti_windup_hands_both_over(tmp_path, capsys):
+def test_a_run_with_a_limit_anti_windup_and_a_sample_time_hands_them_over(tmp_path, capsys):
     out = tmp_path / "aw.mcap"
     assert main(["run", "--plant", "tf:[1]/[1,1]", "--controllers", "PI", "--u-max", "2",
-                 "--anti-windup", "clamp", "--spec", "settling_time<=2, overshoot<=10",
+                 "--anti-windup", "clamp", "--controller-dt", "0.05",
+                 "--spec", "settling_time<=2, overshoot<=10",
                  "--scenarios", "I", "--samples", "8", "--max-iterations", "6",
                  "--max-reconsiderations", "0", "--no-limit", "--out", str(out),
                  "--json"]) == 0  # fmt: skip
     summary = json.loads(capsys.readouterr().out)
     law = summary["scenarios"][-1]["design"]["law"]
-    assert law["u_max"] == 2.0 and law["anti_windup"] == "clamp"
+    assert law["u_max"] == 2.0 and law["anti_windup"] == "clamp" and law["dt"] == 0.05
     assert main(["export", str(out), "--format", "c"]) == 0
-    assert "c->integral = previous;" in capsys.readouterr().out
+    code = capsys.readouterr().out
+    assert "c->integral = previous;" in code and "e * 0.05;" in code
+    assert main(["run", "--plant", "tf:[1]/[1,1]", "--controllers", "PI", "--controller-dt",
+                 "0.0123", "--spec", "settling_time<=2", "--out", str(tmp_path / "x.mcap")]) == 2
+    assert "whole number of integration steps" in capsys.readouterr().err
+
+
+def test_a_controller_sample_time_is_simulated_and_exported(tmp_path):
+    plant = plants.transfer_function([2.0], [1.0, 3.0, 2.0], horizon=8.0, dt=0.005)
+    step = acjax.Scenario(id="s", initial_condition_range=(0.0, 0.0), reference=1.0,
+                          horizon=8.0, dt=0.005, solver="rk4")  # fmt: skip
+    params, ts = {"Kp": 2.0, "Ki": 1.5}, 0.05  # the controller at 20 Hz, the plant at 200
+    sampled = acjax.make_controller("PI", plant, every=10)
+    run = acjax.evaluate(plant, sampled, params, step, samples=1, record=True)
+    y, u = run.y[0, 0], run.u[0, 0]
+    assert np.all(u.reshape(-1, 10) == u[::10, None])  # held between samples
+    # the exported law at TS, fed the output only at the samples, gives the held commands
+    controller = _module(discrete_law("PI", params, plant, dt=ts), tmp_path).Controller()
+    np.testing.assert_allclose([controller.step(v, target=1.0) for v in y[::10]], u[::10],
+                               rtol=0, atol=1e-12)  # fmt: skip
+    # and the loop is python-control's: the plant held over TS (zero-order hold) and C(z)
+    loop = control.feedback(control.tf(*pid_discrete_tf("PI", params, ts), ts)
+                            * control.c2d(control.tf([2.0], [1.0, 3.0, 2.0]), ts), 1)
+    reference = control.step_response(loop, T=np.arange(0, 8.0, ts)).outputs
+    np.testing.assert_allclose(y[::10], np.squeeze(reference), atol=1e-8)
+    with pytest.raises(acjax.ConfigError, match="whole number of integration steps"):
+        from acjax._controllers import sample_steps
+
+        sample_steps(0.0123, 0.005)

@@ -45,6 +45,8 @@ class PromptContext(SearchContext):
     problem: str = ""
     #: the integral's law against a clipped command (acjax.PIDController)
     anti_windup: str = "none"
+    #: the controller's sample time [s] where it is not the integration step (0: it is)
+    sample_time: float = 0.0
 
 
 def num(value: float, digits: int = 4) -> str:
@@ -143,7 +145,7 @@ def best_block(ctx: PromptContext, title: str = "BEST PERFORMING ATTEMPTS:") -> 
 
 
 def controller_details(plant: Plant, controller: str, problem: str = "",
-                       anti_windup: str = "none") -> str:  # fmt: skip
+                       anti_windup: str = "none", sample_time: float = 0.0) -> str:  # fmt: skip
     if controller == "FSF":
         names = [f"K{i + 1}" for i in range(plant.n_states)]
         terms = " ".join(
@@ -158,6 +160,9 @@ def controller_details(plant: Plant, controller: str, problem: str = "",
         if problem:
             lines.append(f"- Problem: {problem}; the gains act on the state's distance from "
                          "the state at rest at the set-point")  # fmt: skip
+        if sample_time:
+            lines.append(f"- Sample time: {sample_time:g} s (the state read and the command "
+                         "held between samples)")  # fmt: skip
         return "\n".join(lines)
     parts = {
         "Kp": "- Kp: Proportional gain (response speed vs overshoot)",
@@ -171,6 +176,9 @@ def controller_details(plant: Plant, controller: str, problem: str = "",
     ]
     if problem:
         lines.append(f"- Problem: {problem} (error e = reference - {plant.output_name})")
+    if sample_time:
+        lines.append(f"- Sample time: {sample_time:g} s (the output read and the command held "
+                     "between samples)")  # fmt: skip
     if anti_windup != "none" and "I" in controller[1:]:
         lines.append(f"- Anti-windup: {anti_windup} (the integral stops winding up while the "
                      f"command is clipped at +-{plant.u_max:g})")  # fmt: skip

@@ -19,6 +19,7 @@ from acjax import (
     evaluate,
     make_controller,
 )
+from acjax._internal import sample_steps
 from acjax.problem import MARGIN_METRICS, loop_margins
 from orchestrator.agents.analysis import Attempt, score
 from orchestrator.agents.offload import simulate_off_loop
@@ -34,17 +35,25 @@ class RunEvaluator:
     options: MonteCarloOptions
     #: the anti-windup law of the families with an integral (acjax.PIDController)
     anti_windup: str = "none"
+    #: the controller's sample time [s] (None: every integration step)
+    controller_dt: float | None = None
     evaluations: int = field(default=0)
 
-    def law(self, controller: str) -> Controller:
-        """The law the run judges ``controller``'s proposals with."""
-        return make_controller(controller, self.plant, anti_windup=self.anti_windup)
+    def sample_time(self, scenario: Scenario) -> float:
+        """The law's sample time in ``scenario``."""
+        return self.controller_dt or scenario.dt or self.plant.dt
+
+    def law(self, controller: str, scenario: Scenario) -> Controller:
+        """The law the run judges ``controller``'s proposals with in ``scenario``."""
+        every = sample_steps(self.controller_dt, scenario.dt or self.plant.dt)
+        return make_controller(controller, self.plant, anti_windup=self.anti_windup,
+                               every=every)  # fmt: skip
 
     def monte_carlo(self, controller: str, params, scenario: Scenario, *,
                     record: bool) -> MonteCarloResult:  # fmt: skip
         """The run's Monte Carlo of ``params`` (blocking)."""
-        return evaluate(self.plant, self.law(controller), params, scenario, self.options,
-                        record=record, internal=True)  # fmt: skip
+        return evaluate(self.plant, self.law(controller, scenario), params, scenario,
+                        self.options, record=record, internal=True)  # fmt: skip
 
     def attempts(self, controller: str, params: list[dict], scenario: Scenario, spec: Spec,
                  *, record: bool = False) -> list[Attempt]:  # fmt: skip

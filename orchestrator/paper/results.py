@@ -83,7 +83,7 @@ class RunResults:
         if best is not None:
             plant = self.evaluator.plant  # the law as the Monte Carlo ran it, at its step
             design = controller_design(controller, best.params, plant,
-                                       dt=scenario.dt or plant.dt,
+                                       dt=self.evaluator.sample_time(scenario),
                                        anti_windup=self.evaluator.anti_windup)  # fmt: skip
         result = ScenarioResult(
             id=scenario.id, controller=controller, best=best, iterations=iterations,

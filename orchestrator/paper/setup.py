@@ -19,7 +19,7 @@ from acjax import (
     load_ladder,
     load_scenario_file,
 )
-from acjax._internal import has_shipped_ladder
+from acjax._internal import has_shipped_ladder, sample_steps
 from acjax.problem import MARGIN_METRICS, search_ranges, spec_ladder
 from orchestrator.options import RunConfig
 
@@ -50,6 +50,8 @@ class LadderSetup:
         ladder = tuple(build_ladder(config, plant, notes))
         declared = plant.controllers() or CONTROLLER_KINDS  # else every family, derived
         controllers = tuple(c.upper() for c in (config.controllers or declared))
+        for rung in ladder:  # the controller's sample time fits every rung's step
+            sample_steps(config.controller_dt, rung.dt or plant.dt)
         horizon = ladder[0].horizon  # derived ranges suit the first scenario's horizon
         ranges = {c: search_ranges(plant, c, horizon=horizon) for c in controllers}
         return cls(config, plant, ladder, controllers, ranges, config.monte_carlo(),

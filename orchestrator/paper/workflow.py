@@ -90,7 +90,8 @@ class LadderRun:
         self.monte_carlo = setup.monte_carlo
         self.backend, self.report = backend, reporter
         self.runner = AgentRunner(backend, reporter.call, seed=self.config.seed)
-        self.evaluator = RunEvaluator(self.plant, self.monte_carlo, self.config.anti_windup)
+        self.evaluator = RunEvaluator(self.plant, self.monte_carlo, self.config.anti_windup,
+                                      self.config.controller_dt)  # fmt: skip
         references = ScenarioReferences(shared_references(self.config.shared_dir),
                                         self.monte_carlo, self.plant)  # fmt: skip
         self.results = RunResults(references, self.evaluator, self.config.limit)
@@ -279,6 +280,7 @@ class LadderRun:
             start=start,
             problem=scenario.problem(self.plant.output_name) if scenario.reference else "",
             anti_windup=self.config.anti_windup,
+            sample_time=self.config.controller_dt or 0.0,
         )
         self.report.event(
             "scenario_start", scenario=scenario.model_dump(), controller=controller,
