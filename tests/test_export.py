@@ -242,3 +242,24 @@ def test_a_controller_sample_time_is_simulated_and_exported(tmp_path):
         from acjax._controllers import sample_steps
 
         sample_steps(0.0123, 0.005)
+
+
+def test_export_re_checks_a_runs_design_at_another_sample_time(tmp_path, capsys):
+    out = tmp_path / "p.mcap"
+    assert main(["run", "--plant", "tf:[1]/[1,1]", "--controllers", "PI", "--spec",
+                 "settling_time<=2, overshoot<=10", "--samples", "8", "--max-iterations", "6",
+                 "--max-reconsiderations", "0", "--no-limit", "--out", str(out),
+                 "--json"]) == 0  # fmt: skip
+    summary = json.loads(capsys.readouterr().out)
+    assert main(["export", str(out), "--dt", "0.01", "--json"]) == 0
+    same = json.loads(capsys.readouterr().out)["check"]
+    # at the run's own rate the re-check is the run: the same draws, the same metrics
+    last = summary["scenarios"][-1]
+    assert [r["scenario"] for r in same] == ["I", "II"]
+    assert same[-1]["metrics"]["mse"] == pytest.approx(last["best_metrics"]["mse"], rel=1e-12)
+    assert main(["export", str(out), "--dt", "0.5"]) == 0  # 2 Hz: far too slow for it
+    text = capsys.readouterr().out
+    assert "re-checked at 0.5 s" in text and "NOT CHECKED" in text
+    assert main(["export", str(out), "--dt", "0.5", "--json"]) == 0
+    slow = json.loads(capsys.readouterr().out)["check"]
+    assert slow[0]["metrics"]["mse"] > same[0]["metrics"]["mse"]

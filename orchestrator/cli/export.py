@@ -12,13 +12,20 @@ def cmd_export(args: argparse.Namespace) -> int:
     from orchestrator.studies.export import design_code, export_text, final_design, law_at
 
     design = final_design(args.file)
+    check = None
+    if args.dt is not None and "law" in design and args.format == "text":
+        import acjax
+        from orchestrator.studies.export import recheck
+
+        acjax.configure()
+        check = recheck(args.file, args.dt)
     if args.format != "text":
         text = design_code(design, args.format, args.dt)
     elif args.json:
         from acjax.export import tustin
 
         if args.dt is not None and "law" in design:
-            design["at_dt"] = law_at(design, args.dt)
+            design["at_dt"], design["check"] = law_at(design, args.dt), check
         elif args.dt is not None and design["family"] != "FSF":
             b, a = tustin(design["num"], design["den"], args.dt)
             design["tustin"] = {"dt": args.dt, "b": b, "a": a}
@@ -26,7 +33,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 
         text = json_text(design)
     else:
-        text = export_text(design, args.dt) + "\n"
+        from orchestrator.studies.export import recheck_lines
+
+        text = "\n".join([export_text(design, args.dt), *recheck_lines(check or [])]) + "\n"
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)
         Path(args.output).write_text(text)
@@ -49,7 +58,9 @@ def register_export(sub: argparse._SubParsersAction) -> None:
         "acjax_ctrl_init, acjax_ctrl_step(c, measurement, target)), --format python a "
         "module with a class Controller (reset(), step(measurement, target=0.0)); the "
         "measurement is the measured output, or the state vector for FSF. --dt TS gives the "
-        "same law at TS, which the Monte Carlo did not check. A loop task's design "
+        "same law at TS and re-checks it there: every rung of the run's ladder simulated "
+        "again on the same draws with the controller sampling every TS, each rung's metrics "
+        "and verdict (in --json as check). A loop task's design "
         "(ControlEval, acjax design) is the C(s) judged in continuous time, with --dt its "
         "Tustin form. orchestrator.load_design(path) returns C(z) (or C(s)) as a "
         "python-control TransferFunction.",

@@ -68,6 +68,43 @@ def law_at(design: dict, dt: float) -> dict:
     return law
 
 
+def recheck(path: str | Path, dt: float) -> list[dict]:
+    """A run's final design re-checked with its law run every ``dt``: every rung of the run's
+    ladder simulated again on the same draws (the run's samples, seed and profile), each
+    rung's ``{"scenario", "dt", "metrics", "misses", "verdict"}`` (``met`` or ``not met``;
+    the margins, a property of the linearised continuous loop, are not re-checked)."""
+    from acjax import (
+        METRIC_NAMES,
+        MonteCarloOptions,
+        Scenario,
+        evaluate,
+        make_controller,
+        resolve_plant,
+    )
+    from acjax._internal import profile_named, sample_steps
+
+    messages, config = read_run(path)
+    if is_task_log(config):
+        raise ConfigError("a loop task was judged in continuous time: --dt gives its Tustin "
+                          "form, and nothing is simulated again")  # fmt: skip
+    design = final_design(path)
+    plant = resolve_plant(config.plant, u_max=config.u_max)
+    options = MonteCarloOptions(samples=config.samples, seed=config.seed,
+                                profile=profile_named(config.profile).noise_robust())
+    rows = []
+    for rung in config.ladder or []:
+        scenario = Scenario.model_validate(rung)
+        every = sample_steps(dt, scenario.dt or plant.dt)
+        controller = make_controller(design["family"], plant, every=every,
+                                     anti_windup=design["law"].get("anti_windup", "none"))
+        means = evaluate(plant, controller, design["params"], scenario, options).means()
+        misses = scenario.spec().only(METRIC_NAMES).misses(means)
+        rows.append({"scenario": scenario.id, "dt": dt, "metrics": means,
+                     "misses": [m.model_dump() for m in misses],
+                     "verdict": "not met" if misses else "met"})  # fmt: skip
+    return rows
+
+
 def design_code(design: dict, language: str, dt: float | None = None) -> str:
     """A run's law as ``language`` (``c`` or ``python``) source, at ``dt`` if given; a
     ConfigError for a loop task's design, which has no checked discrete law."""
@@ -138,6 +175,22 @@ def _law_lines(design: dict, dt: float | None) -> list[str]:
     cont = design["num"], design["den"]
     lines.append(f"C(s) = {_poly(cont[0])} / {_poly(cont[1])}: a proper approximation, not "
                  "what was checked")  # fmt: skip
+    return lines
+
+
+def recheck_lines(rows: list[dict]) -> list[str]:
+    """:func:`recheck`'s rows for a person to read."""
+    if not rows:
+        return []
+    lines = [f"re-checked at {rows[0]['dt']:g} s, every rung on the run's draws (the margins "
+             "not: they are the continuous loop's):"]  # fmt: skip
+    for r in rows:
+        m = r["metrics"]
+        text = ", ".join(f"{b['metric']} {b['value']:.4g} (must be {b['relation']} "
+                         f"{b['limit']:g})" for b in r["misses"])  # fmt: skip
+        lines.append(f"  {r['scenario']}: {r['verdict']} (MSE {m['mse']:.4g}, settling "
+                     f"{m['settling_time']:.3g} s, overshoot {m['overshoot']:.3g} %, stable "
+                     f"{m['stable']:.0%})" + (f"; misses {text}" if text else ""))
     return lines
 
 
