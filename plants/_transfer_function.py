@@ -66,20 +66,91 @@ def observable_form(num, den) -> tuple[np.ndarray, np.ndarray]:
     return A, b
 
 
+def _factors(poly: np.ndarray, what: str) -> tuple[float, int, list[float], list[tuple]]:
+    """``poly`` (highest power first) as ``gain * s^m * prod(T s + 1) * prod(s^2 / wn^2 +
+    2 zeta s / wn + 1)``: (gain, m, the real roots' T = -1/r, the complex pairs' (wn, zeta))."""
+    poly = np.trim_zeros(np.asarray(poly, float), "f")
+    roots = np.roots(poly) if poly.size > 1 else np.array([])
+    scale = max(1.0, float(np.max(np.abs(roots)))) if roots.size else 1.0
+    at_origin = int(np.sum(np.abs(roots) <= 1e-12 * scale))
+    rest = roots[np.abs(roots) > 1e-12 * scale]
+    real = sorted(-1.0 / float(r.real) for r in rest if abs(r.imag) <= 1e-9 * abs(r))
+    pairs = sorted((float(abs(r)), float(-r.real / abs(r))) for r in rest
+                   if r.imag > 1e-9 * abs(r))  # fmt: skip
+    if len(real) + 2 * len(pairs) + at_origin != poly.size - 1:
+        raise ValueError(f"cannot factor the {what} {poly.tolist()}")
+    lowest = poly[poly.size - 1 - at_origin]  # the coefficient of s^m: the factors' product
+    return float(lowest), at_origin, real, pairs
+
+
+def _product(gain, real, pairs, at_origin: int):
+    """``gain s^m prod(T s + 1) prod(s^2 / wn^2 + 2 zeta s / wn + 1)`` (jax, highest first)."""
+    poly = jnp.reshape(jnp.asarray(gain, jnp.result_type(float)), (1,))
+    for t in real:
+        poly = jnp.convolve(poly, jnp.stack([t, jnp.ones_like(t)]))
+    for wn, zeta in pairs:
+        poly = jnp.convolve(poly, jnp.stack([1.0 / wn**2, 2.0 * zeta / wn, jnp.ones_like(wn)]))
+    if at_origin:
+        poly = jnp.concatenate([poly, jnp.zeros((at_origin,), poly.dtype)])
+    return poly
+
+
+def pade_jax(tau, order: int):
+    """:func:`pade` with a traced delay (numerator, denominator; highest first, den[0] = 1
+    after normalising by the caller)."""
+    k = np.arange(order + 1)
+    coeffs = np.array([math.factorial(2 * order - i) / (math.factorial(i)
+                       * math.factorial(order - i)) for i in k])  # fmt: skip
+    powers = tau ** jnp.asarray(k, jnp.result_type(float))
+    den = jnp.asarray(coeffs) * powers
+    num = den * jnp.asarray((-1.0) ** k)
+    return num[::-1], den[::-1]
+
+
 @final
 class TransferFunctionPlant(Plant):
-    """``x_i' = -a_i x_1 + c_i x_{i+1} + b_i u``, ``y = x_1`` (:func:`balanced_form`): the
-    ``a`` and ``b`` are the plant's parameters (``a1..an``, ``b1..bn``), so parametric
-    uncertainty scales them; the couplings ``c`` are static."""
+    """``x_i' = -a_i x_1 + c_i x_{i+1} + b_i u``, ``y = x_1`` (:func:`balanced_form`), with
+    ``a`` and ``b`` made from the plant's physical parameters, which parametric uncertainty
+    scales: the gain ``K`` (G's coefficient of its lowest power over den's: its static gain
+    where it has no pole at the origin), each real pole's time constant ``T1``, ``T2``, ...
+    (a factor ``T s + 1``), each complex pole pair's natural frequency and damping ``wn1``,
+    ``zeta1``, ... (``s^2 / wn^2 + 2 zeta s / wn + 1``), the zeros' likewise (``Tz1``,
+    ``wnz1``, ``zetaz1``, ...) and the delay ``tau``. A pole or a zero at the origin stays
+    there; the couplings ``c`` (the realisation's scaling) are static."""
 
     couplings: tuple[float, ...] = eqx.field(static=True, default=())
     #: the other states of the plant at rest with output 1 (:func:`rest_state`), per unit
     #: of its initial output; empty where no input holds the output at rest
     rest: tuple[float, ...] = eqx.field(static=True, default=())
+    #: (real, complex pairs, at the origin) of the poles, then of the zeros
+    structure: tuple[tuple[int, int, int], tuple[int, int, int]] = eqx.field(
+        static=True, default=((0, 0, 0), (0, 0, 0)))
+    pade_order: int = eqx.field(static=True, default=0)  #: 0: no delay
+
+    def coefficients(self, params):
+        """(a, b) of the realisation for the physical parameters ``params``."""
+        (rp, cp, op), (rz, cz, oz) = self.structure
+        k = 1
+        poles = [params[k + i] for i in range(rp)]
+        k += rp
+        pole_pairs = [(params[k + 2 * i], params[k + 2 * i + 1]) for i in range(cp)]
+        k += 2 * cp
+        zeros = [params[k + i] for i in range(rz)]
+        k += rz
+        zero_pairs = [(params[k + 2 * i], params[k + 2 * i + 1]) for i in range(cz)]
+        k += 2 * cz
+        den = _product(jnp.ones_like(params[0]), poles, pole_pairs, op)
+        num = _product(params[0], zeros, zero_pairs, oz)
+        if self.pade_order:
+            p_num, p_den = pade_jax(params[k], self.pade_order)
+            num, den = jnp.convolve(num, p_num), jnp.convolve(den, p_den)
+        n = den.shape[0] - 1
+        num = jnp.concatenate([jnp.zeros((n + 1 - num.shape[0],), num.dtype), num])
+        scale = jnp.asarray(np.cumprod((1.0, *self.couplings)), den.dtype)
+        return den[1:] / den[0] / scale, num[1:] / den[0] / scale
 
     def vector_field(self, t, x, u, params):
-        n = len(self.couplings) + 1
-        a, b = params[:n], params[n:]
+        a, b = self.coefficients(params)
         c = jnp.asarray((*self.couplings, 0.0), x.dtype)
         shifted = jnp.concatenate([x[1:], jnp.zeros((1,), x.dtype)])
         return c * shifted - a * x[0] + b * u
@@ -128,6 +199,7 @@ def transfer_function(
     pnum, pden = pade(tau, pade_order)
     alpha, beta, couplings = balanced_form(np.polymul(num, pnum), np.polymul(den, pden))
     n = alpha.size
+    names, values, structure = _physical(num, den, tau)
     poles = np.abs(np.roots(np.trim_zeros(den, "f")).real)
     poles = poles[poles > 1e-6]
     slowest = poles.min() if poles.size else 1.0
@@ -144,9 +216,8 @@ def transfer_function(
         state_names=tuple(f"x{i + 1}" for i in range(n)),
         state_labels=("output y", *(f"internal state x{i + 1}" for i in range(1, n))),
         input_name="u",
-        param_names=(*(f"a{i + 1}" for i in range(n)), *(f"b{i + 1}" for i in range(n))),
-        nominal_params=(*alpha.tolist(), *beta.tolist()),
-        uncertain_params=(),
+        param_names=names,
+        nominal_params=values,
         u_max=float(u_max),
         output_index=0,
         x0=(0.0,) * n,
@@ -158,7 +229,31 @@ def transfer_function(
         dt=dt,
         couplings=tuple(couplings.tolist()),
         rest=rest_state(alpha, beta, couplings),
+        structure=structure,
+        pade_order=pade_order if tau else 0,
     )
+
+
+def _physical(num, den, tau: float) -> tuple[tuple[str, ...], tuple[float, ...], tuple]:
+    """The physical parameters of ``num/den e^{-tau s}``: names, values and the structure
+    (:class:`TransferFunctionPlant`)."""
+    k_num, oz, zeros, zero_pairs = _factors(num, "numerator")
+    k_den, op, poles, pole_pairs = _factors(den, "denominator")
+    names = ["K", *(f"T{i + 1}" for i in range(len(poles)))]
+    values = [k_num / k_den, *poles]
+    for i, (wn, zeta) in enumerate(pole_pairs):
+        names += [f"wn{i + 1}", f"zeta{i + 1}"]
+        values += [wn, zeta]
+    names += [f"Tz{i + 1}" for i in range(len(zeros))]
+    values += zeros
+    for i, (wn, zeta) in enumerate(zero_pairs):
+        names += [f"wnz{i + 1}", f"zetaz{i + 1}"]
+        values += [wn, zeta]
+    if tau:
+        names.append("tau")
+        values.append(float(tau))
+    structure = ((len(poles), len(pole_pairs), op), (len(zeros), len(zero_pairs), oz))
+    return tuple(names), tuple(float(v) for v in values), structure
 
 
 def parse_transfer_function(spec: str) -> TransferFunctionPlant:

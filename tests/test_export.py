@@ -255,7 +255,7 @@ def test_export_re_checks_a_runs_design_at_another_sample_time(tmp_path, capsys)
     same = json.loads(capsys.readouterr().out)["check"]
     # at the run's own rate the re-check is the run: the same draws, the same metrics
     last = summary["scenarios"][-1]
-    assert [r["scenario"] for r in same] == ["I", "II"]
+    assert [r["scenario"] for r in same] == ["I", "II", "III"]
     assert same[-1]["metrics"]["mse"] == pytest.approx(last["best_metrics"]["mse"], rel=1e-12)
     assert main(["export", str(out), "--dt", "0.5"]) == 0  # 2 Hz: far too slow for it
     text = capsys.readouterr().out

@@ -66,9 +66,10 @@ def test_closed_loop_matches_python_control(spec):
     plant = get_plant(spec)
     kp = 3.0
     n = plant.n_states
+    alpha, beta = (np.asarray(v) for v in plant.coefficients(plant.params_array()))
     A = np.diag(plant.couplings, 1)
-    A[:, 0] = -np.asarray(plant.nominal_params[:n])
-    b = np.asarray(plant.nominal_params[n:])[:, None]
+    A[:, 0] = -alpha
+    b = beta[:, None]
     c = np.eye(1, n)
     # the simulator holds the command over each step: a sampled-data loop, so the reference
     # is the plant discretised with a zero-order hold, under discrete feedback
@@ -111,3 +112,28 @@ def test_bad_transfer_functions_are_clear_errors():
     with pytest.raises(ValueError, match="tau"):
         transfer_function([1.0], [1.0, 1.0], tau=-1)
     assert parse_transfer_function("tf:[1]/[1,1]@0.5").n_states == 6  # 1 + Pade order 5
+
+
+def test_uncertainty_perturbs_the_physical_parameters():
+    """A sample of +-20 % uncertainty is the plant with its gain, time constants, natural
+    frequencies, dampings and delay perturbed: its response is python-control's of that
+    perturbed transfer function (the delay by the same Pade approximation)."""
+    plant = transfer_function([4.0], [1.0, 3.0, 6.0, 4.0], tau=0.1)  # (s + 1)(s^2 + 2 s + 4)
+    assert plant.param_names == ("K", "T1", "wn1", "zeta1", "tau")
+    assert plant.uncertain_params == plant.param_names
+    np.testing.assert_allclose(plant.nominal_params, [1.0, 1.0, 2.0, 0.5, 0.1], atol=1e-12)
+    scenario = acjax.Scenario(id="u", initial_condition_range=(0.0, 0.0), reference=1.0,
+                              param_uncertainty=0.2, horizon=4.0, dt=0.01, solver="rk4")
+    run = acjax.evaluate(plant, "P", {"Kp": 0.5}, scenario, samples=4, record=True)
+    sim = acjax.batch_simulator(plant, acjax.make_controller("P", plant), solver="rk4",
+                                profile="paper", n_steps=400, n_samples=4)
+    _, params, _, _ = sim.draws(acjax.ScenarioArrays.from_scenario(scenario), 0, np.float64)
+    params = np.asarray(params).T  # [N, p]
+    assert np.all(np.abs(params / np.asarray(plant.nominal_params) - 1) <= 0.2 + 1e-12)
+    for j in range(4):
+        k, t1, wn, zeta, tau = params[j]
+        g = control.tf([k], np.polymul([t1, 1.0], [1 / wn**2, 2 * zeta / wn, 1.0]))
+        g = g * control.tf(*control.pade(tau, 5))
+        loop = control.feedback(0.5 * control.c2d(g, 0.01, "zoh"), 1)
+        want = control.step_response(loop, T=np.arange(400) * 0.01).outputs
+        np.testing.assert_allclose(run.y[0, j], np.squeeze(want), atol=1e-6)

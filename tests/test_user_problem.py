@@ -58,11 +58,12 @@ def test_a_transfer_function_plant_meets_a_spec_built_ladder_and_exports(tmp_pat
     spec = "settling_time<=2, overshoot<=10"
     summary = _run_json(capsys, ["run", "--plant", TF, "--controllers", "PI", "--spec", spec,
                                  *FAST, "--out", str(out)])  # fmt: skip
-    assert summary["verdicts"] == {"PI": dict.fromkeys(("I", "II"), "met")}
+    assert summary["verdicts"] == {"PI": dict.fromkeys(("I", "II", "III"), "met")}
     (config,) = records(read_log(out)[0], RunConfigRecord)
-    assert [s["id"] for s in config.ladder] == ["I", "II"] and config.spec == spec
-    events = records(read_log(out)[0], WorkflowEvent)
-    assert [e.reason for e in events if e.event == "rung_left_out"][0].startswith("rung III")
+    assert [s["id"] for s in config.ladder] == ["I", "II", "III"] and config.spec == spec
+    # rung III perturbs the plant's gain and time constant (its physical parameters)
+    assert config.ladder[2]["param_uncertainty"] == 0.2
+    assert not [e for e in records(read_log(out)[0], WorkflowEvent) if e.event == "rung_left_out"]
     assert config.ladder[1]["randomness_level"] > 0 and config.ladder[0]["horizon"] == 6.0
     # the design handed over is the one judged: C(s) = Kp + Ki / s
     first = summary["scenarios"][0]
@@ -120,11 +121,14 @@ def test_derived_ranges_follow_the_rule():
     assert set(fsf) == {"K1", "K2"} and all(0 < lo < hi for lo, hi in fsf.values())
     from acjax import Spec
 
+    ladder = spec_ladder(plant, Spec.parse("settling_time<=2"), noise=0.02, uncertainty=0.1)
+    assert [s.id for s in ladder] == ["I", "II", "III"] and ladder[1].randomness_level == 0.02
+    assert ladder[2].param_uncertainty == 0.1 and "(K, T1)" in ladder[2].description
+    # a plant that declares no uncertain parameter: rung III would be rung II again
     notes: list[str] = []
-    ladder = spec_ladder(plant, Spec.parse("settling_time<=2"), noise=0.02, uncertainty=0.1,
-                         notes=notes)  # fmt: skip
-    # a tf: plant declares no uncertain parameter: rung III would be rung II again
-    assert [s.id for s in ladder] == ["I", "II"] and ladder[1].randomness_level == 0.02
+    fixed = get_plant("tests._linear_plant:ESCAPE")
+    assert [s.id for s in spec_ladder(fixed, Spec.parse("settling_time<=2"), notes=notes)] == [
+        "I", "II"]
     assert notes == ["rung III left out: the plant declares no uncertain parameter, so it "
                      "would be rung II again (no robustness is checked)"]  # fmt: skip
     hanging = get_plant("plants.examples.hanging:HANGING")
