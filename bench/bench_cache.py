@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from acjax._internal import machine_speed_probe_s  # noqa: E402
+from acjax.internal import machine_speed_probe_s  # noqa: E402
 
 
 def timed(argv: list[str], env: dict) -> float:

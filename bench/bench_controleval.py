@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 import acjax
-from acjax._internal import machine_speed_probe_s
 from acjax.controleval import load_tasks
+from acjax.internal import machine_speed_probe_s
 from acjax.linear import LoopEvaluator, judge
 from acjax.loops import LOOP_CONTROLLERS
 from orchestrator.linear.actor import from_unit

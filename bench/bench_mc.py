@@ -12,7 +12,7 @@ import platform
 from pathlib import Path
 
 import acjax
-from acjax._internal import bench_mc
+from acjax.internal import bench_mc
 from plants import list_plants
 
 acjax.configure()

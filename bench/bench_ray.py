@@ -26,7 +26,7 @@ os.environ.update({"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_EN
 os.environ.setdefault("RAY_AUTH_TOKEN", secrets.token_hex(16))
 
 import acjax  # noqa: E402
-from acjax._internal import machine_speed_probe_s  # noqa: E402
+from acjax.internal import machine_speed_probe_s  # noqa: E402
 from bench.bench_sweep import _serve  # noqa: E402  (the scripted server in its own process)
 from orchestrator import RunConfig  # noqa: E402
 from orchestrator.paper.sweep import SweepConfig, run_sweep  # noqa: E402

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 import acjax
-from acjax._internal import compiler_options, fused_threefry_key, standard_normal
+from acjax.internal import compiler_options, fused_threefry_key, standard_normal
 
 acjax.configure()
 

@@ -25,7 +25,7 @@ from acjax import (
     load_ladder,
     make_controller,
 )
-from acjax._internal import BENCH_GAINS
+from acjax.internal import BENCH_GAINS
 from plants import get_plant
 
 acjax.configure()

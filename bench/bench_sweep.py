@@ -27,7 +27,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import acjax  # noqa: E402
-from acjax._internal import machine_speed_probe_s  # noqa: E402
+from acjax.internal import machine_speed_probe_s  # noqa: E402
 from orchestrator import RunConfig, run_ladder  # noqa: E402
 from orchestrator.llm.scripted import ScriptedEndpoint  # noqa: E402
 from orchestrator.paper.sweep import SweepConfig, run_sweep  # noqa: E402

@@ -12,7 +12,7 @@ imports none of them: each public name is loaded on first use.
 
 from __future__ import annotations
 
-from acjax._internal import lazy_exports
+from acjax.internal import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,

@@ -25,9 +25,9 @@ from pydantic import (
 )
 
 from acjax import DEFAULT_SAMPLES
-from acjax import _internal as commandline
-from acjax._internal import validation_text
+from acjax import internal as commandline
 from acjax.errors import ConfigError
+from acjax.internal import validation_text
 
 if TYPE_CHECKING:
     from acjax import MonteCarloOptions
@@ -233,7 +233,7 @@ class RunConfig(BaseModel):
         """The Monte Carlo every proposal of the run is judged by: its samples and seed, and
         its profile made noise-robust (every decision is judged with the noise band)."""
         from acjax import MonteCarloOptions
-        from acjax._internal import profile_named
+        from acjax.internal import profile_named
 
         profile = profile_named(self.profile).noise_robust()
         return MonteCarloOptions(samples=self.samples, seed=self.seed, profile=profile)

@@ -183,9 +183,10 @@ def _private_imports(tree: ast.Module) -> list[str]:
     return found
 
 
-#: The one private module of the core that the project's other packages may import: the
-#: plumbing they share (command-line options, lazy exports, formatting), not user API
-INTERNAL = "acjax._internal"
+#: The one module of the core that only the project's other packages import: the plumbing
+#: they share (command-line options, lazy exports, formatting), not user API (no public
+#: submodule, no reference page)
+INTERNAL = "acjax.internal"
 
 
 def _bench_trees() -> dict[str, ast.Module]:
@@ -200,6 +201,9 @@ def test_the_orchestrator_and_bench_import_only_public_names_of_the_core():
                for name, tree in trees.items()}  # fmt: skip
     bad = {name: found for name, found in private.items() if found}
     assert not bad
+    import acjax
+
+    assert INTERNAL.split(".")[1] not in acjax.SUBMODULES and INTERNAL in MODULES
     planted = ast.parse("from acjax._limit import best_input\nfrom acjax import _args\n")
     assert _private_imports(planted) == ["acjax._limit", "acjax._limit.best_input",
                                          "acjax._args"]  # fmt: skip

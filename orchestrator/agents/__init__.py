@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from acjax._internal import lazy_exports
+from acjax.internal import lazy_exports
 
 __all__, __getattr__, __dir__ = lazy_exports(
     __name__,

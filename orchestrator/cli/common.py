@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from acjax import _internal as commandline
+from acjax import internal as commandline
 
 
 def executor_options(args: argparse.Namespace):

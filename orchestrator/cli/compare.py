@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from acjax import _internal as commandline
+from acjax import internal as commandline
 from acjax.errors import ConfigError
 
 

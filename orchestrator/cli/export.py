@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from acjax import _internal as commandline
+from acjax import internal as commandline
 
 
 def cmd_export(args: argparse.Namespace) -> int:

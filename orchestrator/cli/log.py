@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from acjax import _internal as commandline
+from acjax import internal as commandline
 
 
 def cmd_log_show(args: argparse.Namespace) -> int:

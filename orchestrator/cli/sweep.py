@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from acjax import _internal as commandline
+from acjax import internal as commandline
 from orchestrator.cli.common import executor_options, run_config
 from orchestrator.options import add_options
 

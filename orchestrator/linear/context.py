@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from acjax import Spec
-from acjax._internal import fmt
+from acjax.internal import fmt
 from acjax.linear import LoopTask
 from acjax.loops import LoopController
 from orchestrator.agents.agent import SearchContext

@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from acjax import Miss, Spec
-from acjax._internal import fmt
 from acjax.errors import ConfigError
+from acjax.internal import fmt
 from acjax.linear import SpecTask, plant_task
 from orchestrator.agents.offload import simulate_off_loop
 from orchestrator.agents.runner import backend_for

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from acjax import Spec
-from acjax._internal import loop_controller_named
 from acjax.errors import ConfigError
+from acjax.internal import loop_controller_named
 from acjax.linear import LoopEvaluator, LoopTask, judge
 from acjax.loops import LOOP_CONTROLLERS, LoopController
 from orchestrator.agents.analysis import Attempt, best_k, loop_scores

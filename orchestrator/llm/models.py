@@ -12,7 +12,7 @@ from typing import Annotated, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from acjax._internal import safe_load, validation_text, yaml_problem
+from acjax.internal import safe_load, validation_text, yaml_problem
 from orchestrator.llm.errors import ModelsFileError
 
 ResponseFormat = Literal["json_schema", "json_object", "json_object_schema", "none"]

@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from acjax import DEFAULT_SAMPLES, Spec
-from acjax._internal import fmt
+from acjax.internal import fmt
 from orchestrator.agents.agent import SearchContext
 from orchestrator.agents.analysis import ANALYSIS_WINDOW, Attempt, best_k
 from orchestrator.agents.templates import render

@@ -19,7 +19,7 @@ from acjax import (
     evaluate,
     make_controller,
 )
-from acjax._internal import sample_steps
+from acjax.internal import sample_steps
 from acjax.problem import MARGIN_METRICS, loop_margins
 from orchestrator.agents.analysis import Attempt, score
 from orchestrator.agents.offload import simulate_off_loop

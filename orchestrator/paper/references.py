@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from acjax import AcjaxError, MonteCarloOptions, Scenario, Spec, evaluate
-from acjax._internal import STEPS, monte_carlo_fingerprint
+from acjax.internal import STEPS, monte_carlo_fingerprint
 from acjax.limits import InputLimit, best_input
 from acjax.metrics import METRIC_NAMES
 from acjax.problem import MARGIN_METRICS, MAX_ABS_GAIN, loop_margins

@@ -8,8 +8,8 @@ import traceback
 from dataclasses import dataclass, field
 
 from acjax import AcjaxError, Miss, Scenario, Spec
-from acjax._internal import fmt
 from acjax.export import controller_design
+from acjax.internal import fmt
 from orchestrator.agents.analysis import Attempt
 from orchestrator.log.schema import RunSummary, ScenarioSummary
 from orchestrator.paper.evaluation import RunEvaluator

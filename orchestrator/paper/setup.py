@@ -19,7 +19,7 @@ from acjax import (
     load_ladder,
     load_scenario_file,
 )
-from acjax._internal import has_shipped_ladder, sample_steps
+from acjax.internal import has_shipped_ladder, sample_steps
 from acjax.problem import MARGIN_METRICS, search_ranges, spec_ladder
 from orchestrator.options import RunConfig
 

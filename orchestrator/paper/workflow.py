@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from acjax import Scenario, Spec
-from acjax._internal import fmt
+from acjax.internal import fmt
 from acjax.limits import Certificate, certify
 from orchestrator.agents.analysis import (
     ANALYSIS_WINDOW,

@@ -81,7 +81,7 @@ def recheck(path: str | Path, dt: float) -> list[dict]:
         make_controller,
         resolve_plant,
     )
-    from acjax._internal import profile_named, sample_steps
+    from acjax.internal import profile_named, sample_steps
 
     messages, config = read_run(path)
     if is_task_log(config):

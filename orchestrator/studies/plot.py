@@ -166,7 +166,7 @@ def task_design(messages, config: RunConfigRecord) -> tuple[Any, dict, str, list
 def _loop(plant: tuple, c_num, c_den):
     import control
 
-    from acjax._internal import delayed_plant
+    from acjax.internal import delayed_plant
 
     return control.tf(c_num, c_den) * delayed_plant(*plant)
 
@@ -265,7 +265,7 @@ def plot_log(source: str | Path, out: str | Path | None = None) -> list[Path]:
     """Every figure of one MCAP log as PNG files under ``out`` (default: beside the log, in
     a folder named after it); their paths."""
     from acjax import resolve_plant
-    from acjax._internal import profile_named
+    from acjax.internal import profile_named
 
     source = Path(source)
     messages, config = read_run(source)

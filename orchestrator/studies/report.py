@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from acjax import Spec
-from acjax._internal import fmt
 from acjax.errors import ConfigError
+from acjax.internal import fmt
 from orchestrator.log.mcap import read_run_log, records
 from orchestrator.log.schema import AgentCall, Proposal, RunConfigRecord, RunSummary
 from orchestrator.studies.driver import StudyResult, read_manifest
