@@ -173,7 +173,8 @@ def add_plant(parser: argparse.ArgumentParser, *, builtin_only: bool = True) -> 
 
 
 #: What ``--u-max`` takes (every command that has it says the same)
-U_MAX_HELP = "the actuator limit |u| <= U_MAX (default: the plant's own; a tf: plant has none)"
+U_MAX_HELP = ("the actuator limit |u| <= U_MAX (default: the plant's own; a tf: plant's is "
+              "1e6, in effect none)")
 
 
 def add_u_max(parser: argparse.ArgumentParser) -> None:

@@ -60,9 +60,10 @@ class PIDController(Controller):
 
     ``anti_windup`` against a command beyond ``u_max`` (the actuator limit): ``none`` (the
     paper's law: the integral keeps summing), ``clamp`` (conditional integration: the step's
-    error is not integrated when the command is beyond the limit and the error drives it
-    further) or ``back-calculation`` (the integral term tracks the saturated command with the
-    tracking time Tt = Ti = Kp / Ki: the integral gains dt (u_sat - u) / Kp).
+    error is not integrated when the command is beyond the limit and the integral term
+    ``Ki e`` drives it further) or ``back-calculation`` (the integral term tracks the
+    saturated command with the tracking time Tt = Ti = Kp / Ki, at least one sample: the
+    integral gains ``min(1, dt Ki / Kp) (u_sat - u) / Ki``, which at most removes the excess).
     """
 
     kind: str = eqx.field(static=True)
@@ -99,12 +100,15 @@ class PIDController(Controller):
         )
         u = kp * error + ki * integral + deriv
         if "I" in self.kind[1:] and self.anti_windup == "clamp":
-            winding = ((u > self.u_max) & (error > 0)) | ((u < -self.u_max) & (error < 0))
+            push = ki * error
+            winding = ((u > self.u_max) & (push > 0)) | ((u < -self.u_max) & (push < 0))
             integral = jnp.where(winding, previous, integral)
             u = kp * error + ki * integral + deriv
         elif "I" in self.kind[1:] and self.anti_windup == "back-calculation":
             u_sat = jnp.clip(u, -self.u_max, self.u_max)
-            integral = integral + jnp.where(kp > 0, dt * (u_sat - u) / kp, 0.0)
+            frac = jnp.minimum(1.0, jnp.where(kp > 0, dt * ki / jnp.where(kp > 0, kp, 1.0), 1.0))
+            step = frac * (u_sat - u) / jnp.where(ki != 0, ki, 1.0)
+            integral = integral + jnp.where(ki != 0, step, 0.0)
         return u, (integral, error, deriv, jnp.ones_like(error))
 
     def noise_gain(self, gains, dt):

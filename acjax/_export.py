@@ -49,14 +49,18 @@ def controller_design(family: str, params: Mapping[str, float], plant,
                                                derivative_filter_tau=derivative_filter_tau,
                                                anti_windup=anti_windup)  # fmt: skip
     if family == "FSF":
-        gains = [sign * float(params[f"K{i + 1}"]) for i, sign in enumerate(plant.fsf_signs)]
-        design = {"family": family, "params": dict(params), "K": gains,
+        design = {"family": family, "params": dict(params), "K": _fsf_gains(params, plant),
                   "states": list(plant.state_names)}  # fmt: skip
     else:
         tau = derivative_filter_tau if law is None else max(derivative_filter_tau, dt)
         num, den = controller_tf(family, params, tau if "D" in family[1:] else 0.0)
         design = {"family": family, "params": dict(params), "num": num, "den": den}
     return design if law is None else {**design, "law": law}
+
+
+def _fsf_gains(params: Mapping[str, float], plant) -> list[float]:
+    """K of u = -K x in the plant's state order, its sign convention applied."""
+    return [sign * float(params[f"K{i + 1}"]) for i, sign in enumerate(plant.fsf_signs)]
 
 
 def tustin(num: Sequence[float], den: Sequence[float], dt: float) -> tuple[list, list]:
@@ -131,10 +135,10 @@ PID_UPDATE = ("e_k = target - y_k; I_k = I_(k-1) + dt e_k; "
 #: What each anti-windup law does to the integral (acjax.PIDController)
 ANTI_WINDUP_TEXT = {
     "none": "none (the integral keeps summing while the command is clipped)",
-    "clamp": "clamp (I_k = I_(k-1) when the command is beyond u_max and e_k drives it further;"
-             " u_k then recomputed)",
-    "back-calculation": "back-calculation (I_k += dt (clip(u_k) - u_k) / Kp after u_k: the "
-                        "tracking time Tt = Kp / Ki)",
+    "clamp": "clamp (I_k = I_(k-1) when the command is beyond u_max and Ki e_k drives it "
+             "further; u_k then recomputed)",
+    "back-calculation": "back-calculation (after u_k, I_k += min(1, dt Ki / Kp) "
+                        "(clip(u_k) - u_k) / Ki: the tracking time Tt = Kp / Ki, at least dt)",
 }  # fmt: skip
 
 
@@ -158,11 +162,15 @@ def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
     common = {"dt": float(dt), "u_max": float(plant.u_max), "anti_windup": anti_windup,
               "anti_windup_law": ANTI_WINDUP_TEXT[anti_windup]}  # fmt: skip
     if family == "FSF":
-        gains = [sign * float(params[f"K{i + 1}"]) for i, sign in enumerate(plant.fsf_signs)]
-        return {"form": "state feedback", **common, "K": gains,
-                "states": list(plant.state_names),
-                "update": "u_k = clip(-K x_k, -u_max, u_max), x_k the measured state",
-                "start": {}}  # fmt: skip
+        from acjax._lqr import rest_point
+
+        rest_state, rest_input = rest_point(plant)  # the simulator's FSFController's
+        update = ("u_k = clip(-K (x_k - r x_rest) + r u_rest, -u_max, u_max), x_k the measured "
+                  "state, r the set-point (0: regulation)" if rest_state else
+                  "u_k = clip(-K x_k, -u_max, u_max), x_k the measured state")  # fmt: skip
+        return {"form": "state feedback", **common, "K": _fsf_gains(params, plant),
+                "states": list(plant.state_names), "rest_state": list(rest_state),
+                "rest_input": rest_input, "update": update, "start": {}}  # fmt: skip
     tau = float(derivative_filter_tau)
     num, den = pid_discrete_tf(family, params, dt, tau)
     gains = {n: float(params.get(n, 0.0)) for n in ("Kp", "Ki", "Kd")}

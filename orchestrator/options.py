@@ -156,8 +156,9 @@ class RunConfig(BaseModel):
         "(scenarios/*.yaml); replaces a shipped plant's ladder")
     spec: Annotated[str | None, Cli(metavar="BOUNDS", group=OWN_PROBLEM)] = option(
         None, "what every scenario must meet, e.g. 'settling_time<=2, overshoot<=5, "
-        "mse<=0.1' or 'settling_time in [1, 4]'; for a plant with no ladder it builds three: "
-        "I nominal, II with noise and a disturbance, III with parameter uncertainty")
+        "mse<=0.1' or 'settling_time in [1, 4]'; for a plant with no ladder it builds up to "
+        "three set-point steps: I nominal, II with noise and a disturbance, III with parameter "
+        "uncertainty (a rung that would perturb nothing new is left out, and the run says so)")
     step: Annotated[NonZero | None, Cli(
         group=OWN_PROBLEM, default_text="the size of the plant's initial output, 1 for tf:")] = (
         option(None, "the spec-built ladder's set-point step (the plant at rest, the "

@@ -263,3 +263,62 @@ def test_export_re_checks_a_runs_design_at_another_sample_time(tmp_path, capsys)
     assert main(["export", str(out), "--dt", "0.5", "--json"]) == 0
     slow = json.loads(capsys.readouterr().out)["check"]
     assert slow[0]["metrics"]["mse"] > same[0]["metrics"]["mse"]
+    # a rate that is no whole number of the rungs' steps: the law at it, no re-check
+    assert main(["export", str(out), "--dt", "0.015"]) == 0
+    text = capsys.readouterr().out
+    assert "C(z) = " in text and "I: not re-checked: the controller's sample time" in text
+
+
+def _compiled(law: dict, tmp_path, inputs: np.ndarray, target: float, width: int = 1):
+    """The C header of ``law`` compiled and stepped on ``inputs`` [T, width]: its commands."""
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler on this machine (cc or gcc)")
+    (tmp_path / "acjax_ctrl.h").write_text(c_source(law))
+    (tmp_path / "main.c").write_text(
+        '#include <stdio.h>\n#include "acjax_ctrl.h"\n'
+        f"int main(void) {{\n  acjax_ctrl c;\n  double m[{width}];\n  acjax_ctrl_init(&c);\n"
+        f'  while (scanf("{"%lf " * width}", {", ".join(f"&m[{i}]" for i in range(width))})'
+        f' == {width})\n'
+        f'    printf("%.17g\\n", acjax_ctrl_step(&c, m, {target!r}));\n  return 0;\n}}\n'
+    )
+    subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Werror", "-o", "ctrl", "main.c"],
+                   cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
+    text = "\n".join(" ".join(map(repr, row)) for row in np.atleast_2d(inputs).tolist())
+    out = subprocess.run([str(tmp_path / "ctrl")], input=text, capture_output=True, text=True,
+                         check=True).stdout  # fmt: skip
+    return np.array(out.split(), float)
+
+
+def test_state_feedback_follows_a_set_point_in_the_exported_code_too(tmp_path):
+    plant = plants.transfer_function([1.0], [1.0, 1.0], horizon=6.0, dt=0.01)  # x = y
+    step = STEP.model_copy(update={"reference": 0.5})
+    run = acjax.evaluate(plant, "FSF", {"K1": 3.0}, step, samples=1, record=True)
+    y, u = run.y[0, 0], run.u[0, 0]
+    assert y[-1] == pytest.approx(0.5, abs=1e-6)  # the rest point's feedforward holds it
+    law = discrete_law("FSF", {"K1": 3.0}, plant, dt=0.01)
+    assert law["rest_state"] == pytest.approx([1.0]) and law["rest_input"] == pytest.approx(1.0)
+    python = _module(law, tmp_path).Controller()
+    np.testing.assert_allclose([python.step([v], target=0.5) for v in y], u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(_compiled(law, tmp_path, y[:, None], 0.5), u, rtol=0, atol=1e-12)
+
+
+def test_back_calculation_stays_bounded_when_the_integral_is_fast(tmp_path):
+    params = {"Kp": 0.01, "Ki": 10.0}  # Ki dt / Kp = 10: an unbounded correction would ring
+    controller = acjax.make_controller("PI", LIMITED, anti_windup="back-calculation")
+    run = acjax.evaluate(LIMITED, controller, params, STEP, samples=1, record=True)
+    y, u = run.y[0, 0], run.u[0, 0]
+    assert np.all(np.isfinite(u)) and run.means()["stable"] == 1.0
+    law = discrete_law("PI", params, LIMITED, dt=STEP.dt, anti_windup="back-calculation")
+    python = _module(law, tmp_path).Controller()
+    np.testing.assert_allclose([python.step(v, target=1.0) for v in y], u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(_compiled(law, tmp_path, y[:, None], 1.0), u, rtol=0, atol=1e-12)
+
+
+def test_code_for_an_unlimited_actuator_has_no_clip(tmp_path):
+    plant = plants.transfer_function([1.0], [1.0, 1.0], u_max=float("inf"))
+    law = discrete_law("PI", PI_FAST, plant, dt=0.01)
+    assert "u > inf" not in c_source(law)  # no clip: the comment alone says |u| <= inf
+    out = _compiled(law, tmp_path, np.array([[1.0], [0.5]]), 0.0)
+    np.testing.assert_allclose(out, [-5.0 - 0.05, -2.5 - 0.075], rtol=1e-12)
+    assert _module(law, tmp_path).Controller().step(1.0) == pytest.approx(-5.05)

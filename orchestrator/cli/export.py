@@ -51,11 +51,12 @@ def register_export(sub: argparse._SubParsersAction) -> None:
         help="the designed controller: the checked discrete law, as text, JSON, C or Python",
         description="Hand over the final design of a run's or a loop task's MCAP log. A "
         "run's design is the law its Monte Carlo ran, at its sample time (the simulation "
-        "step): its update, the state it starts from, the saturation at the actuator limit "
-        "and no anti-windup, and its linear part C(z) (u_k = C(z) e_k, e = target - y; powers "
-        "of z, highest first) with its difference equation; C(s) is printed only as the "
-        "proper approximation it is. --format c writes a C99 header (acjax_ctrl, "
-        "acjax_ctrl_init, acjax_ctrl_step(c, measurement, target)), --format python a "
+        "step, or --controller-dt): its update, the state it starts from, the saturation at "
+        "the actuator limit and its anti-windup, and its linear part C(z) (u_k = C(z) e_k, "
+        "e = target - y; powers of z, highest first) with its difference equation; C(s) is "
+        "printed only as the proper approximation it is. --format c writes a C99 header "
+        "(acjax_ctrl, acjax_ctrl_init, acjax_ctrl_step(c, measurement, target)), --format "
+        "python a "
         "module with a class Controller (reset(), step(measurement, target=0.0)); the "
         "measurement is the measured output, or the state vector for FSF. --dt TS gives the "
         "same law at TS and re-checks it there: every rung of the run's ladder simulated "
@@ -77,7 +78,8 @@ def register_export(sub: argparse._SubParsersAction) -> None:
                      help="text (default), a C99 header or a Python module")  # fmt: skip
     exp.add_argument("--output", metavar="FILE", help="write it there (default: stdout)")
     exp.add_argument("--dt", type=commandline.seconds, default=None,
-                     help="sample time [s]: a run's law at it (unchecked there), or a loop "
-                     "task's Tustin form")  # fmt: skip
+                     help="sample time [s]: a run's law at it, re-checked on the run's ladder "
+                     "where it is a whole number of integration steps; a loop task's Tustin "
+                     "form")  # fmt: skip
     commandline.add_json(exp, "the design")
     exp.set_defaults(handler=cmd_export, uses_jax=False)

@@ -21,15 +21,19 @@ from acjax.export import (
 )
 from orchestrator.log.mcap import LogError, records
 from orchestrator.log.schema import RunSummary
-from orchestrator.studies.plot import is_task_log, read_run, task_design
+from orchestrator.studies.plot import is_task_log, read_run, scenarios_designed, task_design
 
 
 @dataclass(frozen=True)
 class StateFeedback:
-    """u = -K x: the gain of each state, in the plant's state order."""
+    """u = -K (x - r rest_state) + r rest_input: the gain of each state, in the plant's state
+    order, and the rest point per unit set-point r (empty and 0 for a design that regulates
+    to the origin only)."""
 
     K: np.ndarray
     states: tuple[str, ...]
+    rest_state: tuple[float, ...] = ()
+    rest_input: float = 0.0
 
 
 def final_design(path: str | Path) -> dict:
@@ -60,7 +64,7 @@ def final_design(path: str | Path) -> dict:
 def law_at(design: dict, dt: float) -> dict:
     """A run's law run at another sample time ``dt``: the same update, its C(z) at ``dt``.
     The Monte Carlo checked it at ``design["law"]["dt"]`` only."""
-    law = dict(design["law"], dt=float(dt))
+    law = dict(design["law"], dt=float(dt), checked=dt == design["law"]["dt"])
     if law["form"] == "PID":
         num, den = pid_discrete_tf(design["family"], law["gains"], dt,
                                    law["derivative_filter_tau"])  # fmt: skip
@@ -91,14 +95,23 @@ def recheck(path: str | Path, dt: float) -> list[dict]:
     plant = resolve_plant(config.plant, u_max=config.u_max)
     options = MonteCarloOptions(samples=config.samples, seed=config.seed,
                                 profile=profile_named(config.profile).noise_robust())
+    designed = scenarios_designed(messages)  # as the run designed them (the Scenarist's, if asked)
     rows = []
     for rung in config.ladder or []:
-        scenario = Scenario.model_validate(rung)
-        every = sample_steps(dt, scenario.dt or plant.dt)
+        scenario = Scenario.model_validate(designed.get(rung["id"], rung))
+        try:
+            every = sample_steps(dt, scenario.dt or plant.dt)
+        except ConfigError as exc:
+            rows.append({"scenario": scenario.id, "dt": dt, "verdict": "not re-checked",
+                         "reason": str(exc)})  # fmt: skip
+            continue
         controller = make_controller(design["family"], plant, every=every,
                                      anti_windup=design["law"].get("anti_windup", "none"))
         means = evaluate(plant, controller, design["params"], scenario, options).means()
-        misses = scenario.spec().only(METRIC_NAMES).misses(means)
+        spec = scenario.spec().only(METRIC_NAMES)
+        for metric, upper in (config.targets or {}).items():  # the run's overrides
+            spec = spec.with_upper(metric, upper)
+        misses = spec.misses(means)
         rows.append({"scenario": scenario.id, "dt": dt, "metrics": means,
                      "misses": [m.model_dump() for m in misses],
                      "verdict": "not met" if misses else "met"})  # fmt: skip
@@ -125,7 +138,9 @@ def load_design(path: str | Path):
     full-state feedback a :class:`StateFeedback` (u = -K x)."""
     design = final_design(path)
     if design["family"] == "FSF":
-        return StateFeedback(np.asarray(design["K"], float), tuple(design["states"]))
+        law = design.get("law", {})
+        return StateFeedback(np.asarray(design["K"], float), tuple(design["states"]),
+                             tuple(law.get("rest_state", ())), float(law.get("rest_input", 0.0)))
     import control
 
     if "law" in design:
@@ -162,9 +177,11 @@ def _law_lines(design: dict, dt: float | None) -> list[str]:
     checked = design["law"]
     law = checked if dt is None else law_at(design, dt)
     rate = f"every {law['dt']:g} s, the command held between samples"
+    head = f"the law the Monte Carlo checked, {rate}:"
     if dt is not None and dt != checked["dt"]:
-        rate += f" (NOT CHECKED: the Monte Carlo ran it every {checked['dt']:g} s)"
-    lines = [f"the law the Monte Carlo checked, {rate}:", f"  {law['update']}",
+        head = (f"the law at another rate, {rate} (NOT CHECKED by the run, which ran it every "
+                f"{checked['dt']:g} s):")  # fmt: skip
+    lines = [head, f"  {law['update']}",
              f"  saturation |u| <= {law['u_max']:g}, anti-windup: {law['anti_windup']}"]
     if law["form"] == "state feedback":
         return [*lines, f"  u = -({_gains(design)})"]
@@ -185,6 +202,9 @@ def recheck_lines(rows: list[dict]) -> list[str]:
     lines = [f"re-checked at {rows[0]['dt']:g} s, every rung on the run's draws (the margins "
              "not: they are the continuous loop's):"]  # fmt: skip
     for r in rows:
+        if "metrics" not in r:
+            lines.append(f"  {r['scenario']}: {r['verdict']}: {r['reason']}")
+            continue
         m = r["metrics"]
         text = ", ".join(f"{b['metric']} {b['value']:.4g} (must be {b['relation']} "
                          f"{b['limit']:g})" for b in r["misses"])  # fmt: skip

@@ -48,7 +48,7 @@ def is_task_log(config: RunConfigRecord) -> bool:
     return config.plant.startswith("tf:") and isinstance(config.spec, list)
 
 
-def _scenarios(messages) -> dict[str, dict]:
+def scenarios_designed(messages) -> dict[str, dict]:
     """Each scenario's full description, from its ``scenario_start`` events."""
     out = {}
     for e in records(messages, WorkflowEvent):
@@ -277,7 +277,7 @@ def plot_log(source: str | Path, out: str | Path | None = None) -> list[Path]:
                 _save(bode_figure(messages, config, scenario), out / "bode.png")]  # fmt: skip
     plant = resolve_plant(config.plant, u_max=config.u_max)
     profile = profile_named(config.profile).noise_robust()
-    scenarios = _scenarios(messages)
+    scenarios = scenarios_designed(messages)
     paths = []
     for tr in records(messages, Trajectory):
         fig = scenario_figure(tr, scenarios.get(tr.scenario), plant, profile)
