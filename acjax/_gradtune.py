@@ -51,7 +51,7 @@ def smooth_cost_terms(
         t = k.astype(dtype) * dt
         sine_k = jnp.sin(two_pi_f * t)
         e, u, cstate = closed_loop_input(
-            plant, controller, gains, x, cstate, noise_k, sine_k, dist_k, scen, dt, reference
+            plant, controller, gains, x, cstate, noise_k, sine_k, dist_k, scen, dt, reference, t
         )
         x_next, _ = step(t, x, u, params, dt)
         x_next = tuple(jnp.clip(jnp.nan_to_num(xi), -STATE_CLIP, STATE_CLIP) for xi in x_next)

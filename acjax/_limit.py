@@ -72,9 +72,10 @@ class OpenLoopInput(Controller):
 
 
 def without_disturbance(scenario: Scenario) -> Scenario:
-    """``scenario`` with its actuator disturbance off: an open-loop input is then applied as
-    it is (the draws of the initial states, parameters and noise are unchanged)."""
-    return scenario.model_copy(update={"disturbance_level": 0.0})
+    """``scenario`` with its actuator disturbance and its load step off: an open-loop input is
+    then applied as it is (the draws of the initial states, parameters and noise are
+    unchanged)."""
+    return scenario.model_copy(update={"disturbance_level": 0.0, "load_step": 0.0})
 
 
 @dataclass(frozen=True)

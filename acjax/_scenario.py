@@ -49,6 +49,8 @@ class Scenario(BaseModel):
     Parametric uncertainty: each of the plant's uncertain parameters scaled by
     U(1 - p, 1 + p), drawn once per Monte Carlo sample.
 
+    A load disturbance: ``load_step`` added to the plant's input from ``load_time`` on.
+
     The problem: with ``reference`` 0 (the paper's), regulation: the plant starts from the
     initial output drawn from ``initial_condition_range`` and is brought to the origin. With
     ``reference`` r != 0, a set-point step: the plant starts at rest at its operating point
@@ -63,6 +65,10 @@ class Scenario(BaseModel):
     initial_condition_range: tuple[float, float]
     #: the set-point step's size r (0: regulation from the initial state; see above)
     reference: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    #: a load disturbance: a step of this size added to the plant's input (before the
+    #: saturation) from ``load_time`` seconds on (0: none)
+    load_step: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    load_time: NonNegative = 0.0
     randomness_level: NonNegative = 0.0
     disturbance_level: NonNegative = 0.0
     disturbance_model: Literal["sine", "gaussian", "sine+gaussian"] = "sine"
@@ -115,12 +121,14 @@ class Scenario(BaseModel):
 
     def problem(self, output: str = "the output") -> str:
         """The problem in words, for a person and for the agents' prompts."""
+        load = (f", and a load step of {self.load_step:g} on the input at t = "
+                f"{self.load_time:g} s" if self.load_step else "")  # fmt: skip
         if self.reference == 0.0:
             lo, hi = self.initial_condition_range
             start = f"{lo:g}" if lo == hi else f"[{lo:g}, {hi:g}]"
-            return f"regulation: {output} from {start} back to 0"
+            return f"regulation: {output} from {start} back to 0{load}"
         return (f"a set-point step: the plant at rest, the reference for {output} stepped from "
-                f"0 to {self.reference:g} at t = 0")  # fmt: skip
+                f"0 to {self.reference:g} at t = 0{load}")  # fmt: skip
 
     def spec(self) -> Spec:
         """What a design must meet here: the targets, and stable in every sample."""

@@ -55,6 +55,8 @@ class ScenarioArrays(eqx.Module):
     sine_weight: Array
     gaussian_weight: Array
     param_uncertainty: Array
+    load_step: Array
+    load_time: Array
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, dtype=jnp.float64) -> ScenarioArrays:
@@ -73,6 +75,8 @@ class ScenarioArrays(eqx.Module):
             sine_weight=a(1.0 if "sine" in model else 0.0),
             gaussian_weight=a(1.0 if "gaussian" in model else 0.0),
             param_uncertainty=a(scenario.param_uncertainty),
+            load_step=a(scenario.load_step),
+            load_time=a(scenario.load_time),
         )
 
 
@@ -145,12 +149,14 @@ def closed_loop_input(
     scen: ScenarioArrays,
     dt: Array,
     target: Array,
+    t: Array,
 ) -> tuple[Array, Array, tuple[Array, ...]]:
-    """One step's measurement and actuation: (error, applied command u, next controller state).
+    """One step's measurement and actuation at time ``t``: (error, applied command u, next
+    controller state).
 
     Measured state = state + noise on every component; the law acts on the measured output's
     error (PID) or the measured state (FSF); the actuator disturbance (sine at this step plus
-    Gaussian) is added before saturation.
+    Gaussian, plus the load step from its time on) is added before saturation.
     """
     dtype = x[0].dtype
     x_meas = tuple(xi + scen.randomness_level * noise_k[i].astype(dtype) for i, xi in enumerate(x))
@@ -158,7 +164,7 @@ def closed_loop_input(
     u_cmd, cstate_next = controller(gains, cstate, error, jnp.stack(x_meas), dt, target)
     disturbance = scen.disturbance_level * (
         scen.sine_weight * sine_k + scen.gaussian_weight * dist_k.astype(dtype)
-    )
+    ) + jnp.where(t >= scen.load_time, scen.load_step, 0.0)
     u_max = jnp.asarray(plant.u_max, dtype)
     return error, jnp.clip(u_cmd + disturbance, -u_max, u_max), cstate_next
 
@@ -226,7 +232,7 @@ def simulate_batch(
         alive = still_alive(s_x, s_aux, k)
         t = k.astype(dtype) * dt
         error, u, cstate_next = closed_loop_input(
-            plant, controller, g, x, cstate, noise_k, sine_k, dist_k, scen, dt, target
+            plant, controller, g, x, cstate, noise_k, sine_k, dist_k, scen, dt, target, t
         )
         x_next, ok = step(t, x, u, p, dt)
         # a step the adaptive solver could not finish ends its sample (the next check fails)

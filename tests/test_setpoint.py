@@ -84,3 +84,25 @@ def test_the_spec_built_ladder_is_a_set_point_step():
     assert ladder[1].randomness_level == pytest.approx(0.025)  # 1 % of the step
     with pytest.raises(acjax.ConfigError, match="--step"):
         spec_ladder(plant, acjax.Spec.parse("settling_time<=2"), step=0.0)
+
+
+def test_a_load_step_on_the_input_is_python_controls_load_response():
+    plant = transfer_function([2.0], [1.0, 3.0, 2.0], horizon=8.0, dt=DT)
+    load = acjax.Scenario(id="l", initial_condition_range=(0.0, 0.0), load_step=0.5,
+                          load_time=1.0, horizon=8.0, dt=DT, solver="rk4")  # fmt: skip
+    for family, params in (("P", {"Kp": 2.0}), ("PI", {"Kp": 2.0, "Ki": 1.0})):
+        run = acjax.evaluate(plant, family, params, load, samples=1, record=True)
+        y = run.y[0, 0]
+        # the sampled loop from the load at the input to the output: G / (1 + C G)
+        g = control.c2d(control.tf([2.0], [1.0, 3.0, 2.0]), DT, "zoh")
+        c = control.tf(*pid_discrete_tf(family, params, DT), DT)
+        t = np.arange(800) * DT
+        d = np.where(t >= 1.0, 0.5, 0.0)
+        want = control.forced_response(control.feedback(g, c), T=t, U=d).outputs
+        np.testing.assert_allclose(y, np.squeeze(want), atol=1e-6)
+        p_offset = 0.5 * 1.0 / (1.0 + 2.0 * 1.0)  # G(0) = 1: P leaves load G(0) / (1 + Kp G(0))
+        if family == "P":
+            assert y[-1] == pytest.approx(p_offset, abs=2e-3)
+        else:  # the integral takes it away
+            assert abs(y[-1]) < 0.1 * p_offset
+    assert "load step of 0.5" in load.problem()

@@ -278,7 +278,8 @@ class LadderRun:
             scenario_level=level + 1,
             n_levels=len(self.ladder),
             start=start,
-            problem=scenario.problem(self.plant.output_name) if scenario.reference else "",
+            problem=(scenario.problem(self.plant.output_name)
+                     if scenario.reference or scenario.load_step else ""),
             anti_windup=self.config.anti_windup,
             sample_time=self.config.controller_dt or 0.0,
         )
