@@ -195,6 +195,13 @@ def add_controller_dt(parser: argparse.ArgumentParser) -> None:
                         help=CONTROLLER_DT_HELP)  # fmt: skip
 
 
+def add_compute_delay(parser: argparse.ArgumentParser) -> None:
+    """``--compute-delay``: one sample of computation delay."""
+    parser.add_argument("--compute-delay", action="store_true",
+                        help="one sample of computation delay: the command computed at a "
+                        "sample is applied from the next")  # fmt: skip
+
+
 def add_anti_windup(parser: argparse.ArgumentParser) -> None:
     """``--anti-windup``: the integral's law against a clipped command."""
     parser.add_argument("--anti-windup", choices=ANTI_WINDUP, default="none",

@@ -47,7 +47,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     scenario = resolve_scenario(args.scenario, plant.name, aliases=(args.plant,))
     every = sample_steps(args.controller_dt, scenario.dt or plant.dt)
     controller = make_controller(kind, plant, derivative_filter_tau=args.derivative_filter,
-                                 anti_windup=args.anti_windup, every=every)  # fmt: skip
+                                 anti_windup=args.anti_windup, every=every,
+                                 compute_delay=args.compute_delay)  # fmt: skip
     params = parse_params(args.param, controller.param_names, kind)
     options = MonteCarloOptions(samples=args.samples, seed=args.seed, profile=args.profile,
                                 solver=args.solver)  # fmt: skip
@@ -166,6 +167,7 @@ def register_simulate(sub: argparse._SubParsersAction) -> None:
     _args.add_u_max(sim)
     _args.add_anti_windup(sim)
     _args.add_controller_dt(sim)
+    _args.add_compute_delay(sim)
     _args.add_controller(sim)
     sim.add_argument(
         "--param",

@@ -24,6 +24,9 @@ def _header(law: dict, comment: str) -> list[str]:
              f"Update: {law['update']}.",
              f"Saturation: |u| <= {law['u_max']:g}; anti-windup: "
              f"{law.get('anti_windup_law', law['anti_windup'])}."]  # fmt: skip
+    if law.get("compute_delay"):
+        lines.append("Computation delay: one sample (the command returned is the one computed "
+                     "at the previous step; 0 at the first).")  # fmt: skip
     if law["form"] == "state feedback":
         lines.append("Measurement: the state vector (" + ", ".join(law["states"]) + ").")
     else:
@@ -54,12 +57,15 @@ def c_source(law: dict) -> str:
     clip = ([f"    if (u > {u_max}) return {u_max};", f"    if (u < -{u_max}) return -{u_max};"]
             if math.isfinite(law["u_max"]) else [])  # fmt: skip
     clip += ["    return u;", "}"]
+    if law.get("compute_delay"):  # the command computed now is applied at the next sample
+        clip = ["    {", "        double computed = u;", "        u = c->pending;",
+                "        c->pending = computed;", "    }", *clip]  # fmt: skip
     head = ["static inline double acjax_ctrl_step(acjax_ctrl *c, const double *measurement,",
             "                                     double target) {"]  # fmt: skip
     if law["form"] == "state feedback":
         feedforward = f" + target * {_num(law['rest_input'])}" if law.get("rest_state") else ""
-        out += ["typedef struct { int unused; } acjax_ctrl;", "",
-                "static inline void acjax_ctrl_init(acjax_ctrl *c) { c->unused = 0; }", "",
+        out += ["typedef struct { double pending; } acjax_ctrl;", "",
+                "static inline void acjax_ctrl_init(acjax_ctrl *c) { c->pending = 0.0; }", "",
                 *head, "    double u;", "    (void)c;",
                 f"    u = -({_terms(law, 'measurement[{}]')}){feedforward};", *clip]  # fmt: skip
         if not law.get("rest_state"):
@@ -80,10 +86,11 @@ def c_source(law: dict) -> str:
             f"    if ({ki} != 0.0) c->integral = c->integral + frac * (u_sat - u) / {ki};"],
     }[law["anti_windup"]]  # fmt: skip
     out += ["typedef struct {", "    double integral;", "    double previous_error;",
-            "    double derivative;", "    int started;", "} acjax_ctrl;", "",
-            "static inline void acjax_ctrl_init(acjax_ctrl *c) {",
+            "    double derivative;", "    double pending;", "    int started;", "} acjax_ctrl;",
+            "", "static inline void acjax_ctrl_init(acjax_ctrl *c) {",
             "    c->integral = 0.0;", "    c->previous_error = 0.0;",
-            "    c->derivative = 0.0;", "    c->started = 0;", "}", "", *head,
+            "    c->derivative = 0.0;", "    c->pending = 0.0;", "    c->started = 0;", "}",
+            "", *head,
             "    double e = target - measurement[0];",
             "    double e_prev = c->started ? c->previous_error : e;",
             *(["    double previous = c->integral;"] if law["anti_windup"] == "clamp" else []),
@@ -106,9 +113,11 @@ def python_source(law: dict) -> str:
            "", f"    dt = {_num(law['dt'])}", f"    u_max = {u_max}", "",
            "    def __init__(self):", "        self.reset()", ""]  # fmt: skip
     clip = ["        return max(-self.u_max, min(self.u_max, u))"]
+    if law.get("compute_delay"):  # the command computed now is applied at the next sample
+        clip = ["        u, self.pending = self.pending, u", *clip]
     if law["form"] == "state feedback":
         feedforward = f" + target * {_num(law['rest_input'])}" if law.get("rest_state") else ""
-        out += ["    def reset(self):", "        pass", "",
+        out += ["    def reset(self):", "        self.pending = 0.0", "",
                 "    def step(self, measurement, target=0.0):",
                 '        """The command for the measured state and the set-point."""',
                 "        x = measurement",
@@ -131,6 +140,7 @@ def python_source(law: dict) -> str:
             f"    tau = {_num(law['derivative_filter_tau'])}", "",
             "    def reset(self):",
             "        self.integral, self.previous_error, self.derivative = 0.0, 0.0, 0.0",
+            "        self.pending = 0.0",
             "        self.started = False", "",
             "    def step(self, measurement, target=0.0):",
             '        """The command for the measured output (a number, or [y])."""',

@@ -162,11 +162,14 @@ class FSFController(Controller):
 class SampledController(Controller):
     """``inner`` run every ``every`` simulation steps, its sample time ``every`` dt: it reads
     the measurement at those steps only and its command is held in between (a zero-order
-    hold), with no computation delay. State: the inner law's, the phase and the held command.
+    hold). With ``compute_delay`` the command computed at a sample is applied from the next
+    one (one sample of computation delay; until then the command is 0, the input at rest);
+    without, at once. State: the inner law's, the phase, the held command and the pending one.
     """
 
     inner: Controller
     every: int = eqx.field(static=True)
+    compute_delay: bool = eqx.field(static=True, default=False, kw_only=True)
     kind: str = eqx.field(static=True, init=False)
 
     def __post_init__(self) -> None:
@@ -182,17 +185,18 @@ class SampledController(Controller):
 
     def init_state(self, dtype=jnp.float64) -> tuple[Array, ...]:
         zero = jnp.zeros((), dtype)
-        return (*self.inner.init_state(dtype), zero, zero)
+        return (*self.inner.init_state(dtype), zero, zero, zero)
 
     def __call__(self, gains, state, error, x_meas, dt, target=0.0):
-        inner_state, phase, held = state[:-2], state[-2], state[-1]
+        inner_state, phase, held, pending = state[:-3], state[-3], state[-2], state[-1]
         u_new, inner_next = self.inner(gains, inner_state, error, x_meas, dt * self.every,
                                        target)  # fmt: skip
         now = phase == 0
-        u = jnp.where(now, u_new, held)
+        u = jnp.where(now, pending if self.compute_delay else u_new, held)
+        pending = jnp.where(now, u_new, pending)
         kept = tuple(jnp.where(now, a, b) for a, b in zip(inner_next, inner_state, strict=True))
         phase = jnp.where(phase + 1 >= self.every, jnp.zeros_like(phase), phase + 1)
-        return u, (*kept, phase, u)
+        return u, (*kept, phase, u, pending)
 
     def noise_gain(self, gains, dt):
         return self.inner.noise_gain(gains, dt * self.every)
@@ -212,12 +216,16 @@ def sample_steps(controller_dt: float | None, dt: float) -> int:
 
 
 def make_controller(kind: str, plant, *, derivative_filter_tau: float = 0.0,
-                    anti_windup: str = "none", every: int = 1) -> Controller:  # fmt: skip
+                    anti_windup: str = "none", every: int = 1,
+                    compute_delay: bool = False) -> Controller:  # fmt: skip
     """Build the controller ``kind`` (P, PI, PD, PID or FSF) for ``plant`` (its actuator
-    limit the one ``anti_windup`` acts against), run ``every`` simulation steps
-    (:class:`SampledController`; 1: every step)."""
+    limit the one ``anti_windup`` acts against), run ``every`` simulation steps, with one
+    sample of computation delay if ``compute_delay`` (:class:`SampledController`; every
+    step and no delay: the law itself)."""
     law = _make_law(kind, plant, derivative_filter_tau, anti_windup)
-    return law if every == 1 else SampledController(law, every)
+    if every == 1 and not compute_delay:
+        return law
+    return SampledController(law, every, compute_delay=compute_delay)
 
 
 def _make_law(kind: str, plant, derivative_filter_tau: float, anti_windup: str) -> Controller:

@@ -38,7 +38,7 @@ def controller_tf(
 
 def controller_design(family: str, params: Mapping[str, float], plant,
                       derivative_filter_tau: float = 0.0, *, dt: float | None = None,
-                      anti_windup: str = "none") -> dict:  # fmt: skip
+                      anti_windup: str = "none", compute_delay: bool = False) -> dict:
     """The design as the next tool takes it: ``{"family", "params", "num", "den"}`` (C(s)),
     or for FSF ``{"family", "params", "K", "states"}`` (u = -K x, K in the order of the
     plant's states, its sign convention applied: K_i = s_i K_i of the params). With ``dt``,
@@ -47,7 +47,8 @@ def controller_design(family: str, params: Mapping[str, float], plant,
     family = family.upper()
     law = None if dt is None else discrete_law(family, params, plant, dt=dt,
                                                derivative_filter_tau=derivative_filter_tau,
-                                               anti_windup=anti_windup)  # fmt: skip
+                                               anti_windup=anti_windup,
+                                               compute_delay=compute_delay)  # fmt: skip
     if family == "FSF":
         design = {"family": family, "params": dict(params), "K": _fsf_gains(params, plant),
                   "states": list(plant.state_names)}  # fmt: skip
@@ -143,7 +144,8 @@ ANTI_WINDUP_TEXT = {
 
 
 def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
-                 derivative_filter_tau: float = 0.0, anti_windup: str = "none") -> dict:
+                 derivative_filter_tau: float = 0.0, anti_windup: str = "none",
+                 compute_delay: bool = False) -> dict:  # fmt: skip
     """The law the Monte Carlo ran, at its sample time ``dt`` (the simulation step: the
     command computed from the measurement at t = k dt and held until the next step), as the
     next tool takes it: its update, its state's start, the saturation at the plant's
@@ -160,7 +162,8 @@ def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
     if "I" not in family[1:]:
         anti_windup = "none"  # nothing winds up
     common = {"dt": float(dt), "u_max": float(plant.u_max), "anti_windup": anti_windup,
-              "anti_windup_law": ANTI_WINDUP_TEXT[anti_windup]}  # fmt: skip
+              "anti_windup_law": ANTI_WINDUP_TEXT[anti_windup],
+              "compute_delay": bool(compute_delay)}  # fmt: skip
     if family == "FSF":
         from acjax._lqr import rest_point
 

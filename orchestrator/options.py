@@ -132,6 +132,9 @@ class RunConfig(BaseModel):
         "(conditional integration) or back-calculation (tracking time Kp / Ki)")
     controller_dt: Annotated[PositiveNumber | None, Cli(metavar="TS")] = option(
         None, commandline.CONTROLLER_DT_HELP)
+    compute_delay: Annotated[bool, Cli(action="store_true")] = option(
+        False, "one sample of computation delay: the command computed at a sample is applied "
+        "from the next")
     controllers: Annotated[list[str] | None, Cli(
         type=commandline.controllers, default_text="the plant's families, else all five")] = (
         option(None, "comma list of the families in the order tried"))  # fmt: skip

@@ -322,3 +322,25 @@ def test_code_for_an_unlimited_actuator_has_no_clip(tmp_path):
     out = _compiled(law, tmp_path, np.array([[1.0], [0.5]]), 0.0)
     np.testing.assert_allclose(out, [-5.0 - 0.05, -2.5 - 0.075], rtol=1e-12)
     assert _module(law, tmp_path).Controller().step(1.0) == pytest.approx(-5.05)
+
+
+def test_one_sample_of_computation_delay_is_simulated_and_exported(tmp_path):
+    plant = plants.transfer_function([2.0], [1.0, 3.0, 2.0], horizon=8.0, dt=0.005)
+    step = acjax.Scenario(id="s", initial_condition_range=(0.0, 0.0), reference=1.0,
+                          horizon=8.0, dt=0.005, solver="rk4")  # fmt: skip
+    params, ts = {"Kp": 2.0, "Ki": 1.5}, 0.05
+    late = acjax.make_controller("PI", plant, every=10, compute_delay=True)
+    run = acjax.evaluate(plant, late, params, step, samples=1, record=True)
+    y, u = run.y[0, 0], run.u[0, 0]
+    assert np.all(u[:10] == 0.0)  # nothing computed is applied before the second sample
+    law = discrete_law("PI", params, plant, dt=ts, compute_delay=True)
+    python = _module(law, tmp_path).Controller()
+    np.testing.assert_allclose([python.step(v, target=1.0) for v in y[::10]], u[::10],
+                               rtol=0, atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(_compiled(law, tmp_path, y[::10, None], 1.0), u[::10],
+                               rtol=0, atol=1e-12)  # fmt: skip
+    # the loop is python-control's with the delay z^-1 in front of C(z)
+    c = control.tf(*pid_discrete_tf("PI", params, ts), ts) * control.tf([1.0], [1.0, 0.0], ts)
+    loop = control.feedback(c * control.c2d(control.tf([2.0], [1.0, 3.0, 2.0]), ts), 1)
+    reference = control.step_response(loop, T=np.arange(0, 8.0, ts)).outputs
+    np.testing.assert_allclose(y[::10], np.squeeze(reference), atol=1e-8)

@@ -37,6 +37,8 @@ class RunEvaluator:
     anti_windup: str = "none"
     #: the controller's sample time [s] (None: every integration step)
     controller_dt: float | None = None
+    #: one sample of computation delay
+    compute_delay: bool = False
     evaluations: int = field(default=0)
 
     def sample_time(self, scenario: Scenario) -> float:
@@ -47,7 +49,7 @@ class RunEvaluator:
         """The law the run judges ``controller``'s proposals with in ``scenario``."""
         every = sample_steps(self.controller_dt, scenario.dt or self.plant.dt)
         return make_controller(controller, self.plant, anti_windup=self.anti_windup,
-                               every=every)  # fmt: skip
+                               every=every, compute_delay=self.compute_delay)  # fmt: skip
 
     def monte_carlo(self, controller: str, params, scenario: Scenario, *,
                     record: bool) -> MonteCarloResult:  # fmt: skip

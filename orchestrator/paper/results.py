@@ -84,7 +84,8 @@ class RunResults:
             plant = self.evaluator.plant  # the law as the Monte Carlo ran it, at its step
             design = controller_design(controller, best.params, plant,
                                        dt=self.evaluator.sample_time(scenario),
-                                       anti_windup=self.evaluator.anti_windup)  # fmt: skip
+                                       anti_windup=self.evaluator.anti_windup,
+                                       compute_delay=self.evaluator.compute_delay)  # fmt: skip
         result = ScenarioResult(
             id=scenario.id, controller=controller, best=best, iterations=iterations,
             success=met, verdict=verdict, declared_success=declared, misses=misses,

@@ -91,7 +91,7 @@ class LadderRun:
         self.backend, self.report = backend, reporter
         self.runner = AgentRunner(backend, reporter.call, seed=self.config.seed)
         self.evaluator = RunEvaluator(self.plant, self.monte_carlo, self.config.anti_windup,
-                                      self.config.controller_dt)  # fmt: skip
+                                      self.config.controller_dt, self.config.compute_delay)
         references = ScenarioReferences(shared_references(self.config.shared_dir),
                                         self.monte_carlo, self.plant)  # fmt: skip
         self.results = RunResults(references, self.evaluator, self.config.limit)

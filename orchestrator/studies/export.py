@@ -105,8 +105,10 @@ def recheck(path: str | Path, dt: float) -> list[dict]:
             rows.append({"scenario": scenario.id, "dt": dt, "verdict": "not re-checked",
                          "reason": str(exc)})  # fmt: skip
             continue
+        law = design["law"]
         controller = make_controller(design["family"], plant, every=every,
-                                     anti_windup=design["law"].get("anti_windup", "none"))
+                                     anti_windup=law.get("anti_windup", "none"),
+                                     compute_delay=law.get("compute_delay", False))
         means = evaluate(plant, controller, design["params"], scenario, options).means()
         spec = scenario.spec().only(METRIC_NAMES)
         for metric, upper in (config.targets or {}).items():  # the run's overrides
