@@ -1,6 +1,7 @@
 """Controllers of a unity-feedback loop on a transfer-function plant, each a transfer function
-``C(s) = num / den`` of its parameters, batched: PI, PID with a filtered derivative, and the
-loop-shaping lead-lag compensator of ControlAgent (crossover, integral boost, lead)."""
+``C(s) = num / den`` of its parameters, batched: PI, PID with a filtered derivative, the
+loop-shaping lead-lag compensator of ControlAgent (crossover, integral boost, lead), and P and
+PD (a filtered derivative) for a plant that needs no integrator."""
 
 from __future__ import annotations
 
@@ -114,8 +115,45 @@ class LeadLag(LoopController):
         }
 
 
+@final
+class P(LoopController):
+    """``Kp``."""
+
+    name = "P"
+    params = ("Kp",)
+    description = "C(s) = Kp"
+
+    def tf(self, values, plant_num, plant_den):
+        kp = values[:, :1]
+        return kp, jnp.ones_like(kp)
+
+    def ranges(self, crossover, gain):
+        k = 1.0 / gain
+        return {"Kp": (k / 100, k * 100)}
+
+
+@final
+class PD(LoopController):
+    """``Kp + Kd s / (Tf s + 1)``, ``Tf = FILTER_RATIO Kd / Kp``."""
+
+    name = "PD"
+    params = ("Kp", "Kd")
+    description = f"C(s) = Kp + Kd*s/(Tf*s + 1), Tf = {FILTER_RATIO:g}*Kd/Kp"
+
+    def tf(self, values, plant_num, plant_den):
+        kp, kd = values[:, 0], values[:, 1]
+        tf = FILTER_RATIO * kd / kp
+        return jnp.stack([kp * tf + kd, kp], axis=-1), jnp.stack([tf, jnp.ones_like(tf)], -1)
+
+    def ranges(self, crossover, gain):
+        k = 1.0 / gain
+        return {"Kp": (k / 100, k * 100), "Kd": (k / crossover / 1000, k / crossover * 10)}
+
+
 #: Every loop controller family by name
-LOOP_CONTROLLERS: dict[str, LoopController] = {c.name: c for c in (PI(), PID(), LeadLag())}
+LOOP_CONTROLLERS: dict[str, LoopController] = {
+    c.name: c for c in (PI(), PID(), LeadLag(), P(), PD())
+}
 
 
 def loop_controller_named(name: str) -> LoopController:

@@ -12,7 +12,7 @@ PROFILE_NAMES = ("paper", "standard")
 #: The solvers' names at the command line and in YAML
 SOLVER_NAMES = ("euler", "rk4", "tsit5")
 #: The loop controllers' families of a linear loop design (ControlEval, acjax design)
-LOOP_CONTROLLER_NAMES = ("PI", "PID", "LEADLAG")
+LOOP_CONTROLLER_NAMES = ("PI", "PID", "LEADLAG", "P", "PD")
 #: The Monte Carlo's samples per candidate unless told otherwise (the paper's 100)
 DEFAULT_SAMPLES = 100
 #: The anti-windup laws of the families with an integral (acjax.PIDController)

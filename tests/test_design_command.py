@@ -113,3 +113,15 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
     assert main(["design", *argv, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def test_a_type_1_plant_is_designed_without_an_integrator(tmp_path, capsys):
+    """P and PD are families of their own: a plant with a pole at the origin needs no
+    integral, and python-control agrees with the PD design the log hands over."""
+    out = _design(capsys, ["tf:[1]/[1,1,0]", "--controllers", "PD,P", "--spec",
+                           "phase_margin>=50, settling_time<=4", "--out", str(tmp_path)])
+    assert out["verdict"] == "met" and out["controller"]["kind"] == "PD"
+    loop = load_design(out["mcap"]) * control.tf([1.0], [1.0, 1.0, 0.0])
+    _, pm, _, _ = control.margin(loop)
+    assert pm >= 50 and out["metrics"]["phase_margin"] == pytest.approx(pm, rel=1e-6)
+    assert abs(1 - control.dcgain(control.feedback(loop, 1))) < 1e-9  # no offset: type 1

@@ -57,7 +57,8 @@ def add_loop_options(parser: argparse.ArgumentParser) -> None:
     """``--controllers`` and ``--max-iterations`` of a linear loop design."""
     order = ",".join(LOOP_FAMILIES)
     parser.add_argument("--controllers", type=commandline.comma_list, default=list(LOOP_FAMILIES),
-                        help=f"controller families in the order tried (PI, LEADLAG, PID; default "
+                        help=f"controller families in the order tried (PI, LEADLAG, PID, P, PD; "
+                        f"default "
                         f"{order})")  # fmt: skip
     parser.add_argument("--max-iterations", type=commandline.positive,
                         default=LOOP_MAX_ITERATIONS,

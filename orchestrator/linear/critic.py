@@ -22,11 +22,15 @@ from orchestrator.linear.context import (
 _ADVICE = {
     "settling_time": {
         "LEADLAG": ("Slow the loop down: lower omega_L.", "Speed the loop up: raise omega_L."),
+        "P": ("Slow the loop down: lower Kp.", "Speed the loop up: raise Kp."),
+        "PD": ("Slow the loop down: lower Kp.", "Speed the loop up: raise Kp."),
         "default": ("Slow the loop down: lower Kp and Ki.", "Speed the loop up: raise Kp."),
     },
     "phase_margin": {
         "LEADLAG": ("Add phase lead: raise beta_l, or lower omega_L.", ""),
         "PID": ("Add damping: raise Kd, or lower Ki relative to Kp.", ""),
+        "PD": ("Add damping: raise Kd, or lower Kp.", ""),
+        "P": ("Lower Kp.", ""),
         "default": ("Lower Ki relative to Kp (the integral zero further below the crossover), "
                     "or lower Kp.", ""),
     },
@@ -36,6 +40,10 @@ _ADVICE = {
         "default": ("", "Unstable or too slow a closed-loop pole: change Kp first, then Ki."),
     },
     "steady_state_error": {
+        "P": ("", "More low-frequency gain: raise Kp (with no integral, an offset stays unless "
+                  "the plant has a pole at the origin)."),
+        "PD": ("", "More low-frequency gain: raise Kp (with no integral, an offset stays "
+                   "unless the plant has a pole at the origin)."),
         "default": ("", "More low-frequency gain: raise the integral action."),
     },
     "gain_margin": {
