@@ -42,6 +42,11 @@ class Controller(eqx.Module):
         """Return (unsaturated command, new state) for one step; ``error`` = ``target`` - the
         measured output."""
 
+    def for_reference(self, reference: float) -> Controller:
+        """The law as it runs for the set-point ``reference`` (the same law; one that needs
+        nothing for regulation, ``reference`` 0, drops it there, so as not to compute it)."""
+        return self
+
     @abc.abstractmethod
     def noise_gain(self, gains: Array, dt: Array) -> Array:
         """The standard deviation of the command per unit of measurement-noise standard
@@ -146,6 +151,11 @@ class FSFController(Controller):
     def init_state(self, dtype=jnp.float64) -> tuple[Array, ...]:
         return ()
 
+    def for_reference(self, reference: float) -> Controller:
+        if reference == 0.0 and self.rest_state:  # regulation: x - 0 x_rest is x
+            return FSFController(signs=self.signs, kind=self.kind)
+        return self
+
     def __call__(self, gains, state, error, x_meas, dt, target=0.0):
         # an explicit sum: XLA fuses it with its neighbours, a 4-element reduce it does not
         if not self.rest_state:
@@ -197,6 +207,12 @@ class SampledController(Controller):
         kept = tuple(jnp.where(now, a, b) for a, b in zip(inner_next, inner_state, strict=True))
         phase = jnp.where(phase + 1 >= self.every, jnp.zeros_like(phase), phase + 1)
         return u, (*kept, phase, u, pending)
+
+    def for_reference(self, reference: float) -> Controller:
+        inner = self.inner.for_reference(reference)
+        if inner is self.inner:
+            return self
+        return SampledController(inner, self.every, compute_delay=self.compute_delay)
 
     def noise_gain(self, gains, dt):
         return self.inner.noise_gain(gains, dt * self.every)

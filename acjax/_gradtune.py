@@ -118,7 +118,7 @@ def gradtune(
     """Adam in normalised coordinates (each range mapped to [0, 1]), projected onto the
     ranges after every step, from the middle of the ranges."""
     require_x64("float64")
-    controller = make_controller(controller_kind, plant)
+    controller = make_controller(controller_kind, plant).for_reference(scenario.reference)
     ranges = ranges or plant_ranges(plant, controller.kind)
     lo = jnp.asarray([ranges[n][0] for n in controller.param_names])
     hi = jnp.asarray([ranges[n][1] for n in controller.param_names])

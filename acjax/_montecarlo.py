@@ -281,6 +281,7 @@ def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *,
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     require_x64(dtype)
+    controller = controller.for_reference(scenario.reference)
     jdtype = DTYPES[dtype]
     horizon = scenario.horizon or plant.horizon
     dt = scenario.dt or plant.dt
