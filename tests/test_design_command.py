@@ -103,7 +103,7 @@ def test_the_horizon_comes_from_the_spec_else_from_the_plant():
         ([TF, "--spec", "settling_time in [3, 1]"], "is an empty window"),
         ([TF, "--spec", "overshoot<=5, overshoot>=10"], "contradict each other"),
         (["tf:[1,2,3]/[1,1]", "--spec", "overshoot<=5"], "improper"),
-        ([TF, "--spec", "overshoot<=5", "--controllers", "PD"], "unknown loop controller 'PD'"),
+        ([TF, "--spec", "overshoot<=5", "--controllers", "FSF"], "unknown loop controller 'FSF'"),
         (["tests._kinked_plant:KINKED", "--spec", "phase_margin>=45"],
          "'kinked_pendulum' has no linearisation at its operating point"),
         (["no_such_plant", "--spec", "phase_margin>=45"], "unknown plant 'no_such_plant'"),

@@ -57,7 +57,7 @@ def test_a_scenarios_figure_draws_the_band_the_mean_and_the_targets(run_log):
 
     messages, _ = read_log(run_log)
     trajectory = records(messages, Trajectory)[0]
-    scenario = plot._scenarios(messages)[trajectory.scenario]
+    scenario = plot.scenarios_designed(messages)[trajectory.scenario]
     fig = plot.scenario_figure(trajectory, scenario, plants.get_plant("dc_motor"),
                                PaperProfile().noise_robust())  # fmt: skip
     ax_y, ax_u = fig.axes
@@ -78,7 +78,7 @@ def test_a_scenarios_figure_draws_the_band_the_mean_and_the_targets(run_log):
 def test_the_iterations_figure_has_every_proposal_and_the_targets(run_log):
     messages, _ = read_log(run_log)
     proposals = records(messages, Proposal)
-    fig = plot.iterations_figure(proposals, plot._scenarios(messages), "t")
+    fig = plot.iterations_figure(proposals, plot.scenarios_designed(messages), "t")
     mse_ax = fig.axes[1]
     drawn = mse_ax.lines[0].get_ydata()
     assert np.allclose(drawn, [p.metrics["mse"] for p in proposals])
