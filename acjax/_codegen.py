@@ -84,7 +84,7 @@ def c_source(law: dict) -> str:
             f"    double frac = {kp} > 0.0 ? {dt} * {ki} / {kp} : 1.0;",
             "    if (frac > 1.0) frac = 1.0;",
             f"    if ({ki} != 0.0) c->integral = c->integral + frac * (u_sat - u) / {ki};"],
-    }[law["anti_windup"]]  # fmt: skip
+    }[law["anti_windup"] if math.isfinite(law["u_max"]) else "none"]  # fmt: skip
     out += ["typedef struct {", "    double integral;", "    double previous_error;",
             "    double derivative;", "    double pending;", "    int started;", "} acjax_ctrl;",
             "", "static inline void acjax_ctrl_init(acjax_ctrl *c) {",
@@ -93,7 +93,7 @@ def c_source(law: dict) -> str:
             "", *head,
             "    double e = target - measurement[0];",
             "    double e_prev = c->started ? c->previous_error : e;",
-            *(["    double previous = c->integral;"] if law["anti_windup"] == "clamp" else []),
+            *(["    double previous = c->integral;"] if "push" in " ".join(windup) else []),
             "    double u;",
             f"    c->integral = c->integral + e * {dt};",
             f"    c->derivative = ({tau} * c->derivative + {_num(g['Kd'])} * (e - e_prev))"
@@ -135,7 +135,7 @@ def python_source(law: dict) -> str:
             "        frac = min(1.0, self.dt * self.Ki / self.Kp if self.Kp > 0.0 else 1.0)",
             "        if self.Ki != 0.0:",
             "            self.integral = self.integral + frac * (u_sat - u) / self.Ki"],
-    }[law["anti_windup"]]  # fmt: skip
+    }[law["anti_windup"] if math.isfinite(law["u_max"]) else "none"]  # fmt: skip
     out += [f"    Kp, Ki, Kd = {_num(g['Kp'])}, {_num(g['Ki'])}, {_num(g['Kd'])}",
             f"    tau = {_num(law['derivative_filter_tau'])}", "",
             "    def reset(self):",
@@ -149,7 +149,7 @@ def python_source(law: dict) -> str:
             "            y = y[0]",
             "        e = target - y",
             "        e_prev = self.previous_error if self.started else e",
-            *(["        previous = self.integral"] if law["anti_windup"] == "clamp" else []),
+            *(["        previous = self.integral"] if windup and "push" in windup[0] else []),
             "        self.integral = self.integral + e * self.dt",
             "        kick = self.Kd * (e - e_prev)",
             "        tau, dt = self.tau, self.dt",

@@ -133,6 +133,15 @@ PID_UPDATE = ("e_k = target - y_k; I_k = I_(k-1) + dt e_k; "
               "u_k = clip(Kp e_k + Ki I_k + D_k, -u_max, u_max)")  # fmt: skip
 
 
+#: What a law's update says of one sample of computation delay
+DELAY_TEXT = "; applied one sample later (0 until then)"
+
+
+def delayed(num: Sequence[float], den: Sequence[float]) -> tuple[list, list]:
+    """C(z) z^-1 (powers of z, highest first): the command of e_(k-1) applied at sample k."""
+    return [0.0, *num], [*den, 0.0]
+
+
 #: What each anti-windup law does to the integral (acjax.PIDController)
 ANTI_WINDUP_TEXT = {
     "none": "none (the integral keeps summing while the command is clipped)",
@@ -171,15 +180,19 @@ def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
         update = ("u_k = clip(-K (x_k - r x_rest) + r u_rest, -u_max, u_max), x_k the measured "
                   "state, r the set-point (0: regulation)" if rest_state else
                   "u_k = clip(-K x_k, -u_max, u_max), x_k the measured state")  # fmt: skip
+        update += DELAY_TEXT if compute_delay else ""
         return {"form": "state feedback", **common, "K": _fsf_gains(params, plant),
                 "states": list(plant.state_names), "rest_state": list(rest_state),
                 "rest_input": rest_input, "update": update, "start": {}}  # fmt: skip
     tau = float(derivative_filter_tau)
     num, den = pid_discrete_tf(family, params, dt, tau)
+    update = PID_UPDATE + (DELAY_TEXT if compute_delay else "")
+    if compute_delay:
+        num, den = delayed(num, den)
     gains = {n: float(params.get(n, 0.0)) for n in ("Kp", "Ki", "Kd")}
     c_num, c_den = controller_tf(family, params, max(tau, dt) if "D" in family[1:] else tau)
     return {"form": "PID", **common, "gains": gains, "derivative_filter_tau": tau,
             "discrete": {"num": num, "den": den, "dt": float(dt)},
             "continuous": {"num": c_num, "den": c_den,
                            "note": "a proper approximation of the law (not what was checked)"},
-            "update": PID_UPDATE, "start": PID_START}  # fmt: skip
+            "update": update, "start": PID_START}  # fmt: skip

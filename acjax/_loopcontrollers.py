@@ -157,8 +157,8 @@ LOOP_CONTROLLERS: dict[str, LoopController] = {
 
 
 def loop_controller_named(name: str) -> LoopController:
-    """The loop controller family ``name`` (PI, PID, LEADLAG; any case); a ConfigError naming the
-    valid ones otherwise."""
+    """The loop controller family ``name`` (PI, PID, LEADLAG, P, PD; any case); a ConfigError
+    naming the valid ones otherwise."""
     try:
         return LOOP_CONTROLLERS[name.upper()]
     except KeyError:

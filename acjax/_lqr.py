@@ -55,7 +55,8 @@ def _jacobians(plant: Plant, p: jax.Array) -> tuple[jax.Array, jax.Array]:
 def rest_point(plant: Plant) -> tuple[tuple[float, ...], float]:
     """The state and the input that hold ``plant``'s output at 1 at rest, by its
     linearisation at the origin: ``A x + B u = 0``, ``x_out = 1`` (exact for a linear plant);
-    ``((), 0.0)`` where no unique one exists or the plant cannot be linearised there."""
+    ``((), 0.0)`` where no unique one exists or the plant cannot be linearised there. (In
+    the process's precision: call :func:`acjax.configure` first for float64.)"""
     try:
         a, b = linearize(plant)
     except Exception:  # noqa: BLE001  a vector field jax cannot differentiate: no rest

@@ -7,6 +7,7 @@ from acjax._codegen import c_source, python_source
 from acjax._export import (
     controller_design,
     controller_tf,
+    delayed,
     difference_equation,
     discrete_law,
     pid_discrete_tf,
@@ -17,6 +18,7 @@ __all__ = [
     "c_source",
     "controller_design",
     "controller_tf",
+    "delayed",
     "difference_equation",
     "discrete_law",
     "pid_discrete_tf",

@@ -315,9 +315,10 @@ def test_back_calculation_stays_bounded_when_the_integral_is_fast(tmp_path):
     np.testing.assert_allclose(_compiled(law, tmp_path, y[:, None], 1.0), u, rtol=0, atol=1e-12)
 
 
-def test_code_for_an_unlimited_actuator_has_no_clip(tmp_path):
+@pytest.mark.parametrize("anti_windup", ["none", "clamp", "back-calculation"])
+def test_code_for_an_unlimited_actuator_has_no_clip(anti_windup, tmp_path):
     plant = plants.transfer_function([1.0], [1.0, 1.0], u_max=float("inf"))
-    law = discrete_law("PI", PI_FAST, plant, dt=0.01)
+    law = discrete_law("PI", PI_FAST, plant, dt=0.01, anti_windup=anti_windup)
     assert "u > inf" not in c_source(law)  # no clip: the comment alone says |u| <= inf
     out = _compiled(law, tmp_path, np.array([[1.0], [0.5]]), 0.0)
     np.testing.assert_allclose(out, [-5.0 - 0.05, -2.5 - 0.075], rtol=1e-12)
@@ -339,8 +340,12 @@ def test_one_sample_of_computation_delay_is_simulated_and_exported(tmp_path):
                                rtol=0, atol=1e-12)  # fmt: skip
     np.testing.assert_allclose(_compiled(law, tmp_path, y[::10, None], 1.0), u[::10],
                                rtol=0, atol=1e-12)  # fmt: skip
-    # the loop is python-control's with the delay z^-1 in front of C(z)
-    c = control.tf(*pid_discrete_tf("PI", params, ts), ts) * control.tf([1.0], [1.0, 0.0], ts)
+    # the law hands over C(z) z^-1, and the loop is python-control's with it
+    assert law["discrete"]["num"][0] == 0.0 and law["discrete"]["den"][-1] == 0.0
+    c = control.tf(law["discrete"]["num"], law["discrete"]["den"], ts)
+    np.testing.assert_allclose(
+        (c * control.tf([1.0, 0.0], [1.0], ts)).minreal().num[0][0],
+        control.tf(*pid_discrete_tf("PI", params, ts), ts).num[0][0])
     loop = control.feedback(c * control.c2d(control.tf([2.0], [1.0, 3.0, 2.0]), ts), 1)
     reference = control.step_response(loop, T=np.arange(0, 8.0, ts)).outputs
     np.testing.assert_allclose(y[::10], np.squeeze(reference), atol=1e-8)

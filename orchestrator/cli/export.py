@@ -14,10 +14,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     design = final_design(args.file)
     check = None
     if args.dt is not None and "law" in design and args.format == "text":
-        import acjax
         from orchestrator.studies.export import recheck
 
-        acjax.configure()
         check = recheck(args.file, args.dt)
     if args.format != "text":
         text = design_code(design, args.format, args.dt)
@@ -78,8 +76,8 @@ def register_export(sub: argparse._SubParsersAction) -> None:
                      help="text (default), a C99 header or a Python module")  # fmt: skip
     exp.add_argument("--output", metavar="FILE", help="write it there (default: stdout)")
     exp.add_argument("--dt", type=commandline.seconds, default=None,
-                     help="sample time [s]: a run's law at it, re-checked on the run's ladder "
-                     "where it is a whole number of integration steps; a loop task's Tustin "
-                     "form")  # fmt: skip
+                     help="sample time [s]: a run's law at it (as text or --json, re-checked "
+                     "on the run's ladder where it is a whole number of integration steps); "
+                     "a loop task's Tustin form")  # fmt: skip
     commandline.add_json(exp, "the design")
-    exp.set_defaults(handler=cmd_export, uses_jax=False)
+    exp.set_defaults(handler=cmd_export)  # an older log's law is rebuilt, in float64

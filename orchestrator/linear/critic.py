@@ -37,6 +37,8 @@ _ADVICE = {
     "max_pole_real": {
         "LEADLAG": ("", "Unstable or too slow a closed-loop pole: move omega_L and raise "
                         "beta_b (the integral boost further below the crossover)."),
+        "P": ("", "Unstable or too slow a closed-loop pole: change Kp."),
+        "PD": ("", "Unstable or too slow a closed-loop pole: change Kp first, then Kd."),
         "default": ("", "Unstable or too slow a closed-loop pole: change Kp first, then Ki."),
     },
     "steady_state_error": {

@@ -94,7 +94,8 @@ class Actor(Agent[PromptContext, Params]):
         json_format = answer_format(ctx.ranges)
         user = {
             "controller_details": controller_details(ctx.plant, ctx.controller, ctx.problem,
-                                                     ctx.anti_windup, ctx.sample_time),
+                                                     ctx.anti_windup, ctx.sample_time,
+                                                     ctx.compute_delay),
             "parameter_constraints": "\n".join(
                 f"- {n}: [{lo:.4f}, {hi:.4f}]" for n, (lo, hi) in ctx.ranges.items()
             ),

@@ -47,6 +47,8 @@ class PromptContext(SearchContext):
     anti_windup: str = "none"
     #: the controller's sample time [s] where it is not the integration step (0: it is)
     sample_time: float = 0.0
+    #: one sample of computation delay
+    compute_delay: bool = False
 
 
 def num(value: float, digits: int = 4) -> str:
@@ -145,7 +147,8 @@ def best_block(ctx: PromptContext, title: str = "BEST PERFORMING ATTEMPTS:") -> 
 
 
 def controller_details(plant: Plant, controller: str, problem: str = "",
-                       anti_windup: str = "none", sample_time: float = 0.0) -> str:  # fmt: skip
+                       anti_windup: str = "none", sample_time: float = 0.0,
+                       compute_delay: bool = False) -> str:  # fmt: skip
     if controller == "FSF":
         names = [f"K{i + 1}" for i in range(plant.n_states)]
         terms = " ".join(
@@ -163,6 +166,9 @@ def controller_details(plant: Plant, controller: str, problem: str = "",
         if sample_time:
             lines.append(f"- Sample time: {sample_time:g} s (the state read and the command "
                          "held between samples)")  # fmt: skip
+        if compute_delay:
+            lines.append("- Computation delay: one sample (each command applied at the next "
+                         "sample)")  # fmt: skip
         return "\n".join(lines)
     parts = {
         "Kp": "- Kp: Proportional gain (response speed vs overshoot)",
@@ -179,6 +185,8 @@ def controller_details(plant: Plant, controller: str, problem: str = "",
     if sample_time:
         lines.append(f"- Sample time: {sample_time:g} s (the output read and the command held "
                      "between samples)")  # fmt: skip
+    if compute_delay:
+        lines.append("- Computation delay: one sample (each command applied at the next sample)")
     if anti_windup != "none" and "I" in controller[1:]:
         lines.append(f"- Anti-windup: {anti_windup} (the integral stops winding up while the "
                      f"command is clipped at +-{plant.u_max:g})")  # fmt: skip

@@ -42,8 +42,10 @@ class RunEvaluator:
     evaluations: int = field(default=0)
 
     def sample_time(self, scenario: Scenario) -> float:
-        """The law's sample time in ``scenario``."""
-        return self.controller_dt or scenario.dt or self.plant.dt
+        """The law's sample time in ``scenario``: whole integration steps, the very number
+        the simulator's law runs with (so the exported law computes the same numbers)."""
+        dt = scenario.dt or self.plant.dt
+        return dt * sample_steps(self.controller_dt, dt) if self.controller_dt else dt
 
     def law(self, controller: str, scenario: Scenario) -> Controller:
         """The law the run judges ``controller``'s proposals with in ``scenario``."""

@@ -282,6 +282,7 @@ class LadderRun:
                      if scenario.reference or scenario.load_step else ""),
             anti_windup=self.config.anti_windup,
             sample_time=self.config.controller_dt or 0.0,
+            compute_delay=self.config.compute_delay,
         )
         self.report.event(
             "scenario_start", scenario=scenario.model_dump(), controller=controller,

@@ -14,6 +14,7 @@ from acjax.errors import ConfigError
 from acjax.export import (
     c_source,
     controller_design,
+    delayed,
     difference_equation,
     pid_discrete_tf,
     python_source,
@@ -68,6 +69,8 @@ def law_at(design: dict, dt: float) -> dict:
     if law["form"] == "PID":
         num, den = pid_discrete_tf(design["family"], law["gains"], dt,
                                    law["derivative_filter_tau"])  # fmt: skip
+        if law.get("compute_delay"):
+            num, den = delayed(num, den)
         law["discrete"] = {"num": num, "den": den, "dt": float(dt)}
     return law
 
