@@ -106,3 +106,24 @@ def test_a_load_step_on_the_input_is_python_controls_load_response():
         else:  # the integral takes it away
             assert abs(y[-1]) < 0.1 * p_offset
     assert "load step of 0.5" in load.problem()
+
+
+def test_the_actor_and_the_critic_are_told_the_problem_the_paper_prompts_are_not():
+    import plants
+    from orchestrator.agents.analysis import Attempt
+    from orchestrator.paper.actor import Actor
+    from orchestrator.paper.context import PromptContext
+    from orchestrator.paper.critic import Critic
+
+    step = acjax.Scenario(id="s", initial_condition_range=(0.0, 0.0), reference=1.0)
+    for problem in ("", step.problem("y")):
+        ctx = PromptContext(plant=plants.get_plant("tf:[1]/[1,1]"), controller="PI",
+                            ranges={"Kp": (0.1, 10.0), "Ki": (0.1, 10.0)},
+                            spec=acjax.Spec.parse("settling_time<=2"), problem=problem)  # fmt: skip
+        ctx.current = Attempt(1, {"Kp": 1.0, "Ki": 1.0}, dict.fromkeys(acjax.METRIC_NAMES, 0.1),
+                              1.0, 0.5)  # fmt: skip
+        ctx.history = [ctx.current]
+        actor = "\n".join(m["content"] for m in Actor(lambda *a, **k: []).messages(ctx))
+        critic = "\n".join(m["content"] for m in Critic().messages(ctx))
+        assert ("- Problem: a set-point step" in actor) == bool(problem)
+        assert ("PROBLEM: a set-point step" in critic) == bool(problem)

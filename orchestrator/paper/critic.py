@@ -57,6 +57,8 @@ class Critic(Agent[PromptContext, CriticAnswer]):
                 f"- {n}: [{lo:.2f}, {hi:.2f}]" for n, (lo, hi) in ctx.ranges.items()
             ),
             "current_parameters": params_inline(ctx.current.params),
+            # empty for the paper's regulation, so its prompt is the paper's
+            "problem_block": f"PROBLEM: {ctx.problem}.\n\n" if ctx.problem else "",
             "trend_block": trend(previous, "TREND FROM PREVIOUS"),
             "best_block": best_block,
             "samples": ctx.samples,
