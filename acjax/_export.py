@@ -59,6 +59,11 @@ def controller_design(family: str, params: Mapping[str, float], plant,
     return design if law is None else {**design, "law": law}
 
 
+def _check_dt(dt: float) -> None:
+    if not (math.isfinite(dt) and dt > 0):
+        raise ConfigError(f"the sample time dt must be a positive number of seconds, got {dt}")
+
+
 def _fsf_gains(params: Mapping[str, float], plant) -> list[float]:
     """K of u = -K x in the plant's state order, its sign convention applied."""
     return [sign * float(params[f"K{i + 1}"]) for i, sign in enumerate(plant.fsf_signs)]
@@ -68,8 +73,7 @@ def tustin(num: Sequence[float], den: Sequence[float], dt: float) -> tuple[list,
     """(b, a) of C(z) from C(s) by the bilinear transform s = (2 / dt) (z - 1) / (z + 1), in
     powers of z^-1 with a[0] = 1 (an improper C(s), a pure derivative, gives a C(z) whose
     pole sits at z = -1)."""
-    if not (math.isfinite(dt) and dt > 0):
-        raise ConfigError(f"the sample time dt must be a positive number of seconds, got {dt}")
+    _check_dt(dt)
     num = np.trim_zeros(np.asarray(num, float), "f")
     den = np.trim_zeros(np.asarray(den, float), "f")
     if den.size == 0:
@@ -163,8 +167,7 @@ def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
     (C(z), powers of z) and ``continuous``, a proper C(s) that approximates it (the
     derivative filtered with ``tau = max(tau, dt)``), which is not what was checked."""
     family = family.upper()
-    if not (math.isfinite(dt) and dt > 0):
-        raise ConfigError(f"the sample time dt must be a positive number of seconds, got {dt}")
+    _check_dt(dt)
     if anti_windup not in ANTI_WINDUP_TEXT:
         raise ConfigError(f"unknown anti-windup {anti_windup!r}; valid: "
                           f"{', '.join(ANTI_WINDUP_TEXT)}")  # fmt: skip

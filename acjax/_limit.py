@@ -37,7 +37,7 @@ from acjax._montecarlo import MonteCarloOptions, MonteCarloResult, evaluate
 from acjax._names import MAX_ABS_GAIN
 from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
-from acjax._solvers import make_step, solver_named
+from acjax._solvers import make_step
 
 #: Adam's steps and rate (a fraction of u_max a step), each step projected onto +-u_max
 STEPS = 300
@@ -203,10 +203,6 @@ def _plant_text(plant) -> str:
     return repr(plant)
 
 
-def _solver(options: MonteCarloOptions, scenario: Scenario):
-    return options.solver or solver_named(scenario.solver)
-
-
 def monte_carlo_fingerprint(plant, scenario: Scenario, options: MonteCarloOptions) -> str:
     """A key that two Monte Carlos share exactly when they judge every controller alike:
     the plant, the scenario's simulated fields, the metric profile, the solver and the draws
@@ -214,7 +210,7 @@ def monte_carlo_fingerprint(plant, scenario: Scenario, options: MonteCarloOption
     numbers (a nominal scenario's) share it."""
     dt = scenario.dt or plant.dt
     n_steps = int(round((scenario.horizon or plant.horizon) / dt))
-    solver, profile = _solver(options, scenario), options.profile
+    solver, profile = options.solver_for(scenario), options.profile
     sim = batch_simulator(plant, OpenLoopInput(n_steps), solver=solver, profile=profile,
                           n_steps=n_steps, n_samples=options.samples)  # fmt: skip
     digest = hashlib.sha256()
@@ -248,7 +244,7 @@ def best_input(
                           f"largest input the simulator takes ({MAX_ABS_GAIN:g}): no best "
                           "input within it is searched")  # fmt: skip
     samples, seed, profile = options.samples, options.seed, options.profile
-    solver = _solver(options, scenario)
+    solver = options.solver_for(scenario)
     dt = scenario.dt or plant.dt
     n_steps = int(round((scenario.horizon or plant.horizon) / dt))
     quiet = without_disturbance(scenario)

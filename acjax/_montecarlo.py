@@ -66,6 +66,13 @@ class MonteCarloOptions:
         object.__setattr__(self, "samples", int(self.samples))
         object.__setattr__(self, "seed", int(self.seed))
 
+    def solver_for(self, scenario: Scenario) -> Solver:
+        """The solver of a Monte Carlo of ``scenario``: these options', else the scenario's."""
+        try:
+            return self.solver or solver_named(scenario.solver)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
     def replace(self, **changes) -> MonteCarloOptions:
         """These options with ``changes`` (checked again)."""
         return dataclasses.replace(self, **changes)
@@ -276,10 +283,7 @@ def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *,
               record) -> MonteCarloResult:  # fmt: skip
     """The Monte Carlo of checked arguments (see :func:`evaluate`)."""
     samples, seed, profile, dtype = options.samples, options.seed, options.profile, options.dtype
-    try:
-        solver = options.solver or solver_named(scenario.solver)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+    solver = options.solver_for(scenario)
     require_x64(dtype)
     controller = controller.for_reference(scenario.reference)
     jdtype = DTYPES[dtype]

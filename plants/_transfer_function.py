@@ -18,16 +18,18 @@ from plants._base import Plant
 DEFAULT_PADE_ORDER = 5
 
 
+def _pade_coefficients(order: int) -> np.ndarray:
+    """The coefficients c_k of the Pade denominator sum c_k (tau s)^k (lowest power first)."""
+    return np.array([math.factorial(2 * order - i) / (math.factorial(i)
+                     * math.factorial(order - i)) for i in range(order + 1)])  # fmt: skip
+
+
 def pade(tau: float, order: int) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of the order-``order`` Pade approximation of ``e^{-tau s}``."""
     if tau == 0:
         return np.array([1.0]), np.array([1.0])
     k = np.arange(order + 1)
-    coeffs = np.array(
-        [math.factorial(2 * order - i) / (math.factorial(i) * math.factorial(order - i))
-         for i in k]
-    )  # fmt: skip
-    den = coeffs * tau**k
+    den = _pade_coefficients(order) * tau**k
     num = den * (-1.0) ** k
     return num[::-1] / den[-1], den[::-1] / den[-1]
 
@@ -99,10 +101,8 @@ def pade_jax(tau, order: int):
     """:func:`pade` with a traced delay (numerator, denominator; highest first, den[0] = 1
     after normalising by the caller)."""
     k = np.arange(order + 1)
-    coeffs = np.array([math.factorial(2 * order - i) / (math.factorial(i)
-                       * math.factorial(order - i)) for i in k])  # fmt: skip
     powers = tau ** jnp.asarray(k, jnp.result_type(float))
-    den = jnp.asarray(coeffs) * powers
+    den = jnp.asarray(_pade_coefficients(order)) * powers
     num = den * jnp.asarray((-1.0) ** k)
     return num[::-1], den[::-1]
 
