@@ -76,6 +76,14 @@ def positive_number(text: str) -> float:
     return value
 
 
+def fraction(text: str) -> float:
+    """An argparse type: a fraction in [0, 1) (an uncertainty: +-F on each parameter)."""
+    value = _number(text)
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"must be a fraction in [0, 1), got {text}")
+    return value
+
+
 def seconds(text: str) -> float:
     """An argparse type: a finite time > 0 (a sample time)."""
     value = _number(text)

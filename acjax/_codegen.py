@@ -16,8 +16,9 @@ def _num(value: float) -> str:
 
 def _header(law: dict, comment: str) -> list[str]:
     every = f"run every {law['dt']:g} s"
-    rate = (f"the law the Monte Carlo checked, {every}" if law.get("checked", True)
-            else f"the law {every}, NOT the rate the Monte Carlo checked it at")
+    judge = "the loop design" if law["form"] == "transfer function" else "the Monte Carlo"
+    rate = (f"the law {judge} checked, {every}" if law.get("checked", True)
+            else f"the law {every}, NOT the rate {judge} checked it at")
     lines = [f"acjax controller ({law['form']}): {rate}.",
              "Call init once (and to reset), then step every dt seconds with the measurement;",
              "hold the returned command until the next step.",
@@ -35,7 +36,7 @@ def _header(law: dict, comment: str) -> list[str]:
 
 
 def _check(law: dict) -> None:
-    if law.get("form") not in ("PID", "state feedback"):
+    if law.get("form") not in ("PID", "state feedback", "transfer function"):
         raise ConfigError(f"no code for a law of form {law.get('form')!r}")
 
 
@@ -62,6 +63,19 @@ def c_source(law: dict) -> str:
                 "        c->pending = computed;", "    }", *clip]  # fmt: skip
     head = ["static inline double acjax_ctrl_step(acjax_ctrl *c, const double *measurement,",
             "                                     double target) {"]  # fmt: skip
+    if law["form"] == "transfer function":
+        b, a = law["discrete"]["num"], law["discrete"]["den"]
+        n = len(a) - 1
+        update = [f"    u = {_num(b[0])} * e + c->s[0];"] if n else [f"    u = {_num(b[0])} * e;"]
+        for i in range(1, n + 1):  # direct form II transposed, in the order of the judge
+            carry = f" + c->s[{i}]" if i < n else ""
+            update.append(f"    c->s[{i - 1}] = {_num(b[i])} * e - {_num(a[i])} * u{carry};")
+        out += [f"typedef struct {{ double s[{max(n, 1)}]; }} acjax_ctrl;", "",
+                "static inline void acjax_ctrl_init(acjax_ctrl *c) {",
+                f"    for (int i = 0; i < {max(n, 1)}; ++i) c->s[i] = 0.0;", "}", "", *head,
+                "    double e = target - measurement[0];", "    double u;", *update,
+                *clip]  # fmt: skip
+        return "\n".join([*out, "", "#endif /* ACJAX_CTRL_H */", ""])
     if law["form"] == "state feedback":
         feedforward = f" + target * {_num(law['rest_input'])}" if law.get("rest_state") else ""
         out += ["typedef struct { double pending; } acjax_ctrl;", "",
@@ -109,12 +123,27 @@ def python_source(law: dict) -> str:
     _check(law)
     u_max = _num(law["u_max"]) if math.isfinite(law["u_max"]) else 'float("inf")'
     out = [*_header(law, "#"), "", "", "class Controller:",
-           '    """The checked law; a new or reset controller starts as the Monte Carlo\'s."""',
+           '    """The checked law; a new or reset controller starts as the checked one."""',
            "", f"    dt = {_num(law['dt'])}", f"    u_max = {u_max}", "",
            "    def __init__(self):", "        self.reset()", ""]  # fmt: skip
     clip = ["        return max(-self.u_max, min(self.u_max, u))"]
     if law.get("compute_delay"):  # the command computed now is applied at the next sample
         clip = ["        u, self.pending = self.pending, u", *clip]
+    if law["form"] == "transfer function":
+        b, a = law["discrete"]["num"], law["discrete"]["den"]
+        n = len(a) - 1
+        update = [f"        u = {_num(b[0])} * e" + (" + s[0]" if n else "")]
+        for i in range(1, n + 1):  # direct form II transposed, in the order of the judge
+            carry = f" + s[{i}]" if i < n else ""
+            update.append(f"        s[{i - 1}] = {_num(b[i])} * e - {_num(a[i])} * u{carry}")
+        out += ["    def reset(self):", f"        self.s = [0.0] * {n}", "",
+                "    def step(self, measurement, target=0.0):",
+                '        """The command for the measured output (a number, or [y])."""',
+                "        y = measurement",
+                "        if not isinstance(y, (int, float)):",
+                "            y = y[0]",
+                "        e = target - y", "        s = self.s", *update, *clip]  # fmt: skip
+        return "\n".join(out) + "\n"
     if law["form"] == "state feedback":
         feedforward = f" + target * {_num(law['rest_input'])}" if law.get("rest_state") else ""
         out += ["    def reset(self):", "        self.pending = 0.0", "",

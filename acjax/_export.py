@@ -199,3 +199,20 @@ def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
             "continuous": {"num": c_num, "den": c_den,
                            "note": "a proper approximation of the law (not what was checked)"},
             "update": update, "start": PID_START}  # fmt: skip
+
+
+def loop_law(num: Sequence[float], den: Sequence[float], *, dt: float,
+             u_max: float | None = None) -> dict:  # fmt: skip
+    """A loop design's law at its controller sample time ``dt``, as ``acjax design`` judged
+    it: C(z), the Tustin form of C(s) = ``num / den`` (powers of z, highest first), on the
+    error e_k = target - y_k sampled every ``dt`` and held, the command clipped at
+    ``u_max`` (None: no limit), the controller's state starting at zero."""
+    b, a = tustin(num, den, dt)
+    limit = math.inf if u_max is None else float(u_max)
+    return {"form": "transfer function", "dt": float(dt), "u_max": limit,
+            "anti_windup": "none", "anti_windup_law": "none (C(z) is run as judged)",
+            "compute_delay": False, "discrete": {"num": b, "den": a, "dt": float(dt)},
+            "update": "e_k = target - y_k; v_k = C(z) e_k, the direct form II transposed "
+                      "state s: v_k = b0 e_k + s_1, s_i = b_i e_k - a_i v_k + s_(i+1); "
+                      "u_k = clip(v_k, -u_max, u_max)",
+            "start": {"state": "zero (the controller at rest)"}}  # fmt: skip

@@ -6,17 +6,30 @@ from __future__ import annotations
 
 import abc
 import functools
+import itertools
 import math
 import threading
 from typing import Annotated, final
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from acjax._errors import ConfigError
 from acjax._loopcontrollers import LoopController
-from acjax._loops import loop_metrics, loop_tf
+from acjax._loops import (
+    clipped_continuous_response,
+    clipped_loop_response,
+    closed_loop_poles,
+    discrete_margins,
+    loop_metrics,
+    loop_tf,
+    observable_ss,
+    polymul,
+    response_metrics,
+    tustin_tf,
+)
 from acjax._names import LOOP_METRICS
 from acjax._spec import Bound, Miss, Spec
 
@@ -42,6 +55,16 @@ HORIZON_DELAYS = 10.0
 DEFAULT_HORIZON_S = 10.0
 
 
+class LoopPlant(BaseModel):
+    """One plant of a loop's uncertainty set: ``num / den`` times a delay ``tau``, and where
+    in the set it lies (``K +20 %, T1 -20 %``; empty for the nominal plant)."""
+
+    num: list[Finite]
+    den: list[Finite]
+    tau: Finite = 0.0
+    label: str = ""
+
+
 class LoopTask(BaseModel, abc.ABC):
     """A linear loop to design: the plant ``num / den`` times an input delay ``tau``, in unity
     negative feedback with the controller, and its spec. Refused: a coefficient that is not
@@ -57,6 +80,17 @@ class LoopTask(BaseModel, abc.ABC):
     tau: Finite = Field(default=0.0, ge=0.0)
     #: what the agents' prompts say of the plant beyond its transfer function
     description: str = ""
+    #: the actuator limit: the command is clipped to +-u_max (None: no limit)
+    u_max: float | None = Field(default=None, gt=0.0)
+    #: the set-point step the loop follows, in units of the measured output
+    step: Finite = Field(default=1.0, gt=0.0)
+    #: the controller's sample time: C(z), the Tustin form of C(s), on the zero-order-hold
+    #: plant (None: the loop is judged in continuous time)
+    controller_dt: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
+    #: the fraction each uncertain parameter is perturbed by, and the extreme plants it
+    #: gives (the nominal plant is num, den, tau)
+    uncertainty: Finite = Field(default=0.0, ge=0.0, lt=1.0)
+    extremes: list[LoopPlant] = Field(default_factory=list)
 
     @model_validator(mode="after")
     def _proper_plant(self) -> LoopTask:
@@ -76,6 +110,31 @@ class LoopTask(BaseModel, abc.ABC):
     @abc.abstractmethod
     def spec(self, *, strict: bool = False) -> Spec:
         """The bounds a design of this loop must meet."""
+
+    def plants(self) -> list[LoopPlant]:
+        """The plants a design is judged on: the nominal one, then :attr:`extremes`."""
+        return [LoopPlant(num=self.num, den=self.den, tau=self.tau, label="nominal"),
+                *self.extremes]  # fmt: skip
+
+    @property
+    def u_limit(self) -> float:
+        """The actuator limit per unit of the step (inf: none): the unit-step loop's clip."""
+        return math.inf if self.u_max is None else self.u_max / self.step
+
+    def conditions(self) -> list[str]:
+        """What a design is judged under beyond the nominal continuous loop, in words."""
+        out = []
+        if self.u_max is not None:
+            out.append(f"the command clipped to +-{self.u_max:g} (the actuator limit) on a "
+                       f"set-point step of {self.step:g}")  # fmt: skip
+        if self.extremes:
+            out.append(f"the worst case over the nominal plant and {len(self.extremes)} "
+                       f"extreme plants of +-{100 * self.uncertainty:g} % on its uncertain "
+                       "parameters")  # fmt: skip
+        if self.controller_dt is not None:
+            out.append(f"the controller sampled every {self.controller_dt:g} s (C(z), the "
+                       "Tustin form of C(s), on the zero-order-hold plant)")  # fmt: skip
+        return out
 
     @property
     def label(self) -> str:
@@ -128,13 +187,17 @@ def natural_horizon(num, den, tau: float = 0.0) -> float:
 
 def spec_task(
     num, den, spec: Spec | str, *, tau: float = 0.0, name: str = "loop", description: str = "",
-    horizon: float | None = None,
-) -> SpecTask:
+    horizon: float | None = None, u_max: float | None = None, step: float = 1.0,
+    controller_dt: float | None = None, uncertainty: float = 0.0,
+    extremes: list[LoopPlant] = (),
+) -> SpecTask:  # fmt: skip
     """The loop of the plant ``num / den`` (times a delay ``tau``) and ``spec`` (a Spec or its
     text, over :data:`LOOP_METRICS`), with the stability bound of ControlEval's rule
     (every closed-loop pole's real part below ``MAX_POLE_REAL``) unless the spec bounds
     ``max_pole_real`` itself; its horizon is the spec's longest settling time or, when it
-    bounds none, :func:`natural_horizon`. A ConfigError names a metric no loop has."""
+    bounds none, :func:`natural_horizon`. ``u_max``, ``step``, ``controller_dt``,
+    ``uncertainty`` and ``extremes``: what the design is judged under (:class:`LoopTask`).
+    A ConfigError names a metric no loop has or an option out of range."""
     if isinstance(spec, str):
         spec = Spec.parse(spec, known=LOOP_METRICS)
     unknown = [m for m in spec.metrics() if m not in LOOP_METRICS]
@@ -148,29 +211,51 @@ def spec_task(
     elif horizon is None:
         horizon = natural_horizon(num, den, tau)
     try:
-        return SpecTask(file=name, category=name, id=0, num=list(num), den=list(den),
-                        tau=tau, description=description, bounds=spec,
-                        horizon_s=horizon)  # fmt: skip
+        task = SpecTask(file=name, category=name, id=0, num=list(num), den=list(den),
+                        tau=tau, description=description, bounds=spec, horizon_s=horizon,
+                        u_max=u_max, step=step, controller_dt=controller_dt,
+                        uncertainty=uncertainty, extremes=list(extremes))  # fmt: skip
     except ValidationError as exc:
         raise ConfigError(f"{name}: {validation_message(exc)}") from None
+    if controller_dt is not None and 2.0 * task.horizon / controller_dt > MAX_DISCRETE_STEPS:
+        raise ConfigError(f"{name}: a controller sample time of {controller_dt:g} s is "
+                          f"{2.0 * task.horizon / controller_dt:.0f} samples over the "
+                          f"response's {2.0 * task.horizon:g} s (at most "
+                          f"{MAX_DISCRETE_STEPS}): give a longer one")  # fmt: skip
+    return task
 
 
-def plant_task(plant, spec: Spec | str) -> SpecTask:
+def plant_task(
+    plant, spec: Spec | str, *, u_max: float | None = None, uncertainty: float = 0.0,
+    step: float | None = None, controller_dt: float | None = None,
+) -> SpecTask:  # fmt: skip
     """The loop of ``plant`` and ``spec`` (see :func:`spec_task`). ``plant``: ``tf:[NUM]/[DEN]
     [@TAU]`` (that transfer function, its delay by the judge's Pade approximation), or a
     registered name, ``module:PLANT`` or a :class:`plants.Plant`: the transfer function from
     its input to its measured output of its linearisation at its operating point (the origin,
     by ``jax.jacfwd`` as LQR uses), over half its simulation horizon when the spec bounds no
-    settling time. A ConfigError when the plant has no such linearisation."""
-    from acjax._plants import resolve_plant
-    from plants import parse_transfer_function_text
+    settling time. A ConfigError when the plant has no such linearisation.
 
+    Judged under: the actuator limit ``u_max`` (default: a module plant's own; a ``tf:``
+    plant has none unless given), a set-point step of ``step`` (default: 1 for ``tf:``, the
+    size of a module plant's initial output), the controller sampled every ``controller_dt``
+    and, with ``uncertainty`` F > 0, the extreme plants of +-F on each uncertain parameter
+    (:func:`uncertainty_extremes`)."""
+    from acjax._plants import resolve_plant
+    from plants import parse_transfer_function, parse_transfer_function_text
+
+    if not 0.0 <= uncertainty < 1.0:
+        raise ConfigError(f"the uncertainty must be a fraction in [0, 1), got {uncertainty}")
+    options = {"u_max": u_max, "controller_dt": controller_dt, "uncertainty": uncertainty}
     if isinstance(plant, str) and plant.startswith("tf:"):
         try:
             num, den, tau = parse_transfer_function_text(plant)
+            model = parse_transfer_function(plant) if uncertainty else None
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-        return spec_task(num, den, spec, tau=tau, name=plant)
+        extremes = uncertainty_extremes(model, uncertainty) if model is not None else []
+        return spec_task(num, den, spec, tau=tau, name=plant, step=step or 1.0,
+                         extremes=extremes, **options)  # fmt: skip
     plant = resolve_plant(plant)
     num, den = linear_plant(plant)
     description = (
@@ -178,8 +263,64 @@ def plant_task(plant, spec: Spec | str) -> SpecTask:
         f"zero), from the input {plant.input_name} to the measured output "
         f"{plant.output_name}."
     )
+    options["u_max"] = plant.u_max if u_max is None else u_max
+    initial = abs(float(plant.x0[plant.output_index]))
     return spec_task(num, den, spec, name=plant.name, description=description,
-                     horizon=plant.horizon / 2)  # fmt: skip
+                     horizon=plant.horizon / 2, step=step or initial or 1.0,
+                     extremes=uncertainty_extremes(plant, uncertainty),
+                     **options)  # fmt: skip
+
+
+#: The extreme plants of an uncertainty box are its vertices when it has at most this many
+#: uncertain parameters; beyond, each parameter alone at either end and the two corners
+#: where every parameter is at the same end.
+MAX_VERTEX_PARAMETERS = 8
+#: A sampled loop's step response has at most this many samples
+MAX_DISCRETE_STEPS = 100_000
+
+
+def uncertainty_extremes(plant, fraction: float) -> list[LoopPlant]:
+    """The plants at the extremes of ``plant``'s uncertainty box: each uncertain parameter
+    (of a nonzero nominal value) scaled by 1 +- ``fraction``, in every combination
+    (:data:`MAX_VERTEX_PARAMETERS`), each plant as its transfer function (a ``tf:`` plant's
+    from its physical parameters, a module plant's from its linearisation there)."""
+    if fraction == 0:
+        return []
+    nominal = np.asarray(plant.nominal_params, float)
+    index = [plant.param_names.index(n) for n in plant.uncertain_params
+             if nominal[plant.param_names.index(n)] != 0]  # fmt: skip
+    if not index:
+        return []
+    n = len(index)
+    if n <= MAX_VERTEX_PARAMETERS:
+        corners = [np.asarray(c) for c in itertools.product((-1.0, 1.0), repeat=n)]
+    else:
+        corners = [sign * np.eye(n)[i] for i in range(n) for sign in (-1.0, 1.0)]
+        corners += [-np.ones(n), np.ones(n)]
+    out = []
+    for signs in corners:
+        params = nominal.copy()
+        params[index] *= 1.0 + fraction * signs
+        num, den, tau = plant_at(plant, params)
+        label = ", ".join(f"{plant.param_names[i]} {100 * fraction * sign:+g} %"
+                          for i, sign in zip(index, signs, strict=True) if sign)  # fmt: skip
+        out.append(LoopPlant(num=num, den=den, tau=tau, label=label))
+    return out
+
+
+def plant_at(plant, params) -> tuple[list[float], list[float], float]:
+    """(num, den, tau) of ``plant`` with the parameters ``params``: a transfer-function
+    plant's own (its delay kept apart), else its linearisation at the origin."""
+    from acjax._certify import output_transfer_function
+    from acjax._lqr import linearize
+    from plants import TransferFunctionPlant
+
+    if isinstance(plant, TransferFunctionPlant):
+        num, den, tau = plant.physical_tf(np.asarray(params, float))
+        return np.asarray(num, float).tolist(), np.asarray(den, float).tolist(), float(tau)
+    a, b = linearize(plant, params)
+    num, den = output_transfer_function(a, b, plant.output_index)
+    return [float(c) for c in num], [float(c) for c in den], 0.0
 
 
 def linear_plant(plant) -> tuple[list[float], list[float]]:
@@ -221,6 +362,8 @@ class Judgement(BaseModel):
     success: bool
     metrics: dict[str, float]
     misses: list[Miss]
+    #: where in the uncertainty set each metric's worst case lies (none: the nominal plant)
+    worst_at: dict[str, str] = {}
 
 
 def delayed_plant(num, den, tau: float = 0.0):
@@ -239,49 +382,195 @@ def plant_tf(task: LoopTask):
     return delayed_plant(task.num, task.den, task.tau)
 
 
+#: Each loop metric's worst case over a loop's plants: the largest, or for these the smallest
+SMALLEST_IS_WORST = frozenset({"phase_margin", "gain_margin"})
+
+
+def worst_case(per_plant: list[dict[str, float]], labels: list[str]) -> tuple[dict, dict]:
+    """The worst value of each metric over the plants' metrics ``per_plant``, and where it
+    occurs (``{metric: label}``, only where it is not the nominal plant, the first); a NaN
+    is the worst of all."""
+    metrics, where = {}, {}
+    for name in per_plant[0]:
+        values = np.array([m[name] for m in per_plant], float)
+        if name in ("gain_crossover", "phase_crossover"):
+            metrics[name] = float(values[0])
+            continue
+        key = -values if name in SMALLEST_IS_WORST else values
+        i = int(np.argmax(np.where(np.isnan(key), np.inf, key)))
+        metrics[name] = float(values[i])
+        if i > 0 and values[i] != values[0]:
+            where[name] = labels[i]
+    return metrics, where
+
+
 def judge(task: LoopTask, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgement:
     """Judge the controller ``ctrl_num / ctrl_den`` on ``task`` with python-control, by
     ControlEval's rule with its defects fixed: stability is checked on the loop with the
     delay (its Pade approximation), the plant keeps every numerator coefficient, and a
     response that has not settled within python-control's automatic horizon is measured over
-    a longer one and fails if it still has not settled."""
+    a longer one and fails if it still has not settled. Under the task's conditions: each
+    metric is its worst case over :meth:`LoopTask.plants`; with an actuator limit, a step
+    whose command exceeds it is simulated again clipped (``scipy.integrate.solve_ivp``), and
+    ``control_peak`` is the largest command asked for; with a controller sample time, the
+    loop is C(z) (Tustin) on the zero-order-hold plant, ``max_pole_real`` is
+    ``ln(max |z|) / dt``."""
     import control
 
-    loop = control.tf(ctrl_num, ctrl_den) * plant_tf(task)
+    controller = control.tf(ctrl_num, ctrl_den)
+    plants = task.plants()
+    per_plant = [_judge_plant(task, controller, p) for p in plants]
+    metrics, where = worst_case(per_plant, [p.label for p in plants])
+    misses = task.spec(strict=strict).misses(metrics)  # a NaN metric misses its bound
+    return Judgement(success=not misses, metrics=metrics, misses=misses, worst_at=where)
+
+
+def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, float]:
+    """The judge's metrics of ``controller`` on one plant of the task."""
+    import control
+
+    g = delayed_plant(plant.num, plant.den, plant.tau)
+    ts = task.controller_dt
+    if ts is not None:
+        g = control.sample_system(g, ts, "zoh")
+        if controller.den[0][0].size > 1:
+            controller = control.sample_system(controller, ts, "tustin")
+        else:  # a gain (sample_system would give it a pole and a zero at z = 1)
+            controller = control.tf(controller.num[0][0], controller.den[0][0], ts)
+    loop = controller * g
     closed = control.feedback(loop, 1)
     poles = control.poles(closed)
-    max_real = float(np.max(poles.real)) if poles.size else -math.inf
-    gm, pm, _, _ = control.margin(loop)
+    if ts is None:
+        max_real = float(np.max(poles.real)) if poles.size else -math.inf
+    else:
+        max_real = math.log(float(np.max(np.abs(poles)))) / ts if poles.size else -math.inf
+    gm, pm = _margins(loop, ts)
+    final = float(np.real(control.dcgain(closed)))
     metrics: dict[str, float] = {
         "max_pole_real": max_real,
         "phase_margin": float(pm),
         "gain_margin": float(gm),
-        "steady_state_error": float(abs(1.0 - control.dcgain(closed))),
+        "steady_state_error": abs(1.0 - final),
         "settling_time": math.inf,
         "overshoot": math.inf,
+        "control_peak": math.inf,
     }
-    if max_real < 0:
-        info = _step_info(closed)
-        if info is None or not math.isfinite(info["SettlingTime"]):
-            horizon = LONG_HORIZON_FACTOR * task.horizon
-            t = np.linspace(0.0, horizon, 20001)
-            info = _step_info(closed, T=t)
-            if info is not None and not info["SettlingTime"] < t[-1]:
-                info["SettlingTime"] = math.inf
-        if info is not None:
-            metrics["settling_time"] = float(info["SettlingTime"])
-            metrics["overshoot"] = float(info["Overshoot"])
-    misses = task.spec(strict=strict).misses(metrics)  # a NaN metric misses its bound
-    return Judgement(success=not misses, metrics=metrics, misses=misses)
+    if max_real >= 0:
+        return metrics
+    info = _step_info(closed)
+    if info is None or not math.isfinite(info["SettlingTime"]):
+        t = _time_grid(task, LONG_HORIZON_FACTOR * task.horizon)
+        info = _step_info(closed, T=t)
+        if info is not None and not info["SettlingTime"] < t[-1]:
+            info["SettlingTime"] = math.inf
+    t = _time_grid(task, 2.0 * task.horizon)
+    command = control.step_response(control.feedback(controller, g), T=t).outputs
+    peak = float(np.max(np.abs(command)))
+    if peak > task.u_limit:  # the command saturates: the step again, clipped
+        for grid in (t, _time_grid(task, LONG_HORIZON_FACTOR * task.horizon)):
+            t = grid
+            y, command = _clipped_step(controller, g, task.u_limit, t)
+            if abs(y[-1] - final) < SETTLING_BAND * abs(final):
+                break  # settled by the end (else: still not settled over the long grid)
+        peak = float(np.max(np.abs(command)))
+        info = _step_info(y, T=t, yfinal=final)
+        if info is not None and abs(y[-1] - final) >= SETTLING_BAND * abs(final):
+            info["SettlingTime"] = math.inf
+    if info is not None:
+        metrics["settling_time"] = float(info["SettlingTime"])
+        metrics["overshoot"] = float(info["Overshoot"])
+    metrics["control_peak"] = peak * task.step
+    return metrics
 
 
-def _step_info(closed, **kwargs) -> dict | None:
-    """``control.step_info``, or None where it fails: it raises IndexError on a response
-    that never reaches 90 % of its final value within the horizon (it has not settled)."""
+def _margins(loop, ts: float | None) -> tuple[float, float]:
+    """Gain and phase margins of ``loop`` by ``control.margin``; in discrete time of the
+    loop mapped to the w-plane (``z = (1 + w ts / 2) / (1 - w ts / 2)``, the unit circle to
+    the imaginary axis with the same gains and phases: ``control.margin`` of a sampled loop
+    with an integrator finds a phase crossover at z = 1, where L is infinite), and z = -1,
+    where L is real, a phase crossover where L(-1) < 0."""
+    import control
+
+    if ts is None:
+        gm, pm, _, _ = control.margin(loop)
+        return float(gm), float(pm)
+    num, den = np.asarray(loop.num[0][0], float), np.asarray(loop.den[0][0], float)
+    n = max(len(num), len(den)) - 1
+    num, den = np.pad(num, (n + 1 - len(num), 0)), np.pad(den, (n + 1 - len(den), 0))
+    plus, minus = np.array([ts / 2, 1.0]), np.array([-ts / 2, 1.0])
+
+    def mapped(p):
+        return sum(c * np.polymul(np.polynomial.polynomial.polypow(plus[::-1], n - i)[::-1],
+                                  np.polynomial.polynomial.polypow(minus[::-1], i)[::-1])
+                   for i, c in enumerate(p))  # fmt: skip
+
+    gm, pm, _, _ = control.margin(control.tf(mapped(num), mapped(den)))
+    nyquist = np.polyval(num, -1.0) / np.polyval(den, -1.0)
+    if nyquist < 0 and abs(math.log(1 / abs(nyquist))) < abs(math.log(gm)):
+        gm = 1 / abs(nyquist)
+    return float(gm), float(pm)
+
+
+#: python-control's 2 % settling band
+SETTLING_BAND = 0.02
+
+
+def _time_grid(task: LoopTask, horizon: float) -> np.ndarray:
+    """The judge's time grid over ``horizon``: 20001 points, or in discrete time every
+    sample of the controller's period."""
+    if task.controller_dt is None:
+        return np.linspace(0.0, horizon, 20001)
+    return np.arange(int(math.ceil(horizon / task.controller_dt)) + 1) * task.controller_dt
+
+
+def _clipped_step(controller, plant, u_limit: float, t: np.ndarray):
+    """The unit-step response y and the command asked for (before the clip) at ``t`` of the
+    loop with the command clipped to +-``u_limit``: continuous by ``solve_ivp`` (LSODA), or
+    sampled, each from python-control's state-space realisations."""
+    import control
+    from scipy.integrate import solve_ivp
+
+    c, g = control.ss(controller), control.ss(plant)
+    ac, bc, cc, dc = (np.asarray(m, float) for m in (c.A, c.B, c.C, c.D))
+    ap, bp, cp, dp = (np.asarray(m, float) for m in (g.A, g.B, g.C, g.D))
+    bc, cc, bp, cp, dc, dp = bc[:, 0], cc[0], bp[:, 0], cp[0], dc[0, 0], dp[0, 0]
+    nc = ac.shape[0]
+    lift = 1.0 + dc * dp  # the algebraic loop of a plant with a direct term, solved
+
+    def command(xc, xp):
+        demand = (cc @ xc + dc * (1.0 - cp @ xp)) / lift
+        u = min(max(demand, -u_limit), u_limit)
+        return demand, u, cp @ xp + dp * u
+
+    if controller.isdtime(strict=True):
+        xc, xp = np.zeros(nc), np.zeros(ap.shape[0])
+        ys, demands = [], []
+        for _ in t:
+            demand, u, y = command(xc, xp)
+            ys.append(y)
+            demands.append(demand)
+            xc, xp = ac @ xc + bc * (1.0 - y), ap @ xp + bp * u
+        return np.asarray(ys), np.asarray(demands)
+
+    def rhs(_, x):
+        xc, xp = x[:nc], x[nc:]
+        _, u, y = command(xc, xp)
+        return np.concatenate([ac @ xc + bc * (1.0 - y), ap @ xp + bp * u])
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(nc + ap.shape[0]), method="LSODA", t_eval=t,
+                    rtol=1e-8, atol=1e-10, max_step=(t[-1] - t[0]) / 2000)  # fmt: skip
+    out = [command(x[:nc], x[nc:]) for x in sol.y.T]
+    return np.array([o[2] for o in out]), np.array([o[0] for o in out])
+
+
+def _step_info(response, **kwargs) -> dict | None:
+    """``control.step_info`` of a system or of a response, or None where it fails: it raises
+    IndexError on a response that never reaches 90 % of its final value within the horizon
+    (it has not settled)."""
     import control
 
     try:
-        return control.step_info(closed, **kwargs)
+        return control.step_info(response, **kwargs)
     except IndexError:
         return None
 
@@ -299,8 +588,11 @@ BATCH_MULTIPLE = 16
 def plant_coefficients(task: LoopTask) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of the task's plant with its delay's Pade approximation (python-control's
     own, as the judge uses)."""
-    plant = plant_tf(task)
-    return np.asarray(plant.num[0][0], float), np.asarray(plant.den[0][0], float)
+    return _coefficients(plant_tf(task))
+
+
+def _coefficients(tf) -> tuple[np.ndarray, np.ndarray]:
+    return np.asarray(tf.num[0][0], float), np.asarray(tf.den[0][0], float)
 
 
 def default_ranges(
@@ -315,18 +607,49 @@ def default_ranges(
     return controller.ranges(w, float(gain))
 
 
+def _plant_set(task: LoopTask) -> tuple[np.ndarray, np.ndarray]:
+    """The task's plants (:meth:`LoopTask.plants`, each with its Pade delay; zero-order-hold
+    sampled at the controller's sample time where it has one) as (num, den) [V, width], the
+    numerators padded in front; a ConfigError where their orders differ."""
+    import control
+
+    rows = []
+    for p in task.plants():
+        g = delayed_plant(p.num, p.den, p.tau)
+        if task.controller_dt is not None:
+            g = control.sample_system(g, task.controller_dt, "zoh")
+        num, den = _coefficients(g)
+        num = np.trim_zeros(num, "f") if np.any(num) else np.zeros(1)
+        rows.append((num / den[0], den / den[0]))
+    width = len(rows[0][1])
+    if any(len(den) != width for _, den in rows):
+        raise ConfigError(f"{task.label}: the plants of its uncertainty set differ in order "
+                          "(a coefficient vanishes at an extreme)")  # fmt: skip
+    nums = np.stack([np.pad(n, (width - len(n), 0)) for n, _ in rows])
+    return nums, np.stack([d for _, d in rows])
 
 
 class LoopEvaluator:
     """The judge's metrics of batches of ``controller`` designs on ``task``, in JAX, one
     compiled call a batch (:func:`acjax._loops.loop_metrics`): margins, the closed-loop pole
     with the largest real part, and the unit-step response over twice the longest allowed
-    settling time (a response still outside the band then fails the window anyway)."""
+    settling time (a response still outside the band then fails the window anyway). Under
+    the task's conditions, as the judge: the worst case over its plants, a step whose
+    command exceeds the actuator limit simulated clipped (``control_peak``, the largest
+    command asked for), and a sampled controller judged as C(z) on the zero-order-hold
+    plant."""
 
     def __init__(self, task: LoopTask, controller: LoopController) -> None:
         self.task, self.controller = task, controller
         self.plant_num, self.plant_den = plant_coefficients(task)
-        self.dt = 2.0 * task.horizon / STEP_POINTS
+        self.plant_nums, self.plant_dens = _plant_set(task)
+        if task.controller_dt is not None:
+            self.mode, self.dt = "discrete", float(task.controller_dt)
+            self.n_steps = int(math.ceil(2.0 * task.horizon / self.dt))
+        else:
+            clipped = task.u_max is not None or "control_peak" in task.spec().metrics()
+            self.mode = "clipped" if clipped else "linear"
+            self.dt, self.n_steps = 2.0 * task.horizon / STEP_POINTS, STEP_POINTS
         self.calls = 0
 
     def __call__(self, values) -> dict[str, np.ndarray]:
@@ -336,10 +659,12 @@ class LoopEvaluator:
         size = -(-n // BATCH_MULTIPLE) * BATCH_MULTIPLE
         padded = np.concatenate([values, np.repeat(values[:1], size - n, axis=0)])
         with _EXECUTION_LOCK:
-            out = _evaluate(
-                padded, self.plant_num, self.plant_den, self.dt, self.controller, STEP_POINTS
-            )
+            out = _evaluate(padded, self.plant_num, self.plant_den, self.plant_nums,
+                            self.plant_dens, self.dt, self.task.u_limit, self.controller,
+                            self.n_steps, self.mode)  # fmt: skip
             out = {k: np.asarray(v)[:n] for k, v in out.items()}
+        if "control_peak" in out:
+            out["control_peak"] = out["control_peak"] * self.task.step
         self.calls += 1
         return out
 
@@ -360,11 +685,84 @@ class LoopEvaluator:
 _EXECUTION_LOCK = threading.Lock()
 
 
-@functools.partial(jax.jit, static_argnums=(4, 5))
-def _evaluate(values, plant_num, plant_den, dt, controller: LoopController, n_steps: int):
+@functools.partial(jax.jit, static_argnums=(7, 8, 9))
+def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
+              controller: LoopController, n_steps: int, mode: str):  # fmt: skip
+    """The loop metrics of the designs ``values`` [P, n], each its worst case over the
+    plants ``plant_nums / plant_dens`` [V, w] (``mode``: ``linear``, ``clipped`` or
+    ``discrete``, the plants then in powers of z); C(s) is set from the nominal plant
+    ``plant_num / plant_den``."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
-    num, den = loop_tf(plant_num, plant_den, ctrl_num, ctrl_den)
-    return loop_metrics(num, den, dt, n_steps=n_steps)
+    ctrl_num, ctrl_den = _same_width(ctrl_num, ctrl_den)
+    n_plants, n = plant_nums.shape[0], values.shape[0]
+    ctrl_num, ctrl_den = jnp.tile(ctrl_num, (n_plants, 1)), jnp.tile(ctrl_den, (n_plants, 1))
+    g_num, g_den = jnp.repeat(plant_nums, n, axis=0), jnp.repeat(plant_dens, n, axis=0)
+    if mode == "discrete":
+        ctrl_num, ctrl_den = tustin_tf(ctrl_num, ctrl_den, dt)
+    num, den = _same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
+    if mode == "discrete":
+        out = discrete_margins(num, den, dt)
+        radius = jnp.max(jnp.abs(closed_loop_poles(num, den)), axis=1)
+        out["max_pole_real"] = jnp.log(radius) / dt
+        final = jnp.sum(num, axis=1) / jnp.sum(num + den, axis=1)
+        y, demand = _clipped(g_num, g_den, ctrl_num, ctrl_den, u_limit, n_steps, None)
+        step = response_metrics(y, final, dt)
+        stable = radius < 1.0
+        out["settling_time"] = jnp.where(stable, step["settling_time"], jnp.inf)
+        out["overshoot"] = jnp.where(stable, step["overshoot"], jnp.inf)
+        out["steady_state_error"] = jnp.abs(1.0 - final)
+        out["control_peak"] = _peak(demand, stable)
+    else:
+        out = loop_metrics(num, den, dt, n_steps=n_steps)
+        if mode == "clipped":
+            stable = out["max_pole_real"] < 0
+            y, demand = _clipped(g_num, g_den, ctrl_num, ctrl_den, u_limit, n_steps, dt)
+            final = num[:, -1] / (num + den)[:, -1]
+            clipped = response_metrics(y, final, dt)
+            peak = _peak(demand, stable)
+            saturated = peak > u_limit
+            for key in ("settling_time", "overshoot"):
+                out[key] = jnp.where(saturated & stable, clipped[key], out[key])
+            out["control_peak"] = peak
+    return {k: _worst(k, v.reshape(n_plants, n)) for k, v in out.items()}
+
+
+def _same_width(num, den):
+    """``num`` and ``den`` [P, *] padded in front to one width."""
+    width = max(num.shape[-1], den.shape[-1])
+    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[-1], 0)))  # noqa: E731
+    return pad(num), pad(den)
+
+
+def _clipped(g_num, g_den, c_num, c_den, u_limit, n_steps: int, dt):
+    """The clipped unit step of C on G (both held over ``dt`` where it is given, else
+    already in powers of z)."""
+    if c_num.shape[-1] == 1:  # a constant C = C s / s (or z / z): a state it never moves
+        c_num, c_den = (jnp.pad(x, ((0, 0), (0, 1))) for x in (c_num, c_den))
+    plant = observable_ss(*_same_width(g_num, g_den))
+    controller = observable_ss(c_num, c_den)
+    if dt is None:
+        return clipped_loop_response(plant, controller, u_limit, n_steps)
+    return clipped_continuous_response(plant, controller, u_limit, dt, n_steps)
+
+
+def _peak(demand, stable):
+    """The largest command asked for (inf for an unstable loop)."""
+    peak = jnp.max(jnp.abs(demand), axis=1)
+    return jnp.where(stable & jnp.isfinite(peak), peak, jnp.inf)
+
+
+#: Metrics that are the nominal plant's, not a worst case
+NOMINAL_ONLY = ("gain_crossover", "phase_crossover")
+
+
+def _worst(name: str, values):
+    """The worst of ``values`` [V, P] over the plants (a NaN the worst of all)."""
+    if name in NOMINAL_ONLY or values.shape[0] == 1:
+        return values[0]
+    smallest = name in SMALLEST_IS_WORST
+    key = jnp.where(jnp.isnan(values), -jnp.inf if smallest else jnp.inf, values)
+    return jnp.min(key, axis=0) if smallest else jnp.max(key, axis=0)
 
 
 def evaluate_designs(task: LoopTask, ctrl_num, ctrl_den) -> dict[str, np.ndarray]:

@@ -163,22 +163,9 @@ def step_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str
     (see :func:`closed_loop_poles`)."""
     num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
     char = den + num
-    a = char[:, 1:] / char[:, :1]
-    b = num[:, 1:] / char[:, :1]
-    m = a.shape[1]
-    # observable canonical form (y = x_1), balanced by a diagonal similarity (Osborne) so
-    # that a high order (a Pade delay) gives no entries the matrix exponential overflows on,
-    # and its input column, in one augmented matrix
-    A = jnp.zeros((num.shape[0], m, m), jnp.float64)
-    A = A.at[:, :, 0].set(-a)
-    A = A.at[:, : m - 1, 1:].add(jnp.eye(m - 1))
-    scale = _balancing(A)
-    A = A * scale[:, None, :] / scale[:, :, None]
-    aug = jnp.zeros((num.shape[0], m + 1, m + 1), jnp.float64)
-    aug = aug.at[:, :m, :m].set(A)
-    aug = aug.at[:, :m, m].set(b / scale)
-    phi_gamma = jax.vmap(jax.scipy.linalg.expm)(aug * dt)
-    phi, gamma = phi_gamma[:, :m, :m], phi_gamma[:, :m, m]
+    A, b, _ = observable_ss(num, char)  # y = x_1: num[:, 0] == 0
+    phi, gamma = zero_order_hold(A, b, dt)
+    m = A.shape[-1]
 
     def step(x, _):
         return jnp.einsum("pij,pj->pi", phi, x) + gamma, x[:, 0]
@@ -186,20 +173,207 @@ def step_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str
     _, y = jax.lax.scan(step, jnp.zeros((num.shape[0], m), jnp.float64), None, length=n_steps)
     y = y.T  # [P, n_steps]
     final = num[:, -1] / char[:, -1]
+    return {"y": y, **response_metrics(y, final, dt), "steady_state_error": jnp.abs(1.0 - final),
+            "final_value": final}
+
+
+def response_metrics(y: Array, final: Array, dt: Array) -> dict[str, Array]:
+    """Settling time (2 %, inf if ``y`` [P, n] has not settled by its last sample) and
+    overshoot (%) of step responses sampled every ``dt`` towards ``final`` [P], as
+    ``control.step_info`` defines them."""
+    n_steps = y.shape[1]
     outside = jnp.abs(y / final[:, None] - 1.0) >= SETTLING_THRESHOLD
     last = jnp.max(jnp.where(outside, jnp.arange(n_steps), -1), axis=1)
     settled = last + 1
-    settling_time = jnp.where(settled < n_steps, settled * dt, jnp.inf)
     peak = jnp.max(jnp.sign(final)[:, None] * y, axis=1)
     rise = jnp.abs(peak) - jnp.abs(final)
-    overshoot = jnp.where(rise > 0, jnp.abs(100.0 * rise / final), 0.0)
     return {
-        "y": y,
-        "settling_time": settling_time,
-        "overshoot": overshoot,
-        "steady_state_error": jnp.abs(1.0 - final),
-        "final_value": final,
+        "settling_time": jnp.where(settled < n_steps, settled * dt, jnp.inf),
+        "overshoot": jnp.where(rise > 0, jnp.abs(100.0 * rise / final), 0.0),
     }
+
+
+def observable_ss(num: Array, den: Array) -> tuple[Array, Array, Array]:
+    """(A [P, m, m], b [P, m], d [P]) of the proper ``num / den`` ([P, m + 1] each, den's
+    leading coefficient nonzero) in observable canonical form: ``x' = A x + b u`` (or
+    ``x_{k+1}`` for a polynomial in z), ``y = x_1 + d u``."""
+    num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
+    d = num[:, 0] / den[:, 0]
+    rest = num - d[:, None] * den  # strictly proper remainder
+    a = den[:, 1:] / den[:, :1]
+    m = a.shape[1]
+    A = jnp.zeros((num.shape[0], m, m), jnp.float64)
+    A = A.at[:, :, 0].set(-a)
+    A = A.at[:, : m - 1, 1:].add(jnp.eye(m - 1))
+    return A, rest[:, 1:] / den[:, :1], d
+
+
+#: :func:`expm` scales its matrix to a 1-norm of at most this, ...
+EXPM_NORM = 0.5
+#: ... sums this many Taylor terms (the remainder below 1e-19 relative there) ...
+EXPM_TERMS = 18
+#: ... and squares back at most this many times (a 1-norm up to 2^60)
+EXPM_MAX_SQUARINGS = 60
+
+
+def expm(a: Array) -> Array:
+    """The matrix exponentials of ``a`` [P, m, m], by scaling and squaring a Taylor sum:
+    matrix products only. ``jax.scipy.linalg.expm`` solves with LAPACK's LU, whose batched
+    kernel shares XLA's CPU thread pool: two of them scheduled side by side in one compiled
+    program (a loop's modes) can wait on each other forever."""
+    norm = jnp.max(jnp.sum(jnp.abs(a), axis=-2), axis=-1)
+    squarings = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(norm, 1e-300) / EXPM_NORM)), 0,
+                         EXPM_MAX_SQUARINGS)  # fmt: skip
+    squarings = jnp.where(jnp.isfinite(squarings), squarings, EXPM_MAX_SQUARINGS)
+    x = a / (2.0 ** squarings)[:, None, None]
+    eye = jnp.broadcast_to(jnp.eye(a.shape[-1], dtype=a.dtype), a.shape)
+    out = eye
+    for k in range(EXPM_TERMS, 0, -1):  # Horner: I + x/1 (I + x/2 (I + ...))
+        out = eye + x @ out / k
+
+    def square(i, e):
+        return jnp.where((i < squarings)[:, None, None], e @ e, e)
+
+    return jax.lax.fori_loop(0, EXPM_MAX_SQUARINGS, square, out)
+
+
+def zero_order_hold(A: Array, b: Array, dt: Array) -> tuple[Array, Array]:
+    """(Phi, Gamma) of ``x' = A x + b u`` with ``u`` held over each step ``dt``, exact (the
+    matrix exponential of the augmented matrix, on a balanced realisation whose first state
+    is unscaled, so that a high order gives no entries it overflows on)."""
+    m = A.shape[-1]
+    scale = _balancing(A)
+    A = A * scale[:, None, :] / scale[:, :, None]
+    aug = jnp.zeros((A.shape[0], m + 1, m + 1), jnp.float64)
+    aug = aug.at[:, :m, :m].set(A)
+    aug = aug.at[:, :m, m].set(b / scale)
+    phi_gamma = expm(aug * dt)
+    return phi_gamma[:, :m, :m], phi_gamma[:, :m, m]
+
+
+def clipped_loop_response(plant: tuple, controller: tuple, u_limit: Array, n_steps: int):
+    """The unit-step response of a sampled loop with the command clipped to ``+-u_limit``
+    ([P] or a scalar; inf: no limit): the plant ``x_{k+1} = Phi x_k + Gamma u_k``,
+    ``y_k = x_1 + d u_k`` and the controller ``z_{k+1} = F z_k + g e_k``, ``u_k = clip(z_1 +
+    h e_k)``, ``e_k = 1 - y_k`` (``plant = (Phi, Gamma, d)``, ``controller = (F, g, h)``,
+    batched over P). A plant with a direct term closes an algebraic loop: its exact solution
+    is the unclipped solution clipped. Returns y [P, n_steps] and the command before the
+    clip [P, n_steps]."""
+    phi, gamma, d = plant
+    f, g, h = controller
+    lift = 1.0 + h * d  # nonzero for a well-posed loop
+
+    def step(carry, _):
+        x, z = carry
+        demand = (z[:, 0] + h * (1.0 - x[:, 0])) / lift
+        u = jnp.clip(demand, -u_limit, u_limit)
+        y = x[:, 0] + d * u
+        e = 1.0 - y
+        x = jnp.einsum("pij,pj->pi", phi, x) + gamma * u[:, None]
+        z = jnp.einsum("pij,pj->pi", f, z) + g * e[:, None]
+        return (x, z), (y, demand)
+
+    start = (jnp.zeros(phi.shape[:2], jnp.float64), jnp.zeros(f.shape[:2], jnp.float64))
+    _, (y, demand) = jax.lax.scan(step, start, None, length=n_steps)
+    return y.T, demand.T
+
+
+def clipped_continuous_response(plant: tuple, controller: tuple, u_limit: Array, dt: Array,
+                                n_steps: int):  # fmt: skip
+    """The unit-step response at ``t_k = k dt`` of the continuous loop whose command is
+    clipped to ``+-u_limit`` ([P] or a scalar; inf: none): the plant and the controller each
+    ``(A, b, d)`` of :func:`observable_ss` (``y = x_1 + d u``), batched over P. Between two
+    samples the loop is linear in each of its three modes (unclipped, clipped at +u_limit,
+    at -u_limit), each step exact for the mode the command is in at its start (the matrix
+    exponential of the whole loop's affine dynamics): exact while the clip's mode holds,
+    and late by less than ``dt`` where it switches. Returns y and the command before the
+    clip, [P, n_steps] each."""
+    ap, bp, dp = plant
+    ac, bc, dc = controller
+    batch, n, m = ap.shape[0], ap.shape[-1], ac.shape[-1]
+    size = n + m + 1  # the plant's states, the controller's, and the constant reference
+    lift = 1.0 + dc * dp
+    e_p = jnp.zeros(n).at[0].set(1.0)
+    e_c = jnp.zeros(m).at[0].set(1.0)
+    limit = jnp.broadcast_to(jnp.where(jnp.isfinite(u_limit), u_limit, 0.0), (batch,))
+
+    def affine(u_row, u_const):
+        """The loop's matrix [P, size, size] when u = u_row . (xp, xc) + u_const."""
+        y_row = jnp.concatenate([jnp.broadcast_to(e_p, (batch, n)), jnp.zeros((batch, m))],
+                                axis=1) + dp[:, None] * u_row  # fmt: skip
+        y_const = dp * u_const
+        top = jnp.concatenate([ap, jnp.zeros((batch, n, m))], axis=2)
+        top = top + bp[:, :, None] * u_row[:, None, :]
+        bottom = jnp.concatenate([jnp.zeros((batch, m, n)), ac], axis=2)
+        bottom = bottom - bc[:, :, None] * y_row[:, None, :]
+        column = jnp.concatenate([bp * u_const[:, None], bc * (1.0 - y_const)[:, None]], axis=1)
+        out = jnp.zeros((batch, size, size), jnp.float64)
+        out = out.at[:, : n + m, : n + m].set(jnp.concatenate([top, bottom], axis=1))
+        return out.at[:, : n + m, -1].set(column)
+
+    free_row = jnp.concatenate([-(dc / lift)[:, None] * e_p, e_c / lift[:, None]], axis=1)
+    modes = [affine(free_row, dc / lift),
+             affine(jnp.zeros((batch, n + m)), limit),
+             affine(jnp.zeros((batch, n + m)), -limit)]  # fmt: skip
+    scale = _balancing(modes[0][:, :-1, :-1])  # one similarity for the three modes
+    scale = jnp.concatenate([scale, jnp.ones((batch, 1))], axis=1)
+    phis = jnp.stack([expm(mode * scale[:, None, :] / scale[:, :, None] * dt)
+                      for mode in modes])  # fmt: skip
+
+    def step(z, _):
+        x = z * scale  # the states in the realisation's own coordinates
+        demand = (x[:, n] + dc * (1.0 - x[:, 0])) / lift
+        u = jnp.clip(demand, -u_limit, u_limit)
+        mode = jnp.where(demand > u_limit, 1, jnp.where(demand < -u_limit, 2, 0))
+        phi = jnp.take_along_axis(phis, mode[None, :, None, None], axis=0)[0]
+        return jnp.einsum("pij,pj->pi", phi, z), (x[:, 0] + dp * u, demand)
+
+    start = jnp.zeros((batch, size), jnp.float64).at[:, -1].set(1.0)
+    _, (y, demand) = jax.lax.scan(step, start, None, length=n_steps)
+    return y.T, demand.T
+
+
+def _substitution_matrix(width: int, a: tuple, b: tuple) -> Array:
+    """M [width, width] with ``p @ M`` the coefficients of ``sum_i p_i (a0 x + a1)^(n - i)
+    (b0 x + b1)^i`` (n = width - 1, highest power first): a polynomial of degree n under the
+    Moebius map ``(a0 x + a1) / (b0 x + b1)``, times ``(b0 x + b1)^n``."""
+    a, b = (jnp.asarray(jnp.stack(f), jnp.float64) for f in (a, b))
+    rows = []
+    for i in range(width):
+        poly = jnp.ones(1, jnp.float64)
+        for factor in [a] * (width - 1 - i) + [b] * i:
+            poly = polymul(poly, factor)
+        rows.append(poly)
+    return jnp.stack(rows)
+
+
+def tustin_tf(num: Array, den: Array, dt: float) -> tuple[Array, Array]:
+    """C(z) of the batch C(s) = num / den ([P, k] each, one width) by the bilinear transform
+    ``s = (2 / dt) (z - 1) / (z + 1)`` (``scipy.signal.cont2discrete``'s ``bilinear``), as
+    (num, den) in powers of z, den's leading coefficient 1."""
+    m = _substitution_matrix(num.shape[-1], (2.0 / dt, -2.0 / dt), (1.0, 1.0))
+    num_z, den_z = num @ m, den @ m
+    return num_z / den_z[:, :1], den_z / den_z[:, :1]
+
+
+def discrete_margins(num: Array, den: Array, dt: float) -> dict[str, Array]:
+    """:func:`margins` of the sampled loops ``L(z) = num / den`` (powers of z, one width) on
+    the unit circle, through the w-plane: ``z = (1 + w dt / 2) / (1 - w dt / 2)`` maps it to
+    the imaginary axis with the same gains and phases, at ``w = j (2 / dt) tan(omega dt / 2)``
+    (the crossovers reported as omega, rad/s), and z = -1, where L is real, as a phase
+    crossover (the w-plane's infinity)."""
+    m = _substitution_matrix(num.shape[-1], (dt / 2.0, 1.0), (-dt / 2.0, 1.0))
+    out = margins(num @ m, den @ m)
+    for key in ("gain_crossover", "phase_crossover"):
+        out[key] = 2.0 / dt * jnp.arctan(out[key] * dt / 2.0)
+    # z = -1 (omega = pi / dt, w = infinity) is a phase crossover where L(-1) < 0
+    nyquist = polyval(num, -jnp.ones((1,)))[:, 0] / polyval(den, -jnp.ones((1,)))[:, 0]
+    gm = 1.0 / jnp.abs(nyquist)
+    closer = (nyquist < 0) & jnp.isfinite(gm) & (
+        jnp.abs(jnp.log(gm)) < jnp.abs(jnp.log(out["gain_margin"])))
+    out["gain_margin"] = jnp.where(closer, gm, out["gain_margin"])
+    out["phase_crossover"] = jnp.where(closer, jnp.pi / dt, out["phase_crossover"])
+    return out
 
 
 @functools.partial(jax.jit, static_argnames=("n_steps",))

@@ -46,5 +46,5 @@ METRIC_RANGES = {
 #: The metrics of a linear loop a spec of ``acjax design`` may bound (the judge measures them)
 LOOP_METRICS = (
     "max_pole_real", "phase_margin", "gain_margin", "steady_state_error", "settling_time",
-    "overshoot",
+    "overshoot", "control_peak",
 )  # fmt: skip

@@ -127,8 +127,9 @@ class TransferFunctionPlant(Plant):
         static=True, default=((0, 0, 0), (0, 0, 0)))
     pade_order: int = eqx.field(static=True, default=0)  #: 0: no delay
 
-    def coefficients(self, params):
-        """(a, b) of the realisation for the physical parameters ``params``."""
+    def physical_tf(self, params):
+        """(num, den, tau) of ``num/den e^{-tau s}`` for the physical parameters ``params``
+        (jax arrays, highest power first; tau 0 where the plant has no delay)."""
         (rp, cp, op), (rz, cz, oz) = self.structure
         k = 1
         poles = [params[k + i] for i in range(rp)]
@@ -141,8 +142,13 @@ class TransferFunctionPlant(Plant):
         k += 2 * cz
         den = _product(jnp.ones_like(params[0]), poles, pole_pairs, op)
         num = _product(params[0], zeros, zero_pairs, oz)
+        return num, den, (params[k] if self.pade_order else jnp.zeros_like(params[0]))
+
+    def coefficients(self, params):
+        """(a, b) of the realisation for the physical parameters ``params``."""
+        num, den, tau = self.physical_tf(params)
         if self.pade_order:
-            p_num, p_den = pade_jax(params[k], self.pade_order)
+            p_num, p_den = pade_jax(tau, self.pade_order)
             num, den = jnp.convolve(num, p_num), jnp.convolve(den, p_den)
         n = den.shape[0] - 1
         num = jnp.concatenate([jnp.zeros((n + 1 - num.shape[0],), num.dtype), num])

@@ -127,3 +127,21 @@ def test_the_actor_and_the_critic_are_told_the_problem_the_paper_prompts_are_not
         critic = "\n".join(m["content"] for m in Critic().messages(ctx))
         assert ("- Problem: a set-point step" in actor) == bool(problem)
         assert ("PROBLEM: a set-point step" in critic) == bool(problem)
+
+
+def test_the_critic_is_told_the_law_beyond_the_papers():
+    import plants
+    from orchestrator.agents.analysis import Attempt
+    from orchestrator.paper.context import PromptContext
+    from orchestrator.paper.critic import Critic
+
+    ctx = PromptContext(plant=plants.get_plant("tf:[1]/[1,1]"), controller="PI",
+                        ranges={"Kp": (0.1, 10.0), "Ki": (0.1, 10.0)},
+                        spec=acjax.Spec.parse("settling_time<=2"), anti_windup="clamp",
+                        sample_time=0.02, compute_delay=True)  # fmt: skip
+    ctx.current = Attempt(1, {"Kp": 1.0, "Ki": 1.0}, dict.fromkeys(acjax.METRIC_NAMES, 0.1),
+                          1.0, 0.5)  # fmt: skip
+    ctx.history = [ctx.current]
+    critic = "\n".join(m["content"] for m in Critic().messages(ctx))
+    assert "every 0.02 s" in critic and "ANTI-WINDUP: clamp" in critic
+    assert "COMPUTATION DELAY" in critic

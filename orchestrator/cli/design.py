@@ -10,14 +10,15 @@ from orchestrator.cli.common import add_loop_options, emit, run_agents
 
 
 def cmd_design(args: argparse.Namespace) -> int:
-    from acjax.linear import plant_task
     from orchestrator.linear.designer import LoopDesignConfig, design_loop, outcome_lines
     from orchestrator.studies.export import export_text, final_design
 
     config = LoopDesignConfig(plant=args.plant, spec=args.spec, controllers=args.controllers,
                               model=args.model, models_file=args.models_file,
-                              max_iterations=args.max_iterations, out=args.out)  # fmt: skip
-    task = plant_task(config.plant, config.spec)
+                              max_iterations=args.max_iterations, out=args.out,
+                              u_max=args.u_max, step=args.step, uncertainty=args.uncertainty,
+                              controller_dt=args.controller_dt)  # fmt: skip
+    task = config.task()
     quiet = args.json or args.quiet
 
     def progress(line: str) -> None:
@@ -26,6 +27,8 @@ def cmd_design(args: argparse.Namespace) -> int:
 
     progress(f"designing {task.file} with {config.model} ({', '.join(config.controllers)} in "
              f"order): {task.spec().describe()}")  # fmt: skip
+    for condition in task.conditions():
+        progress(f"  judged with {condition}")
     outcome = run_agents(design_loop(config, task, progress=progress))
     if outcome is None:
         return 1
@@ -71,6 +74,29 @@ def register_design(sub: argparse._SubParsersAction) -> None:
     des.add_argument("--spec", required=True,
                      help="the loop's bounds: 'phase_margin>=45, settling_time<=2'")  # fmt: skip
     add_loop_options(des)
+    judged = des.add_argument_group(
+        "what the design is judged under",
+        "every loop metric is its worst case over the plants and the step these give")
+    judged.add_argument("--u-max", type=commandline.positive_number, default=None,
+                        metavar="U_MAX",
+                        help="the actuator limit |u| <= U_MAX: the set-point step is "
+                        "simulated with the command clipped there, and control_peak is the "
+                        "largest command asked for (default: a module plant's own; a tf: "
+                        "plant has none)")  # fmt: skip
+    judged.add_argument("--step", type=commandline.positive_number, default=None,
+                        metavar="A",
+                        help="the set-point step's size, in units of the measured output "
+                        "(default: the size of a module plant's initial output, 1 for tf:)")
+    judged.add_argument("--uncertainty", type=commandline.fraction, default=0.0, metavar="F",
+                        help="judge the worst case over the nominal plant and the extremes of "
+                        "+-F on each uncertain parameter (every vertex for up to 8 of them; "
+                        "a tf: plant's are its gain, time constants, natural frequencies, "
+                        "dampings and delay; default 0: the nominal plant)")  # fmt: skip
+    judged.add_argument("--controller-dt", type=commandline.seconds, default=None,
+                        metavar="TS",
+                        help="judge the controller sampled every TS: C(z), the Tustin form of "
+                        "C(s), on the zero-order-hold plant, and hand C(z) over (default: the "
+                        "continuous loop)")  # fmt: skip
     commandline.add_model(des)
     commandline.add_models_file(des)
     des.add_argument("--dt", type=commandline.seconds, default=None,

@@ -13,7 +13,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     design = final_design(args.file)
     check = None
-    if args.dt is not None and "law" in design and args.format == "text":
+    simulated = "law" in design and design["law"]["form"] != "transfer function"
+    if args.dt is not None and simulated and args.format == "text":
         from orchestrator.studies.export import recheck
 
         check = recheck(args.file, args.dt)

@@ -36,11 +36,12 @@ METRIC_LABELS = {
     "settling_time": ("2% settling time", " s", 4),
     "overshoot": ("Overshoot", " percent", 2),
     "steady_state_error": ("Steady-state error (unit step)", "", 6),
+    "control_peak": ("Peak command of the set-point step", "", 4),
 }
 #: The metrics every attempt shows, in this order
 SHOWN_METRICS = (
     "max_pole_real", "phase_margin", "gain_margin", "gain_crossover", "settling_time",
-    "overshoot", "steady_state_error",
+    "overshoot", "steady_state_error", "control_peak",
 )  # fmt: skip
 
 
@@ -71,7 +72,14 @@ def plant_text(task: LoopTask) -> str:
     text = f"G(s) = ({poly_text(task.num)}) / ({poly_text(task.den)})"
     if task.tau > 0:
         text += f" * exp(-{task.tau:g}*s)  (an input delay of {task.tau:g} s)"
-    return f"{text}\n{task.description}" if task.description else text
+    text = f"{text}\n{task.description}" if task.description else text
+    conditions = task.conditions()
+    if conditions:
+        text += "\nEvery metric below is judged with " + "; ".join(conditions) + "."
+        if task.u_max is not None:
+            text += (" A command beyond the limit is clipped: the integrator of a controller "
+                     "that saturates winds up, and the clipped response is what is judged.")
+    return text
 
 
 def requirements_text(spec: Spec) -> str:

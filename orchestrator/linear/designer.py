@@ -30,7 +30,11 @@ from orchestrator.linear.task import (
 MCAP_NAME, OUTCOME_NAME = "design.mcap", "design.json"
 #: The judge's metrics the outcome prints, in this order
 OUTCOME_METRICS = ("phase_margin", "gain_margin", "settling_time", "overshoot",
-                   "steady_state_error", "max_pole_real")  # fmt: skip
+                   "steady_state_error", "max_pole_real", "control_peak")  # fmt: skip
+
+
+#: The metrics a clipped command changes (the margins and poles are the linear loop's)
+CLIPPED_METRICS = ("settling_time", "overshoot")
 
 
 @dataclass(kw_only=True)
@@ -49,11 +53,24 @@ class LoopDesignConfig:
     #: the trial number: the seed rule of a ControlEval trial applies to it
     trial: int = 0
     out: str = "design"
+    #: what the design is judged under (:func:`acjax.linear.plant_task`): the actuator
+    #: limit (None: a module plant's own, none for tf:), the set-point step (None: the
+    #: plant's), the uncertainty fraction and the controller's sample time
+    u_max: float | None = None
+    step: float | None = None
+    uncertainty: float = 0.0
+    controller_dt: float | None = None
 
     def __post_init__(self) -> None:
         self.controllers = family_names(self.controllers)
         if self.max_iterations < 1:
             raise ConfigError(f"max_iterations must be at least 1, got {self.max_iterations}")
+
+    def task(self) -> SpecTask:
+        """The loop to design (a module plant linearised, at each extreme too)."""
+        return plant_task(self.plant, self.spec, u_max=self.u_max, step=self.step,
+                          uncertainty=self.uncertainty,
+                          controller_dt=self.controller_dt)  # fmt: skip
 
     def options(self) -> TaskOptions:
         return TaskOptions(controllers=tuple(self.controllers), max_iterations=self.max_iterations,
@@ -68,7 +85,7 @@ async def design_loop(
     already built), each attempt's line to ``progress``; writes ``out/design.mcap`` and
     ``out/design.json``."""
     if task is None:  # a module plant is linearised by jax: off the event loop
-        task = await simulate_off_loop(plant_task, config.plant, config.spec)
+        task = await simulate_off_loop(config.task)
     backend, secrets = backend_for(config.model, models_file=config.models_file)
     out = Path(config.out)
     try:
@@ -98,8 +115,19 @@ def outcome_lines(outcome: TaskOutcome, task: SpecTask) -> list[str]:
             for name in OUTCOME_METRICS
         ),
     ]  # fmt: skip
+    if outcome.conditions:
+        lines.insert(2, "  judged with " + "; ".join(outcome.conditions))
+    for metric, where in outcome.worst_at.items():
+        lines.append(f"  worst {METRIC_LABELS[metric][0].lower()} at {where}")
+    peak = outcome.metrics.get("control_peak")
+    saturated = task.u_max is not None and peak is not None and peak > task.u_max
+    if saturated:
+        lines.append(f"  the command saturates: it asks for {fmt(peak, 4, style='g')} against "
+                     f"the limit {task.u_max:g}, and the clipped response is what was judged")
     for miss in map(Miss.model_validate, outcome.misses):
-        lines.append(f"  missed: {miss} by {fmt(miss.by, 4, style='g')}")
+        cause = (" (the clipped response: the actuator limit is a cause)"
+                 if saturated and miss.metric in CLIPPED_METRICS else "")  # fmt: skip
+        lines.append(f"  missed: {miss} by {fmt(miss.by, 4, style='g')}{cause}")
     if outcome.families:
         lines.append("  families: " + ", ".join(f"{k} {v}" for k, v in outcome.families.items()))
     if outcome.claimed_success and not outcome.success:

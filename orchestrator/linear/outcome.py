@@ -34,6 +34,10 @@ class TaskOutcome(Usage):
     verdict: str
     metrics: dict[str, float | None]
     misses: list[dict[str, Any]] = Field(default_factory=list)
+    #: where in the uncertainty set each metric's worst case lies (none: the nominal plant)
+    worst_at: dict[str, str] = Field(default_factory=dict)
+    #: what the design was judged under beyond the nominal continuous loop, in words
+    conditions: list[str] = Field(default_factory=list)
     iterations: int
     families: dict[str, str] = Field(default_factory=dict)  #: family -> how its search ended
     claimed_success: bool = False  #: a Terminator declared success the code did not find

@@ -263,7 +263,10 @@ async def run_loop_task(
                                   controllers=list(options.controllers), samples=1,
                                   max_iterations=options.max_iterations,
                                   min_iterations=options.min_iterations, out=str(path),
-                                  backend=backend.name,
+                                  backend=backend.name, u_max=task.u_max,
+                                  controller_dt=task.controller_dt,
+                                  uncertainty=task.uncertainty or None,
+                                  step=task.step if task.step != 1.0 else None,
                                   spec=[b.model_dump() for b in task.spec(
                                       strict=options.strict).bounds]))  # fmt: skip
         attempt, evaluator, num, den, judgement, spec = await judged_design(
@@ -276,7 +279,8 @@ async def run_loop_task(
             controller=ControllerReport(kind=evaluator.controller.name, params=attempt.params,
                                         num=num, den=den),
             success=judgement.success, verdict=verdict, metrics=_finite(judgement.metrics),
-            misses=[m.model_dump() for m in judgement.misses], iterations=state.iterations,
+            misses=[m.model_dump() for m in judgement.misses], worst_at=judgement.worst_at,
+            conditions=task.conditions(), iterations=state.iterations,
             families=families, claimed_success=state.claimed, tightenings=state.tightenings,
             **runner.usage().model_dump(), evaluations=state.evaluations,
             wall_s=round(time.monotonic() - started, 3), mcap=str(path),

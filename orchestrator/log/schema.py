@@ -53,6 +53,11 @@ class RunConfigRecord(Record):
     ladder: list[dict[str, Any]] | None = None
     #: the actuator limit the run gave its plant (None: the plant's own)
     u_max: float | None = None
+    #: a loop design's controller sample time (None: judged in continuous time)
+    controller_dt: float | None = None
+    #: a loop design's uncertainty fraction and set-point step (None: none, and 1)
+    uncertainty: float | None = None
+    step: float | None = None
 
 
 class CallAttempt(BaseModel):

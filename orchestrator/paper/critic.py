@@ -57,8 +57,8 @@ class Critic(Agent[PromptContext, CriticAnswer]):
                 f"- {n}: [{lo:.2f}, {hi:.2f}]" for n, (lo, hi) in ctx.ranges.items()
             ),
             "current_parameters": params_inline(ctx.current.params),
-            # empty for the paper's regulation, so its prompt is the paper's
-            "problem_block": f"PROBLEM: {ctx.problem}.\n\n" if ctx.problem else "",
+            # empty for the paper's regulation and law, so its prompt is the paper's
+            "problem_block": problem_block(ctx),
             "trend_block": trend(previous, "TREND FROM PREVIOUS"),
             "best_block": best_block,
             "samples": ctx.samples,
@@ -104,3 +104,19 @@ class Critic(Agent[PromptContext, CriticAnswer]):
             "result_analysis": analysis,
             "suggested_improvements": suggestions,
         }
+
+
+def problem_block(ctx: PromptContext) -> str:
+    """What the Critic is told of the problem and the law beyond the paper's: the set-point
+    step, the controller's sample time, its computation delay and its anti-windup (empty for
+    the paper's regulation at every integration step without anti-windup)."""
+    lines = [f"PROBLEM: {ctx.problem}."] if ctx.problem else []
+    if ctx.sample_time:
+        lines.append(f"SAMPLE TIME: the controller reads the output every {ctx.sample_time:g} "
+                     "s and holds its command between samples.")  # fmt: skip
+    if ctx.compute_delay:
+        lines.append("COMPUTATION DELAY: each command is applied one sample late.")
+    if ctx.anti_windup != "none" and "I" in ctx.controller[1:]:
+        lines.append(f"ANTI-WINDUP: {ctx.anti_windup} (the integral stops winding up while "
+                     "the command is clipped at the actuator limit).")  # fmt: skip
+    return "\n".join(lines) + "\n\n" if lines else ""

@@ -16,6 +16,7 @@ from acjax.export import (
     controller_design,
     delayed,
     difference_equation,
+    loop_law,
     pid_discrete_tf,
     python_source,
     tustin,
@@ -43,8 +44,11 @@ def final_design(path: str | Path) -> dict:
     messages, config = read_run(path)
     if is_task_log(config):
         _, params, kind, num, den = task_design(messages, config)
-        return {"family": kind, "params": params, "num": num, "den": den,
-                "scenario": None, "source": "the loop's final design"}  # fmt: skip
+        design = {"family": kind, "params": params, "num": num, "den": den,
+                  "scenario": None, "source": "the loop's final design"}  # fmt: skip
+        if config.controller_dt is not None:  # judged as C(z) at that sample time
+            design["law"] = loop_law(num, den, dt=config.controller_dt, u_max=config.u_max)
+        return design
     summaries = records(messages, RunSummary)
     if not summaries or not summaries[-1].scenarios:
         raise LogError(f"{path} holds no final design (its run stopped before its summary)")
@@ -66,6 +70,8 @@ def law_at(design: dict, dt: float) -> dict:
     """A run's law run at another sample time ``dt``: the same update, its C(z) at ``dt``.
     The Monte Carlo checked it at ``design["law"]["dt"]`` only."""
     law = dict(design["law"], dt=float(dt), checked=dt == design["law"]["dt"])
+    if law["form"] == "transfer function":
+        law["discrete"] = loop_law(design["num"], design["den"], dt=dt)["discrete"]
     if law["form"] == "PID":
         num, den = pid_discrete_tf(design["family"], law["gains"], dt,
                                    law["derivative_filter_tau"])  # fmt: skip
@@ -124,12 +130,14 @@ def recheck(path: str | Path, dt: float) -> list[dict]:
 
 
 def design_code(design: dict, language: str, dt: float | None = None) -> str:
-    """A run's law as ``language`` (``c`` or ``python``) source, at ``dt`` if given; a
-    ConfigError for a loop task's design, which has no checked discrete law."""
+    """A run's law, or a sampled loop design's C(z), as ``language`` (``c`` or ``python``)
+    source, at ``dt`` if given; a ConfigError for a loop design judged in continuous time,
+    which has no checked discrete law."""
     if "law" not in design:
         raise ConfigError(
             "this log's design is a C(s) judged in continuous time (a loop task): no discrete "
-            "law was checked to write as code; 'acjax export FILE --dt TS' gives its Tustin form"
+            "law was checked to write as code; 'acjax export FILE --dt TS' gives its Tustin "
+            "form, and 'acjax design --controller-dt TS' judges C(z) itself"
         )
     law = design["law"] if dt is None else law_at(design, dt)
     return {"c": c_source, "python": python_source}[language](law)
@@ -182,21 +190,26 @@ def _law_lines(design: dict, dt: float | None) -> list[str]:
     checked = design["law"]
     law = checked if dt is None else law_at(design, dt)
     rate = f"every {law['dt']:g} s, the command held between samples"
-    head = f"the law the Monte Carlo checked, {rate}:"
+    loop = law["form"] == "transfer function"
+    judge = "the loop design judged" if loop else "the Monte Carlo checked"
+    head = f"the law {judge}, {rate}:"
     if dt is not None and dt != checked["dt"]:
-        head = (f"the law at another rate, {rate} (NOT CHECKED by the run, which ran it every "
+        head = (f"the law at another rate, {rate} (NOT CHECKED: {judge} it every "
                 f"{checked['dt']:g} s):")  # fmt: skip
     lines = [head, f"  {law['update']}",
              f"  saturation |u| <= {law['u_max']:g}, anti-windup: {law['anti_windup']}"]
     if law["form"] == "state feedback":
         return [*lines, f"  u = -({_gains(design)})"]
     b, a = law["discrete"]["num"], law["discrete"]["den"]
-    lines += ["  start: integral 0, derivative 0, previous error = the first error",
+    start = ("the controller's state zero" if loop
+             else "integral 0, derivative 0, previous error = the first error")
+    lines += [f"  start: {start}",
               f"  C(z) = {_poly(b, 'z')} / {_poly(a, 'z')}, dt = {law['dt']:g} s",
               f"  {difference_equation(b, a)}"]  # fmt: skip
     cont = design["num"], design["den"]
-    lines.append(f"C(s) = {_poly(cont[0])} / {_poly(cont[1])}: a proper approximation, not "
-                 "what was checked")  # fmt: skip
+    lines.append(f"C(s) = {_poly(cont[0])} / {_poly(cont[1])}: " + (
+        "the design; C(z) is its Tustin form" if loop
+        else "a proper approximation, not what was checked"))  # fmt: skip
     return lines
 
 
