@@ -22,9 +22,12 @@ from acjax._loops import (
     clipped_continuous_response,
     clipped_loop_response,
     closed_loop_poles,
-    discrete_margins,
+    frequency_grid,
+    frequency_metrics,
+    load_iae,
     loop_metrics,
     loop_tf,
+    margins,
     observable_ss,
     polymul,
     response_metrics,
@@ -383,7 +386,8 @@ def plant_tf(task: LoopTask):
 
 
 #: Each loop metric's worst case over a loop's plants: the largest, or for these the smallest
-SMALLEST_IS_WORST = frozenset({"phase_margin", "gain_margin"})
+SMALLEST_IS_WORST = frozenset({"phase_margin", "gain_margin", "delay_margin", "disk_margin",
+                               "bandwidth"})  # fmt: skip
 
 
 def worst_case(per_plant: list[dict[str, float]], labels: list[str]) -> tuple[dict, dict]:
@@ -444,12 +448,15 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, floa
         max_real = float(np.max(poles.real)) if poles.size else -math.inf
     else:
         max_real = math.log(float(np.max(np.abs(poles)))) / ts if poles.size else -math.inf
-    gm, pm = _margins(loop, ts)
+    gm, pm, delay = _margins(loop, ts)
     final = float(np.real(control.dcgain(closed)))
     metrics: dict[str, float] = {
         "max_pole_real": max_real,
         "phase_margin": float(pm),
         "gain_margin": float(gm),
+        "delay_margin": delay,
+        **_robustness(task, controller, g, loop),
+        "load_iae": math.inf,
         "steady_state_error": abs(1.0 - final),
         "settling_time": math.inf,
         "overshoot": math.inf,
@@ -457,6 +464,9 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, floa
     }
     if max_real >= 0:
         return metrics
+    t = _time_grid(task, 2.0 * task.horizon)
+    load = np.abs(control.step_response(control.feedback(g, controller), T=t).outputs)
+    metrics["load_iae"] = float(np.trapezoid(load, t))
     info = _step_info(closed)
     if info is None or not math.isfinite(info["SettlingTime"]):
         t = _time_grid(task, LONG_HORIZON_FACTOR * task.horizon)
@@ -484,7 +494,7 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, floa
 
 
 def _margins(loop, ts: float | None) -> tuple[float, float]:
-    """Gain and phase margins of ``loop`` by ``control.margin``; in discrete time of the
+    """Gain, phase and delay margins of ``loop`` by ``control.margin``; in discrete time of the
     loop mapped to the w-plane (``z = (1 + w ts / 2) / (1 - w ts / 2)``, the unit circle to
     the imaginary axis with the same gains and phases: ``control.margin`` of a sampled loop
     with an integrator finds a phase crossover at z = 1, where L is infinite), and z = -1,
@@ -493,7 +503,7 @@ def _margins(loop, ts: float | None) -> tuple[float, float]:
 
     if ts is None:
         gm, pm, _, _ = control.margin(loop)
-        return float(gm), float(pm)
+        return float(gm), float(pm), _delay_margin(loop, lambda w: w)
     num, den = np.asarray(loop.num[0][0], float), np.asarray(loop.den[0][0], float)
     n = max(len(num), len(den)) - 1
     num, den = np.pad(num, (n + 1 - len(num), 0)), np.pad(den, (n + 1 - len(den), 0))
@@ -504,11 +514,86 @@ def _margins(loop, ts: float | None) -> tuple[float, float]:
                                   np.polynomial.polynomial.polypow(minus[::-1], i)[::-1])
                    for i, c in enumerate(p))  # fmt: skip
 
-    gm, pm, _, _ = control.margin(control.tf(mapped(num), mapped(den)))
+    w_plane = control.tf(mapped(num), mapped(den))
+    gm, pm, _, _ = control.margin(w_plane)
     nyquist = np.polyval(num, -1.0) / np.polyval(den, -1.0)
     if nyquist < 0 and abs(math.log(1 / abs(nyquist))) < abs(math.log(gm)):
         gm = 1 / abs(nyquist)
-    return float(gm), float(pm)
+    return float(gm), float(pm), _delay_margin(w_plane, lambda w: 2 / ts * np.arctan(w * ts / 2))
+
+
+def _delay_margin(loop, omega) -> float:
+    """The smallest, over ``control.stability_margins``' gain crossovers, of the phase margin
+    there (in [0, 360) degrees) over the crossover frequency ``omega(w)``, in seconds."""
+    import control
+
+    _, pms, _, _, wgcs, _ = control.stability_margins(loop, returnall=True)
+    delays = [math.radians(pm % 360.0) / omega(w) for pm, w in zip(pms, wgcs, strict=True)
+              if w > 0]  # fmt: skip
+    return float(min(delays)) if delays else math.inf
+
+
+#: The judge's frequency grid: as the JAX metrics' (acjax._loops.frequency_grid), with this
+#: many points, each peak refined on this many between its grid neighbours
+JUDGE_FREQUENCY_POINTS, JUDGE_REFINE_POINTS = 4001, 2001
+
+
+def _robustness(task: LoopTask, controller, plant, loop) -> dict[str, float]:
+    """The judge's robustness metrics of one loop: python-control's frequency responses on a
+    grid, each peak refined on a dense grid around it; the disk margin by
+    ``control.disk_margins`` there; the bandwidth by ``control.bandwidth`` (by ``brentq``
+    on a sampled loop, which it does not take)."""
+    import control
+    from scipy.optimize import brentq
+
+    from acjax._loops import BANDWIDTH_DROP_DB, FREQUENCY_DECADES
+
+    ts = task.controller_dt
+    crossover = CROSSOVER_TIMES_SETTLING / task.horizon
+    low, high = FREQUENCY_DECADES
+    w = np.logspace(np.log10(crossover) - low, np.log10(crossover) + high,
+                    JUDGE_FREQUENCY_POINTS)  # fmt: skip
+    if ts is not None:
+        w = np.append(w[w < math.pi / ts], math.pi / ts)
+    s = control.feedback(1, loop)
+    t = control.feedback(loop, 1)
+    cs = control.feedback(controller, plant)
+
+    def response(system, at):
+        return np.asarray(control.frequency_response(system, at).complex).reshape(-1)
+
+    def around(f):
+        """The frequencies near the grid's largest value of ``f`` and its largest value."""
+        values = f(w)
+        i = int(np.argmax(values))
+        local = np.geomspace(w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)], JUDGE_REFINE_POINTS)
+        return local, float(values[i])
+
+    def peak(system, shift=0.0):
+        local, best = around(lambda at: np.abs(response(system, at) - shift))
+        return max(best, float(np.max(np.abs(response(system, local) - shift))))
+
+    metrics = {"sensitivity_peak": peak(s), "complementary_peak": peak(t), "noise_gain": peak(cs)}
+    if ts is None:  # C S at infinite frequency
+        metrics["noise_gain"] = max(metrics["noise_gain"], abs(float(control.ss(cs).D[0, 0])))
+    local, _ = around(lambda at: np.abs(response(s, at) - 0.5))  # where the disk is smallest
+    metrics["disk_margin"] = float(control.disk_margins(loop, local)[0])
+    if ts is None:
+        metrics["bandwidth"] = float(control.bandwidth(t, BANDWIDTH_DROP_DB))
+        return metrics
+    t0 = abs(float(np.real(control.dcgain(t))))
+    level = t0 * 10 ** (BANDWIDTH_DROP_DB / 20)
+    under = np.abs(response(t, w)) < level
+    if not math.isfinite(t0):
+        metrics["bandwidth"] = math.nan
+    elif not under.any():
+        metrics["bandwidth"] = math.inf
+    else:
+        k = int(np.argmax(under))
+        a = w[k - 1] if k else w[0] * 1e-6
+        metrics["bandwidth"] = float(brentq(lambda x: abs(response(t, [x])[0]) - level, a, w[k],
+                                            xtol=1e-14))  # fmt: skip
+    return metrics
 
 
 #: python-control's 2 % settling band
@@ -650,6 +735,9 @@ class LoopEvaluator:
             clipped = task.u_max is not None or "control_peak" in task.spec().metrics()
             self.mode = "clipped" if clipped else "linear"
             self.dt, self.n_steps = 2.0 * task.horizon / STEP_POINTS, STEP_POINTS
+        self.frequencies = frequency_grid(CROSSOVER_TIMES_SETTLING / task.horizon,
+                                          task.controller_dt)  # fmt: skip
+        self.with_load = "load_iae" in task.spec().metrics()
         self.calls = 0
 
     def __call__(self, values) -> dict[str, np.ndarray]:
@@ -660,8 +748,9 @@ class LoopEvaluator:
         padded = np.concatenate([values, np.repeat(values[:1], size - n, axis=0)])
         with _EXECUTION_LOCK:
             out = _evaluate(padded, self.plant_num, self.plant_den, self.plant_nums,
-                            self.plant_dens, self.dt, self.task.u_limit, self.controller,
-                            self.n_steps, self.mode)  # fmt: skip
+                            self.plant_dens, self.dt, self.task.u_limit, self.frequencies,
+                            self.controller, self.n_steps, self.mode,
+                            self.with_load)  # fmt: skip
             out = {k: np.asarray(v)[:n] for k, v in out.items()}
         if "control_peak" in out:
             out["control_peak"] = out["control_peak"] * self.task.step
@@ -685,12 +774,13 @@ class LoopEvaluator:
 _EXECUTION_LOCK = threading.Lock()
 
 
-@functools.partial(jax.jit, static_argnums=(7, 8, 9))
-def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
-              controller: LoopController, n_steps: int, mode: str):  # fmt: skip
+@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11))
+def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,
+              controller: LoopController, n_steps: int, mode: str, with_load: bool):  # fmt: skip
     """The loop metrics of the designs ``values`` [P, n], each its worst case over the
     plants ``plant_nums / plant_dens`` [V, w] (``mode``: ``linear``, ``clipped`` or
-    ``discrete``, the plants then in powers of z); C(s) is set from the nominal plant
+    ``discrete``, the plants then in powers of z), the robustness metrics on the frequency
+    grid ``w`` (``load_iae`` only ``with_load``); C(s) is set from the nominal plant
     ``plant_num / plant_den``."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
     ctrl_num, ctrl_den = _same_width(ctrl_num, ctrl_den)
@@ -700,8 +790,10 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
     if mode == "discrete":
         ctrl_num, ctrl_den = tustin_tf(ctrl_num, ctrl_den, dt)
     num, den = _same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
+    sampled = mode == "discrete"
+    robust = frequency_metrics(ctrl_num, ctrl_den, g_num, g_den, w, dt if sampled else None)
     if mode == "discrete":
-        out = discrete_margins(num, den, dt)
+        out = margins(num, den, dt)
         radius = jnp.max(jnp.abs(closed_loop_poles(num, den)), axis=1)
         out["max_pole_real"] = jnp.log(radius) / dt
         final = jnp.sum(num, axis=1) / jnp.sum(num + den, axis=1)
@@ -724,6 +816,11 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
             for key in ("settling_time", "overshoot"):
                 out[key] = jnp.where(saturated & stable, clipped[key], out[key])
             out["control_peak"] = peak
+    out.update(robust)
+    if with_load:
+        stable = out["max_pole_real"] < 0
+        iae = load_iae(ctrl_num, ctrl_den, g_num, g_den, dt, n_steps, sampled)
+        out["load_iae"] = jnp.where(stable & jnp.isfinite(iae), iae, jnp.inf)
     return {k: _worst(k, v.reshape(n_plants, n)) for k, v in out.items()}
 
 

@@ -9,6 +9,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 
@@ -60,7 +61,7 @@ def real_roots(p: Array) -> tuple[Array, Array]:
 
 
 @jax.jit
-def margins(num: Array, den: Array) -> dict[str, Array]:
+def margins(num: Array, den: Array, dt: Array | None = None) -> dict[str, Array]:
     """Gain and phase margins of the loops ``num[p] / den[p]`` ([P, k] and [P, m], highest
     power first, zero-padded in front), as ``control.margin`` computes them: the crossings
     are the real positive roots of ``|num(jw)|^2 - |den(jw)|^2`` (|L| = 1) and of
@@ -68,11 +69,25 @@ def margins(num: Array, den: Array) -> dict[str, Array]:
     margin (degrees) at the gain crossover whose margin is smallest in magnitude, the gain
     margin at the phase crossover (a negative real L, w = 0 included) whose margin is
     closest to 1 in log, +inf where there is no such crossover, and their frequencies (NaN
-    where none)."""
+    where none); ``delay_margin``, the smallest over the gain crossovers of the phase margin
+    there (in [0, 360) degrees) over its frequency, in seconds (+inf where none).
+
+    With a sample time ``dt``, ``num / den`` are polynomials in z (one width) and the
+    margins are on the unit circle, through the w-plane: ``z = (1 + w dt / 2) / (1 - w dt /
+    2)`` maps it to the imaginary axis with the same gains and phases, at ``w = j (2 / dt)
+    tan(omega dt / 2)`` (the frequencies reported as omega, rad/s), and z = -1, where L is
+    real, is a phase crossover too (the w-plane's infinity)."""
     num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
     width = max(num.shape[1], den.shape[1])
     pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[1], 0)))  # noqa: E731
     num, den = pad(num), pad(den)
+    if dt is not None:
+        z_num, z_den = num, den
+        m = _substitution_matrix(width, (dt / 2.0, 1.0), (-dt / 2.0, 1.0))
+        num, den = num @ m, den @ m
+        omega = lambda w: 2.0 / dt * jnp.arctan(w * dt / 2.0)  # noqa: E731
+    else:
+        omega = lambda w: w  # noqa: E731
     nr, ni = _iw(num)
     dr, di = _iw(den)
     gain_poly = polymul(nr, nr) + polymul(ni, ni) - polymul(dr, dr) - polymul(di, di)
@@ -93,6 +108,8 @@ def margins(num: Array, den: Array) -> dict[str, Array]:
     any_gc = jnp.any(has_gc, axis=1)
     phase_margin = jnp.where(any_gc, take(pm, i_gc[:, None])[:, 0], jnp.inf)
     w_gc = jnp.where(any_gc, take(wgc, i_gc[:, None])[:, 0], jnp.nan)
+    delays = jnp.deg2rad(jnp.remainder(pm, 360.0)) / omega(wgc)
+    delay_margin = jnp.min(jnp.where(has_gc, delays, jnp.inf), axis=1)
 
     wpc, has_pc = crossings(phase_poly)
     # L(0) is real: a negative finite DC gain is a phase crossover at w = 0
@@ -108,11 +125,20 @@ def margins(num: Array, den: Array) -> dict[str, Array]:
     any_pc = jnp.any(negative, axis=1)
     gain_margin = jnp.where(any_pc, take(gm, i_pc[:, None])[:, 0], jnp.inf)
     w_pc = jnp.where(any_pc, take(wpc, i_pc[:, None])[:, 0], jnp.nan)
+    w_gc, w_pc = omega(w_gc), omega(w_pc)
+    if dt is not None:  # z = -1: L real there, a phase crossover where L(-1) < 0
+        nyquist = polyval(z_num, -jnp.ones((1,)))[:, 0] / polyval(z_den, -jnp.ones((1,)))[:, 0]
+        gm = 1.0 / jnp.abs(nyquist)
+        closer = (nyquist < 0) & jnp.isfinite(gm) & (
+            jnp.abs(jnp.log(gm)) < jnp.abs(jnp.log(gain_margin)))
+        gain_margin = jnp.where(closer, gm, gain_margin)
+        w_pc = jnp.where(closer, jnp.pi / dt, w_pc)
     return {
         "gain_margin": gain_margin,
         "phase_margin": phase_margin,
         "gain_crossover": w_gc,
         "phase_crossover": w_pc,
+        "delay_margin": delay_margin,
     }
 
 
@@ -356,26 +382,6 @@ def tustin_tf(num: Array, den: Array, dt: float) -> tuple[Array, Array]:
     return num_z / den_z[:, :1], den_z / den_z[:, :1]
 
 
-def discrete_margins(num: Array, den: Array, dt: float) -> dict[str, Array]:
-    """:func:`margins` of the sampled loops ``L(z) = num / den`` (powers of z, one width) on
-    the unit circle, through the w-plane: ``z = (1 + w dt / 2) / (1 - w dt / 2)`` maps it to
-    the imaginary axis with the same gains and phases, at ``w = j (2 / dt) tan(omega dt / 2)``
-    (the crossovers reported as omega, rad/s), and z = -1, where L is real, as a phase
-    crossover (the w-plane's infinity)."""
-    m = _substitution_matrix(num.shape[-1], (dt / 2.0, 1.0), (-dt / 2.0, 1.0))
-    out = margins(num @ m, den @ m)
-    for key in ("gain_crossover", "phase_crossover"):
-        out[key] = 2.0 / dt * jnp.arctan(out[key] * dt / 2.0)
-    # z = -1 (omega = pi / dt, w = infinity) is a phase crossover where L(-1) < 0
-    nyquist = polyval(num, -jnp.ones((1,)))[:, 0] / polyval(den, -jnp.ones((1,)))[:, 0]
-    gm = 1.0 / jnp.abs(nyquist)
-    closer = (nyquist < 0) & jnp.isfinite(gm) & (
-        jnp.abs(jnp.log(gm)) < jnp.abs(jnp.log(out["gain_margin"])))
-    out["gain_margin"] = jnp.where(closer, gm, out["gain_margin"])
-    out["phase_crossover"] = jnp.where(closer, jnp.pi / dt, out["phase_crossover"])
-    return out
-
-
 @functools.partial(jax.jit, static_argnames=("n_steps",))
 def loop_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str, Array]:
     """Everything ControlEval judges of the loops ``num / den`` in one compiled call: the
@@ -389,6 +395,132 @@ def loop_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str
     out["overshoot"] = jnp.where(stable, step["overshoot"], jnp.inf)
     out["steady_state_error"] = step["steady_state_error"]
     return out
+
+
+#: The frequency grid of a loop's robustness metrics: log-spaced from this many decades below
+#: the crossover the search aims at to this many above (a sampled loop's stops at pi / dt) ...
+FREQUENCY_DECADES = (4.0, 5.0)
+FREQUENCY_POINTS = 512
+#: ... each peak refined on this many points between its neighbours, this many times, and a
+#: bandwidth by this many bisections
+REFINE_POINTS, REFINE_ROUNDS, BISECTIONS = 33, 3, 50
+#: python-control's bandwidth: the first frequency where |T| is this far below |T(0)|
+BANDWIDTH_DROP_DB = -3.0
+
+
+def frequency_grid(crossover: float, dt: float | None = None) -> np.ndarray:
+    """The robustness metrics' frequencies (rad/s) around ``crossover``: see
+    :data:`FREQUENCY_DECADES`."""
+    low, high = FREQUENCY_DECADES
+    w = np.logspace(np.log10(crossover) - low, np.log10(crossover) + high, FREQUENCY_POINTS)
+    if dt is not None:
+        w = np.append(w[w < np.pi / dt], np.pi / dt)
+    return w
+
+
+@jax.jit
+def frequency_metrics(c_num: Array, c_den: Array, g_num: Array, g_den: Array, w: Array,
+                      dt: Array | None = None) -> dict[str, Array]:  # fmt: skip
+    """The loops' frequency-domain robustness metrics, C = ``c_num / c_den`` on the plant
+    G = ``g_num / g_den`` ([P, *] each, in powers of s, or of z where the sample time ``dt``
+    is given), on the grid ``w`` [W] (:func:`frequency_grid`) with each peak refined:
+    ``sensitivity_peak`` max |S| (S = 1 / (1 + C G)), ``complementary_peak`` max |T|,
+    ``disk_margin`` the balanced disk margin 1 / max |S - 1/2| (``control.disk_margins``,
+    skew 0), ``noise_gain`` max |C S| (its limit at infinite frequency included) and
+    ``bandwidth`` the first frequency where |T| is ``BANDWIDTH_DROP_DB`` below |T(0)|
+    (``control.bandwidth``: inf where it never drops, NaN where T(0) is infinite)."""
+    c_num, c_den, g_num, g_den = (jnp.asarray(x, jnp.float64) for x in (c_num, c_den, g_num, g_den))
+    n = c_num.shape[0]
+
+    def responses(points):
+        x = 1j * points if dt is None else jnp.exp(1j * points * dt)
+        c = polyval(c_num, x) / polyval(c_den, x)
+        loop = c * polyval(g_num, x) / polyval(g_den, x)
+        s = 1.0 / (1.0 + loop)
+        return s, loop * s, c * s
+
+    grid = jnp.broadcast_to(jnp.asarray(w, jnp.float64), (n, w.shape[0]))
+    last = w.shape[0] - 1
+
+    def peak(magnitude):
+        values = magnitude(grid)
+        best = jnp.max(values, axis=1)
+        i = jnp.argmax(values, axis=1)
+        lo, hi = w[jnp.maximum(i - 1, 0)], w[jnp.minimum(i + 1, last)]
+        for _ in range(REFINE_ROUNDS):
+            local = jnp.exp(jnp.linspace(jnp.log(lo), jnp.log(hi), REFINE_POINTS, axis=1))
+            values = magnitude(local)
+            best = jnp.maximum(best, jnp.max(values, axis=1))
+            j = jnp.argmax(values, axis=1)[:, None]
+            lo = jnp.take_along_axis(local, jnp.maximum(j - 1, 0), axis=1)[:, 0]
+            hi = jnp.take_along_axis(local, jnp.minimum(j + 1, REFINE_POINTS - 1), axis=1)[:, 0]
+        return best
+
+    out = {
+        "sensitivity_peak": peak(lambda p: jnp.abs(responses(p)[0])),
+        "complementary_peak": peak(lambda p: jnp.abs(responses(p)[1])),
+        "disk_margin": 1.0 / peak(lambda p: jnp.abs(responses(p)[0] - 0.5)),
+        "noise_gain": peak(lambda p: jnp.abs(responses(p)[2])),
+    }
+    if dt is None:  # C S at infinite frequency: the ratio of the leading coefficients
+        c_inf = c_num[:, 0] / c_den[:, 0]
+        l_inf = c_inf * g_num[:, 0] / g_den[:, 0]
+        out["noise_gain"] = jnp.maximum(out["noise_gain"], jnp.abs(c_inf / (1.0 + l_inf)))
+    # |T(0)| from the coefficients (T(0) = 1 where the loop has an integrator)
+    loop_num, loop_den = polymul(c_num, g_num), polymul(c_den, g_den)
+    if dt is None:
+        at_zero_num, at_zero_den = loop_num[:, -1], loop_den[:, -1]
+    else:
+        at_zero_num, at_zero_den = jnp.sum(loop_num, axis=1), jnp.sum(loop_den, axis=1)
+    t0 = jnp.abs(at_zero_num / (at_zero_den + at_zero_num))
+    threshold = t0 * 10.0 ** (BANDWIDTH_DROP_DB / 20.0)
+    below = jnp.abs(responses(grid)[1]) < threshold[:, None]
+    first = jnp.argmax(below, axis=1)
+    lo = jnp.where(first > 0, w[jnp.maximum(first - 1, 0)], w[0] * 1e-6)
+    hi = w[first]
+
+    def bisect(_, bounds):
+        lo, hi = bounds
+        mid = jnp.sqrt(lo * hi)
+        under = jnp.abs(responses(mid[:, None])[1][:, 0]) < threshold
+        return jnp.where(under, lo, mid), jnp.where(under, mid, hi)
+
+    _, hi = jax.lax.fori_loop(0, BISECTIONS, bisect, (lo, hi))
+    out["bandwidth"] = jnp.where(jnp.isfinite(t0), jnp.where(jnp.any(below, axis=1), hi, jnp.inf),
+                                 jnp.nan)  # fmt: skip
+    return out
+
+
+def step_response(num: Array, den: Array, dt: Array, n_steps: int,
+                  sampled: bool = False) -> Array:  # fmt: skip
+    """The unit-step response y [P, n_steps] of ``num / den`` ([P, *], proper) at ``t_k = k
+    dt``: exact for a transfer function in s (the step held by a zero-order hold), or the
+    sampled system's own for one in z (``sampled``)."""
+    num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
+    width = max(num.shape[1], den.shape[1])
+    num, den = (jnp.pad(x, ((0, 0), (width - x.shape[1], 0))) for x in (num, den))
+    a, b, d = observable_ss(num, den)
+    if not sampled:
+        a, b = zero_order_hold(a, b, dt)
+
+    def step(x, _):
+        return jnp.einsum("pij,pj->pi", a, x) + b, x[:, 0] + d
+
+    _, y = jax.lax.scan(step, jnp.zeros(b.shape, jnp.float64), None, length=n_steps)
+    return y.T
+
+
+def load_iae(c_num: Array, c_den: Array, g_num: Array, g_den: Array, dt: Array, n_steps: int,
+             sampled: bool = False) -> Array:  # fmt: skip
+    """The integral of |y| (trapezoidal, over ``n_steps`` samples ``dt`` apart) after a unit
+    step load disturbance at the plant input: the step response of G S = G / (1 + C G)."""
+    num = polymul(g_num, c_den)
+    den = polymul(g_den, c_den)
+    loop = polymul(g_num, c_num)
+    width = max(den.shape[1], loop.shape[1])
+    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[1], 0)))  # noqa: E731
+    y = jnp.abs(step_response(num, pad(den) + pad(loop), dt, n_steps, sampled))
+    return dt * (jnp.sum(y, axis=1) - 0.5 * (y[:, 0] + y[:, -1]))
 
 
 #: The derivative filter's time constant, relative to Kd / Kp (``Tf = FILTER_RATIO Kd / Kp``).

@@ -46,5 +46,6 @@ METRIC_RANGES = {
 #: The metrics of a linear loop a spec of ``acjax design`` may bound (the judge measures them)
 LOOP_METRICS = (
     "max_pole_real", "phase_margin", "gain_margin", "steady_state_error", "settling_time",
-    "overshoot", "control_peak",
+    "overshoot", "control_peak", "sensitivity_peak", "complementary_peak", "delay_margin",
+    "disk_margin", "bandwidth", "noise_gain", "load_iae",
 )  # fmt: skip

@@ -37,11 +37,19 @@ METRIC_LABELS = {
     "overshoot": ("Overshoot", " percent", 2),
     "steady_state_error": ("Steady-state error (unit step)", "", 6),
     "control_peak": ("Peak command of the set-point step", "", 4),
+    "sensitivity_peak": ("Sensitivity peak Ms = max |S|", "", 3),
+    "complementary_peak": ("Complementary sensitivity peak Mt = max |T|", "", 3),
+    "delay_margin": ("Delay margin", " s", 4),
+    "disk_margin": ("Disk margin (balanced, alpha)", "", 3),
+    "bandwidth": ("Closed-loop bandwidth (-3 dB)", " rad/s", 4),
+    "noise_gain": ("Noise gain max |C S|", "", 4),
+    "load_iae": ("IAE after a unit load step at the plant input", "", 4),
 }
 #: The metrics every attempt shows, in this order
 SHOWN_METRICS = (
     "max_pole_real", "phase_margin", "gain_margin", "gain_crossover", "settling_time",
-    "overshoot", "steady_state_error", "control_peak",
+    "overshoot", "steady_state_error", "control_peak", "sensitivity_peak", "delay_margin",
+    "noise_gain", "load_iae",
 )  # fmt: skip
 
 
