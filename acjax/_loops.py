@@ -408,6 +408,10 @@ REFINE_POINTS, REFINE_ROUNDS, BISECTIONS = 33, 3, 50
 BANDWIDTH_DROP_DB = -3.0
 
 
+#: A design run's loop is swept around this many radians per second over the plant's horizon
+CROSSOVER_TIMES_HORIZON = 4.0
+
+
 def frequency_grid(crossover: float, dt: float | None = None) -> np.ndarray:
     """The robustness metrics' frequencies (rad/s) around ``crossover``: see
     :data:`FREQUENCY_DECADES`."""

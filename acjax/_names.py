@@ -36,7 +36,9 @@ METRIC_NAMES = (
     "stable",
 )
 #: The frequency-domain metrics of a design run's loop, linearised at the operating point
-MARGIN_METRICS = ("gain_margin", "phase_margin")
+#: (each from L alone: the loop C G at the output, or K (sI - A)^-1 B at the input for FSF)
+MARGIN_METRICS = ("gain_margin", "phase_margin", "delay_margin", "sensitivity_peak",
+                  "complementary_peak", "disk_margin", "bandwidth")  # fmt: skip
 #: The values each metric can take (least, greatest): a bound outside them can never be met
 METRIC_RANGES = {
     **{name: (0.0, float("inf")) for name in METRIC_NAMES},
