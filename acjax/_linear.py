@@ -9,6 +9,7 @@ import functools
 import itertools
 import math
 import threading
+from collections.abc import Sequence
 from typing import Annotated, final
 
 import jax
@@ -19,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from acjax._errors import ConfigError
 from acjax._loopcontrollers import LoopController
 from acjax._loops import (
+    CROSSOVER_TIMES_SETTLING,
     clipped_continuous_response,
     clipped_loop_response,
     closed_loop_poles,
@@ -84,7 +86,7 @@ class LoopTask(BaseModel, abc.ABC):
     #: what the agents' prompts say of the plant beyond its transfer function
     description: str = ""
     #: the actuator limit: the command is clipped to +-u_max (None: no limit)
-    u_max: float | None = Field(default=None, gt=0.0)
+    u_max: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     #: the set-point step the loop follows, in units of the measured output
     step: Finite = Field(default=1.0, gt=0.0)
     #: the controller's sample time: C(z), the Tustin form of C(s), on the zero-order-hold
@@ -192,7 +194,7 @@ def spec_task(
     num, den, spec: Spec | str, *, tau: float = 0.0, name: str = "loop", description: str = "",
     horizon: float | None = None, u_max: float | None = None, step: float = 1.0,
     controller_dt: float | None = None, uncertainty: float = 0.0,
-    extremes: list[LoopPlant] = (),
+    extremes: Sequence[LoopPlant] = (),
 ) -> SpecTask:  # fmt: skip
     """The loop of the plant ``num / den`` (times a delay ``tau``) and ``spec`` (a Spec or its
     text, over :data:`LOOP_METRICS`), with the stability bound of ControlEval's rule
@@ -390,17 +392,38 @@ SMALLEST_IS_WORST = frozenset({"phase_margin", "gain_margin", "delay_margin", "d
                                "bandwidth"})  # fmt: skip
 
 
-def worst_case(per_plant: list[dict[str, float]], labels: list[str]) -> tuple[dict, dict]:
+def limits(spec: Spec, metric: str) -> tuple[tuple[float, float, float], ...]:
+    """The bounds ``spec`` puts on ``metric`` as (limit, sign, scale): the slack of a value v
+    is ``sign (limit - v) / scale``, as :meth:`acjax.Spec.slacks` measures it."""
+    out = []
+    for b in spec.bounds:
+        if b.metric != metric:
+            continue
+        for limit, sign in ((b.upper, 1.0), (b.lower, -1.0)):
+            if limit is not None:
+                out.append((float(limit), sign, abs(limit) if abs(limit) > 1e-9 else 1.0))
+    return tuple(out)
+
+
+def worst_case(per_plant: list[dict[str, float]], labels: list[str],
+               spec: Spec) -> tuple[dict, dict]:  # fmt: skip
     """The worst value of each metric over the plants' metrics ``per_plant``, and where it
-    occurs (``{metric: label}``, only where it is not the nominal plant, the first); a NaN
-    is the worst of all."""
+    occurs (``{metric: label}``, only where it is not the nominal plant, the first): for a
+    metric ``spec`` bounds, the value with the least slack to its bounds (a window's either
+    side), else the largest (the smallest for :data:`SMALLEST_IS_WORST`); a NaN is the worst
+    of all."""
     metrics, where = {}, {}
     for name in per_plant[0]:
         values = np.array([m[name] for m in per_plant], float)
-        if name in ("gain_crossover", "phase_crossover"):
+        if name in NOMINAL_ONLY:
             metrics[name] = float(values[0])
             continue
-        key = -values if name in SMALLEST_IS_WORST else values
+        bounds = limits(spec, name)
+        if bounds:
+            key = -np.min([sign * (limit - values) / scale for limit, sign, scale in bounds],
+                          axis=0)  # fmt: skip
+        else:
+            key = -values if name in SMALLEST_IS_WORST else values
         i = int(np.argmax(np.where(np.isnan(key), np.inf, key)))
         metrics[name] = float(values[i])
         if i > 0 and values[i] != values[0]:
@@ -424,8 +447,9 @@ def judge(task: LoopTask, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgem
     controller = control.tf(ctrl_num, ctrl_den)
     plants = task.plants()
     per_plant = [_judge_plant(task, controller, p) for p in plants]
-    metrics, where = worst_case(per_plant, [p.label for p in plants])
-    misses = task.spec(strict=strict).misses(metrics)  # a NaN metric misses its bound
+    spec = task.spec(strict=strict)
+    metrics, where = worst_case(per_plant, [p.label for p in plants], spec)
+    misses = spec.misses(metrics)  # a NaN metric misses its bound
     return Judgement(success=not misses, metrics=metrics, misses=misses, worst_at=where)
 
 
@@ -447,7 +471,8 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, floa
     if ts is None:
         max_real = float(np.max(poles.real)) if poles.size else -math.inf
     else:
-        max_real = math.log(float(np.max(np.abs(poles)))) / ts if poles.size else -math.inf
+        radius = float(np.max(np.abs(poles))) if poles.size else 0.0
+        max_real = math.log(radius) / ts if radius > 0 else -math.inf  # 0: deadbeat
     gm, pm, delay = _margins(loop, ts)
     final = float(np.real(control.dcgain(closed)))
     metrics: dict[str, float] = {
@@ -493,7 +518,7 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, floa
     return metrics
 
 
-def _margins(loop, ts: float | None) -> tuple[float, float]:
+def _margins(loop, ts: float | None) -> tuple[float, float, float]:
     """Gain, phase and delay margins of ``loop`` by ``control.margin``; in discrete time of the
     loop mapped to the w-plane (``z = (1 + w ts / 2) / (1 - w ts / 2)``, the unit circle to
     the imaginary axis with the same gains and phases: ``control.margin`` of a sampled loop
@@ -517,7 +542,7 @@ def _margins(loop, ts: float | None) -> tuple[float, float]:
     w_plane = control.tf(mapped(num), mapped(den))
     gm, pm, _, _ = control.margin(w_plane)
     nyquist = np.polyval(num, -1.0) / np.polyval(den, -1.0)
-    if nyquist < 0 and abs(math.log(1 / abs(nyquist))) < abs(math.log(gm)):
+    if -math.inf < nyquist < 0 and abs(math.log(1 / abs(nyquist))) < abs(math.log(gm)):
         gm = 1 / abs(nyquist)
     return float(gm), float(pm), _delay_margin(w_plane, lambda w: 2 / ts * np.arctan(w * ts / 2))
 
@@ -541,8 +566,7 @@ JUDGE_FREQUENCY_POINTS, JUDGE_REFINE_POINTS = 4001, 2001
 def _robustness(task: LoopTask, controller, plant, loop) -> dict[str, float]:
     """The judge's robustness metrics of one loop: python-control's frequency responses on a
     grid, each peak refined on a dense grid around it; the disk margin by
-    ``control.disk_margins`` there; the bandwidth by ``control.bandwidth`` (by ``brentq``
-    on a sampled loop, which it does not take)."""
+    ``control.disk_margins`` there; the bandwidth by ``brentq`` on python-control's |T|."""
     import control
     from scipy.optimize import brentq
 
@@ -578,9 +602,8 @@ def _robustness(task: LoopTask, controller, plant, loop) -> dict[str, float]:
         metrics["noise_gain"] = max(metrics["noise_gain"], abs(float(control.ss(cs).D[0, 0])))
     local, _ = around(lambda at: np.abs(response(s, at) - 0.5))  # where the disk is smallest
     metrics["disk_margin"] = float(control.disk_margins(loop, local)[0])
-    if ts is None:
-        metrics["bandwidth"] = float(control.bandwidth(t, BANDWIDTH_DROP_DB))
-        return metrics
+    # control.bandwidth's rule, against |T(0)| (it compares the signed DC gain, and does not
+    # take a sampled loop): the first frequency 3 dB below, by brentq
     t0 = abs(float(np.real(control.dcgain(t))))
     level = t0 * 10 ** (BANDWIDTH_DROP_DB / 20)
     under = np.abs(response(t, w)) < level
@@ -662,9 +685,6 @@ def _step_info(response, **kwargs) -> dict | None:
 
 #: Steps of the batched step response over twice the longest allowed settling time.
 STEP_POINTS = 4000
-#: The loop the default search ranges aim at crosses over at this many radians per second
-#: times 1 / (the longest allowed settling time) (about a 2 % settling time for good damping).
-CROSSOVER_TIMES_SETTLING = 4.0
 #: Candidate batches are padded to a multiple of this size: a search (its screens and
 #: CMA-ES generations have fixed sizes) compiles once per loop order and size, never per call.
 BATCH_MULTIPLE = 16
@@ -737,7 +757,9 @@ class LoopEvaluator:
             self.dt, self.n_steps = 2.0 * task.horizon / STEP_POINTS, STEP_POINTS
         self.frequencies = frequency_grid(CROSSOVER_TIMES_SETTLING / task.horizon,
                                           task.controller_dt)  # fmt: skip
-        self.with_load = "load_iae" in task.spec().metrics()
+        spec = task.spec()
+        self.with_load = "load_iae" in spec.metrics()
+        self.spec_limits = tuple((m, limits(spec, m)) for m in spec.metrics())
         self.calls = 0
 
     def __call__(self, values) -> dict[str, np.ndarray]:
@@ -749,8 +771,8 @@ class LoopEvaluator:
         with _EXECUTION_LOCK:
             out = _evaluate(padded, self.plant_num, self.plant_den, self.plant_nums,
                             self.plant_dens, self.dt, self.task.u_limit, self.frequencies,
-                            self.controller, self.n_steps, self.mode,
-                            self.with_load)  # fmt: skip
+                            self.controller, self.n_steps, self.mode, self.with_load,
+                            self.spec_limits)  # fmt: skip
             out = {k: np.asarray(v)[:n] for k, v in out.items()}
         if "control_peak" in out:
             out["control_peak"] = out["control_peak"] * self.task.step
@@ -774,13 +796,15 @@ class LoopEvaluator:
 _EXECUTION_LOCK = threading.Lock()
 
 
-@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11))
+@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11, 12))
 def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,
-              controller: LoopController, n_steps: int, mode: str, with_load: bool):  # fmt: skip
+              controller: LoopController, n_steps: int, mode: str, with_load: bool,
+              spec_limits: tuple):  # fmt: skip
     """The loop metrics of the designs ``values`` [P, n], each its worst case over the
     plants ``plant_nums / plant_dens`` [V, w] (``mode``: ``linear``, ``clipped`` or
     ``discrete``, the plants then in powers of z), the robustness metrics on the frequency
-    grid ``w`` (``load_iae`` only ``with_load``); C(s) is set from the nominal plant
+    grid ``w`` (``load_iae`` only ``with_load``), the worst as the bounds ``spec_limits``
+    (``((metric, limits), ...)``) say; C(s) is set from the nominal plant
     ``plant_num / plant_den``."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
     ctrl_num, ctrl_den = _same_width(ctrl_num, ctrl_den)
@@ -819,9 +843,10 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
     out.update(robust)
     if with_load:
         stable = out["max_pole_real"] < 0
-        iae = load_iae(ctrl_num, ctrl_den, g_num, g_den, dt, n_steps, sampled)
+        iae = load_iae(ctrl_num, ctrl_den, g_num, g_den, dt, n_steps + 1, sampled)
         out["load_iae"] = jnp.where(stable & jnp.isfinite(iae), iae, jnp.inf)
-    return {k: _worst(k, v.reshape(n_plants, n)) for k, v in out.items()}
+    bounds = dict(spec_limits)
+    return {k: _worst(k, v.reshape(n_plants, n), bounds.get(k, ())) for k, v in out.items()}
 
 
 def _same_width(num, den):
@@ -853,18 +878,28 @@ def _peak(demand, stable):
 NOMINAL_ONLY = ("gain_crossover", "phase_crossover")
 
 
-def _worst(name: str, values):
-    """The worst of ``values`` [V, P] over the plants (a NaN the worst of all)."""
+def _worst(name: str, values, bounds: tuple):
+    """The worst of ``values`` [V, P] over the plants, as :func:`worst_case` picks it
+    (``bounds``: the spec's :func:`limits` on the metric); a NaN the worst of all."""
     if name in NOMINAL_ONLY or values.shape[0] == 1:
         return values[0]
-    smallest = name in SMALLEST_IS_WORST
-    key = jnp.where(jnp.isnan(values), -jnp.inf if smallest else jnp.inf, values)
-    return jnp.min(key, axis=0) if smallest else jnp.max(key, axis=0)
+    if bounds:
+        slack = jnp.min(jnp.stack([sign * (limit - values) / scale
+                                   for limit, sign, scale in bounds]), axis=0)  # fmt: skip
+        key = -slack
+    else:
+        key = -values if name in SMALLEST_IS_WORST else values
+    i = jnp.argmax(jnp.where(jnp.isnan(key), jnp.inf, key), axis=0)
+    return jnp.take_along_axis(values, i[None, :], axis=0)[0]
 
 
 def evaluate_designs(task: LoopTask, ctrl_num, ctrl_den) -> dict[str, np.ndarray]:
     """The judge's metrics of a batch of controllers given as ``ctrl_num / ctrl_den``
-    ([P, k] each) on ``task``, in JAX (see :class:`LoopEvaluator`)."""
+    ([P, k] each) on ``task``, in JAX: the nominal continuous loop's (ControlEval's; a task
+    judged under conditions, :meth:`LoopTask.conditions`, needs :class:`LoopEvaluator`)."""
+    if task.conditions():
+        raise ConfigError(f"{task.label}: evaluate_designs judges the nominal continuous loop "
+                          "only; use LoopEvaluator for its conditions")  # fmt: skip
     plant_num, plant_den = plant_coefficients(task)
     num, den = loop_tf(
         plant_num, plant_den,

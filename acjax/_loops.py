@@ -181,20 +181,20 @@ SETTLING_THRESHOLD = 0.02
 
 @functools.partial(jax.jit, static_argnames=("n_steps",))
 def step_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str, Array]:
-    """The unit-step response of ``feedback(num / den, 1)`` ([P, m] each, ``num[:, 0] == 0``:
-    a strictly proper loop; one loop order per call) at ``t_k = k dt``, k < n_steps, exact for
+    """The unit-step response of ``feedback(num / den, 1)`` ([P, m] each, a proper loop; one
+    loop order per call) at ``t_k = k dt``, k < n_steps, exact for
     the continuous system (the step is held exactly by a zero-order hold), and its settling
     time (2 %, inf if it does not settle within the horizon), overshoot (%) and steady-state
     error ``|1 - T(0)|``, as ``control.step_info`` defines them. Meaningful for stable loops
     (see :func:`closed_loop_poles`)."""
     num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
     char = den + num
-    A, b, _ = observable_ss(num, char)  # y = x_1: num[:, 0] == 0
+    A, b, d = observable_ss(num, char)  # y = x_1 + d u: d != 0 for a biproper loop
     phi, gamma = zero_order_hold(A, b, dt)
     m = A.shape[-1]
 
     def step(x, _):
-        return jnp.einsum("pij,pj->pi", phi, x) + gamma, x[:, 0]
+        return jnp.einsum("pij,pj->pi", phi, x) + gamma, x[:, 0] + d
 
     _, y = jax.lax.scan(step, jnp.zeros((num.shape[0], m), jnp.float64), None, length=n_steps)
     y = y.T  # [P, n_steps]
@@ -397,6 +397,10 @@ def loop_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str
     return out
 
 
+#: A loop meant to settle within a horizon H crosses over near this many radians per second
+#: over H (about a 2 % settling time for good damping): the default search ranges aim there,
+#: and the robustness metrics' frequencies are swept around it
+CROSSOVER_TIMES_SETTLING = 4.0
 #: The frequency grid of a loop's robustness metrics: log-spaced from this many decades below
 #: the crossover the search aims at to this many above (a sampled loop's stops at pi / dt) ...
 FREQUENCY_DECADES = (4.0, 5.0)
@@ -406,10 +410,6 @@ FREQUENCY_POINTS = 512
 REFINE_POINTS, REFINE_ROUNDS, BISECTIONS = 33, 3, 50
 #: python-control's bandwidth: the first frequency where |T| is this far below |T(0)|
 BANDWIDTH_DROP_DB = -3.0
-
-
-#: A design run's loop is swept around this many radians per second over the plant's horizon
-CROSSOVER_TIMES_HORIZON = 4.0
 
 
 def frequency_grid(crossover: float, dt: float | None = None) -> np.ndarray:

@@ -227,11 +227,11 @@ def loop_margins(plant, family: str, gains: np.ndarray) -> dict[str, np.ndarray]
     """The :data:`MARGIN_METRICS` [P] of :func:`linear_loops` (python-control's conventions:
     :func:`acjax.loops.margins`, and the peaks of S = 1 / (1 + L) and T = L S on the grid
     around the crossover a loop settling within the plant's horizon has)."""
-    from acjax._loops import CROSSOVER_TIMES_HORIZON, frequency_grid, frequency_metrics
+    from acjax._loops import CROSSOVER_TIMES_SETTLING, frequency_grid, frequency_metrics
 
     num, den = linear_loops(plant, family, gains)
     out = _margins_fn()(num, den)
     one = np.ones((num.shape[0], 1))
     out |= frequency_metrics(one, one, num, den,
-                             frequency_grid(CROSSOVER_TIMES_HORIZON / plant.horizon))
+                             frequency_grid(CROSSOVER_TIMES_SETTLING / plant.horizon))
     return {name: np.asarray(out[name], float) for name in MARGIN_METRICS}

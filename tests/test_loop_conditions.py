@@ -17,7 +17,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from acjax._loops import expm
+from acjax._loops import (
+    clipped_continuous_response,
+    expm,
+    observable_ss,
+    pid_tf,
+    step_metrics,
+)
 from acjax.cli import main
 from acjax.errors import ConfigError
 from acjax.linear import LoopEvaluator, judge, plant_task
@@ -55,16 +61,46 @@ def test_the_clipped_step_agrees_with_solve_ivp(family, values):
     assert batch["settling_time"] == pytest.approx(judged.metrics["settling_time"], abs=3 * dt)
 
 
-def test_a_command_within_the_limit_changes_nothing():
-    """The same design with and without a limit it never reaches: the same metrics."""
-    free = plant_task(PLANT, SPEC)
-    wide = plant_task(PLANT, SPEC, u_max=100.0)
-    a, _ = _both(free, "PI", [3.0, 2.0])
-    b, judged = _both(wide, "PI", [3.0, 2.0])
-    assert b["control_peak"] < 100.0
-    for name in ("settling_time", "overshoot", "phase_margin"):
-        assert b[name] == pytest.approx(a[name], rel=1e-9)
-    assert judged.metrics["control_peak"] == pytest.approx(b["control_peak"], rel=1e-3)
+def test_the_clipped_loop_without_a_limit_is_the_exact_step():
+    """The three-mode loop with no limit is the closed loop's exact step response (a PID on
+    a biproper plant, with a direct term in both); the judge agrees on the plant too."""
+    c_num, c_den = (np.atleast_2d(np.asarray(x)) for x in pid_tf(2.0, 1.0, 0.3, 0.03))
+    g_num, g_den = np.array([[1.0, 2.0, 1.0]]), np.array([[1.0, 3.0, 2.0]])
+    loop_num, loop_den = np.polymul(c_num[0], g_num[0]), np.polymul(c_den[0], g_den[0])
+    dt, n = 0.005, 2000
+    plant = observable_ss(g_num, g_den)
+    y, _ = clipped_continuous_response(plant, observable_ss(c_num, c_den), np.inf, dt, n)
+    exact = step_metrics(loop_num[None, :], loop_den[None, :], dt, n_steps=n)["y"]
+    np.testing.assert_allclose(np.asarray(y), np.asarray(exact), atol=1e-10)
+    closed = control.feedback(control.tf(loop_num, loop_den), 1)
+    want = control.step_response(closed, T=np.arange(n) * dt).outputs
+    np.testing.assert_allclose(np.asarray(y)[0], want, atol=1e-8)
+    task = plant_task("tf:[1,2,1]/[1,3,2]", "settling_time<=10")
+    batch, judged = _both(task, "PI", [2.0, 1.0])
+    # (python-control's step_info samples its own automatic grid: within 1 %)
+    assert batch["settling_time"] == pytest.approx(judged.metrics["settling_time"], rel=0.01)
+
+
+def test_a_deadbeat_sampled_loop_is_judged():
+    """1 / s sampled at 1 s under a gain of 1: every closed-loop pole at z = 0."""
+    task = plant_task("tf:[1]/[1,0]", "settling_time<=5", controller_dt=1.0)
+    batch, judged = _both(task, "P", [1.0])
+    assert judged.metrics["max_pole_real"] == -math.inf == batch["max_pole_real"]
+    assert judged.success is True
+
+
+def test_a_window_is_judged_on_both_of_its_sides():
+    """Under uncertainty, a window's worst plant is the one nearest either side: a
+    bandwidth window that the fastest extreme leaves is missed, though the slowest meets
+    it."""
+    design = {"Kp": 1.95, "Ki": 1.93, "Kd": 0.5}
+    nominal = plant_task(PLANT, "bandwidth>=0.1")
+    evaluator = LoopEvaluator(nominal, LOOP_CONTROLLERS["PID"])
+    base = judge(nominal, *evaluator.transfer_function(design)).metrics["bandwidth"]
+    task = plant_task(PLANT, f"bandwidth in [0.1, {base * 1.05}]", uncertainty=0.2)
+    batch, judged = _both(task, "PID", list(design.values()))
+    assert judged.metrics["bandwidth"] > base * 1.05 and judged.success is False
+    assert batch["bandwidth"] == pytest.approx(judged.metrics["bandwidth"], rel=1e-4)
 
 
 def test_saturation_slows_the_step():

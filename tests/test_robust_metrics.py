@@ -198,3 +198,12 @@ def test_a_design_runs_linearised_loop_has_the_margins_of_python_control(plant, 
     gm, pm, *_ = control.margin(control.tf(num[0], den[0]))
     want |= {"gain_margin": float(gm), "phase_margin": float(pm)}
     _agree(got, {k: v for k, v in want.items() if k in MARGIN_METRICS})
+
+
+def test_a_negative_dc_gain_has_its_bandwidth():
+    """T(0) = -1 (a gain of -0.5 on 1 / (s + 1)): 3 dB below |T(0)| at 0.5 sqrt(10^0.3 - 1)."""
+    want = 0.5 * math.sqrt(10**0.3 - 1)
+    got, _ = _jax_metrics(control.tf([-0.5], [1.0]), control.tf([1.0], [1.0, 1.0]))
+    assert got["bandwidth"] == pytest.approx(want, rel=1e-9)
+    judged = judge(plant_task("tf:[1]/[1,1]", "settling_time<=20"), [-0.5], [1.0])
+    assert judged.metrics["bandwidth"] == pytest.approx(want, rel=1e-9)

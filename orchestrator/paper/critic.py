@@ -112,7 +112,8 @@ def problem_block(ctx: PromptContext) -> str:
     the paper's regulation at every integration step without anti-windup)."""
     lines = [f"PROBLEM: {ctx.problem}."] if ctx.problem else []
     if ctx.sample_time:
-        lines.append(f"SAMPLE TIME: the controller reads the output every {ctx.sample_time:g} "
+        read = "state" if ctx.controller == "FSF" else "output"
+        lines.append(f"SAMPLE TIME: the controller reads the {read} every {ctx.sample_time:g} "
                      "s and holds its command between samples.")  # fmt: skip
     if ctx.compute_delay:
         lines.append("COMPUTATION DELAY: each command is applied one sample late.")
