@@ -1,6 +1,8 @@
 """Linear loops in JAX, batched over candidates: the loop controllers (PI, PID, lead-lag) as
-transfer functions, the loop C G, its gain and phase margins, closed-loop poles and exact
-step-response metrics (python-control's conventions)."""
+transfer functions, the loop C G, its gain, phase and delay margins (continuous or
+sampled), closed-loop poles, exact step-response metrics and the robustness metrics
+(sensitivity peaks, disk margin, bandwidth, noise gain, load IAE), in python-control's
+conventions."""
 
 from acjax._loopcontrollers import (
     LOOP_CONTROLLERS,
@@ -10,6 +12,9 @@ from acjax._loopcontrollers import (
 )
 from acjax._loops import (
     closed_loop_poles,
+    frequency_grid,
+    frequency_metrics,
+    load_iae,
     loop_metrics,
     loop_tf,
     margins,
@@ -23,6 +28,9 @@ __all__ = [
     "PI",
     "PID",
     "closed_loop_poles",
+    "frequency_grid",
+    "frequency_metrics",
+    "load_iae",
     "loop_metrics",
     "loop_tf",
     "margins",

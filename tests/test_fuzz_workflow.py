@@ -46,8 +46,10 @@ CASES = [
 ]
 VERDICTS = {"met", "unreachable", "not converged", "rejected"}
 #: Metrics that may be +inf, flagged so (null in JSON): a time that never comes (never
-#: settled, never rose), a margin of a loop that never crosses over
-TIMES = {"settling_time", "rise_time", "gain_margin", "phase_margin"}
+#: settled, never rose), a margin of a loop that never crosses over, a bandwidth that never
+#: drops
+TIMES = {"settling_time", "rise_time", "gain_margin", "phase_margin", "delay_margin",
+         "bandwidth"}  # fmt: skip
 
 #: What a proposal's value may be, relative to its range [lo, hi]
 VALUE_KINDS = ("inside", "inside", "inside", "far_above", "far_below", "at_1e6", "beyond",
