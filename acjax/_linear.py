@@ -803,7 +803,8 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
     """The loop metrics of the designs ``values`` [P, n], each its worst case over the
     plants ``plant_nums / plant_dens`` [V, w] (``mode``: ``linear``, ``clipped`` or
     ``discrete``, the plants then in powers of z), the robustness metrics on the frequency
-    grid ``w`` (``load_iae`` only ``with_load``), the worst as the bounds ``spec_limits``
+    grid ``w`` where the spec bounds one (``load_iae`` only ``with_load``: the search needs
+    them only then, and the judge reports them all), the worst as the bounds ``spec_limits``
     (``((metric, limits), ...)``) say; C(s) is set from the nominal plant
     ``plant_num / plant_den``."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
@@ -815,7 +816,9 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
         ctrl_num, ctrl_den = tustin_tf(ctrl_num, ctrl_den, dt)
     num, den = _same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
     sampled = mode == "discrete"
-    robust = frequency_metrics(ctrl_num, ctrl_den, g_num, g_den, w, dt if sampled else None)
+    bounded = {name for name, _ in spec_limits}
+    robust = (frequency_metrics(ctrl_num, ctrl_den, g_num, g_den, w, dt if sampled else None)
+              if bounded & set(FREQUENCY_METRICS) else {})  # fmt: skip
     if mode == "discrete":
         out = margins(num, den, dt)
         radius = jnp.max(jnp.abs(closed_loop_poles(num, den)), axis=1)
@@ -874,6 +877,9 @@ def _peak(demand, stable):
     return jnp.where(stable & jnp.isfinite(peak), peak, jnp.inf)
 
 
+#: The metrics of :func:`acjax.loops.frequency_metrics`
+FREQUENCY_METRICS = ("sensitivity_peak", "complementary_peak", "disk_margin", "noise_gain",
+                     "bandwidth")  # fmt: skip
 #: Metrics that are the nominal plant's, not a worst case
 NOMINAL_ONLY = ("gain_crossover", "phase_crossover")
 
