@@ -489,16 +489,16 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, floa
     }
     if max_real >= 0:
         return metrics
-    t = _time_grid(task, 2.0 * task.horizon)
-    load = np.abs(control.step_response(control.feedback(g, controller), T=t).outputs)
-    metrics["load_iae"] = float(np.trapezoid(load, t))
+    window = _time_grid(task, 2.0 * task.horizon)  # the JAX metrics' step window
+    load = np.abs(control.step_response(control.feedback(g, controller), T=window).outputs)
+    metrics["load_iae"] = float(np.trapezoid(load, window))
     info = _step_info(closed)
     if info is None or not math.isfinite(info["SettlingTime"]):
         t = _time_grid(task, LONG_HORIZON_FACTOR * task.horizon)
         info = _step_info(closed, T=t)
         if info is not None and not info["SettlingTime"] < t[-1]:
             info["SettlingTime"] = math.inf
-    t = _time_grid(task, 2.0 * task.horizon)
+    t = window
     command = control.step_response(control.feedback(controller, g), T=t).outputs
     peak = float(np.max(np.abs(command)))
     if peak > task.u_limit:  # the command saturates: the step again, clipped
@@ -748,17 +748,16 @@ class LoopEvaluator:
         self.task, self.controller = task, controller
         self.plant_num, self.plant_den = plant_coefficients(task)
         self.plant_nums, self.plant_dens = _plant_set(task)
+        spec = task.spec()
         if task.controller_dt is not None:
             self.mode, self.dt = "discrete", float(task.controller_dt)
             self.n_steps = int(math.ceil(2.0 * task.horizon / self.dt))
         else:
-            clipped = task.u_max is not None or "control_peak" in task.spec().metrics()
+            clipped = task.u_max is not None or "control_peak" in spec.metrics()
             self.mode = "clipped" if clipped else "linear"
             self.dt, self.n_steps = 2.0 * task.horizon / STEP_POINTS, STEP_POINTS
         self.frequencies = frequency_grid(CROSSOVER_TIMES_SETTLING / task.horizon,
                                           task.controller_dt)  # fmt: skip
-        spec = task.spec()
-        self.with_load = "load_iae" in spec.metrics()
         self.spec_limits = tuple((m, limits(spec, m)) for m in spec.metrics())
         self.calls = 0
 
@@ -771,7 +770,7 @@ class LoopEvaluator:
         with _EXECUTION_LOCK:
             out = _evaluate(padded, self.plant_num, self.plant_den, self.plant_nums,
                             self.plant_dens, self.dt, self.task.u_limit, self.frequencies,
-                            self.controller, self.n_steps, self.mode, self.with_load,
+                            self.controller, self.n_steps, self.mode,
                             self.spec_limits)  # fmt: skip
             out = {k: np.asarray(v)[:n] for k, v in out.items()}
         if "control_peak" in out:
@@ -796,15 +795,15 @@ class LoopEvaluator:
 _EXECUTION_LOCK = threading.Lock()
 
 
-@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11, 12))
+@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11))
 def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,
-              controller: LoopController, n_steps: int, mode: str, with_load: bool,
+              controller: LoopController, n_steps: int, mode: str,
               spec_limits: tuple):  # fmt: skip
     """The loop metrics of the designs ``values`` [P, n], each its worst case over the
     plants ``plant_nums / plant_dens`` [V, w] (``mode``: ``linear``, ``clipped`` or
     ``discrete``, the plants then in powers of z), the robustness metrics on the frequency
-    grid ``w`` where the spec bounds one (``load_iae`` only ``with_load``: the search needs
-    them only then, and the judge reports them all), the worst as the bounds ``spec_limits``
+    grid ``w`` and ``load_iae`` only where the spec bounds them (the search needs them only
+    then, and the judge reports them all), the worst as the bounds ``spec_limits``
     (``((metric, limits), ...)``) say; C(s) is set from the nominal plant
     ``plant_num / plant_den``."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
@@ -844,7 +843,7 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
                 out[key] = jnp.where(saturated & stable, clipped[key], out[key])
             out["control_peak"] = peak
     out.update(robust)
-    if with_load:
+    if "load_iae" in bounded:
         stable = out["max_pole_real"] < 0
         iae = load_iae(ctrl_num, ctrl_den, g_num, g_den, dt, n_steps + 1, sampled)
         out["load_iae"] = jnp.where(stable & jnp.isfinite(iae), iae, jnp.inf)

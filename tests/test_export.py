@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import shutil
-import subprocess
 
 import control
 import jax.numpy as jnp
@@ -82,26 +80,12 @@ def test_the_python_module_of_state_feedback_gives_the_simulators_commands(tmp_p
     np.testing.assert_allclose([controller.step([v]) for v in y], u, rtol=0, atol=1e-12)
 
 
-@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                    reason="no C compiler on this machine (cc or gcc)")  # fmt: skip
 @pytest.mark.parametrize("family", ["PI", "PID"])
-def test_the_c_header_compiles_and_gives_the_simulators_commands(family, tmp_path):
+def test_the_c_header_compiles_and_gives_the_simulators_commands(family, compiled_controller):
     _, y, u = _simulated(family)
-    (tmp_path / "acjax_ctrl.h").write_text(
-        c_source(discrete_law(family, GAINS[family], DC, dt=NOMINAL.dt))
-    )
-    (tmp_path / "main.c").write_text(
-        '#include <stdio.h>\n#include "acjax_ctrl.h"\n'
-        "int main(void) {\n  acjax_ctrl c;\n  double y;\n  acjax_ctrl_init(&c);\n"
-        '  while (scanf("%lf", &y) == 1) printf("%.17g\\n", acjax_ctrl_step(&c, &y, 0.0));\n'
-        "  return 0;\n}\n"
-    )
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Werror", "-o", "ctrl", "main.c"],
-                   cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
-    out = subprocess.run([str(tmp_path / "ctrl")], input="\n".join(map(repr, y.tolist())),
-                         capture_output=True, text=True, check=True).stdout  # fmt: skip
-    np.testing.assert_allclose(np.array(out.split(), float), u, rtol=0, atol=1e-12)
+    header = c_source(discrete_law(family, GAINS[family], DC, dt=NOMINAL.dt))
+    np.testing.assert_allclose(compiled_controller(header, y[:, None], 0.0), u, rtol=0,
+                               atol=1e-12)  # fmt: skip
 
 
 def test_a_numpy_replay_of_the_exported_law_gives_the_runs_metrics(tmp_path):
@@ -164,7 +148,8 @@ PI_FAST = {"Kp": 5.0, "Ki": 5.0}
 
 
 @pytest.mark.parametrize("anti_windup", ["none", "clamp", "back-calculation"])
-def test_anti_windup_is_simulated_and_exported_as_one_law(anti_windup, tmp_path):
+def test_anti_windup_is_simulated_and_exported_as_one_law(anti_windup, tmp_path,
+                                                           compiled_controller):
     controller = acjax.make_controller("PI", LIMITED, anti_windup=anti_windup)
     run = acjax.evaluate(LIMITED, controller, PI_FAST, STEP, samples=1, record=True)
     y, u = run.y[0, 0], run.u[0, 0]
@@ -173,21 +158,8 @@ def test_anti_windup_is_simulated_and_exported_as_one_law(anti_windup, tmp_path)
     assert law["anti_windup"] == anti_windup and anti_windup in law["anti_windup_law"]
     python = _module(law, tmp_path).Controller()
     np.testing.assert_allclose([python.step(v, target=1.0) for v in y], u, rtol=0, atol=1e-12)
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler on this machine (cc or gcc)")
-    (tmp_path / "acjax_ctrl.h").write_text(c_source(law))
-    (tmp_path / "main.c").write_text(
-        '#include <stdio.h>\n#include "acjax_ctrl.h"\n'
-        "int main(void) {\n  acjax_ctrl c;\n  double y;\n  acjax_ctrl_init(&c);\n"
-        '  while (scanf("%lf", &y) == 1) printf("%.17g\\n", acjax_ctrl_step(&c, &y, 1.0));\n'
-        "  return 0;\n}\n"
-    )
-    subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Werror", "-o", "ctrl", "main.c"],
-                   cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
-    out = subprocess.run([str(tmp_path / "ctrl")], input="\n".join(map(repr, y.tolist())),
-                         capture_output=True, text=True, check=True).stdout  # fmt: skip
-    np.testing.assert_allclose(np.array(out.split(), float), u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled_controller(c_source(law), y[:, None], 1.0), u, rtol=0,
+                               atol=1e-12)  # fmt: skip
 
 
 def test_anti_windup_stops_the_wound_up_overshoot():
@@ -269,28 +241,7 @@ def test_export_re_checks_a_runs_design_at_another_sample_time(tmp_path, capsys)
     assert "C(z) = " in text and "I: not re-checked: the controller's sample time" in text
 
 
-def _compiled(law: dict, tmp_path, inputs: np.ndarray, target: float, width: int = 1):
-    """The C header of ``law`` compiled and stepped on ``inputs`` [T, width]: its commands."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler on this machine (cc or gcc)")
-    (tmp_path / "acjax_ctrl.h").write_text(c_source(law))
-    (tmp_path / "main.c").write_text(
-        '#include <stdio.h>\n#include "acjax_ctrl.h"\n'
-        f"int main(void) {{\n  acjax_ctrl c;\n  double m[{width}];\n  acjax_ctrl_init(&c);\n"
-        f'  while (scanf("{"%lf " * width}", {", ".join(f"&m[{i}]" for i in range(width))})'
-        f' == {width})\n'
-        f'    printf("%.17g\\n", acjax_ctrl_step(&c, m, {target!r}));\n  return 0;\n}}\n'
-    )
-    subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Werror", "-o", "ctrl", "main.c"],
-                   cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
-    text = "\n".join(" ".join(map(repr, row)) for row in np.atleast_2d(inputs).tolist())
-    out = subprocess.run([str(tmp_path / "ctrl")], input=text, capture_output=True, text=True,
-                         check=True).stdout  # fmt: skip
-    return np.array(out.split(), float)
-
-
-def test_state_feedback_follows_a_set_point_in_the_exported_code_too(tmp_path):
+def test_state_feedback_follows_a_set_point_in_the_exported_code_too(tmp_path, compiled_controller):
     plant = plants.transfer_function([1.0], [1.0, 1.0], horizon=6.0, dt=0.01)  # x = y
     step = STEP.model_copy(update={"reference": 0.5})
     run = acjax.evaluate(plant, "FSF", {"K1": 3.0}, step, samples=1, record=True)
@@ -300,10 +251,11 @@ def test_state_feedback_follows_a_set_point_in_the_exported_code_too(tmp_path):
     assert law["rest_state"] == pytest.approx([1.0]) and law["rest_input"] == pytest.approx(1.0)
     python = _module(law, tmp_path).Controller()
     np.testing.assert_allclose([python.step([v], target=0.5) for v in y], u, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(_compiled(law, tmp_path, y[:, None], 0.5), u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled_controller(c_source(law), y[:, None], 0.5), u, rtol=0,
+                               atol=1e-12)  # fmt: skip
 
 
-def test_back_calculation_stays_bounded_when_the_integral_is_fast(tmp_path):
+def test_back_calculation_stays_bounded_when_the_integral_is_fast(tmp_path, compiled_controller):
     params = {"Kp": 0.01, "Ki": 10.0}  # Ki dt / Kp = 10: an unbounded correction would ring
     controller = acjax.make_controller("PI", LIMITED, anti_windup="back-calculation")
     run = acjax.evaluate(LIMITED, controller, params, STEP, samples=1, record=True)
@@ -312,20 +264,21 @@ def test_back_calculation_stays_bounded_when_the_integral_is_fast(tmp_path):
     law = discrete_law("PI", params, LIMITED, dt=STEP.dt, anti_windup="back-calculation")
     python = _module(law, tmp_path).Controller()
     np.testing.assert_allclose([python.step(v, target=1.0) for v in y], u, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(_compiled(law, tmp_path, y[:, None], 1.0), u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled_controller(c_source(law), y[:, None], 1.0), u, rtol=0,
+                               atol=1e-12)  # fmt: skip
 
 
 @pytest.mark.parametrize("anti_windup", ["none", "clamp", "back-calculation"])
-def test_code_for_an_unlimited_actuator_has_no_clip(anti_windup, tmp_path):
+def test_code_for_an_unlimited_actuator_has_no_clip(anti_windup, tmp_path, compiled_controller):
     plant = plants.transfer_function([1.0], [1.0, 1.0], u_max=float("inf"))
     law = discrete_law("PI", PI_FAST, plant, dt=0.01, anti_windup=anti_windup)
     assert "u > inf" not in c_source(law)  # no clip: the comment alone says |u| <= inf
-    out = _compiled(law, tmp_path, np.array([[1.0], [0.5]]), 0.0)
+    out = compiled_controller(c_source(law), np.array([[1.0], [0.5]]), 0.0)
     np.testing.assert_allclose(out, [-5.0 - 0.05, -2.5 - 0.075], rtol=1e-12)
     assert _module(law, tmp_path).Controller().step(1.0) == pytest.approx(-5.05)
 
 
-def test_one_sample_of_computation_delay_is_simulated_and_exported(tmp_path):
+def test_one_sample_of_computation_delay_is_simulated_and_exported(tmp_path, compiled_controller):
     plant = plants.transfer_function([2.0], [1.0, 3.0, 2.0], horizon=8.0, dt=0.005)
     step = acjax.Scenario(id="s", initial_condition_range=(0.0, 0.0), reference=1.0,
                           horizon=8.0, dt=0.005, solver="rk4")  # fmt: skip
@@ -338,7 +291,7 @@ def test_one_sample_of_computation_delay_is_simulated_and_exported(tmp_path):
     python = _module(law, tmp_path).Controller()
     np.testing.assert_allclose([python.step(v, target=1.0) for v in y[::10]], u[::10],
                                rtol=0, atol=1e-12)  # fmt: skip
-    np.testing.assert_allclose(_compiled(law, tmp_path, y[::10, None], 1.0), u[::10],
+    np.testing.assert_allclose(compiled_controller(c_source(law), y[::10, None], 1.0), u[::10],
                                rtol=0, atol=1e-12)  # fmt: skip
     # the law hands over C(z) z^-1, and the loop is python-control's with it
     assert law["discrete"]["num"][0] == 0.0 and law["discrete"]["den"][-1] == 0.0

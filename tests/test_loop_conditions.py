@@ -9,8 +9,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
-import shutil
-import subprocess
 
 import control
 import numpy as np
@@ -193,7 +191,8 @@ def _module(source: str, tmp_path):
     return module
 
 
-def test_a_sampled_design_hands_over_the_c_of_z_it_was_judged_by(tmp_path, capsys):
+def test_a_sampled_design_hands_over_the_c_of_z_it_was_judged_by(tmp_path, capsys,
+                                                                  compiled_controller):
     """``acjax design --controller-dt --u-max``: the log's C(z) is the Tustin form judged;
     the exported Python and C code, stepped on the zero-order-hold plant, give the step the
     judge measured, sample for sample."""
@@ -226,22 +225,11 @@ def test_a_sampled_design_hands_over_the_c_of_z_it_was_judged_by(tmp_path, capsy
     info = control.step_info(np.array(ys), T=np.arange(200) * 0.05, yfinal=1.0)
     assert info["SettlingTime"] == pytest.approx(outcome["metrics"]["settling_time"], abs=1e-9)
     assert info["Overshoot"] == pytest.approx(outcome["metrics"]["overshoot"], abs=1e-6)
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler on this machine (cc or gcc)")
     assert main(["export", str(out / "design.mcap"), "--format", "c", "--output",
-                 str(tmp_path / "acjax_ctrl.h")]) == 0  # fmt: skip
-    (tmp_path / "main.c").write_text(
-        '#include <stdio.h>\n#include "acjax_ctrl.h"\n'
-        "int main(void) {\n  acjax_ctrl c;\n  double y;\n  acjax_ctrl_init(&c);\n"
-        '  while (scanf("%lf", &y) == 1) printf("%.17g\\n", acjax_ctrl_step(&c, &y, 1.0));\n'
-        "  return 0;\n}\n"
-    )
-    subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Werror", "-o", "ctrl", "main.c"],
-                   cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
-    printed = subprocess.run([str(tmp_path / "ctrl")], input="\n".join(map(repr, ys)),
-                             capture_output=True, text=True, check=True).stdout  # fmt: skip
-    np.testing.assert_allclose(np.array(printed.split(), float), us, rtol=0, atol=1e-12)
+                 str(tmp_path / "c.h")]) == 0  # fmt: skip
+    header = (tmp_path / "c.h").read_text()
+    np.testing.assert_allclose(compiled_controller(header, np.array(ys)[:, None], 1.0), us,
+                               rtol=0, atol=1e-12)  # fmt: skip
 
 
 def test_the_design_names_the_saturation(tmp_path, capsys):
