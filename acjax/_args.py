@@ -210,10 +210,11 @@ def add_compute_delay(parser: argparse.ArgumentParser) -> None:
                         "sample is applied from the next")  # fmt: skip
 
 
-def add_anti_windup(parser: argparse.ArgumentParser) -> None:
-    """``--anti-windup``: the integral's law against a clipped command."""
+def add_anti_windup(parser, help: str | None = None) -> None:
+    """``--anti-windup``: the integral's law against a clipped command (``parser``: a parser
+    or an argument group; ``help``: what it does there, if not the simulator's PID)."""
     parser.add_argument("--anti-windup", choices=ANTI_WINDUP, default="none",
-                        help="the integral's law against a clipped command: none (the "
+                        help=help or "the integral's law against a clipped command: none (the "
                         "paper's law; default), clamp (conditional integration) or "
                         "back-calculation (tracking time Kp / Ki)")  # fmt: skip
 

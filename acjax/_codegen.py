@@ -49,6 +49,29 @@ def _terms(law: dict, value: str) -> str:
     return "0.0 + " + " + ".join(parts)
 
 
+def _c_integral(law: dict, u_max: str) -> list[str]:
+    """The integral's update of a split loop law (:func:`acjax.export.loop_law`) in C."""
+    gain, tracking = law["integrator"]["gain"], law["integrator"]["tracking"]
+    push = f"    double push = {_num(gain)} * e;"
+    if law["anti_windup"] == "clamp":
+        return [push, f"    if (!((u > {u_max} && push > 0.0) || (u < -{u_max} && push < 0.0)))",
+                "        c->integral = c->integral + push;"]  # fmt: skip
+    return [push, f"    double u_sat = u > {u_max} ? {u_max} : (u < -{u_max} ? -{u_max} : u);",
+            f"    c->integral = c->integral + (push + {_num(tracking)} * (u_sat - u));"]
+
+
+def _python_integral(law: dict) -> list[str]:
+    """The integral's update of a split loop law (:func:`acjax.export.loop_law`) in Python."""
+    gain, tracking = law["integrator"]["gain"], law["integrator"]["tracking"]
+    push = f"        push = {_num(gain)} * e"
+    if law["anti_windup"] == "clamp":
+        return [push, "        winding = (u > self.u_max and push > 0.0) or (",
+                "            u < -self.u_max and push < 0.0)",
+                "        if not winding:", "            self.integral = self.integral + push"]
+    return [push, "        u_sat = max(-self.u_max, min(self.u_max, u))",
+            f"        self.integral = self.integral + (push + {_num(tracking)} * (u_sat - u))"]
+
+
 def c_source(law: dict) -> str:
     """The law as a C99 header: ``acjax_ctrl`` (the state), ``acjax_ctrl_init`` and
     ``double acjax_ctrl_step(acjax_ctrl *c, const double *measurement, double target)``."""
@@ -64,15 +87,24 @@ def c_source(law: dict) -> str:
     head = ["static inline double acjax_ctrl_step(acjax_ctrl *c, const double *measurement,",
             "                                     double target) {"]  # fmt: skip
     if law["form"] == "transfer function":
-        b, a = law["discrete"]["num"], law["discrete"]["den"]
+        part = law.get("proportional", law["discrete"])
+        b, a = part["num"], part["den"]
         n = len(a) - 1
-        update = [f"    u = {_num(b[0])} * e + c->s[0];"] if n else [f"    u = {_num(b[0])} * e;"]
+        w = "w" if "integrator" in law else "u"
+        update = ([f"    {w} = {_num(b[0])} * e + c->s[0];"] if n
+                  else [f"    {w} = {_num(b[0])} * e;"])  # fmt: skip
         for i in range(1, n + 1):  # direct form II transposed, in the order of the judge
             carry = f" + c->s[{i}]" if i < n else ""
-            update.append(f"    c->s[{i - 1}] = {_num(b[i])} * e - {_num(a[i])} * u{carry};")
-        out += [f"typedef struct {{ double s[{max(n, 1)}]; }} acjax_ctrl;", "",
-                "static inline void acjax_ctrl_init(acjax_ctrl *c) {",
-                f"    for (int i = 0; i < {max(n, 1)}; ++i) c->s[i] = 0.0;", "}", "", *head,
+            update.append(f"    c->s[{i - 1}] = {_num(b[i])} * e - {_num(a[i])} * {w}{carry};")
+        state = [f"double s[{max(n, 1)}];"]
+        init = [f"    for (int i = 0; i < {max(n, 1)}; ++i) c->s[i] = 0.0;"]
+        if "integrator" in law:
+            state.append("double integral;")
+            init.append("    c->integral = 0.0;")
+            update = ["    double w;", *update, "    u = w + c->integral;",
+                      *_c_integral(law, u_max)]  # fmt: skip
+        out += [f"typedef struct {{ {' '.join(state)} }} acjax_ctrl;", "",
+                "static inline void acjax_ctrl_init(acjax_ctrl *c) {", *init, "}", "", *head,
                 "    double e = target - measurement[0];", "    double u;", *update,
                 *clip]  # fmt: skip
         return "\n".join([*out, "", "#endif /* ACJAX_CTRL_H */", ""])
@@ -130,13 +162,19 @@ def python_source(law: dict) -> str:
     if law.get("compute_delay"):  # the command computed now is applied at the next sample
         clip = ["        u, self.pending = self.pending, u", *clip]
     if law["form"] == "transfer function":
-        b, a = law["discrete"]["num"], law["discrete"]["den"]
+        part = law.get("proportional", law["discrete"])
+        b, a = part["num"], part["den"]
         n = len(a) - 1
-        update = [f"        u = {_num(b[0])} * e" + (" + s[0]" if n else "")]
+        w = "w" if "integrator" in law else "u"
+        update = [f"        {w} = {_num(b[0])} * e" + (" + s[0]" if n else "")]
         for i in range(1, n + 1):  # direct form II transposed, in the order of the judge
             carry = f" + s[{i}]" if i < n else ""
-            update.append(f"        s[{i - 1}] = {_num(b[i])} * e - {_num(a[i])} * u{carry}")
-        out += ["    def reset(self):", f"        self.s = [0.0] * {n}", "",
+            update.append(f"        s[{i - 1}] = {_num(b[i])} * e - {_num(a[i])} * {w}{carry}")
+        reset = [f"        self.s = [0.0] * {n}"]
+        if "integrator" in law:
+            reset.append("        self.integral = 0.0")
+            update += ["        u = w + self.integral", *_python_integral(law)]
+        out += ["    def reset(self):", *reset, "",
                 "    def step(self, measurement, target=0.0):",
                 '        """The command for the measured output (a number, or [y])."""',
                 "        y = measurement",

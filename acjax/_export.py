@@ -201,18 +201,73 @@ def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
             "update": update, "start": PID_START}  # fmt: skip
 
 
+def integrator_split(num: Sequence[float], den: Sequence[float]):
+    """C(s) = Ki / s + C0(s) of a controller with a pole at the origin (``den``'s last
+    coefficient zero), by polynomial division: (Ki, C0's num, C0's den), C0 proper; None
+    for a controller without one."""
+    den = np.asarray(den, float)
+    if den.size < 2 or den[-1] != 0.0:
+        return None
+    rest = den[:-1]
+    num = np.pad(np.asarray(num, float), (max(0, den.size - len(num)), 0))
+    ki = float(num[-1] / rest[-1])
+    c0, _ = np.polydiv(np.polysub(num, ki * np.pad(rest, (1, 0))), [1.0, 0.0])
+    return ki, np.pad(c0, (rest.size - c0.size, 0)), rest
+
+
+def integral_time(ki: float, c0_num, c0_den) -> float:
+    """The back-calculation's tracking time Tt = C0(0) / Ki of C(s) = Ki / s + C0(s), the
+    integral time Kp / Ki of PI and PID (inf, no tracking, where C0(0) <= 0)."""
+    c0_zero = float(c0_num[-1] / c0_den[-1])
+    return c0_zero / ki if c0_zero > 0 and ki > 0 else math.inf
+
+
+#: What each anti-windup law does to the integrator of C(z) = C0(z) + R / (z - 1)
+LOOP_ANTI_WINDUP_TEXT = {
+    "none": "none (C(z) is run as judged: the integral keeps summing while clipped)",
+    "clamp": "clamp (I_(k+1) = I_k when v_k is beyond u_max and R e_k drives it further)",
+    "back-calculation": "back-calculation (I_(k+1) gains f (clip(v_k) - v_k), f = min(1, "
+                        "dt / Tt), the tracking time Tt = C0(0) / Ki of C(s) = Ki / s + "
+                        "C0(s), Kp / Ki for PI and PID)",
+}  # fmt: skip
+
+
 def loop_law(num: Sequence[float], den: Sequence[float], *, dt: float,
-             u_max: float | None = None) -> dict:  # fmt: skip
+             u_max: float | None = None, anti_windup: str = "none") -> dict:  # fmt: skip
     """A loop design's law at its controller sample time ``dt``, as ``acjax design`` judged
     it: C(z), the Tustin form of C(s) = ``num / den`` (powers of z, highest first), on the
     error e_k = target - y_k sampled every ``dt`` and held, the command clipped at
-    ``u_max`` (None: no limit), the controller's state starting at zero."""
+    ``u_max`` (None: no limit), the controller's state starting at zero. With an
+    ``anti_windup`` law, a limit and an integrator in C(s) = Ki / s + C0(s), the law is
+    C0(z) (the Tustin form of C0, plus Ki dt / 2) and the integral I_k of R / (z - 1),
+    R = Ki dt, that the law acts on (``proportional`` and ``integrator``)."""
+    if anti_windup not in LOOP_ANTI_WINDUP_TEXT:
+        raise ConfigError(f"unknown anti-windup {anti_windup!r}; valid: "
+                          f"{', '.join(LOOP_ANTI_WINDUP_TEXT)}")  # fmt: skip
     b, a = tustin(num, den, dt)
     limit = math.inf if u_max is None else float(u_max)
-    return {"form": "transfer function", "dt": float(dt), "u_max": limit,
-            "anti_windup": "none", "anti_windup_law": "none (C(z) is run as judged)",
-            "compute_delay": False, "discrete": {"num": b, "den": a, "dt": float(dt)},
-            "update": "e_k = target - y_k; v_k = C(z) e_k, the direct form II transposed "
-                      "state s: v_k = b0 e_k + s_1, s_i = b_i e_k - a_i v_k + s_(i+1); "
-                      "u_k = clip(v_k, -u_max, u_max)",
-            "start": {"state": "zero (the controller at rest)"}}  # fmt: skip
+    split = integrator_split(num, den) if math.isfinite(limit) else None
+    if split is None:
+        anti_windup = "none"  # nothing winds up
+    law = {"form": "transfer function", "dt": float(dt), "u_max": limit,
+           "anti_windup": anti_windup, "anti_windup_law": LOOP_ANTI_WINDUP_TEXT[anti_windup],
+           "compute_delay": False, "discrete": {"num": b, "den": a, "dt": float(dt)},
+           "update": "e_k = target - y_k; v_k = C(z) e_k, the direct form II transposed "
+                     "state s: v_k = b0 e_k + s_1, s_i = b_i e_k - a_i v_k + s_(i+1); "
+                     "u_k = clip(v_k, -u_max, u_max)",
+           "start": {"state": "zero (the controller at rest)"}}  # fmt: skip
+    if anti_windup == "none":
+        return law
+    ki, c0_num, c0_den = split
+    p_num, p_den = tustin(c0_num, c0_den, dt)
+    p_num = (np.asarray(p_num) + 0.5 * ki * dt * np.asarray(p_den)).tolist()
+    tracking = min(1.0, dt / integral_time(ki, c0_num, c0_den))
+    update = {"clamp": "; I_(k+1) = I_k if (v_k > u_max and R e_k > 0) or (v_k < -u_max and "
+                       "R e_k < 0), else I_k + R e_k",
+              "back-calculation": "; I_(k+1) = I_k + R e_k + f (u_k - v_k)"}[anti_windup]
+    return {**law, "proportional": {"num": p_num, "den": p_den},
+            "integrator": {"gain": ki * dt, "tracking": tracking},
+            "update": "e_k = target - y_k; w_k = C0(z) e_k, the direct form II transposed "
+                      "state s: w_k = b0 e_k + s_1, s_i = b_i e_k - a_i w_k + s_(i+1); "
+                      "v_k = w_k + I_k; u_k = clip(v_k, -u_max, u_max)" + update,
+            "start": {"state": "zero (the controller at rest)", "integral": 0.0}}  # fmt: skip

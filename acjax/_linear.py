@@ -10,7 +10,7 @@ import itertools
 import math
 import threading
 from collections.abc import Sequence
-from typing import Annotated, final
+from typing import Annotated, Literal, NamedTuple, final
 
 import jax
 import jax.numpy as jnp
@@ -18,6 +18,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from acjax._errors import ConfigError
+from acjax._export import integral_time, integrator_split
 from acjax._loopcontrollers import LoopController
 from acjax._loops import (
     CROSSOVER_TIMES_SETTLING,
@@ -26,16 +27,19 @@ from acjax._loops import (
     closed_loop_poles,
     frequency_grid,
     frequency_metrics,
+    integrator_ss,
     load_iae,
     loop_metrics,
     loop_tf,
     margins,
     observable_ss,
+    output_ss,
     polymul,
     response_metrics,
+    split_integrator,
     tustin_tf,
 )
-from acjax._names import LOOP_METRICS
+from acjax._names import ANTI_WINDUP, LOOP_METRICS
 from acjax._spec import Bound, Miss, Spec
 
 #: Order of the Pade approximation of a task's input delay (ControlEval's own).
@@ -49,6 +53,19 @@ LONG_HORIZON_FACTOR = 20.0
 
 #: A number of a task file: finite (JSON's NaN and Infinity are refused)
 Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+#: What each anti-windup law does to the integrator of a loop controller C(s) = Ki / s +
+#: C0(s) (PI, PID, LEADLAG) while the command is clipped; sampled, the integrator is the
+#: Tustin form's Ki dt / (z - 1) and the tracking acts once a sample, at most the excess
+ANTI_WINDUP_LAWS = {
+    "none": "none (the integrator keeps integrating while the command is clipped)",
+    "clamp": "clamp (the integrator Ki/s of C(s) = Ki/s + C0(s) holds while the command is "
+             "beyond the limit and Ki e drives it further)",
+    "back-calculation": "back-calculation (while the command is clipped, the integrator of "
+                        "C(s) = Ki/s + C0(s) tracks it: its rate gains (u - v) / Tt, v the "
+                        "command asked for and u the clipped one, Tt = C0(0) / Ki, the "
+                        "integral time Kp / Ki of PI and PID)",
+}  # fmt: skip
 
 
 #: A loop with no settling-time bound is measured over this many times its plant's fastest
@@ -96,6 +113,9 @@ class LoopTask(BaseModel, abc.ABC):
     #: gives (the nominal plant is num, den, tau)
     uncertainty: Finite = Field(default=0.0, ge=0.0, lt=1.0)
     extremes: list[LoopPlant] = Field(default_factory=list)
+    #: what the integrator of a controller with one does while the command is clipped
+    #: (:data:`ANTI_WINDUP_LAWS`; it acts only under an actuator limit)
+    anti_windup: Literal[ANTI_WINDUP] = "none"  # type: ignore[valid-type]
 
     @model_validator(mode="after")
     def _proper_plant(self) -> LoopTask:
@@ -139,6 +159,8 @@ class LoopTask(BaseModel, abc.ABC):
         if self.controller_dt is not None:
             out.append(f"the controller sampled every {self.controller_dt:g} s (C(z), the "
                        "Tustin form of C(s), on the zero-order-hold plant)")  # fmt: skip
+        if self.u_max is not None and self.anti_windup != "none":
+            out.append(f"anti-windup {ANTI_WINDUP_LAWS[self.anti_windup]}")
         return out
 
     @property
@@ -194,14 +216,15 @@ def spec_task(
     num, den, spec: Spec | str, *, tau: float = 0.0, name: str = "loop", description: str = "",
     horizon: float | None = None, u_max: float | None = None, step: float = 1.0,
     controller_dt: float | None = None, uncertainty: float = 0.0,
-    extremes: Sequence[LoopPlant] = (),
+    extremes: Sequence[LoopPlant] = (), anti_windup: str = "none",
 ) -> SpecTask:  # fmt: skip
     """The loop of the plant ``num / den`` (times a delay ``tau``) and ``spec`` (a Spec or its
     text, over :data:`LOOP_METRICS`), with the stability bound of ControlEval's rule
     (every closed-loop pole's real part below ``MAX_POLE_REAL``) unless the spec bounds
     ``max_pole_real`` itself; its horizon is the spec's longest settling time or, when it
     bounds none, :func:`natural_horizon`. ``u_max``, ``step``, ``controller_dt``,
-    ``uncertainty`` and ``extremes``: what the design is judged under (:class:`LoopTask`).
+    ``uncertainty``, ``extremes`` and ``anti_windup``: what the design is judged under
+    (:class:`LoopTask`).
     A ConfigError names a metric no loop has or an option out of range."""
     if isinstance(spec, str):
         spec = Spec.parse(spec, known=LOOP_METRICS)
@@ -219,7 +242,8 @@ def spec_task(
         task = SpecTask(file=name, category=name, id=0, num=list(num), den=list(den),
                         tau=tau, description=description, bounds=spec, horizon_s=horizon,
                         u_max=u_max, step=step, controller_dt=controller_dt,
-                        uncertainty=uncertainty, extremes=list(extremes))  # fmt: skip
+                        uncertainty=uncertainty, extremes=list(extremes),
+                        anti_windup=anti_windup)  # fmt: skip
     except ValidationError as exc:
         raise ConfigError(f"{name}: {validation_message(exc)}") from None
     if controller_dt is not None and 2.0 * task.horizon / controller_dt > MAX_DISCRETE_STEPS:
@@ -232,7 +256,7 @@ def spec_task(
 
 def plant_task(
     plant, spec: Spec | str, *, u_max: float | None = None, uncertainty: float = 0.0,
-    step: float | None = None, controller_dt: float | None = None,
+    step: float | None = None, controller_dt: float | None = None, anti_windup: str = "none",
 ) -> SpecTask:  # fmt: skip
     """The loop of ``plant`` and ``spec`` (see :func:`spec_task`). ``plant``: ``tf:[NUM]/[DEN]
     [@TAU]`` (that transfer function, its delay by the judge's Pade approximation), or a
@@ -243,15 +267,16 @@ def plant_task(
 
     Judged under: the actuator limit ``u_max`` (default: a module plant's own; a ``tf:``
     plant has none unless given), a set-point step of ``step`` (default: 1 for ``tf:``, the
-    size of a module plant's initial output), the controller sampled every ``controller_dt``
-    and, with ``uncertainty`` F > 0, the extreme plants of +-F on each uncertain parameter
-    (:func:`uncertainty_extremes`)."""
+    size of a module plant's initial output), the controller sampled every ``controller_dt``,
+    the integrator's ``anti_windup`` law and, with ``uncertainty`` F > 0, the extreme plants
+    of +-F on each uncertain parameter (:func:`uncertainty_extremes`)."""
     from acjax._plants import resolve_plant
     from plants import parse_transfer_function, parse_transfer_function_text
 
     if not 0.0 <= uncertainty < 1.0:
         raise ConfigError(f"the uncertainty must be a fraction in [0, 1), got {uncertainty}")
-    options = {"u_max": u_max, "controller_dt": controller_dt, "uncertainty": uncertainty}
+    options = {"u_max": u_max, "controller_dt": controller_dt, "uncertainty": uncertainty,
+               "anti_windup": anti_windup}
     if isinstance(plant, str) and plant.startswith("tf:"):
         try:
             num, den, tau = parse_transfer_function_text(plant)
@@ -446,15 +471,56 @@ def judge(task: LoopTask, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgem
 
     controller = control.tf(ctrl_num, ctrl_den)
     plants = task.plants()
-    per_plant = [_judge_plant(task, controller, p) for p in plants]
+    windup = _integrator_split(task, ctrl_num, ctrl_den)
+    per_plant = [_judge_plant(task, controller, p, windup) for p in plants]
     spec = task.spec(strict=strict)
     metrics, where = worst_case(per_plant, [p.label for p in plants], spec)
     misses = spec.misses(metrics)  # a NaN metric misses its bound
     return Judgement(success=not misses, metrics=metrics, misses=misses, worst_at=where)
 
 
-def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, float]:
-    """The judge's metrics of ``controller`` on one plant of the task."""
+class _Windup(NamedTuple):
+    """A controller as its clipped step's anti-windup law sees it: ``C = proportional +
+    gain / (x - pole)``, the integrator's rate or increment gaining ``tracking (u - v)``
+    while the command is clipped (back-calculation)."""
+
+    law: str
+    proportional: object  # control.TransferFunction
+    gain: float
+    tracking: float
+
+
+def _integrator_split(task: LoopTask, num, den) -> _Windup | None:
+    """C(s) = Ki / s + C0(s) of the controller ``num / den`` where the task's anti-windup law
+    acts on it (an actuator limit, a pole at the origin), else None."""
+    import control
+
+    split = integrator_split(num, den)
+    if task.anti_windup == "none" or task.u_max is None or split is None:
+        return None
+    ki, c0_num, c0_den = split
+    return _Windup(task.anti_windup, control.tf(c0_num, c0_den), ki,
+                   1.0 / integral_time(ki, c0_num, c0_den))  # fmt: skip
+
+
+def _sampled_windup(windup: _Windup, ts: float) -> _Windup:
+    """The Tustin form of C0 + Ki / s: C0(z) + Ki ts / 2 + Ki ts / (z - 1), the tracking once
+    a sample (at most the whole excess)."""
+    import control
+
+    c0 = windup.proportional
+    if c0.den[0][0].size > 1:
+        c0 = control.sample_system(c0, ts, "tustin")
+    else:
+        c0 = control.tf(c0.num[0][0], c0.den[0][0], ts)
+    return windup._replace(proportional=c0 + 0.5 * windup.gain * ts, gain=windup.gain * ts,
+                           tracking=min(1.0, ts * windup.tracking))  # fmt: skip
+
+
+def _judge_plant(task: LoopTask, controller, plant: LoopPlant,
+                 windup: _Windup | None = None) -> dict[str, float]:  # fmt: skip
+    """The judge's metrics of ``controller`` on one plant of the task (``windup``: its
+    integrator apart, where an anti-windup law acts on it)."""
     import control
 
     g = delayed_plant(plant.num, plant.den, plant.tau)
@@ -465,6 +531,8 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, floa
             controller = control.sample_system(controller, ts, "tustin")
         else:  # a gain (sample_system would give it a pole and a zero at z = 1)
             controller = control.tf(controller.num[0][0], controller.den[0][0], ts)
+        if windup is not None:
+            windup = _sampled_windup(windup, ts)
     loop = controller * g
     closed = control.feedback(loop, 1)
     poles = control.poles(closed)
@@ -504,7 +572,7 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant) -> dict[str, floa
     if peak > task.u_limit:  # the command saturates: the step again, clipped
         for grid in (t, _time_grid(task, LONG_HORIZON_FACTOR * task.horizon)):
             t = grid
-            y, command = _clipped_step(controller, g, task.u_limit, t)
+            y, command = _clipped_step(controller, g, task.u_limit, t, windup)
             if abs(y[-1] - final) < SETTLING_BAND * abs(final):
                 break  # settled by the end (else: still not settled over the long grid)
         peak = float(np.max(np.abs(command)))
@@ -631,43 +699,66 @@ def _time_grid(task: LoopTask, horizon: float) -> np.ndarray:
     return np.arange(int(math.ceil(horizon / task.controller_dt)) + 1) * task.controller_dt
 
 
-def _clipped_step(controller, plant, u_limit: float, t: np.ndarray):
+#: The continuous clamp's integrator, held beyond the limit, is ramped from integrating at
+#: the limit to held at this fraction of it beyond: the held and the integrating sides meet
+#: on a sliding surface that an integrator of a discontinuous right-hand side crosses back
+#: and forth forever; the ramp makes it Lipschitz (LSODA, stiff-capable, then slides along
+#: it), the command clipped to the limit there anyway.
+CLAMP_BAND = 1e-6
+
+
+def _clipped_step(controller, plant, u_limit: float, t: np.ndarray,
+                  windup: _Windup | None = None):  # fmt: skip
     """The unit-step response y and the command asked for (before the clip) at ``t`` of the
     loop with the command clipped to +-``u_limit``: continuous by ``solve_ivp`` (LSODA), or
-    sampled, each from python-control's state-space realisations."""
+    sampled, each from python-control's state-space realisations; with ``windup`` the
+    controller is its proportional part plus an integrator state the law acts on."""
     import control
     from scipy.integrate import solve_ivp
 
-    c, g = control.ss(controller), control.ss(plant)
+    if windup is None:
+        windup = _Windup("none", controller, 0.0, 0.0)  # an integrator that never moves
+    c, g = control.ss(windup.proportional), control.ss(plant)
     ac, bc, cc, dc = (np.asarray(m, float) for m in (c.A, c.B, c.C, c.D))
     ap, bp, cp, dp = (np.asarray(m, float) for m in (g.A, g.B, g.C, g.D))
     bc, cc, bp, cp, dc, dp = bc[:, 0], cc[0], bp[:, 0], cp[0], dc[0, 0], dp[0, 0]
-    nc = ac.shape[0]
+    nc, npl = ac.shape[0], ap.shape[0]
     lift = 1.0 + dc * dp  # the algebraic loop of a plant with a direct term, solved
 
-    def command(xc, xp):
-        demand = (cc @ xc + dc * (1.0 - cp @ xp)) / lift
+    def command(xc, xi, xp):
+        demand = (cc @ xc + xi + dc * (1.0 - cp @ xp)) / lift
         u = min(max(demand, -u_limit), u_limit)
         return demand, u, cp @ xp + dp * u
 
+    def integrator_input(demand, u, e, band=0.0):
+        push = windup.gain * e
+        if windup.law == "clamp":  # held beyond the limit (within ``band``: a ramp to held)
+            beyond = demand - u_limit if push > 0 else -u_limit - demand
+            return push if beyond <= 0 else push * max(0.0, 1.0 - beyond / band) if band else 0.0
+        if windup.law == "back-calculation":
+            return push + windup.tracking * (u - demand)
+        return push
+
     if controller.isdtime(strict=True):
-        xc, xp = np.zeros(nc), np.zeros(ap.shape[0])
+        xc, xi, xp = np.zeros(nc), 0.0, np.zeros(npl)
         ys, demands = [], []
         for _ in t:
-            demand, u, y = command(xc, xp)
+            demand, u, y = command(xc, xi, xp)
             ys.append(y)
             demands.append(demand)
+            xi += integrator_input(demand, u, 1.0 - y)
             xc, xp = ac @ xc + bc * (1.0 - y), ap @ xp + bp * u
         return np.asarray(ys), np.asarray(demands)
 
     def rhs(_, x):
-        xc, xp = x[:nc], x[nc:]
-        _, u, y = command(xc, xp)
-        return np.concatenate([ac @ xc + bc * (1.0 - y), ap @ xp + bp * u])
+        xc, xi, xp = x[:nc], x[nc], x[nc + 1 :]
+        demand, u, y = command(xc, xi, xp)
+        rate = integrator_input(demand, u, 1.0 - y, CLAMP_BAND * u_limit)
+        return np.concatenate([ac @ xc + bc * (1.0 - y), [rate], ap @ xp + bp * u])
 
-    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(nc + ap.shape[0]), method="LSODA", t_eval=t,
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(nc + 1 + npl), method="LSODA", t_eval=t,
                     rtol=1e-8, atol=1e-10, max_step=(t[-1] - t[0]) / 2000)  # fmt: skip
-    out = [command(x[:nc], x[nc:]) for x in sol.y.T]
+    out = [command(x[:nc], x[nc], x[nc + 1 :]) for x in sol.y.T]
     return np.array([o[2] for o in out]), np.array([o[0] for o in out])
 
 
@@ -759,6 +850,8 @@ class LoopEvaluator:
         self.frequencies = frequency_grid(CROSSOVER_TIMES_SETTLING / task.horizon,
                                           task.controller_dt)  # fmt: skip
         self.spec_limits = tuple((m, limits(spec, m)) for m in spec.metrics())
+        winds = controller.integrating and task.u_max is not None and self.mode != "linear"
+        self.anti_windup = task.anti_windup if winds else "none"
         self.calls = 0
 
     def __call__(self, values) -> dict[str, np.ndarray]:
@@ -771,7 +864,7 @@ class LoopEvaluator:
             out = _evaluate(padded, self.plant_num, self.plant_den, self.plant_nums,
                             self.plant_dens, self.dt, self.task.u_limit, self.frequencies,
                             self.controller, self.n_steps, self.mode,
-                            self.spec_limits)  # fmt: skip
+                            self.spec_limits, self.anti_windup)  # fmt: skip
             out = {k: np.asarray(v)[:n] for k, v in out.items()}
         if "control_peak" in out:
             out["control_peak"] = out["control_peak"] * self.task.step
@@ -795,22 +888,24 @@ class LoopEvaluator:
 _EXECUTION_LOCK = threading.Lock()
 
 
-@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11))
+@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11, 12))
 def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,
               controller: LoopController, n_steps: int, mode: str,
-              spec_limits: tuple):  # fmt: skip
+              spec_limits: tuple, anti_windup: str):  # fmt: skip
     """The loop metrics of the designs ``values`` [P, n], each its worst case over the
     plants ``plant_nums / plant_dens`` [V, w] (``mode``: ``linear``, ``clipped`` or
     ``discrete``, the plants then in powers of z), the robustness metrics on the frequency
     grid ``w`` and ``load_iae`` only where the spec bounds them (the search needs them only
     then, and the judge reports them all), the worst as the bounds ``spec_limits``
-    (``((metric, limits), ...)``) say; C(s) is set from the nominal plant
-    ``plant_num / plant_den``."""
+    (``((metric, limits), ...)``) say, the clipped step's integrator under ``anti_windup``
+    (:data:`ANTI_WINDUP_LAWS`); C(s) is set from the nominal plant ``plant_num /
+    plant_den``."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
     ctrl_num, ctrl_den = _same_width(ctrl_num, ctrl_den)
     n_plants, n = plant_nums.shape[0], values.shape[0]
     ctrl_num, ctrl_den = jnp.tile(ctrl_num, (n_plants, 1)), jnp.tile(ctrl_den, (n_plants, 1))
     g_num, g_den = jnp.repeat(plant_nums, n, axis=0), jnp.repeat(plant_dens, n, axis=0)
+    realisation = _controller_ss(ctrl_num, ctrl_den, anti_windup, dt, mode == "discrete")
     if mode == "discrete":
         ctrl_num, ctrl_den = tustin_tf(ctrl_num, ctrl_den, dt)
     num, den = _same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
@@ -823,7 +918,7 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
         radius = jnp.max(jnp.abs(closed_loop_poles(num, den)), axis=1)
         out["max_pole_real"] = jnp.log(radius) / dt
         final = jnp.sum(num, axis=1) / jnp.sum(num + den, axis=1)
-        y, demand = _clipped(g_num, g_den, ctrl_num, ctrl_den, u_limit, n_steps, None)
+        y, demand = _clipped(g_num, g_den, realisation, u_limit, n_steps, None, anti_windup)
         step = response_metrics(y, final, dt)
         stable = radius < 1.0
         out["settling_time"] = jnp.where(stable, step["settling_time"], jnp.inf)
@@ -834,7 +929,7 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
         out = loop_metrics(num, den, dt, n_steps=n_steps)
         if mode == "clipped":
             stable = out["max_pole_real"] < 0
-            y, demand = _clipped(g_num, g_den, ctrl_num, ctrl_den, u_limit, n_steps, dt)
+            y, demand = _clipped(g_num, g_den, realisation, u_limit, n_steps, dt, anti_windup)
             final = num[:, -1] / (num + den)[:, -1]
             clipped = response_metrics(y, final, dt)
             peak = _peak(demand, stable)
@@ -858,16 +953,39 @@ def _same_width(num, den):
     return pad(num), pad(den)
 
 
-def _clipped(g_num, g_den, c_num, c_den, u_limit, n_steps: int, dt):
-    """The clipped unit step of C on G (both held over ``dt`` where it is given, else
-    already in powers of z)."""
-    if c_num.shape[-1] == 1:  # a constant C = C s / s (or z / z): a state it never moves
-        c_num, c_den = (jnp.pad(x, ((0, 0), (0, 1))) for x in (c_num, c_den))
+def _controller_ss(c_num, c_den, anti_windup: str, dt, sampled: bool):
+    """The clipped step's realisation of the controllers C(s) = ``c_num / c_den`` (one
+    width; C(z), their Tustin form, where ``sampled``) and its integrator's tracking:
+    observable, or with ``anti_windup`` C0 plus its integrator as the last state
+    (:func:`acjax._loops.integrator_ss`), Ki dt / (z - 1) sampled (the Tustin form of
+    Ki / s, less its direct term Ki dt / 2, which C0(z) takes)."""
+    if anti_windup == "none":
+        if sampled:
+            c_num, c_den = tustin_tf(c_num, c_den, dt)
+        if c_num.shape[-1] == 1:  # a constant C = C s / s (or z / z): a state it never moves
+            c_num, c_den = (jnp.pad(x, ((0, 0), (0, 1))) for x in (c_num, c_den))
+        return output_ss(c_num, c_den), 0.0
+    ki, c0_num, c0_den = split_integrator(c_num, c_den)
+    c0_zero = c0_num[:, -1] / c0_den[:, -1]  # C0(0), Tt = C0(0) / Ki
+    tracks = (c0_zero > 0) & (ki > 0)
+    tracking = jnp.where(tracks, ki / jnp.where(tracks, c0_zero, 1.0), 0.0)
+    if not sampled:
+        return integrator_ss(c0_num, c0_den, ki, 0.0), tracking
+    c0_num, c0_den = tustin_tf(c0_num, c0_den, dt)
+    c0_num = c0_num + (0.5 * ki * dt)[:, None] * c0_den
+    return integrator_ss(c0_num, c0_den, ki * dt, 1.0), jnp.minimum(1.0, dt * tracking)
+
+
+def _clipped(g_num, g_den, controller: tuple, u_limit, n_steps: int, dt, anti_windup: str):
+    """The clipped unit step of the realisation ``controller`` (:func:`_controller_ss`) on G
+    (both held over ``dt`` where it is given, else already in powers of z)."""
     plant = observable_ss(*_same_width(g_num, g_den))
-    controller = observable_ss(c_num, c_den)
+    realisation, tracking = controller
     if dt is None:
-        return clipped_loop_response(plant, controller, u_limit, n_steps)
-    return clipped_continuous_response(plant, controller, u_limit, dt, n_steps)
+        return clipped_loop_response(plant, realisation, u_limit, n_steps,
+                                     anti_windup=anti_windup, tracking=tracking)  # fmt: skip
+    return clipped_continuous_response(plant, realisation, u_limit, dt, n_steps,
+                                       anti_windup=anti_windup, tracking=tracking)  # fmt: skip
 
 
 def _peak(demand, stable):

@@ -24,6 +24,9 @@ class LoopController(abc.ABC):
     name: ClassVar[str]
     params: ClassVar[tuple[str, ...]]
     description: ClassVar[str]
+    #: C(s) has a pole at the origin (its denominator's last coefficient zero), the
+    #: integrator an anti-windup law acts on
+    integrating: ClassVar[bool] = False
 
     @abc.abstractmethod
     def tf(self, values: Array, plant_num: Array, plant_den: Array) -> tuple[Array, Array]:
@@ -47,6 +50,7 @@ class PI(LoopController):
     """``Kp + Ki / s``."""
 
     name = "PI"
+    integrating = True
     params = ("Kp", "Ki")
     description = "C(s) = Kp + Ki/s"
 
@@ -66,6 +70,7 @@ class PID(LoopController):
     """``Kp + Ki / s + Kd s / (Tf s + 1)``, ``Tf = FILTER_RATIO Kd / Kp``."""
 
     name = "PID"
+    integrating = True
     params = ("Kp", "Ki", "Kd")
     description = f"C(s) = Kp + Ki/s + Kd*s/(Tf*s + 1), Tf = {FILTER_RATIO:g}*Kd/Kp"
 
@@ -91,6 +96,7 @@ class LeadLag(LoopController):
     (``beta_l = 1``: none)."""
 
     name = "LEADLAG"
+    integrating = True
     params = ("omega_L", "beta_b", "beta_l")
     description = (
         "C(s) = K*(beta_b*s + omega_L)/(s*sqrt(1 + beta_b^2)) * (beta_l*s + omega_L)/"

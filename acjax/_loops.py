@@ -277,26 +277,74 @@ def zero_order_hold(A: Array, b: Array, dt: Array) -> tuple[Array, Array]:
     return phi_gamma[:, :m, :m], phi_gamma[:, :m, m]
 
 
-def clipped_loop_response(plant: tuple, controller: tuple, u_limit: Array, n_steps: int):
+def split_integrator(num: Array, den: Array) -> tuple[Array, Array, Array]:
+    """``C(s) = Ki / s + C0(s)`` of the controllers ``num / den`` ([P, k] each, one width)
+    with a pole at the origin (den's last coefficient zero): (Ki [P], C0's num and den
+    [P, k - 1]), C0 proper."""
+    rest = den[:, :-1]
+    ki = num[:, -1] / rest[:, -1]
+    c0 = num - ki[:, None] * jnp.pad(rest, ((0, 0), (1, 0)))
+    return ki, c0[:, :-1], rest
+
+
+def integrator_ss(num: Array, den: Array, gain: Array, pole: float) -> tuple:
+    """(A, b, c, d) of ``C0(x) + gain / (x - pole)`` (C0 = ``num / den`` [P, m + 1],
+    proper; x is s with pole 0, z with pole 1) with the integrator as its last state:
+    ``x' = A x + b e`` (or ``x_{k+1}``), ``u = c . x + d e``; the integrator's input is
+    ``gain e``, its output the integral itself."""
+    batch = num.shape[0]
+    if num.shape[-1] == 1:  # C0 a gain: the integrator is the only state
+        return (jnp.full((batch, 1, 1), pole), gain[:, None], jnp.ones((batch, 1)),
+                num[:, 0] / den[:, 0])  # fmt: skip
+    a, b, d = observable_ss(num, den)
+    m = a.shape[-1]
+    big = jnp.zeros((batch, m + 1, m + 1), jnp.float64).at[:, :m, :m].set(a)
+    row = jnp.zeros((batch, m + 1), jnp.float64).at[:, 0].set(1.0).at[:, m].set(1.0)
+    return (big.at[:, m, m].set(pole), jnp.concatenate([b, gain[:, None]], axis=1), row, d)
+
+
+def output_ss(num: Array, den: Array) -> tuple:
+    """(A, b, c, d) of :func:`observable_ss` with its output row: ``u = c . x + d e``."""
+    a, b, d = observable_ss(num, den)
+    return a, b, jnp.zeros(b.shape, jnp.float64).at[:, 0].set(1.0), d
+
+
+def _winding(law: str, demand: Array, u_limit: Array, push: Array) -> Array:
+    """Where the clamp stops the integral: the command beyond the limit and the
+    integrator's input ``push`` driving it further."""
+    if law != "clamp":
+        return jnp.zeros(demand.shape, bool)
+    return ((demand > u_limit) & (push > 0)) | ((demand < -u_limit) & (push < 0))
+
+
+def clipped_loop_response(plant: tuple, controller: tuple, u_limit: Array, n_steps: int, *,
+                          anti_windup: str = "none", tracking: Array = 0.0):  # fmt: skip
     """The unit-step response of a sampled loop with the command clipped to ``+-u_limit``
     ([P] or a scalar; inf: no limit): the plant ``x_{k+1} = Phi x_k + Gamma u_k``,
-    ``y_k = x_1 + d u_k`` and the controller ``z_{k+1} = F z_k + g e_k``, ``u_k = clip(z_1 +
-    h e_k)``, ``e_k = 1 - y_k`` (``plant = (Phi, Gamma, d)``, ``controller = (F, g, h)``,
-    batched over P). A plant with a direct term closes an algebraic loop: its exact solution
-    is the unclipped solution clipped. Returns y [P, n_steps] and the command before the
-    clip [P, n_steps]."""
+    ``y_k = x_1 + d u_k`` and the controller ``z_{k+1} = F z_k + g e_k``, ``u_k = clip(c .
+    z_k + h e_k)``, ``e_k = 1 - y_k`` (``plant = (Phi, Gamma, d)``, ``controller = (F, g, c,
+    h)``, batched over P). A plant with a direct term closes an algebraic loop: its exact
+    solution is the unclipped solution clipped. With an ``anti_windup`` law the controller's
+    last state is its integrator (:func:`integrator_ss`): ``clamp`` holds it while the command
+    is beyond the limit and ``g_last e_k`` drives it further; ``back-calculation`` adds
+    ``tracking (u_k - v_k)`` to it, v_k the command before the clip. Returns y [P, n_steps]
+    and the command before the clip [P, n_steps]."""
     phi, gamma, d = plant
-    f, g, h = controller
+    f, g, c, h = controller
     lift = 1.0 + h * d  # nonzero for a well-posed loop
 
     def step(carry, _):
         x, z = carry
-        demand = (z[:, 0] + h * (1.0 - x[:, 0])) / lift
+        demand = (jnp.sum(c * z, axis=1) + h * (1.0 - x[:, 0])) / lift
         u = jnp.clip(demand, -u_limit, u_limit)
         y = x[:, 0] + d * u
         e = 1.0 - y
         x = jnp.einsum("pij,pj->pi", phi, x) + gamma * u[:, None]
-        z = jnp.einsum("pij,pj->pi", f, z) + g * e[:, None]
+        last = jnp.where(_winding(anti_windup, demand, u_limit, g[:, -1] * e), z[:, -1],
+                         jnp.einsum("pj,pj->p", f[:, -1], z) + g[:, -1] * e)  # fmt: skip
+        if anti_windup == "back-calculation":
+            last = last + tracking * (u - demand)
+        z = (jnp.einsum("pij,pj->pi", f, z) + g * e[:, None]).at[:, -1].set(last)
         return (x, z), (y, demand)
 
     start = (jnp.zeros(phi.shape[:2], jnp.float64), jnp.zeros(f.shape[:2], jnp.float64))
@@ -305,23 +353,27 @@ def clipped_loop_response(plant: tuple, controller: tuple, u_limit: Array, n_ste
 
 
 def clipped_continuous_response(plant: tuple, controller: tuple, u_limit: Array, dt: Array,
-                                n_steps: int):  # fmt: skip
+                                n_steps: int, *, anti_windup: str = "none",
+                                tracking: Array = 0.0):  # fmt: skip
     """The unit-step response at ``t_k = k dt`` of the continuous loop whose command is
-    clipped to ``+-u_limit`` ([P] or a scalar; inf: none): the plant and the controller each
-    ``(A, b, d)`` of :func:`observable_ss` (``y = x_1 + d u``), batched over P. Between two
-    samples the loop is linear in each of its three modes (unclipped, clipped at +u_limit,
-    at -u_limit), each step exact for the mode the command is in at its start (the matrix
-    exponential of the whole loop's affine dynamics): exact while the clip's mode holds,
-    and late by less than ``dt`` where it switches. Returns y and the command before the
-    clip, [P, n_steps] each."""
+    clipped to ``+-u_limit`` ([P] or a scalar; inf: none): the plant ``(A, b, d)`` of
+    :func:`observable_ss` (``y = x_1 + d u``) and the controller ``(A, b, c, d)``
+    (``u = c . x + d e``), batched over P. Between two samples the loop is linear in each of
+    its modes (unclipped, clipped at +u_limit, at -u_limit; with ``anti_windup`` acting on
+    the controller's last state, its integrator: ``clamp`` holds it while the command is
+    beyond the limit and its input drives it further, two modes more; ``back-calculation``
+    adds ``tracking (u - v)`` to its rate, v the command before the clip), each step exact
+    for the mode the loop is in at its start (the matrix exponential of the whole loop's
+    affine dynamics): exact while the mode holds, and late by less than ``dt`` where it
+    switches. Returns y and the command before the clip, [P, n_steps] each."""
     ap, bp, dp = plant
-    ac, bc, dc = controller
+    ac, bc, cc, dc = controller
     batch, n, m = ap.shape[0], ap.shape[-1], ac.shape[-1]
     size = n + m + 1  # the plant's states, the controller's, and the constant reference
     lift = 1.0 + dc * dp
     e_p = jnp.zeros(n).at[0].set(1.0)
-    e_c = jnp.zeros(m).at[0].set(1.0)
     limit = jnp.broadcast_to(jnp.where(jnp.isfinite(u_limit), u_limit, 0.0), (batch,))
+    tracking = jnp.broadcast_to(jnp.asarray(tracking, jnp.float64), (batch,))
 
     def affine(u_row, u_const):
         """The loop's matrix [P, size, size] when u = u_row . (xp, xc) + u_const."""
@@ -337,22 +389,32 @@ def clipped_continuous_response(plant: tuple, controller: tuple, u_limit: Array,
         out = out.at[:, : n + m, : n + m].set(jnp.concatenate([top, bottom], axis=1))
         return out.at[:, : n + m, -1].set(column)
 
-    free_row = jnp.concatenate([-(dc / lift)[:, None] * e_p, e_c / lift[:, None]], axis=1)
-    modes = [affine(free_row, dc / lift),
-             affine(jnp.zeros((batch, n + m)), limit),
-             affine(jnp.zeros((batch, n + m)), -limit)]  # fmt: skip
-    scale = _balancing(modes[0][:, :-1, :-1])  # one similarity for the three modes
+    free_row = jnp.concatenate([-(dc / lift)[:, None] * e_p, cc / lift[:, None]], axis=1)
+    free_const = dc / lift
+    clipped = jnp.zeros((batch, n + m))
+    modes = [affine(free_row, free_const), affine(clipped, limit), affine(clipped, -limit)]
+    last = n + m - 1  # the integrator's row
+    if anti_windup == "back-calculation":  # its rate gains tracking (u - v) while clipped
+        for i, bound in ((1, limit), (2, -limit)):
+            modes[i] = modes[i].at[:, last, :-1].add(-tracking[:, None] * free_row)
+            modes[i] = modes[i].at[:, last, -1].add(tracking * (bound - free_const))
+    if anti_windup == "clamp":  # held at +limit and at -limit
+        modes += [modes[1].at[:, last, :].set(0.0), modes[2].at[:, last, :].set(0.0)]
+    scale = _balancing(modes[0][:, :-1, :-1])  # one similarity for every mode
     scale = jnp.concatenate([scale, jnp.ones((batch, 1))], axis=1)
     phis = jnp.stack([expm(mode * scale[:, None, :] / scale[:, :, None] * dt)
                       for mode in modes])  # fmt: skip
 
     def step(z, _):
         x = z * scale  # the states in the realisation's own coordinates
-        demand = (x[:, n] + dc * (1.0 - x[:, 0])) / lift
+        demand = (jnp.sum(cc * x[:, n:-1], axis=1) + dc * (1.0 - x[:, 0])) / lift
         u = jnp.clip(demand, -u_limit, u_limit)
+        y = x[:, 0] + dp * u
         mode = jnp.where(demand > u_limit, 1, jnp.where(demand < -u_limit, 2, 0))
+        held = _winding(anti_windup, demand, u_limit, bc[:, -1] * (1.0 - y))
+        mode = jnp.where(held, mode + 2, mode)
         phi = jnp.take_along_axis(phis, mode[None, :, None, None], axis=0)[0]
-        return jnp.einsum("pij,pj->pi", phi, z), (x[:, 0] + dp * u, demand)
+        return jnp.einsum("pij,pj->pi", phi, z), (y, demand)
 
     start = jnp.zeros((batch, size), jnp.float64).at[:, -1].set(1.0)
     _, (y, demand) = jax.lax.scan(step, start, None, length=n_steps)

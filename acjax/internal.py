@@ -25,6 +25,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "SOLVER_NAMES": "acjax._names",
         "STEPS": "acjax._limit",
         "U_MAX_HELP": "acjax._args",
+        "add_anti_windup": "acjax._args",
         "add_executor": "acjax._args",
         "add_fresh": "acjax._args",
         "add_json": "acjax._args",

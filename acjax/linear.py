@@ -3,6 +3,7 @@ linearisation at the operating point; ``acjax design``), the batched loop evalua
 design with, and the python-control judge that has the last word."""
 
 from acjax._linear import (
+    ANTI_WINDUP_LAWS,
     LOOP_METRICS,
     LoopEvaluator,
     LoopTask,
@@ -17,6 +18,7 @@ from acjax._linear import (
 )
 
 __all__ = [
+    "ANTI_WINDUP_LAWS",
     "LOOP_METRICS",
     "LoopEvaluator",
     "LoopTask",

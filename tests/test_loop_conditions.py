@@ -19,6 +19,7 @@ from acjax._loops import (
     clipped_continuous_response,
     expm,
     observable_ss,
+    output_ss,
     pid_tf,
     step_metrics,
 )
@@ -46,16 +47,27 @@ def _both(task, family, values):
     return batch, judge(task, *evaluator.transfer_function(params))
 
 
-@pytest.mark.parametrize(("family", "values"), DESIGNS)
-def test_the_clipped_step_agrees_with_solve_ivp(family, values):
+#: (family, parameters, anti-windup): every design without one, the integrating ones with
+#: each law
+WINDUP_DESIGNS = [(f, v, "none") for f, v in DESIGNS] + [
+    (f, v, law) for f, v in DESIGNS if LOOP_CONTROLLERS[f].integrating
+    for law in ("clamp", "back-calculation")]  # fmt: skip
+
+
+@pytest.mark.parametrize(("family", "values", "anti_windup"), WINDUP_DESIGNS)
+def test_the_clipped_step_agrees_with_solve_ivp(family, values, anti_windup):
     """The step with the command clipped at 2: the JAX loop (exact between samples in each
-    mode of the clip) against the judge's ``solve_ivp`` of the continuous loop."""
-    task = plant_task(PLANT, SPEC, u_max=2.0)
+    mode of the clip and of the anti-windup law) against the judge's ``solve_ivp`` of the
+    continuous loop, its integrator a state apart."""
+    task = plant_task(PLANT, SPEC, u_max=2.0, anti_windup=anti_windup)
     batch, judged = _both(task, family, values)
     assert judged.metrics["control_peak"] > 2.0
     dt = 2 * task.horizon / 4000
+    # (the clamp slides along the limit: followed at the step's resolution, within 1 %
+    # at 4000 steps and converging to the judge's as the step shrinks)
+    rel = 1e-2 if anti_windup == "clamp" else 2e-3
     for name in COMPARED:
-        assert batch[name] == pytest.approx(judged.metrics[name], rel=2e-3, abs=1e-6), name
+        assert batch[name] == pytest.approx(judged.metrics[name], rel=rel, abs=1e-6), name
     assert batch["settling_time"] == pytest.approx(judged.metrics["settling_time"], abs=3 * dt)
 
 
@@ -67,7 +79,7 @@ def test_the_clipped_loop_without_a_limit_is_the_exact_step():
     loop_num, loop_den = np.polymul(c_num[0], g_num[0]), np.polymul(c_den[0], g_den[0])
     dt, n = 0.005, 2000
     plant = observable_ss(g_num, g_den)
-    y, _ = clipped_continuous_response(plant, observable_ss(c_num, c_den), np.inf, dt, n)
+    y, _ = clipped_continuous_response(plant, output_ss(c_num, c_den), np.inf, dt, n)
     exact = step_metrics(loop_num[None, :], loop_den[None, :], dt, n_steps=n)["y"]
     np.testing.assert_allclose(np.asarray(y), np.asarray(exact), atol=1e-10)
     closed = control.feedback(control.tf(loop_num, loop_den), 1)
@@ -101,6 +113,21 @@ def test_a_window_is_judged_on_both_of_its_sides():
     assert batch["bandwidth"] == pytest.approx(judged.metrics["bandwidth"], rel=1e-4)
 
 
+def test_anti_windup_undoes_the_windup():
+    """A PI that saturates: its wound-up integrator overshoots; either law stops it, the
+    clipped judge agreeing."""
+    overshoot, settling = {}, {}
+    for law in ("none", "clamp", "back-calculation"):
+        task = plant_task("tf:[1]/[1,1]", "settling_time<=5", u_max=1.5, anti_windup=law)
+        batch, judged = _both(task, "PI", [5.0, 10.0])
+        assert judged.metrics["control_peak"] >= 5.0  # Kp at the step, beyond 1.5
+        overshoot[law], settling[law] = (judged.metrics[k] for k in ("overshoot", "settling_time"))
+        assert batch["overshoot"] == pytest.approx(overshoot[law], rel=1e-2, abs=0.05)
+    assert overshoot["none"] > 25.0
+    assert overshoot["clamp"] < 1.0 and overshoot["back-calculation"] < 5.0
+    assert settling["clamp"] < settling["back-calculation"] < settling["none"]
+
+
 def test_saturation_slows_the_step():
     task = plant_task(PLANT, SPEC, u_max=2.0)
     free, _ = _both(plant_task(PLANT, SPEC), "PID", DESIGNS[0][1])
@@ -109,11 +136,13 @@ def test_saturation_slows_the_step():
     assert clipped["overshoot"] != pytest.approx(free["overshoot"], rel=1e-2)
 
 
-@pytest.mark.parametrize(("family", "values"), DESIGNS)
-def test_a_sampled_loop_agrees_with_python_controls(family, values):
+@pytest.mark.parametrize(("family", "values", "anti_windup"), WINDUP_DESIGNS)
+def test_a_sampled_loop_agrees_with_python_controls(family, values, anti_windup):
     """C(z), the Tustin form, on the zero-order-hold plant with its delay: margins (through
-    the w-plane, z = -1 included), poles, the sampled step and its clipped command."""
-    task = plant_task(PLANT + "@0.05", SPEC, u_max=2.0, controller_dt=0.05)
+    the w-plane, z = -1 included), poles, the sampled step and its clipped command, with the
+    integrator's anti-windup once a sample."""
+    task = plant_task(PLANT + "@0.05", SPEC, u_max=2.0, controller_dt=0.05,
+                      anti_windup=anti_windup)  # fmt: skip
     batch, judged = _both(task, family, values)
     compared = (*COMPARED, "settling_time") if math.isfinite(batch["settling_time"]) else COMPARED
     for name in compared:  # (a step not settled in twice the horizon: inf, the judge longer)
@@ -191,15 +220,18 @@ def _module(source: str, tmp_path):
     return module
 
 
+@pytest.mark.parametrize("anti_windup", ["none", "clamp", "back-calculation"])
 def test_a_sampled_design_hands_over_the_c_of_z_it_was_judged_by(tmp_path, capsys,
-                                                                  compiled_controller):
-    """``acjax design --controller-dt --u-max``: the log's C(z) is the Tustin form judged;
-    the exported Python and C code, stepped on the zero-order-hold plant, give the step the
-    judge measured, sample for sample."""
+                                                                  compiled_controller,
+                                                                  anti_windup):  # fmt: skip
+    """``acjax design --controller-dt --u-max --anti-windup``: the log's C(z) is the Tustin
+    form judged; the exported Python and C code (the integral apart where a law acts on it),
+    stepped on the zero-order-hold plant, give the step the judge measured, sample for
+    sample."""
     out = tmp_path / "d"
     argv = ["design", "tf:[1]/[1,1]", "--controller-dt", "0.05", "--u-max", "2",
-            "--controllers", "PI", "--spec", "settling_time<=3, overshoot<=5", "--out",
-            str(out), "--json"]  # fmt: skip
+            "--anti-windup", anti_windup, "--controllers", "PI", "--spec",
+            "settling_time<=3, overshoot<=5", "--out", str(out), "--json"]  # fmt: skip
     assert main(argv) == 0
     outcome = json.loads(capsys.readouterr().out)
     assert outcome["verdict"] == "met" and outcome["metrics"]["control_peak"] > 2
@@ -228,6 +260,7 @@ def test_a_sampled_design_hands_over_the_c_of_z_it_was_judged_by(tmp_path, capsy
     assert main(["export", str(out / "design.mcap"), "--format", "c", "--output",
                  str(tmp_path / "c.h")]) == 0  # fmt: skip
     header = (tmp_path / "c.h").read_text()
+    assert f"anti-windup: {anti_windup}" in header
     np.testing.assert_allclose(compiled_controller(header, np.array(ys)[:, None], 1.0), us,
                                rtol=0, atol=1e-12)  # fmt: skip
 

@@ -17,7 +17,8 @@ def cmd_design(args: argparse.Namespace) -> int:
                               model=args.model, models_file=args.models_file,
                               max_iterations=args.max_iterations, out=args.out,
                               u_max=args.u_max, step=args.step, uncertainty=args.uncertainty,
-                              controller_dt=args.controller_dt)  # fmt: skip
+                              controller_dt=args.controller_dt,
+                              anti_windup=args.anti_windup)  # fmt: skip
     task = config.task()
     quiet = args.json or args.quiet
 
@@ -97,6 +98,12 @@ def register_design(sub: argparse._SubParsersAction) -> None:
                         help="judge the controller sampled every TS: C(z), the Tustin form of "
                         "C(s), on the zero-order-hold plant, and hand C(z) over (default: the "
                         "continuous loop)")  # fmt: skip
+    commandline.add_anti_windup(
+        judged, help="what the integrator of PI, PID and LEADLAG (C(s) = Ki/s + C0(s)) does "
+        "while the command is clipped: none (it keeps integrating; default), clamp (it holds "
+        "while the command is beyond the limit and Ki e drives it further) or "
+        "back-calculation (its rate gains (u - v) / Tt, Tt = C0(0) / Ki, Kp / Ki for PI and "
+        "PID); judged, and handed over with --controller-dt")
     commandline.add_model(des)
     commandline.add_models_file(des)
     des.add_argument("--dt", type=commandline.seconds, default=None,

@@ -85,8 +85,10 @@ def plant_text(task: LoopTask) -> str:
     if conditions:
         text += "\nEvery metric below is judged with " + "; ".join(conditions) + "."
         if task.u_max is not None:
+            winding = ("winds up" if task.anti_windup == "none"
+                       else f"acts as its anti-windup ({task.anti_windup}) says")  # fmt: skip
             text += (" A command beyond the limit is clipped: the integrator of a controller "
-                     "that saturates winds up, and the clipped response is what is judged.")
+                     f"that saturates {winding}, and the clipped response is what is judged.")
     return text
 
 

@@ -60,6 +60,8 @@ class LoopDesignConfig:
     step: float | None = None
     uncertainty: float = 0.0
     controller_dt: float | None = None
+    #: the integrator's law while the command is clipped (acjax.linear.ANTI_WINDUP_LAWS)
+    anti_windup: str = "none"
 
     def __post_init__(self) -> None:
         self.controllers = family_names(self.controllers)
@@ -69,8 +71,8 @@ class LoopDesignConfig:
     def task(self) -> SpecTask:
         """The loop to design (a module plant linearised, at each extreme too)."""
         return plant_task(self.plant, self.spec, u_max=self.u_max, step=self.step,
-                          uncertainty=self.uncertainty,
-                          controller_dt=self.controller_dt)  # fmt: skip
+                          uncertainty=self.uncertainty, controller_dt=self.controller_dt,
+                          anti_windup=self.anti_windup)  # fmt: skip
 
     def options(self) -> TaskOptions:
         return TaskOptions(controllers=tuple(self.controllers), max_iterations=self.max_iterations,

@@ -267,6 +267,8 @@ async def run_loop_task(
                                   controller_dt=task.controller_dt,
                                   uncertainty=task.uncertainty or None,
                                   step=task.step if task.step != 1.0 else None,
+                                  anti_windup=(None if task.anti_windup == "none"
+                                               else task.anti_windup),
                                   spec=[b.model_dump() for b in task.spec(
                                       strict=options.strict).bounds]))  # fmt: skip
         attempt, evaluator, num, den, judgement, spec = await judged_design(

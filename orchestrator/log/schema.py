@@ -58,6 +58,8 @@ class RunConfigRecord(Record):
     #: a loop design's uncertainty fraction and set-point step (None: none, and 1)
     uncertainty: float | None = None
     step: float | None = None
+    #: a loop design's anti-windup law (None: none)
+    anti_windup: str | None = None
 
 
 class CallAttempt(BaseModel):

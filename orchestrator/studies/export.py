@@ -5,6 +5,7 @@ MCAP log as the next tool takes it. A run's design is the discrete law its Monte
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,7 +48,8 @@ def final_design(path: str | Path) -> dict:
         design = {"family": kind, "params": params, "num": num, "den": den,
                   "scenario": None, "source": "the loop's final design"}  # fmt: skip
         if config.controller_dt is not None:  # judged as C(z) at that sample time
-            design["law"] = loop_law(num, den, dt=config.controller_dt, u_max=config.u_max)
+            design["law"] = loop_law(num, den, dt=config.controller_dt, u_max=config.u_max,
+                                     anti_windup=config.anti_windup or "none")  # fmt: skip
         return design
     summaries = records(messages, RunSummary)
     if not summaries or not summaries[-1].scenarios:
@@ -71,7 +73,10 @@ def law_at(design: dict, dt: float) -> dict:
     The Monte Carlo checked it at ``design["law"]["dt"]`` only."""
     law = dict(design["law"], dt=float(dt), checked=dt == design["law"]["dt"])
     if law["form"] == "transfer function":
-        law["discrete"] = loop_law(design["num"], design["den"], dt=dt)["discrete"]
+        u_max = law["u_max"] if math.isfinite(law["u_max"]) else None
+        law.update(loop_law(design["num"], design["den"], dt=dt, u_max=u_max,
+                            anti_windup=law["anti_windup"]))  # fmt: skip
+        law["checked"] = dt == design["law"]["dt"]
     if law["form"] == "PID":
         num, den = pid_discrete_tf(design["family"], law["gains"], dt,
                                    law["derivative_filter_tau"])  # fmt: skip
