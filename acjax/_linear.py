@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import abc
 import functools
-import itertools
 import math
 import threading
 from collections.abc import Sequence
@@ -40,6 +39,14 @@ from acjax._loops import (
     tustin_tf,
 )
 from acjax._names import ANTI_WINDUP, LOOP_METRICS
+from acjax._robust import (
+    SMALLEST_IS_WORST,
+    TAIL_PERCENT,
+    box_samples,
+    box_vertices,
+    limits,
+    worst_index,
+)
 from acjax._spec import Bound, Miss, Spec
 
 #: Order of the Pade approximation of a task's input delay (ControlEval's own).
@@ -113,6 +120,9 @@ class LoopTask(BaseModel, abc.ABC):
     #: gives (the nominal plant is num, den, tau)
     uncertainty: Finite = Field(default=0.0, ge=0.0, lt=1.0)
     extremes: list[LoopPlant] = Field(default_factory=list)
+    #: plants drawn uniformly from the uncertainty box, judged beside the extremes (their
+    #: tail reported as the 5th percentile)
+    samples: list[LoopPlant] = Field(default_factory=list)
     #: what the integrator of a controller with one does while the command is clipped
     #: (:data:`ANTI_WINDUP_LAWS`; it acts only under an actuator limit)
     anti_windup: Literal[ANTI_WINDUP] = "none"  # type: ignore[valid-type]
@@ -153,9 +163,10 @@ class LoopTask(BaseModel, abc.ABC):
             out.append(f"the command clipped to +-{self.u_max:g} (the actuator limit) on a "
                        f"set-point step of {self.step:g}")  # fmt: skip
         if self.extremes:
+            drawn = f" and {len(self.samples)} drawn from the box" if self.samples else ""
             out.append(f"the worst case over the nominal plant and {len(self.extremes)} "
                        f"extreme plants of +-{100 * self.uncertainty:g} % on its uncertain "
-                       "parameters")  # fmt: skip
+                       f"parameters{drawn}")  # fmt: skip
         if self.controller_dt is not None:
             out.append(f"the controller sampled every {self.controller_dt:g} s (C(z), the "
                        "Tustin form of C(s), on the zero-order-hold plant)")  # fmt: skip
@@ -217,6 +228,7 @@ def spec_task(
     horizon: float | None = None, u_max: float | None = None, step: float = 1.0,
     controller_dt: float | None = None, uncertainty: float = 0.0,
     extremes: Sequence[LoopPlant] = (), anti_windup: str = "none",
+    samples: Sequence[LoopPlant] = (),
 ) -> SpecTask:  # fmt: skip
     """The loop of the plant ``num / den`` (times a delay ``tau``) and ``spec`` (a Spec or its
     text, over :data:`LOOP_METRICS`), with the stability bound of ControlEval's rule
@@ -243,7 +255,7 @@ def spec_task(
                         tau=tau, description=description, bounds=spec, horizon_s=horizon,
                         u_max=u_max, step=step, controller_dt=controller_dt,
                         uncertainty=uncertainty, extremes=list(extremes),
-                        anti_windup=anti_windup)  # fmt: skip
+                        samples=list(samples), anti_windup=anti_windup)  # fmt: skip
     except ValidationError as exc:
         raise ConfigError(f"{name}: {validation_message(exc)}") from None
     if controller_dt is not None and 2.0 * task.horizon / controller_dt > MAX_DISCRETE_STEPS:
@@ -284,8 +296,9 @@ def plant_task(
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         extremes = uncertainty_extremes(model, uncertainty) if model is not None else []
+        samples = uncertainty_samples(model, uncertainty) if model is not None else []
         return spec_task(num, den, spec, tau=tau, name=plant, step=step or 1.0,
-                         extremes=extremes, **options)  # fmt: skip
+                         extremes=extremes, samples=samples, **options)  # fmt: skip
     plant = resolve_plant(plant)
     num, den = linear_plant(plant)
     description = (
@@ -298,42 +311,30 @@ def plant_task(
     return spec_task(num, den, spec, name=plant.name, description=description,
                      horizon=plant.horizon / 2, step=step or initial or 1.0,
                      extremes=uncertainty_extremes(plant, uncertainty),
-                     **options)  # fmt: skip
+                     samples=uncertainty_samples(plant, uncertainty), **options)  # fmt: skip
 
 
-#: The extreme plants of an uncertainty box are its vertices when it has at most this many
-#: uncertain parameters; beyond, each parameter alone at either end and the two corners
-#: where every parameter is at the same end.
-MAX_VERTEX_PARAMETERS = 8
 #: A sampled loop's step response has at most this many samples
 MAX_DISCRETE_STEPS = 100_000
 
 
 def uncertainty_extremes(plant, fraction: float) -> list[LoopPlant]:
-    """The plants at the extremes of ``plant``'s uncertainty box: each uncertain parameter
-    (of a nonzero nominal value) scaled by 1 +- ``fraction``, in every combination
-    (:data:`MAX_VERTEX_PARAMETERS`), each plant as its transfer function (a ``tf:`` plant's
+    """The plants at the extremes of ``plant``'s uncertainty box
+    (:func:`acjax._robust.box_vertices`), each as its transfer function (a ``tf:`` plant's
     from its physical parameters, a module plant's from its linearisation there)."""
-    if fraction == 0:
-        return []
-    nominal = np.asarray(plant.nominal_params, float)
-    index = [plant.param_names.index(n) for n in plant.uncertain_params
-             if nominal[plant.param_names.index(n)] != 0]  # fmt: skip
-    if not index:
-        return []
-    n = len(index)
-    if n <= MAX_VERTEX_PARAMETERS:
-        corners = [np.asarray(c) for c in itertools.product((-1.0, 1.0), repeat=n)]
-    else:
-        corners = [sign * np.eye(n)[i] for i in range(n) for sign in (-1.0, 1.0)]
-        corners += [-np.ones(n), np.ones(n)]
+    return _loop_plants(plant, box_vertices(plant, fraction))
+
+
+def uncertainty_samples(plant, fraction: float) -> list[LoopPlant]:
+    """:data:`acjax._robust.BOX_SAMPLES` plants drawn uniformly from ``plant``'s
+    uncertainty box (:func:`acjax._robust.box_samples`), as :func:`uncertainty_extremes`."""
+    return _loop_plants(plant, box_samples(plant, fraction))
+
+
+def _loop_plants(plant, points) -> list[LoopPlant]:
     out = []
-    for signs in corners:
-        params = nominal.copy()
-        params[index] *= 1.0 + fraction * signs
+    for params, label in points:
         num, den, tau = plant_at(plant, params)
-        label = ", ".join(f"{plant.param_names[i]} {100 * fraction * sign:+g} %"
-                          for i, sign in zip(index, signs, strict=True) if sign)  # fmt: skip
         out.append(LoopPlant(num=num, den=den, tau=tau, label=label))
     return out
 
@@ -394,6 +395,9 @@ class Judgement(BaseModel):
     misses: list[Miss]
     #: where in the uncertainty set each metric's worst case lies (none: the nominal plant)
     worst_at: dict[str, str] = {}
+    #: under uncertainty, each metric's nominal, worst (``at``) and 5th percentile over the
+    #: plants drawn from the box (``p5``, on the worse side)
+    spread: dict[str, dict] = {}
 
 
 def delayed_plant(num, den, tau: float = 0.0):
@@ -412,24 +416,6 @@ def plant_tf(task: LoopTask):
     return delayed_plant(task.num, task.den, task.tau)
 
 
-#: Each loop metric's worst case over a loop's plants: the largest, or for these the smallest
-SMALLEST_IS_WORST = frozenset({"phase_margin", "gain_margin", "delay_margin", "disk_margin",
-                               "bandwidth"})  # fmt: skip
-
-
-def limits(spec: Spec, metric: str) -> tuple[tuple[float, float, float], ...]:
-    """The bounds ``spec`` puts on ``metric`` as (limit, sign, scale): the slack of a value v
-    is ``sign (limit - v) / scale``, as :meth:`acjax.Spec.slacks` measures it."""
-    out = []
-    for b in spec.bounds:
-        if b.metric != metric:
-            continue
-        for limit, sign in ((b.upper, 1.0), (b.lower, -1.0)):
-            if limit is not None:
-                out.append((float(limit), sign, abs(limit) if abs(limit) > 1e-9 else 1.0))
-    return tuple(out)
-
-
 def worst_case(per_plant: list[dict[str, float]], labels: list[str],
                spec: Spec) -> tuple[dict, dict]:  # fmt: skip
     """The worst value of each metric over the plants' metrics ``per_plant``, and where it
@@ -443,13 +429,7 @@ def worst_case(per_plant: list[dict[str, float]], labels: list[str],
         if name in NOMINAL_ONLY:
             metrics[name] = float(values[0])
             continue
-        bounds = limits(spec, name)
-        if bounds:
-            key = -np.min([sign * (limit - values) / scale for limit, sign, scale in bounds],
-                          axis=0)  # fmt: skip
-        else:
-            key = -values if name in SMALLEST_IS_WORST else values
-        i = int(np.argmax(np.where(np.isnan(key), np.inf, key)))
+        i = int(worst_index(name, values, limits(spec, name)))
         metrics[name] = float(values[i])
         if i > 0 and values[i] != values[0]:
             where[name] = labels[i]
@@ -473,10 +453,38 @@ def judge(task: LoopTask, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgem
     plants = task.plants()
     windup = _integrator_split(task, ctrl_num, ctrl_den)
     per_plant = [_judge_plant(task, controller, p, windup) for p in plants]
+    labels = [p.label for p in plants]
     spec = task.spec(strict=strict)
-    metrics, where = worst_case(per_plant, [p.label for p in plants], spec)
+    drawn = _sampled_metrics(task, ctrl_num, ctrl_den, per_plant[0])
+    metrics, where = worst_case(per_plant + drawn, labels + [p.label for p in task.samples],
+                                spec)  # fmt: skip
     misses = spec.misses(metrics)  # a NaN metric misses its bound
-    return Judgement(success=not misses, metrics=metrics, misses=misses, worst_at=where)
+    spread = {}
+    if drawn:
+        for name, value in metrics.items():
+            values = np.array([d[name] for d in drawn], float)
+            low = name in SMALLEST_IS_WORST
+            tail = np.percentile(values, TAIL_PERCENT if low else 100.0 - TAIL_PERCENT,
+                                 method="lower" if low else "higher")  # fmt: skip
+            spread[name] = {"nominal": per_plant[0][name], "worst": value, "p5": float(tail),
+                            "at": where.get(name, "nominal")}  # fmt: skip
+    return Judgement(success=not misses, metrics=metrics, misses=misses, worst_at=where,
+                     spread=spread)  # fmt: skip
+
+
+def _sampled_metrics(task: LoopTask, ctrl_num, ctrl_den,
+                     nominal: dict[str, float]) -> list[dict[str, float]]:  # fmt: skip
+    """The metrics of C(s) = ``ctrl_num / ctrl_den`` on each of the task's plants drawn
+    from its uncertainty box, by the batched evaluator in one call (which the tests hold to
+    this judge); a metric it does not compute there takes the nominal plant's."""
+    from acjax._loopcontrollers import Given
+
+    if not task.samples:
+        return []
+    drawn = task.model_copy(update={"extremes": task.samples, "samples": []})
+    out = LoopEvaluator(drawn, Given(ctrl_num, ctrl_den)).per_plant(np.zeros((1, 0)))
+    return [{name: float(out[name][i, 0]) if name in out else value
+             for name, value in nominal.items()} for i in range(1, len(task.samples) + 1)]
 
 
 class _Windup(NamedTuple):
@@ -854,8 +862,9 @@ class LoopEvaluator:
         self.anti_windup = task.anti_windup if winds else "none"
         self.calls = 0
 
-    def __call__(self, values) -> dict[str, np.ndarray]:
-        """Metrics of the designs ``values`` [P, len(controller.params)], each an array [P]."""
+    def __call__(self, values, *, per_plant: bool = False) -> dict[str, np.ndarray]:
+        """Metrics of the designs ``values`` [P, len(controller.params)], each an array [P]
+        (its worst case over the plants; ``per_plant``: see :meth:`per_plant`)."""
         values = np.atleast_2d(np.asarray(values, float))
         n = values.shape[0]
         size = -(-n // BATCH_MULTIPLE) * BATCH_MULTIPLE
@@ -864,12 +873,17 @@ class LoopEvaluator:
             out = _evaluate(padded, self.plant_num, self.plant_den, self.plant_nums,
                             self.plant_dens, self.dt, self.task.u_limit, self.frequencies,
                             self.controller, self.n_steps, self.mode,
-                            self.spec_limits, self.anti_windup)  # fmt: skip
-            out = {k: np.asarray(v)[:n] for k, v in out.items()}
+                            self.spec_limits, self.anti_windup, per_plant)  # fmt: skip
+            out = {k: np.asarray(v)[..., :n] for k, v in out.items()}
         if "control_peak" in out:
             out["control_peak"] = out["control_peak"] * self.task.step
         self.calls += 1
         return out
+
+    def per_plant(self, values) -> dict[str, np.ndarray]:
+        """Every metric of the designs ``values`` on each of the task's plants, [V, P] each
+        (no worst case taken)."""
+        return self(values, per_plant=True)
 
     def default_ranges(self) -> dict[str, tuple[float, float]]:
         """:func:`default_ranges` of this task and controller, from the plant built here."""
@@ -888,10 +902,10 @@ class LoopEvaluator:
 _EXECUTION_LOCK = threading.Lock()
 
 
-@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11, 12))
+@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11, 12, 13))
 def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,
               controller: LoopController, n_steps: int, mode: str,
-              spec_limits: tuple, anti_windup: str):  # fmt: skip
+              spec_limits: tuple, anti_windup: str, per_plant: bool = False):  # fmt: skip
     """The loop metrics of the designs ``values`` [P, n], each its worst case over the
     plants ``plant_nums / plant_dens`` [V, w] (``mode``: ``linear``, ``clipped`` or
     ``discrete``, the plants then in powers of z), the robustness metrics on the frequency
@@ -899,7 +913,7 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
     then, and the judge reports them all), the worst as the bounds ``spec_limits``
     (``((metric, limits), ...)``) say, the clipped step's integrator under ``anti_windup``
     (:data:`ANTI_WINDUP_LAWS`); C(s) is set from the nominal plant ``plant_num /
-    plant_den``."""
+    plant_den``. ``per_plant``: every metric on every plant, [V, P] each."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
     ctrl_num, ctrl_den = _same_width(ctrl_num, ctrl_den)
     n_plants, n = plant_nums.shape[0], values.shape[0]
@@ -910,7 +924,7 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
         ctrl_num, ctrl_den = tustin_tf(ctrl_num, ctrl_den, dt)
     num, den = _same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
     sampled = mode == "discrete"
-    bounded = {name for name, _ in spec_limits}
+    bounded = set(LOOP_METRICS) if per_plant else {name for name, _ in spec_limits}
     robust = (frequency_metrics(ctrl_num, ctrl_den, g_num, g_den, w, dt if sampled else None)
               if bounded & set(FREQUENCY_METRICS) else {})  # fmt: skip
     if mode == "discrete":
@@ -942,6 +956,8 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
         stable = out["max_pole_real"] < 0
         iae = load_iae(ctrl_num, ctrl_den, g_num, g_den, dt, n_steps + 1, sampled)
         out["load_iae"] = jnp.where(stable & jnp.isfinite(iae), iae, jnp.inf)
+    if per_plant:
+        return {k: v.reshape(n_plants, n) for k, v in out.items()}
     bounds = dict(spec_limits)
     return {k: _worst(k, v.reshape(n_plants, n), bounds.get(k, ())) for k, v in out.items()}
 
@@ -1006,13 +1022,7 @@ def _worst(name: str, values, bounds: tuple):
     (``bounds``: the spec's :func:`limits` on the metric); a NaN the worst of all."""
     if name in NOMINAL_ONLY or values.shape[0] == 1:
         return values[0]
-    if bounds:
-        slack = jnp.min(jnp.stack([sign * (limit - values) / scale
-                                   for limit, sign, scale in bounds]), axis=0)  # fmt: skip
-        key = -slack
-    else:
-        key = -values if name in SMALLEST_IS_WORST else values
-    i = jnp.argmax(jnp.where(jnp.isnan(key), jnp.inf, key), axis=0)
+    i = worst_index(name, values, bounds, xp=jnp)
     return jnp.take_along_axis(values, i[None, :], axis=0)[0]
 
 

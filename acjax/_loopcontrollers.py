@@ -156,6 +156,35 @@ class PD(LoopController):
         return {"Kp": (k / 100, k * 100), "Kd": (k / crossover / 1000, k / crossover * 10)}
 
 
+@final
+class Given(LoopController):
+    """One fixed ``C(s) = num / den`` (no parameters): a final design judged on many plants."""
+
+    name = "GIVEN"
+    params = ()
+    description = "a given C(s)"
+
+    def __init__(self, num, den) -> None:
+        width = max(len(num), len(den))
+        self.num = tuple(float(c) for c in np.pad(np.asarray(num, float), (width - len(num), 0)))
+        self.den = tuple(float(c) for c in np.pad(np.asarray(den, float), (width - len(den), 0)))
+        self.integrating = self.den[-1] == 0.0
+
+    def __hash__(self) -> int:
+        return hash((self.num, self.den))
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Given) and (self.num, self.den) == (other.num, other.den)
+
+    def tf(self, values, plant_num, plant_den):
+        shape = (values.shape[0], len(self.num))
+        return (jnp.broadcast_to(jnp.asarray(self.num), shape),
+                jnp.broadcast_to(jnp.asarray(self.den), shape))  # fmt: skip
+
+    def ranges(self, crossover, gain):
+        return {}
+
+
 #: Every loop controller family by name
 LOOP_CONTROLLERS: dict[str, LoopController] = {
     c.name: c for c in (PI(), PID(), LeadLag(), P(), PD())

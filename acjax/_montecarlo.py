@@ -279,6 +279,18 @@ def _checked(plant, controller, params):
     return plant, controller, gains
 
 
+def sampled_parameters(plant, scenario: Scenario, options: MonteCarloOptions) -> np.ndarray:
+    """The plant parameters [N, p] of each of the N samples of :func:`evaluate`'s Monte Carlo
+    of ``scenario`` under ``options`` (the same draws, whatever the controller)."""
+    from acjax._simulate import sample_draws
+
+    dtype = DTYPES[options.dtype]
+    n_steps = int(round((scenario.horizon or plant.horizon) / (scenario.dt or plant.dt)))
+    draws = sample_draws(plant, ScenarioArrays.from_scenario(scenario, dtype), options.seed,
+                         options.samples, n_steps, dtype)  # fmt: skip
+    return np.asarray(draws[1], np.float64).T
+
+
 def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *,
               record) -> MonteCarloResult:  # fmt: skip
     """The Monte Carlo of checked arguments (see :func:`evaluate`)."""

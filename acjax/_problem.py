@@ -23,13 +23,12 @@ w of the rule above is taken at that horizon too."""
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 
 from acjax._errors import AcjaxError, ConfigError
-from acjax._names import MARGIN_METRICS, MAX_ABS_GAIN
+from acjax._names import MAX_ABS_GAIN
 from acjax._plants import plant_ranges
 from acjax._scenario import Scenario
 from acjax._spec import Spec
@@ -185,53 +184,13 @@ def spec_ladder(
 
 
 
-def linear_loops(plant, family: str, gains: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(num, den) [P, k] of the loops of ``gains`` [P, G] linearised at the operating point:
-    L = C G at the measured output for P, PI, PD, PID (C(s) of :mod:`acjax.export`), and for
-    FSF the loop broken at the plant input, L = K (sI - A)^-1 B (K with the plant's signs)."""
-    from acjax._certify import output_transfer_function
-    from acjax._export import controller_tf
-    from acjax._lqr import linearize
-
-    a, b = linearize(plant)
-    family = family.upper()
-    rows = []
-    if family == "FSF":
-        char = np.real(np.poly(a))
-        for g in np.atleast_2d(gains):
-            k = np.asarray(plant.fsf_signs, float) * g
-            # K adj(sI - A) B = det(sI - A + B K) - det(sI - A) (a rank-one update, exact)
-            rows.append((np.real(np.poly(a - np.outer(b.reshape(-1), k))) - char, char))
-    else:
-        g_num, g_den = output_transfer_function(a, b, plant.output_index)
-        names = {"P": ("Kp",), "PI": ("Kp", "Ki"), "PD": ("Kp", "Kd"),
-                 "PID": ("Kp", "Ki", "Kd")}[family]  # fmt: skip
-        for g in np.atleast_2d(gains):
-            c_num, c_den = controller_tf(family, dict(zip(names, g, strict=True)))
-            rows.append((np.polymul(c_num, g_num), np.polymul(c_den, g_den)))
-    width = max(max(len(n), len(d)) for n, d in rows)
-    pad = lambda p: np.pad(np.asarray(p, float), (width - len(p), 0))  # noqa: E731
-    return np.stack([pad(n) for n, _ in rows]), np.stack([pad(d) for _, d in rows])
-
-
-@functools.cache
-def _margins_fn():
-    import jax
-
-    from acjax._loops import margins
-
-    return jax.jit(margins)  # one compile per batch shape
-
-
 def loop_margins(plant, family: str, gains: np.ndarray) -> dict[str, np.ndarray]:
-    """The :data:`MARGIN_METRICS` [P] of :func:`linear_loops` (python-control's conventions:
-    :func:`acjax.loops.margins`, and the peaks of S = 1 / (1 + L) and T = L S on the grid
-    around the crossover a loop settling within the plant's horizon has)."""
-    from acjax._loops import CROSSOVER_TIMES_SETTLING, frequency_grid, frequency_metrics
+    """The :data:`MARGIN_METRICS` [P] of the loops of ``gains`` [P, G] linearised at the
+    operating point (:class:`acjax._robust.RobustLoops`: L = C G at the measured output,
+    K (sI - A)^-1 B at the input for FSF), python-control's conventions: the margins of
+    :func:`acjax.loops.margins` and the peaks of S = 1 / (1 + L) and T = L S on the grid
+    around the crossover a loop settling within the plant's horizon has."""
+    from acjax._robust import uncertainty_loops
 
-    num, den = linear_loops(plant, family, gains)
-    out = _margins_fn()(num, den)
-    one = np.ones((num.shape[0], 1))
-    out |= frequency_metrics(one, one, num, den,
-                             frequency_grid(CROSSOVER_TIMES_SETTLING / plant.horizon))
-    return {name: np.asarray(out[name], float) for name in MARGIN_METRICS}
+    return {name: spread.nominal
+            for name, spread in uncertainty_loops(plant).spread(family, gains).items()}

@@ -582,6 +582,13 @@ class BatchSimulator:
         return self._simulate(gains, pack_levels(scen, gains.dtype, dt, target), draws)
 
 
+def sample_draws(plant: Plant, scen: ScenarioArrays, key: Array | int, n_samples: int,
+                 n_steps: int, dtype) -> tuple[Array, ...]:  # fmt: skip
+    """(x0, params, noise, dist) of every Monte Carlo of (``plant``, N, horizon) under
+    ``scen`` and ``key``: the very draws its simulators use (the cached ones where made)."""
+    return BatchSimulator(plant, n_samples, n_steps, simulate=None).draws(scen, key, dtype)
+
+
 def _host_key(key: Array | int) -> np.ndarray | Array:
     """A threefry key as its uint32[2] data on the host (an int seed, a raw key or a typed
     threefry key): the draws' jit takes it with the levels, no device transfer of its own.

@@ -8,7 +8,14 @@ import re
 from collections.abc import Collection, Iterable, Mapping
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from acjax._errors import ConfigError
 from acjax._format import fmt
@@ -40,11 +47,25 @@ def _split_clauses(text: str) -> list[str]:
     return [*parts, current]
 
 
+#: A chance bound's probability: ``settling_time <= 2 @ 95%`` (or ``@ 0.95``)
+_CHANCE = re.compile(rf"^(.*?)\s*@\s*({_NUMBER})\s*(%?)$")
+
+
 def parse_bound(clause: str, known: Collection[str] | None = None) -> Bound:
     """One bound from its text: ``metric <= 2``, ``metric >= 45``, ``metric = 0`` (both
-    sides), ``metric in [1, 4]`` or ``1 <= metric <= 4`` (what :class:`Bound` prints); a
-    ConfigError naming the clause otherwise, or when ``metric`` is not in ``known``."""
+    sides), ``metric in [1, 4]`` or ``1 <= metric <= 4`` (what :class:`Bound` prints), each
+    optionally a chance bound ``... @ 95%`` (:attr:`Bound.probability`); a ConfigError
+    naming the clause otherwise, or when ``metric`` is not in ``known``."""
     text = clause.strip()
+    chance = _CHANCE.match(text)
+    if chance is not None:
+        value = float(chance.group(2)) / (100.0 if chance.group(3) else 1.0)
+        if not 0.0 < value < 1.0:
+            raise ConfigError(f"{text!r}: a bound's probability is within (0, 100 %), got "
+                              f"{chance.group(2)}{chance.group(3)}")  # fmt: skip
+        bound = parse_bound(chance.group(1), known)
+        return Bound(metric=bound.metric, lower=bound.lower, upper=bound.upper,
+                     probability=value)  # fmt: skip
     for pattern, form in _CLAUSES:
         m = pattern.match(text)
         if m is None:
@@ -114,13 +135,42 @@ class Miss(BaseModel):
         return f"{self.metric} {value} (needs {self.relation} {fmt(self.limit, 4, style='g')})"
 
 
+#: The confidence of a chance bound's lower bound on its fraction (one-sided)
+CHANCE_CONFIDENCE = 0.95
+
+
+def clopper_pearson_lower(successes: np.ndarray, trials: int,
+                          confidence: float = CHANCE_CONFIDENCE) -> np.ndarray:  # fmt: skip
+    """The one-sided Clopper-Pearson lower confidence bound on a probability from
+    ``successes`` of ``trials``: the p below which seeing that many or more has a chance of
+    at most 1 - ``confidence`` (the beta quantile; 0 for no success)."""
+    from scipy.stats import beta
+
+    k = np.asarray(successes, float)
+    with np.errstate(invalid="ignore"):
+        bound = beta.ppf(1.0 - confidence, k, trials - k + 1.0)
+    return np.where(k > 0, bound, 0.0)
+
+
 class Bound(BaseModel):
-    """``lower <= metric <= upper``; either side may be absent (a window has both)."""
+    """``lower <= metric <= upper``; either side may be absent (a window has both). A chance
+    bound (``probability`` p) is met when the fraction of Monte Carlo samples inside it is
+    at least p, by its one-sided :data:`CHANCE_CONFIDENCE` Clopper-Pearson lower bound
+    (:attr:`key`); without one, by the metric's mean over the samples (the paper's)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
     metric: str = Field(min_length=1)
     lower: float | None = None
     upper: float | None = None
+    probability: float | None = Field(default=None, gt=0.0, lt=1.0)
+
+    @model_serializer(mode="wrap")
+    def _without_no_probability(self, handler):
+        """A bound on the mean is written as before chance bounds existed."""
+        out = handler(self)
+        if out.get("probability") is None:
+            out.pop("probability", None)
+        return out
 
     @model_validator(mode="after")
     def _sides(self) -> Bound:
@@ -146,7 +196,12 @@ class Bound(BaseModel):
         return cls(metric=metric, lower=lower, upper=upper)
 
     def __str__(self) -> str:
-        """The one text form of a bound: ``overshoot <= 5``, ``1 <= settling_time <= 4``."""
+        """The one text form of a bound: ``overshoot <= 5``, ``1 <= settling_time <= 4``,
+        ``settling_time <= 2 @ 95%``."""
+        chance = f" @ {fmt(100 * self.probability, 6, style='g')}%" if self.probability else ""
+        return self._relation() + chance
+
+    def _relation(self) -> str:
         lower, upper = (fmt(v, 6, style="g") for v in (self.lower, self.upper))
         if self.lower is not None and self.upper is not None:
             return f"{lower} <= {self.metric} <= {upper}"
@@ -154,7 +209,34 @@ class Bound(BaseModel):
             return f"{self.metric} <= {upper}"
         return f"{self.metric} >= {lower}"
 
+    @property
+    def key(self) -> str:
+        """The metric this bound is checked on: its own, or for a chance bound the lower
+        confidence bound of its fraction, ``P[settling_time <= 2]`` (with the observed
+        fraction beside it under :attr:`observed_key`)."""
+        return f"P[{self._relation()}]" if self.probability else self.metric
+
+    @property
+    def observed_key(self) -> str:
+        return f"{self.key} observed"
+
+    def holds(self, values: np.ndarray) -> np.ndarray:
+        """Where ``values`` of the metric lie inside the bound (NaN: outside)."""
+        values = np.asarray(values, float)
+        inside = ~np.isnan(values)
+        if self.upper is not None:
+            inside &= values <= self.upper
+        if self.lower is not None:
+            inside &= values >= self.lower
+        return inside
+
     def misses(self, metrics: Metrics) -> list[Miss]:
+        if self.probability is not None:  # the fraction's lower bound against p
+            value = _value(metrics, self.key)
+            if value >= self.probability:
+                return []
+            return [Miss(metric=self.key, value=value, relation=">=", limit=self.probability,
+                         by=self.probability - value)]  # fmt: skip
         value = _value(metrics, self.metric)
         out = []
         if self.upper is not None and not value <= self.upper:  # NaN misses
@@ -225,8 +307,36 @@ class Spec(BaseModel):
 
     def only(self, metrics: Collection[str]) -> Spec:
         """The bounds on ``metrics`` alone (what a comparison that measures only those can
-        miss)."""
-        return Spec(bounds=tuple(b for b in self.bounds if b.metric in metrics))
+        miss; a chance bound where its :attr:`Bound.key` is measured)."""
+        return Spec(bounds=tuple(b for b in self.bounds if b.key in metrics))
+
+    def chances(self) -> tuple[Bound, ...]:
+        """The chance bounds (those with a probability)."""
+        return tuple(b for b in self.bounds if b.probability is not None)
+
+    def fractions(self, per_sample: Mapping[str, np.ndarray],
+                  stable: np.ndarray) -> dict[str, np.ndarray]:  # fmt: skip
+        """What the chance bounds are checked on, for per-sample metrics [..., N] (a stable
+        sample's only count): each one's observed fraction and its lower confidence bound
+        (:meth:`Bound.key`), and ``all_bounds_fraction`` (with ``_lower``): the samples
+        inside every bound on a per-sample metric at once."""
+        stable = np.asarray(stable, bool)
+        n = stable.shape[-1]
+        out: dict[str, np.ndarray] = {}
+        every = stable.copy()
+        sampled = [b for b in self.bounds if b.metric in per_sample]
+        for b in sampled:
+            inside = b.holds(per_sample[b.metric]) & stable
+            every &= b.holds(per_sample[b.metric])
+            if b.probability is not None:
+                count = inside.sum(axis=-1)
+                out[b.observed_key] = count / n
+                out[b.key] = clopper_pearson_lower(count, n)
+        if sampled:
+            count = every.sum(axis=-1)
+            out["all_bounds_fraction"] = count / n
+            out["all_bounds_lower"] = clopper_pearson_lower(count, n)
+        return out
 
     def with_upper(self, metric: str, upper: float) -> Spec:
         """The spec with ``metric``'s upper limit set to ``upper`` (added where it had none)."""
@@ -251,8 +361,10 @@ class Spec(BaseModel):
         :meth:`misses` says)."""
         rows = []
         for b in self.bounds:
-            value = np.asarray(metrics[b.metric], float)
-            for limit, sign in ((b.upper, 1.0), (b.lower, -1.0)):
+            value = np.asarray(metrics[b.key], float)
+            sides = ((None, 1.0), (b.probability, -1.0)) if b.probability else (
+                (b.upper, 1.0), (b.lower, -1.0))  # fmt: skip
+            for limit, sign in sides:
                 if limit is None:
                     continue
                 scale = abs(limit) if abs(limit) > 1e-9 else 1.0
@@ -273,7 +385,7 @@ class Spec(BaseModel):
             if not math.isfinite(step):
                 continue
             for i, b in enumerate(bounds):
-                if b.metric != miss.metric:
+                if b.metric != miss.metric or b.probability is not None:
                     continue
                 if miss.relation == "<=" and b.upper is not None:
                     upper = b.upper - step

@@ -188,12 +188,12 @@ def test_design_judges_the_robustness_metrics_worst_case():
 def test_a_design_runs_linearised_loop_has_the_margins_of_python_control(plant, family, gains):
     """``acjax run``'s margins: the loop linearised at the operating point, S and T of L."""
     import plants
-    from acjax._problem import linear_loops
+    from acjax._robust import uncertainty_loops
     from acjax.problem import MARGIN_METRICS, loop_margins
 
     model = plants.get_plant(plant)
     got = {k: float(v[0]) for k, v in loop_margins(model, family, np.array([gains])).items()}
-    num, den = linear_loops(model, family, np.array([gains]))
+    num, den = uncertainty_loops(model).loops(family, np.array([gains]))
     want = _python_control_metrics(control.tf([1.0], [1.0]), control.tf(num[0], den[0]))
     gm, pm, *_ = control.margin(control.tf(num[0], den[0]))
     want |= {"gain_margin": float(gm), "phase_margin": float(pm)}

@@ -30,6 +30,9 @@ class Attempt:
     #: the mean and p05/p95 of the output and command over time, when the evaluation
     #: recorded them (the ``/eval/trajectory`` payload, see ``LadderRun``)
     trajectory: dict | None = field(default=None, repr=False, compare=False)
+    #: the linearised loop's metrics over the rung's uncertainty set, where computed:
+    #: ``{metric: {nominal, worst, p5, at}}`` (``metrics`` holds the worst)
+    loop_metrics: dict | None = field(default=None, repr=False, compare=False)
 
     @property
     def stable(self) -> bool:

@@ -36,6 +36,9 @@ class TaskOutcome(Usage):
     misses: list[dict[str, Any]] = Field(default_factory=list)
     #: where in the uncertainty set each metric's worst case lies (none: the nominal plant)
     worst_at: dict[str, str] = Field(default_factory=dict)
+    #: under uncertainty, each metric's nominal, worst (``at``) and 5th percentile (``p5``)
+    #: over the plants drawn from the box
+    spread: dict[str, dict[str, Any]] = Field(default_factory=dict)
     #: what the design was judged under beyond the nominal continuous loop, in words
     conditions: list[str] = Field(default_factory=list)
     iterations: int

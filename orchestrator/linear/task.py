@@ -96,6 +96,12 @@ def _finite(metrics: dict[str, float]) -> dict[str, float | None]:
     return {k: (float(v) if math.isfinite(v) else None) for k, v in metrics.items()}
 
 
+def _finite_spread(spread: dict[str, dict]) -> dict[str, dict]:
+    """Each metric's spread with its numbers as :func:`_finite` writes them."""
+    return {name: {**_finite({k: s[k] for k in ("nominal", "worst", "p5")}), "at": s["at"]}
+            for name, s in spread.items()}
+
+
 async def _evaluate(evaluator: LoopEvaluator, spec: Spec, params: dict[str, float]) -> Attempt:
     """One proposal's loop metrics on a simulation worker, as an attempt."""
     names = evaluator.controller.params
@@ -282,6 +288,7 @@ async def run_loop_task(
                                         num=num, den=den),
             success=judgement.success, verdict=verdict, metrics=_finite(judgement.metrics),
             misses=[m.model_dump() for m in judgement.misses], worst_at=judgement.worst_at,
+            spread=_finite_spread(judgement.spread),
             conditions=task.conditions(), iterations=state.iterations,
             families=families, claimed_success=state.claimed, tightenings=state.tightenings,
             **runner.usage().model_dump(), evaluations=state.evaluations,

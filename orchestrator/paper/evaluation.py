@@ -20,7 +20,7 @@ from acjax import (
     make_controller,
 )
 from acjax.internal import sample_steps
-from acjax.problem import MARGIN_METRICS, loop_margins
+from acjax.problem import MARGIN_METRICS, RobustLoops, uncertainty_loops
 from orchestrator.agents.analysis import Attempt, score
 from orchestrator.agents.offload import simulate_off_loop
 
@@ -40,6 +40,25 @@ class RunEvaluator:
     #: one sample of computation delay
     compute_delay: bool = False
     evaluations: int = field(default=0)
+    #: each scenario's linearised loops over its uncertainty set, by the scenario's JSON
+    _loops: dict[str, RobustLoops] = field(default_factory=dict, repr=False)
+
+    def loops(self, scenario: Scenario) -> RobustLoops:
+        """The plant linearised over ``scenario``'s uncertainty set (built once a rung):
+        nominal, the vertices of its box and every parameter vector its Monte Carlo
+        samples."""
+        key = scenario.model_dump_json()
+        if key not in self._loops:
+            self._loops[key] = uncertainty_loops(self.plant, scenario, self.options)
+        return self._loops[key]
+
+    def loop_spread(self, controller: str, params, scenario: Scenario,
+                    spec: Spec | None = None) -> list[dict[str, dict]]:  # fmt: skip
+        """Each design's loop metrics over the scenario's uncertainty set (blocking):
+        ``{metric: {nominal, worst, p5, at}}``, the worst as ``spec``'s bounds pick it."""
+        spreads = self.loops(scenario).spread(controller, np.atleast_2d(params), spec)
+        n = len(np.atleast_2d(params))
+        return [{name: s.of(i) for name, s in spreads.items()} for i in range(n)]
 
     def sample_time(self, scenario: Scenario) -> float:
         """The law's sample time in ``scenario``: whole integration steps, the very number
@@ -66,15 +85,20 @@ class RunEvaluator:
         arrive in a burst as the runs finish and queue on the simulation worker)."""
         result = self.monte_carlo(controller, params, scenario, record=record)
         self.evaluations += len(params)
-        margins = None
+        spreads = None
         if any(m in spec.metrics() for m in MARGIN_METRICS):  # the spec bounds the margins
-            margins = loop_margins(self.plant, controller, result.params)
+            spreads = self.loop_spread(controller, result.params, scenario, spec)
+        # the chance bounds' fractions, and the samples inside every per-sample bound at once
+        fractions = spec.fractions(result.per_sample, result.per_sample["stable"] > 0.5)
         out = []
         for i in range(result.population):
             means, sf = result.means(i), result.stable_fraction(i)
-            if margins is not None:
-                means |= {name: float(v[i]) for name, v in margins.items()}
+            means |= {name: float(v[i]) for name, v in fractions.items()}
+            if spreads is not None:  # a bound on a loop metric holds for its worst case
+                means |= {name: s["worst"] for name, s in spreads[i].items()}
             attempt = Attempt(0, result.params_dict(i), means, sf, score(means, sf, spec))
+            if spreads is not None:
+                attempt.loop_metrics = spreads[i]
             if record:
                 attempt.trajectory = self.trajectory_summary(result, i)
             out.append(attempt)

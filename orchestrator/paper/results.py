@@ -11,6 +11,7 @@ from acjax import AcjaxError, Miss, Scenario, Spec
 from acjax.export import controller_design
 from acjax.internal import fmt
 from orchestrator.agents.analysis import Attempt
+from orchestrator.agents.offload import simulate_off_loop
 from orchestrator.log.schema import RunSummary, ScenarioSummary
 from orchestrator.paper.evaluation import RunEvaluator
 from orchestrator.paper.references import ScenarioReferences
@@ -36,6 +37,9 @@ class ScenarioResult:
     #: why no gains of the family make the linearised loop Hurwitz (then no search ran)
     certificate: dict | None = None
     design: dict | None = None  #: the best design handed over (acjax.export)
+    #: the best design's linearised loop over the rung's uncertainty set: each loop
+    #: metric's nominal, worst (where) and 5th percentile (or why none was computed)
+    loop_metrics: dict | None = None
 
     def summary(self) -> ScenarioSummary:
         best = self.best
@@ -48,6 +52,7 @@ class ScenarioResult:
             declared_success=self.declared_success,
             misses=[m.model_dump() for m in self.misses], reference=self.reference,
             limit=self.limit, certificate=self.certificate, design=self.design,
+            loop_metrics=self.loop_metrics,
         )  # fmt: skip
 
 
@@ -90,6 +95,7 @@ class RunResults:
             id=scenario.id, controller=controller, best=best, iterations=iterations,
             success=met, verdict=verdict, declared_success=declared, misses=misses,
             reference=reference, limit=limit, certificate=certificate, design=design,
+            loop_metrics=await self.loop_metrics(scenario, controller, best, spec),
         )  # fmt: skip
         if key:  # none where the limit was not computed: nothing to share
             same = self._limited.setdefault(key, [])
@@ -100,6 +106,22 @@ class RunResults:
         self.results.append(result)
         self.designs.append(result)
         return result
+
+    async def loop_metrics(self, scenario: Scenario, controller: str, best: Attempt | None,
+                           spec: Spec) -> dict | None:  # fmt: skip
+        """``best``'s loop metrics over the rung's uncertainty set (its own where the search
+        computed them). A report, not the verdict's input unless the spec bounds them: a
+        plant jax cannot linearise gets the reason instead."""
+        if best is None:
+            return None
+        if best.loop_metrics is not None:
+            return best.loop_metrics
+        try:
+            found = await simulate_off_loop(self.evaluator.loop_spread, controller,
+                                            [list(best.params.values())], scenario, spec)
+        except Exception as exc:  # noqa: BLE001  a report: the run goes on without it
+            return {"not_computed": str(exc).strip() or type(exc).__name__}
+        return found[0]
 
     async def limit(self, scenario: Scenario, controller: str,
                     best: Attempt | None) -> tuple[str, dict]:  # fmt: skip
@@ -147,6 +169,9 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
     for miss in map(Miss.model_validate, result.misses):
         value = fmt(miss.value, 4, style="g")
         clause = f"{miss.requirement} missed: best {value} ({result.controller})"
+        if miss.metric.startswith("P["):  # a chance bound: measured on this design alone
+            clauses.append(clause + f" ({chance_text(result.best_metrics or {}, miss.metric)})")
+            continue
         if reference:
             clause += f"; LQR {fmt(reference['metrics'].get(miss.metric), 4, style='g')}"
         if limit and "not_computed" in limit:
@@ -165,6 +190,28 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
             f", misses {', '.join(missed)}" if missed else ", meets the spec"
         )
     return line
+
+
+def chance_text(metrics: dict, key: str) -> str:
+    """A chance bound's evidence in words: its observed fraction and the one-sided 95 %
+    Clopper-Pearson lower bound the verdict uses."""
+    observed = metrics.get(f"{key} observed")
+    return (f"observed in {fmt(100 * (observed or 0.0), 4, style='g')} % of the samples, at "
+            f"least {fmt(100 * (metrics.get(key) or 0.0), 4, style='g')} % with 95 % "
+            "confidence (Clopper-Pearson): the verdict uses the lower bound")
+
+
+def chance_lines(metrics: dict) -> list[str]:
+    """Each chance bound's evidence (:func:`chance_text`) and the samples inside every
+    per-sample bound at once."""
+    lines = [f"{key}: {chance_text(metrics, key)}" for key in metrics
+             if key.startswith("P[") and not key.endswith(" observed")]  # fmt: skip
+    if metrics.get("all_bounds_fraction") is not None:
+        every, lower = (fmt(100 * (metrics.get(k) or 0.0), 4, style="g")
+                        for k in ("all_bounds_fraction", "all_bounds_lower"))  # fmt: skip
+        lines.append(f"every per-sample bound at once: {every} % of the samples, at least "
+                     f"{lower} % with 95 % confidence")  # fmt: skip
+    return lines
 
 
 def summary_lines(summary: RunSummary, u_max: float) -> list[str]:
@@ -206,6 +253,7 @@ def _scenario_lines(s: ScenarioSummary, u_max: float) -> list[str]:
         )
     if s.verdict != "met":
         lines.append("    " + verdict_line(s, u_max))
+    lines += ["    " + line for line in chance_lines(m)]
     if s.declared_success and not s.success:
         lines.append("    the Terminator declared success; the spec is not met")
     ref = s.reference
