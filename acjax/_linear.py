@@ -857,7 +857,12 @@ class LoopEvaluator:
             self.dt, self.n_steps = 2.0 * task.horizon / STEP_POINTS, STEP_POINTS
         self.frequencies = frequency_grid(CROSSOVER_TIMES_SETTLING / task.horizon,
                                           task.controller_dt)  # fmt: skip
-        self.spec_limits = tuple((m, limits(spec, m)) for m in spec.metrics())
+        bounds = [(m, limits(spec, m)) for m in spec.metrics()]
+        # the bounds' shape (metrics, sides) is static; their limits are traced, so tasks
+        # that differ only in their numbers share one compiled program
+        self.bound_signs = tuple((m, tuple(sign for _, sign, _ in b)) for m, b in bounds)
+        self.bound_values = np.array([(limit, scale) for _, b in bounds for limit, _, scale in b],
+                                     float).reshape(-1, 2)  # fmt: skip
         winds = controller.integrating and task.u_max is not None and self.mode != "linear"
         self.anti_windup = task.anti_windup if winds else "none"
         self.calls = 0
@@ -872,8 +877,8 @@ class LoopEvaluator:
         with _EXECUTION_LOCK:
             out = _evaluate(padded, self.plant_num, self.plant_den, self.plant_nums,
                             self.plant_dens, self.dt, self.task.u_limit, self.frequencies,
-                            self.controller, self.n_steps, self.mode,
-                            self.spec_limits, self.anti_windup, per_plant)  # fmt: skip
+                            self.bound_values, self.controller, self.n_steps, self.mode,
+                            self.bound_signs, self.anti_windup, per_plant)  # fmt: skip
             out = {k: np.asarray(v)[..., :n] for k, v in out.items()}
         if "control_peak" in out:
             out["control_peak"] = out["control_peak"] * self.task.step
@@ -902,16 +907,17 @@ class LoopEvaluator:
 _EXECUTION_LOCK = threading.Lock()
 
 
-@functools.partial(jax.jit, static_argnums=(8, 9, 10, 11, 12, 13))
+@functools.partial(jax.jit, static_argnums=(9, 10, 11, 12, 13, 14))
 def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,
-              controller: LoopController, n_steps: int, mode: str,
-              spec_limits: tuple, anti_windup: str, per_plant: bool = False):  # fmt: skip
+              bound_values, controller: LoopController, n_steps: int, mode: str,
+              bound_signs: tuple, anti_windup: str, per_plant: bool = False):  # fmt: skip
     """The loop metrics of the designs ``values`` [P, n], each its worst case over the
     plants ``plant_nums / plant_dens`` [V, w] (``mode``: ``linear``, ``clipped`` or
     ``discrete``, the plants then in powers of z), the robustness metrics on the frequency
     grid ``w`` and ``load_iae`` only where the spec bounds them (the search needs them only
-    then, and the judge reports them all), the worst as the bounds ``spec_limits``
-    (``((metric, limits), ...)``) say, the clipped step's integrator under ``anti_windup``
+    then, and the judge reports them all), the worst as the spec's bounds say (``bound_signs``
+    ``((metric, (sign, ...)), ...)``, each side's limit and scale a row of ``bound_values``,
+    as :func:`acjax._robust.limits`), the clipped step's integrator under ``anti_windup``
     (:data:`ANTI_WINDUP_LAWS`); C(s) is set from the nominal plant ``plant_num /
     plant_den``. ``per_plant``: every metric on every plant, [V, P] each."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
@@ -924,7 +930,7 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
         ctrl_num, ctrl_den = tustin_tf(ctrl_num, ctrl_den, dt)
     num, den = _same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
     sampled = mode == "discrete"
-    bounded = set(LOOP_METRICS) if per_plant else {name for name, _ in spec_limits}
+    bounded = set(LOOP_METRICS) if per_plant else {name for name, _ in bound_signs}
     robust = (frequency_metrics(ctrl_num, ctrl_den, g_num, g_den, w, dt if sampled else None)
               if bounded & set(FREQUENCY_METRICS) else {})  # fmt: skip
     if mode == "discrete":
@@ -958,7 +964,11 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
         out["load_iae"] = jnp.where(stable & jnp.isfinite(iae), iae, jnp.inf)
     if per_plant:
         return {k: v.reshape(n_plants, n) for k, v in out.items()}
-    bounds = dict(spec_limits)
+    bounds, row = {}, 0
+    for name, signs in bound_signs:
+        bounds[name] = tuple((bound_values[row + j, 0], sign, bound_values[row + j, 1])
+                             for j, sign in enumerate(signs))  # fmt: skip
+        row += len(signs)
     return {k: _worst(k, v.reshape(n_plants, n), bounds.get(k, ())) for k, v in out.items()}
 
 
