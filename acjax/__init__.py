@@ -18,6 +18,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
     {
         "AcjaxError": "acjax._errors",
         "Bound": "acjax._spec",
+        "CHANCE_CONFIDENCE": "acjax._spec",
         "CONTROLLER_KINDS": "acjax._controllers",
         "ConfigError": "acjax._errors",
         "Controller": "acjax._controllers",
@@ -46,7 +47,6 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "batch_simulator": "acjax._simulate",
         "configure": "acjax._config",
         "evaluate": "acjax._montecarlo",
-        "sampled_parameters": "acjax._montecarlo",
         "judge": "acjax._linear",
         "load_ladder": "acjax._scenario",
         "load_scenario_file": "acjax._scenario",

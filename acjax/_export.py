@@ -206,8 +206,8 @@ def integrator_split(num: Sequence[float], den: Sequence[float]):
     coefficient zero), by polynomial division: (Ki, C0's num, C0's den), C0 proper; None
     for a controller without one."""
     den = np.asarray(den, float)
-    if den.size < 2 or den[-1] != 0.0:
-        return None
+    if den.size < 2 or den[-1] != 0.0 or (den.size > 2 and den[-2] == 0.0):
+        return None  # no pole at the origin, or more than one
     rest = den[:-1]
     num = np.pad(np.asarray(num, float), (max(0, den.size - len(num)), 0))
     ki = float(num[-1] / rest[-1])

@@ -39,14 +39,7 @@ from acjax._loops import (
     tustin_tf,
 )
 from acjax._names import ANTI_WINDUP, LOOP_METRICS
-from acjax._robust import (
-    SMALLEST_IS_WORST,
-    TAIL_PERCENT,
-    box_samples,
-    box_vertices,
-    limits,
-    worst_index,
-)
+from acjax._robust import box_samples, box_vertices, limits, tail, worst_index
 from acjax._spec import Bound, Miss, Spec
 
 #: Order of the Pade approximation of a task's input delay (ControlEval's own).
@@ -243,6 +236,13 @@ def spec_task(
     unknown = [m for m in spec.metrics() if m not in LOOP_METRICS]
     if unknown:
         raise ConfigError(f"a loop has no metric {unknown[0]!r}; valid: {', '.join(LOOP_METRICS)}")
+    if spec.chances():
+        raise ConfigError(f"{spec.chances()[0]}: a linear loop is judged on its plants, not on "
+                          "Monte Carlo samples; bound its worst case (drop the '@'), or "
+                          "design with acjax run")  # fmt: skip
+    if anti_windup != "none" and u_max is None:
+        raise ConfigError(f"anti-windup {anti_windup!r} acts while the command is clipped: give "
+                          "the actuator limit (--u-max)")  # fmt: skip
     if "max_pole_real" not in spec.metrics():
         spec = Spec(bounds=(Bound.at_most("max_pole_real", MAX_POLE_REAL), *spec.bounds))
     longest = spec.upper("settling_time")
@@ -451,7 +451,7 @@ def judge(task: LoopTask, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgem
 
     controller = control.tf(ctrl_num, ctrl_den)
     plants = task.plants()
-    windup = _integrator_split(task, ctrl_num, ctrl_den)
+    windup = _windup_parts(task, ctrl_num, ctrl_den)
     per_plant = [_judge_plant(task, controller, p, windup) for p in plants]
     labels = [p.label for p in plants]
     spec = task.spec(strict=strict)
@@ -463,10 +463,8 @@ def judge(task: LoopTask, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgem
     if drawn:
         for name, value in metrics.items():
             values = np.array([d[name] for d in drawn], float)
-            low = name in SMALLEST_IS_WORST
-            tail = np.percentile(values, TAIL_PERCENT if low else 100.0 - TAIL_PERCENT,
-                                 method="lower" if low else "higher")  # fmt: skip
-            spread[name] = {"nominal": per_plant[0][name], "worst": value, "p5": float(tail),
+            spread[name] = {"nominal": per_plant[0][name], "worst": value,
+                            "p5": float(tail(name, values)),
                             "at": where.get(name, "nominal")}  # fmt: skip
     return Judgement(success=not misses, metrics=metrics, misses=misses, worst_at=where,
                      spread=spread)  # fmt: skip
@@ -482,7 +480,8 @@ def _sampled_metrics(task: LoopTask, ctrl_num, ctrl_den,
     if not task.samples:
         return []
     drawn = task.model_copy(update={"extremes": task.samples, "samples": []})
-    out = LoopEvaluator(drawn, Given(ctrl_num, ctrl_den)).per_plant(np.zeros((1, 0)))
+    family, values = Given.values(ctrl_num, ctrl_den)
+    out = LoopEvaluator(drawn, family).per_plant(values)
     return [{name: float(out[name][i, 0]) if name in out else value
              for name, value in nominal.items()} for i in range(1, len(task.samples) + 1)]
 
@@ -498,7 +497,7 @@ class _Windup(NamedTuple):
     tracking: float
 
 
-def _integrator_split(task: LoopTask, num, den) -> _Windup | None:
+def _windup_parts(task: LoopTask, num, den) -> _Windup | None:
     """C(s) = Ki / s + C0(s) of the controller ``num / den`` where the task's anti-windup law
     acts on it (an actuator limit, a pole at the origin), else None."""
     import control

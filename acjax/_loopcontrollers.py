@@ -158,28 +158,36 @@ class PD(LoopController):
 
 @final
 class Given(LoopController):
-    """One fixed ``C(s) = num / den`` (no parameters): a final design judged on many plants."""
+    """Transfer functions ``C(s)`` of ``width`` coefficients given whole: a design's values
+    are its numerator's coefficients then its denominator's (highest power first), so one
+    compiled program judges any final design on many plants. ``integrating``: each C(s) has
+    one pole at the origin (its denominator's last coefficient zero, the one before not)."""
 
     name = "GIVEN"
-    params = ()
     description = "a given C(s)"
 
-    def __init__(self, num, den) -> None:
+    def __init__(self, width: int, integrating: bool) -> None:
+        self.width, self.integrating = int(width), bool(integrating)
+        self.params = tuple(f"{part}{i}" for part in ("num", "den") for i in range(width))
+
+    @staticmethod
+    def values(num, den) -> tuple[Given, np.ndarray]:
+        """The family and the values [1, 2 width] of one ``C(s) = num / den``."""
         width = max(len(num), len(den))
-        self.num = tuple(float(c) for c in np.pad(np.asarray(num, float), (width - len(num), 0)))
-        self.den = tuple(float(c) for c in np.pad(np.asarray(den, float), (width - len(den), 0)))
-        self.integrating = self.den[-1] == 0.0
+        pad = lambda p: np.pad(np.asarray(p, float), (width - len(p), 0))  # noqa: E731
+        num, den = pad(num), pad(den)
+        integrating = den[-1] == 0.0 and (width < 2 or den[-2] != 0.0)
+        return Given(width, integrating), np.concatenate([num, den])[None, :]
 
     def __hash__(self) -> int:
-        return hash((self.num, self.den))
+        return hash((self.width, self.integrating))
 
     def __eq__(self, other) -> bool:
-        return isinstance(other, Given) and (self.num, self.den) == (other.num, other.den)
+        return isinstance(other, Given) and (self.width, self.integrating) == (
+            other.width, other.integrating)  # fmt: skip
 
     def tf(self, values, plant_num, plant_den):
-        shape = (values.shape[0], len(self.num))
-        return (jnp.broadcast_to(jnp.asarray(self.num), shape),
-                jnp.broadcast_to(jnp.asarray(self.den), shape))  # fmt: skip
+        return values[:, : self.width], values[:, self.width :]
 
     def ranges(self, crossover, gain):
         return {}

@@ -284,6 +284,8 @@ def sampled_parameters(plant, scenario: Scenario, options: MonteCarloOptions) ->
     of ``scenario`` under ``options`` (the same draws, whatever the controller)."""
     from acjax._simulate import sample_draws
 
+    plant = resolve_plant(plant)
+    require_x64(options.dtype)
     dtype = DTYPES[options.dtype]
     n_steps = int(round((scenario.horizon or plant.horizon) / (scenario.dt or plant.dt)))
     draws = sample_draws(plant, ScenarioArrays.from_scenario(scenario, dtype), options.seed,

@@ -142,8 +142,10 @@ def spec_ladder(
     y0 = step if step is not None else abs(float(plant.x0[plant.output_index])) or 1.0
     # long enough for the slowest settling the spec allows, and no longer than the plant's
     horizon = plant.horizon
-    if math.isfinite(spec.upper("settling_time")):
-        horizon = min(horizon, HORIZON_PER_SETTLING * spec.upper("settling_time"))
+    settling = min((b.upper for b in spec.bounds if b.metric == "settling_time"
+                    and b.upper is not None), default=math.inf)  # a chance bound's too
+    if math.isfinite(settling):
+        horizon = min(horizon, HORIZON_PER_SETTLING * settling)
     w, gain = crossover(plant, horizon)
     scale = plant.u_max if plant.u_max < UNBOUNDED_INPUT else abs(y0) / gain
     noise = NOISE_FRACTION * abs(y0) if noise is None else noise

@@ -21,9 +21,18 @@ MAX_VERTEX_PARAMETERS = 8
 #: Metrics whose smallest value is the worst (a margin); for the rest the largest is (a peak)
 SMALLEST_IS_WORST = frozenset({"phase_margin", "gain_margin", "delay_margin", "disk_margin",
                                "bandwidth"})  # fmt: skip
-#: The tail of the samples a loop metric reports beside its worst case: the value that this
-#: fraction of the samples does worse than
+#: The tail of the samples a loop metric reports beside its worst case (``p5``): the value
+#: that this percentage of the samples does worse than (the 5th percentile of a margin, the
+#: 95th of a peak)
 TAIL_PERCENT = 5.0
+
+
+def tail(name: str, values, axis: int = 0):
+    """The :data:`TAIL_PERCENT` tail of ``values`` on the metric's worse side, one of the
+    values itself (an infinite margin stays one)."""
+    low = name in SMALLEST_IS_WORST
+    return np.percentile(values, TAIL_PERCENT if low else 100.0 - TAIL_PERCENT, axis=axis,
+                         method="lower" if low else "higher")  # fmt: skip
 
 
 def worst_index(name: str, values, bounds: tuple = (), xp=np):
@@ -129,7 +138,7 @@ class LoopSpread:
 class RobustLoops:
     """The linearised loops of a plant over a set of parameter vectors (the nominal first,
     then the vertices, then the samples): linearised once, judged for any batch of designs
-    of any family (:func:`acjax.problem.linear_loops`'s loops)."""
+    of any family (:meth:`loops`)."""
 
     def __init__(self, plant, params: np.ndarray, labels: list[str], n_samples: int) -> None:
         import jax
@@ -195,13 +204,8 @@ class RobustLoops:
             bounds = limits(spec, name) if spec is not None else ()
             i = worst_index(name, values, bounds)
             samples = values[self.size - self.n_samples :]
-            if self.n_samples:  # a sample's own value (an infinite margin stays one)
-                low = name in SMALLEST_IS_WORST
-                tail = np.percentile(samples, TAIL_PERCENT if low else 100.0 - TAIL_PERCENT,
-                                     axis=0, method="lower" if low else "higher")  # fmt: skip
-            else:
-                tail = values[0]
-            spreads[name] = LoopSpread(values[0], values[i, np.arange(n)], tail,
+            worse = tail(name, samples) if self.n_samples else values[0]
+            spreads[name] = LoopSpread(values[0], values[i, np.arange(n)], worse,
                                        tuple(self.labels[j] for j in i))  # fmt: skip
         return spreads
 
@@ -210,7 +214,7 @@ def uncertainty_loops(plant, scenario=None, options=None) -> RobustLoops:
     """The loops of ``plant`` over ``scenario``'s uncertainty set: the nominal plant, then,
     where the scenario perturbs its parameters, the vertices of the box
     (:func:`box_vertices`) and the parameters of each sample of the Monte Carlo of
-    ``options`` (:func:`acjax.sampled_parameters`, the very draws); the nominal plant
+    ``options`` (:func:`acjax.problem.sampled_parameters`, the very draws); the nominal plant
     alone otherwise."""
     params = [np.asarray(plant.params_array(), float)]
     labels = ["nominal"]

@@ -19,7 +19,7 @@ from pydantic import (
 
 from acjax._errors import ConfigError
 from acjax._format import fmt
-from acjax._names import METRIC_RANGES
+from acjax._names import METRIC_NAMES, METRIC_RANGES
 
 Metrics = Mapping[str, float | None]
 
@@ -64,6 +64,10 @@ def parse_bound(clause: str, known: Collection[str] | None = None) -> Bound:
             raise ConfigError(f"{text!r}: a bound's probability is within (0, 100 %), got "
                               f"{chance.group(2)}{chance.group(3)}")  # fmt: skip
         bound = parse_bound(chance.group(1), known)
+        if bound.metric not in METRIC_NAMES:
+            raise ConfigError(f"{text!r}: a probability is a fraction of Monte Carlo samples, so "
+                              f"it bounds a per-sample metric ({', '.join(METRIC_NAMES)}), "
+                              f"not {bound.metric}")  # fmt: skip
         return Bound(metric=bound.metric, lower=bound.lower, upper=bound.upper,
                      probability=value)  # fmt: skip
     for pattern, form in _CLAUSES:
@@ -200,6 +204,11 @@ class Bound(BaseModel):
         ``settling_time <= 2 @ 95%``."""
         chance = f" @ {fmt(100 * self.probability, 6, style='g')}%" if self.probability else ""
         return self._relation() + chance
+
+    @property
+    def relation(self) -> str:
+        """The bound without its probability: ``settling_time <= 2``."""
+        return self._relation()
 
     def _relation(self) -> str:
         lower, upper = (fmt(v, 6, style="g") for v in (self.lower, self.upper))
@@ -339,11 +348,13 @@ class Spec(BaseModel):
         return out
 
     def with_upper(self, metric: str, upper: float) -> Spec:
-        """The spec with ``metric``'s upper limit set to ``upper`` (added where it had none)."""
-        bounds = [b for b in self.bounds if b.metric != metric or b.lower is not None]
-        bounds = [Bound(metric=b.metric, lower=b.lower, upper=upper) if b.metric == metric
-                  else b for b in bounds]  # fmt: skip
-        if not any(b.metric == metric for b in bounds):
+        """The spec with ``metric``'s upper limit on its mean set to ``upper`` (added where
+        it had none; a chance bound on it stays as it is)."""
+        mean = lambda b: b.metric == metric and b.probability is None  # noqa: E731
+        bounds = [b for b in self.bounds if not mean(b) or b.lower is not None]
+        bounds = [Bound(metric=b.metric, lower=b.lower, upper=upper) if mean(b) else b
+                  for b in bounds]  # fmt: skip
+        if not any(mean(b) for b in bounds):
             bounds.append(Bound.at_most(metric, upper))
         return Spec(bounds=tuple(bounds))
 
@@ -398,13 +409,16 @@ class Spec(BaseModel):
         return Spec(bounds=tuple(bounds))
 
     def upper(self, metric: str) -> float:
-        """The tightest upper limit on ``metric`` (+inf where there is none)."""
-        limits = [b.upper for b in self.bounds if b.metric == metric and b.upper is not None]
+        """The tightest upper limit on ``metric``'s mean (+inf where there is none; a chance
+        bound limits its samples, not its mean)."""
+        limits = [b.upper for b in self.bounds if b.metric == metric and b.upper is not None
+                  and b.probability is None]  # fmt: skip
         return min(limits, default=math.inf)
 
     def lower(self, metric: str) -> float:
-        """The tightest lower limit on ``metric`` (-inf where there is none)."""
-        limits = [b.lower for b in self.bounds if b.metric == metric and b.lower is not None]
+        """The tightest lower limit on ``metric``'s mean (-inf where there is none)."""
+        limits = [b.lower for b in self.bounds if b.metric == metric and b.lower is not None
+                  and b.probability is None]  # fmt: skip
         return max(limits, default=-math.inf)
 
     def metrics(self) -> Iterable[str]:

@@ -2,6 +2,7 @@
 derived from the linearisation), the three-rung ladder built from a spec, and the loop
 linearised over a rung's whole uncertainty set."""
 
+from acjax._montecarlo import sampled_parameters
 from acjax._names import MARGIN_METRICS
 from acjax._problem import (
     MAX_ABS_GAIN,
@@ -20,6 +21,7 @@ __all__ = [
     "box_vertices",
     "crossover",
     "loop_margins",
+    "sampled_parameters",
     "search_ranges",
     "spec_ladder",
     "uncertainty_loops",

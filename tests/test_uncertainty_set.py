@@ -13,12 +13,12 @@ import pytest
 from scipy.stats import binomtest
 
 import plants
-from acjax import MonteCarloOptions, Spec, evaluate, make_controller, sampled_parameters
+from acjax import MonteCarloOptions, Spec, evaluate, make_controller
 from acjax._simulate import ScenarioArrays, draw_samples
 from acjax.errors import ConfigError
 from acjax.linear import LoopEvaluator, judge, plant_task
 from acjax.loops import LOOP_CONTROLLERS
-from acjax.problem import spec_ladder, uncertainty_loops
+from acjax.problem import sampled_parameters, spec_ladder, uncertainty_loops
 from orchestrator.paper.context import spec_metric_lines
 from orchestrator.paper.evaluation import RunEvaluator
 
@@ -86,7 +86,7 @@ def test_a_runs_bound_on_a_loop_metric_holds_for_its_worst(motor_rung):
     assert attempt.metrics["phase_margin"] == spread["worst"] < spread["nominal"]
     assert spread["p5"] >= spread["worst"]
     line = next(x for x in spec_metric_lines(attempt, spec, True) if "phase_margin" in x)
-    assert f"at {spread['at']}" in line and "5th percentile" in line
+    assert f"at {spread['at']}" in line and "95% of the samples do better than" in line
 
 
 def test_the_designs_drawn_plants_agree_with_the_judge():
@@ -150,3 +150,15 @@ def test_a_run_checks_a_chance_bound_on_its_samples(motor_rung):
     met = attempt.metrics["P[settling_time <= 1.5]"] >= 0.9
     assert spec.only(attempt.metrics).met(attempt.metrics) is (
         met and attempt.metrics["overshoot"] <= 5)
+
+
+def test_a_chance_bound_is_refused_where_nothing_samples_it():
+    with pytest.raises(ConfigError, match="per-sample metric"):
+        Spec.parse("phase_margin >= 45 @ 95%")
+    with pytest.raises(ConfigError, match="not on Monte Carlo samples"):
+        plant_task("tf:[1]/[1,1]", "settling_time <= 3 @ 95%")
+    # a chance bound limits the samples, not the mean: the mean's limits ignore it
+    spec = Spec.parse("1 <= settling_time <= 2 @ 95%, mse <= 0.1")
+    assert spec.upper("settling_time") == float("inf")
+    assert spec.with_upper("settling_time", 3).describe() == (
+        "1 <= settling_time <= 2 @ 95%, mse <= 0.1, settling_time <= 3")  # fmt: skip

@@ -121,8 +121,8 @@ def outcome_lines(outcome: TaskOutcome, task: SpecTask) -> list[str]:
         lines.insert(2, "  judged with " + "; ".join(outcome.conditions))
     for metric, where in outcome.worst_at.items():
         spread = outcome.spread.get(metric)
-        tail = (f" (nominal {value_text(metric, spread['nominal'])}, 5th percentile of the "
-                f"drawn plants {value_text(metric, spread['p5'])})" if spread else "")
+        tail = (f" (nominal {value_text(metric, spread['nominal'])}; 95 % of the drawn plants "
+                f"do better than {value_text(metric, spread['p5'])})" if spread else "")
         lines.append(f"  worst {METRIC_LABELS[metric][0].lower()} at {where}{tail}")
     peak = outcome.metrics.get("control_peak")
     saturated = task.u_max is not None and peak is not None and peak > task.u_max

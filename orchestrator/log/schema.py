@@ -205,8 +205,9 @@ class ScenarioSummary(BaseModel):
     #: the best design handed over: family, params and C(s)'s num / den, or FSF's K and the
     #: state names (acjax.export.controller_design); ``controller`` names the family
     design: dict[str, Any] | None = None
-    #: the design's loop, linearised over the rung's uncertainty set (nominal, the box's
-    #: vertices, every sample's parameters): ``{metric: {nominal, worst, p5, at}}``
+    #: where the spec bounds a loop metric, the design's loop linearised over the rung's
+    #: uncertainty set (nominal, the box's vertices, every sample's parameters):
+    #: ``{metric: {nominal, worst, p5, at}}``, p5 the value 95 % of the samples do better than
     loop_metrics: dict[str, Any] | None = None
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from acjax import DEFAULT_SAMPLES, Spec
+from acjax import CHANCE_CONFIDENCE, DEFAULT_SAMPLES, Spec
 from acjax.internal import fmt
 from orchestrator.agents.agent import SearchContext
 from orchestrator.agents.analysis import ANALYSIS_WINDOW, Attempt, best_k
@@ -97,9 +97,10 @@ def spec_metric_lines(a: Attempt, spec: Spec, with_targets: bool) -> list[str]:
     for bound in spec.bounds:
         target = f" (Target: {bound})" if with_targets else ""
         if bound.probability is not None and bound.key in a.metrics:  # a chance bound
-            lines.append(f"- Fraction of samples with {bound.key[2:-1]}: "
+            lines.append(f"- Fraction of samples with {bound.relation}: "
                          f"{num(a.metrics[bound.observed_key], 2)} observed, at least "
-                         f"{num(a.metrics[bound.key], 2)} with 95% confidence{target}")
+                         f"{num(a.metrics[bound.key], 2)} with "
+                         f"{100 * CHANCE_CONFIDENCE:g}% confidence{target}")
             continue
         if bound.metric in PAPER_METRICS or bound.metric not in a.metrics:
             continue
@@ -107,25 +108,25 @@ def spec_metric_lines(a: Attempt, spec: Spec, with_targets: bool) -> list[str]:
         where = ""
         if spread is not None and spread["at"] != "nominal":  # the worst of the set
             where = (f" (the worst over the uncertainty set, at {spread['at']}; nominal "
-                     f"{num(spread['nominal'])}, 5th percentile {num(spread['p5'])})")
+                     f"{num(spread['nominal'])}; 95% of the samples do better than "
+                     f"{num(spread['p5'])})")
         lines.append(f"- {bound.metric}: {num(a.metrics[bound.metric])}{where}{target}")
     return lines
 
 
 def metric_lines(a: Attempt, ctx: PromptContext, with_targets: bool) -> str:
     m, spec = a.metrics, ctx.spec
-    means = Spec(bounds=tuple(b for b in spec.bounds if b.probability is None))
 
     def tgt(text: str) -> str:
         return f" (Target: {text} or less)" if with_targets else ""
 
     return "\n".join(
         [
-            f"- Mean Squared Error: {num(m['mse'])}" + tgt(f"{means.upper('mse'):.4f}"),
+            f"- Mean Squared Error: {num(m['mse'])}" + tgt(f"{spec.upper('mse'):.4f}"),
             f"- Settling Time: {num(m['settling_time'], 2)}s"
-            + tgt(f"{means.upper('settling_time'):.2f}s"),
+            + tgt(f"{spec.upper('settling_time'):.2f}s"),
             f"- Maximum Overshoot: {num(m['overshoot'], 2)} percent"
-            + tgt(f"{means.upper('overshoot'):.4f} percent"),
+            + tgt(f"{spec.upper('overshoot'):.4f} percent"),
             f"- Zero-Crossings: {m['zero_crossings']:.0f}",
             f"- Control Signal Zero-Crossings: {m['control_zero_crossings']:.0f}",
             f"- Control Effort: {num(m['control_effort'])}",

@@ -1,7 +1,8 @@
 """How a ladder run judges proposals: the run's Monte Carlo (its options: samples, seed,
-noise-robust profile) as attempts with their scores (with the margins of the loop
-linearised at the operating point where the spec bounds them), and the trajectory summary
-the MCAP log keeps of a scenario's best design."""
+noise-robust profile) as attempts with their scores (with the chance bounds' fractions, and
+where the spec bounds them the margins of the loop linearised over the rung's uncertainty
+set, each its worst case), and the trajectory summary the MCAP log keeps of a scenario's
+best design."""
 
 from __future__ import annotations
 

@@ -21,7 +21,7 @@ from acjax import AcjaxError, MonteCarloOptions, Scenario, Spec, evaluate
 from acjax.internal import STEPS, monte_carlo_fingerprint
 from acjax.limits import InputLimit, best_input
 from acjax.metrics import METRIC_NAMES
-from acjax.problem import MARGIN_METRICS, MAX_ABS_GAIN, loop_margins
+from acjax.problem import MARGIN_METRICS, MAX_ABS_GAIN, uncertainty_loops
 from orchestrator.agents.offload import simulate_off_loop
 
 T = TypeVar("T")
@@ -207,11 +207,16 @@ class ScenarioReferences:
             return None
         if any(m in spec.metrics() for m in MARGIN_METRICS):  # LQR's loop, at the input
             gains = np.array([list(reference["params"].values())])
-            margins = await simulate_off_loop(loop_margins, self.plant, "FSF", gains)
-            metrics = reference["metrics"] | {k: float(v[0]) for k, v in margins.items()}
+            spread = await simulate_off_loop(self.loop_spread, scenario, gains, spec)
+            metrics = reference["metrics"] | {k: float(v.worst[0]) for k, v in spread.items()}
             reference = {**reference, "metrics": metrics}
         misses = spec.only(reference["metrics"]).misses(reference["metrics"])
         return {**reference, "misses": [m.model_dump() for m in misses]}
+
+    def loop_spread(self, scenario: Scenario, gains: np.ndarray, spec: Spec) -> dict:
+        """LQR's loop over the scenario's uncertainty set, judged as the designs' are (a
+        bound on a loop metric by its worst case)."""
+        return uncertainty_loops(self.plant, scenario, self.options).spread("FSF", gains, spec)
 
     async def limit(self, scenario: Scenario, design) -> tuple[str, InputLimit]:
         """The key of the scenario's Monte Carlo and its limit after ``design`` (its

@@ -7,11 +7,10 @@ from __future__ import annotations
 import traceback
 from dataclasses import dataclass, field
 
-from acjax import AcjaxError, Miss, Scenario, Spec
+from acjax import CHANCE_CONFIDENCE, AcjaxError, Miss, Scenario, Spec
 from acjax.export import controller_design
 from acjax.internal import fmt
 from orchestrator.agents.analysis import Attempt
-from orchestrator.agents.offload import simulate_off_loop
 from orchestrator.log.schema import RunSummary, ScenarioSummary
 from orchestrator.paper.evaluation import RunEvaluator
 from orchestrator.paper.references import ScenarioReferences
@@ -37,8 +36,8 @@ class ScenarioResult:
     #: why no gains of the family make the linearised loop Hurwitz (then no search ran)
     certificate: dict | None = None
     design: dict | None = None  #: the best design handed over (acjax.export)
-    #: the best design's linearised loop over the rung's uncertainty set: each loop
-    #: metric's nominal, worst (where) and 5th percentile (or why none was computed)
+    #: where the spec bounds a loop metric, the best design's linearised loop over the
+    #: rung's uncertainty set: each loop metric's nominal, worst (where) and tail (``p5``)
     loop_metrics: dict | None = None
 
     def summary(self) -> ScenarioSummary:
@@ -95,7 +94,7 @@ class RunResults:
             id=scenario.id, controller=controller, best=best, iterations=iterations,
             success=met, verdict=verdict, declared_success=declared, misses=misses,
             reference=reference, limit=limit, certificate=certificate, design=design,
-            loop_metrics=await self.loop_metrics(scenario, controller, best, spec),
+            loop_metrics=best.loop_metrics if best is not None else None,
         )  # fmt: skip
         if key:  # none where the limit was not computed: nothing to share
             same = self._limited.setdefault(key, [])
@@ -106,22 +105,6 @@ class RunResults:
         self.results.append(result)
         self.designs.append(result)
         return result
-
-    async def loop_metrics(self, scenario: Scenario, controller: str, best: Attempt | None,
-                           spec: Spec) -> dict | None:  # fmt: skip
-        """``best``'s loop metrics over the rung's uncertainty set (its own where the search
-        computed them). A report, not the verdict's input unless the spec bounds them: a
-        plant jax cannot linearise gets the reason instead."""
-        if best is None:
-            return None
-        if best.loop_metrics is not None:
-            return best.loop_metrics
-        try:
-            found = await simulate_off_loop(self.evaluator.loop_spread, controller,
-                                            [list(best.params.values())], scenario, spec)
-        except Exception as exc:  # noqa: BLE001  a report: the run goes on without it
-            return {"not_computed": str(exc).strip() or type(exc).__name__}
-        return found[0]
 
     async def limit(self, scenario: Scenario, controller: str,
                     best: Attempt | None) -> tuple[str, dict]:  # fmt: skip
@@ -197,8 +180,9 @@ def chance_text(metrics: dict, key: str) -> str:
     Clopper-Pearson lower bound the verdict uses."""
     observed = metrics.get(f"{key} observed")
     return (f"observed in {fmt(100 * (observed or 0.0), 4, style='g')} % of the samples, at "
-            f"least {fmt(100 * (metrics.get(key) or 0.0), 4, style='g')} % with 95 % "
-            "confidence (Clopper-Pearson): the verdict uses the lower bound")
+            f"least {fmt(100 * (metrics.get(key) or 0.0), 4, style='g')} % with "
+            f"{100 * CHANCE_CONFIDENCE:g} % confidence (Clopper-Pearson): the verdict uses the "
+            "lower bound")
 
 
 def chance_lines(metrics: dict) -> list[str]:
@@ -206,11 +190,11 @@ def chance_lines(metrics: dict) -> list[str]:
     per-sample bound at once."""
     lines = [f"{key}: {chance_text(metrics, key)}" for key in metrics
              if key.startswith("P[") and not key.endswith(" observed")]  # fmt: skip
-    if metrics.get("all_bounds_fraction") is not None:
+    if lines and metrics.get("all_bounds_fraction") is not None:
         every, lower = (fmt(100 * (metrics.get(k) or 0.0), 4, style="g")
                         for k in ("all_bounds_fraction", "all_bounds_lower"))  # fmt: skip
         lines.append(f"every per-sample bound at once: {every} % of the samples, at least "
-                     f"{lower} % with 95 % confidence")  # fmt: skip
+                     f"{lower} % with {100 * CHANCE_CONFIDENCE:g} % confidence")  # fmt: skip
     return lines
 
 

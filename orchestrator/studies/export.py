@@ -47,6 +47,7 @@ def final_design(path: str | Path) -> dict:
         _, params, kind, num, den = task_design(messages, config)
         design = {"family": kind, "params": params, "num": num, "den": den,
                   "scenario": None, "source": "the loop's final design"}  # fmt: skip
+        design["anti_windup"] = config.anti_windup or "none"  # against the limit, as judged
         if config.controller_dt is not None:  # judged as C(z) at that sample time
             design["law"] = loop_law(num, den, dt=config.controller_dt, u_max=config.u_max,
                                      anti_windup=config.anti_windup or "none")  # fmt: skip
