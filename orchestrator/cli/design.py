@@ -89,10 +89,11 @@ def register_design(sub: argparse._SubParsersAction) -> None:
                         help="the set-point step's size, in units of the measured output "
                         "(default: the size of a module plant's initial output, 1 for tf:)")
     judged.add_argument("--uncertainty", type=commandline.fraction, default=0.0, metavar="F",
-                        help="judge the worst case over the nominal plant and the extremes of "
+                        help="judge the worst case over the nominal plant, the extremes of "
                         "+-F on each uncertain parameter (every vertex for up to 8 of them; "
                         "a tf: plant's are its gain, time constants, natural frequencies, "
-                        "dampings and delay; default 0: the nominal plant)")  # fmt: skip
+                        "dampings and delay) and 100 plants drawn from that box (default 0: "
+                        "the nominal plant)")  # fmt: skip
     judged.add_argument("--controller-dt", type=commandline.seconds, default=None,
                         metavar="TS",
                         help="judge the controller sampled every TS: C(z), the Tustin form of "
