@@ -201,25 +201,36 @@ def discrete_law(family: str, params: Mapping[str, float], plant, *, dt: float,
             "update": update, "start": PID_START}  # fmt: skip
 
 
+def split_integrator(num, den, xp=np):
+    """``C(s) = Ki / s + C0(s)`` of the controllers ``num / den`` ([P, k] each, one width)
+    with one pole at the origin (den's last coefficient zero): (Ki [P], C0's num and den
+    [P, k - 1]), C0 proper (num - Ki den / s vanishes at s = 0, so it divides by s).
+    ``xp``: numpy, or jax.numpy inside a compiled function."""
+    rest = den[:, :-1]
+    ki = num[:, -1] / rest[:, -1]
+    c0 = num - ki[:, None] * xp.pad(rest, ((0, 0), (1, 0)))
+    return ki, c0[:, :-1], rest
+
+
+def tracking_rate(ki, c0_num, c0_den, xp=np):
+    """1 / Tt of back-calculation on C(s) = Ki / s + C0(s) ([P] from :func:`split_integrator`):
+    Tt = C0(0) / Ki, the integral time Kp / Ki of PI and PID; 0 (no tracking) where C0(0)
+    or Ki is not positive."""
+    c0_zero = c0_num[:, -1] / c0_den[:, -1]
+    tracks = (c0_zero > 0) & (ki > 0)
+    return xp.where(tracks, ki / xp.where(tracks, c0_zero, 1.0), 0.0)
+
+
 def integrator_split(num: Sequence[float], den: Sequence[float]):
-    """C(s) = Ki / s + C0(s) of a controller with a pole at the origin (``den``'s last
-    coefficient zero), by polynomial division: (Ki, C0's num, C0's den), C0 proper; None
-    for a controller without one."""
+    """:func:`split_integrator` of one controller, with its tracking rate: (Ki, C0's num,
+    C0's den, 1 / Tt); None for a controller without exactly one pole at the origin."""
     den = np.asarray(den, float)
     if den.size < 2 or den[-1] != 0.0 or (den.size > 2 and den[-2] == 0.0):
         return None  # no pole at the origin, or more than one
-    rest = den[:-1]
     num = np.pad(np.asarray(num, float), (max(0, den.size - len(num)), 0))
-    ki = float(num[-1] / rest[-1])
-    c0, _ = np.polydiv(np.polysub(num, ki * np.pad(rest, (1, 0))), [1.0, 0.0])
-    return ki, np.pad(c0, (rest.size - c0.size, 0)), rest
-
-
-def integral_time(ki: float, c0_num, c0_den) -> float:
-    """The back-calculation's tracking time Tt = C0(0) / Ki of C(s) = Ki / s + C0(s), the
-    integral time Kp / Ki of PI and PID (inf, no tracking, where C0(0) <= 0)."""
-    c0_zero = float(c0_num[-1] / c0_den[-1])
-    return c0_zero / ki if c0_zero > 0 and ki > 0 else math.inf
+    ki, c0_num, c0_den = split_integrator(num[None], den[None])
+    rate = tracking_rate(ki, c0_num, c0_den)
+    return float(ki[0]), c0_num[0], c0_den[0], float(rate[0])
 
 
 #: What each anti-windup law does to the integrator of C(z) = C0(z) + R / (z - 1)
@@ -258,10 +269,10 @@ def loop_law(num: Sequence[float], den: Sequence[float], *, dt: float,
            "start": {"state": "zero (the controller at rest)"}}  # fmt: skip
     if anti_windup == "none":
         return law
-    ki, c0_num, c0_den = split
+    ki, c0_num, c0_den, rate = split
     p_num, p_den = tustin(c0_num, c0_den, dt)
     p_num = (np.asarray(p_num) + 0.5 * ki * dt * np.asarray(p_den)).tolist()
-    tracking = min(1.0, dt / integral_time(ki, c0_num, c0_den))
+    tracking = min(1.0, dt * rate)
     update = {"clamp": "; I_(k+1) = I_k if (v_k > u_max and R e_k > 0) or (v_k < -u_max and "
                        "R e_k < 0), else I_k + R e_k",
               "back-calculation": "; I_(k+1) = I_k + R e_k + f (u_k - v_k)"}[anti_windup]

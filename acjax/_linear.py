@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from acjax._errors import ConfigError
-from acjax._export import integral_time, integrator_split
+from acjax._export import integrator_split, split_integrator, tracking_rate
 from acjax._loopcontrollers import LoopController
 from acjax._loops import (
     CROSSOVER_TIMES_SETTLING,
@@ -35,7 +35,6 @@ from acjax._loops import (
     output_ss,
     polymul,
     response_metrics,
-    split_integrator,
     tustin_tf,
 )
 from acjax._names import ANTI_WINDUP, LOOP_METRICS
@@ -505,9 +504,8 @@ def _windup_parts(task: LoopTask, num, den) -> _Windup | None:
     split = integrator_split(num, den)
     if task.anti_windup == "none" or task.u_max is None or split is None:
         return None
-    ki, c0_num, c0_den = split
-    return _Windup(task.anti_windup, control.tf(c0_num, c0_den), ki,
-                   1.0 / integral_time(ki, c0_num, c0_den))  # fmt: skip
+    ki, c0_num, c0_den, rate = split
+    return _Windup(task.anti_windup, control.tf(c0_num, c0_den), ki, rate)
 
 
 def _sampled_windup(windup: _Windup, ts: float) -> _Windup:
@@ -990,10 +988,8 @@ def _controller_ss(c_num, c_den, anti_windup: str, dt, sampled: bool):
         if c_num.shape[-1] == 1:  # a constant C = C s / s (or z / z): a state it never moves
             c_num, c_den = (jnp.pad(x, ((0, 0), (0, 1))) for x in (c_num, c_den))
         return output_ss(c_num, c_den), 0.0
-    ki, c0_num, c0_den = split_integrator(c_num, c_den)
-    c0_zero = c0_num[:, -1] / c0_den[:, -1]  # C0(0), Tt = C0(0) / Ki
-    tracks = (c0_zero > 0) & (ki > 0)
-    tracking = jnp.where(tracks, ki / jnp.where(tracks, c0_zero, 1.0), 0.0)
+    ki, c0_num, c0_den = split_integrator(c_num, c_den, xp=jnp)
+    tracking = tracking_rate(ki, c0_num, c0_den, xp=jnp)
     if not sampled:
         return integrator_ss(c0_num, c0_den, ki, 0.0), tracking
     c0_num, c0_den = tustin_tf(c0_num, c0_den, dt)

@@ -277,16 +277,6 @@ def zero_order_hold(A: Array, b: Array, dt: Array) -> tuple[Array, Array]:
     return phi_gamma[:, :m, :m], phi_gamma[:, :m, m]
 
 
-def split_integrator(num: Array, den: Array) -> tuple[Array, Array, Array]:
-    """``C(s) = Ki / s + C0(s)`` of the controllers ``num / den`` ([P, k] each, one width)
-    with a pole at the origin (den's last coefficient zero): (Ki [P], C0's num and den
-    [P, k - 1]), C0 proper."""
-    rest = den[:, :-1]
-    ki = num[:, -1] / rest[:, -1]
-    c0 = num - ki[:, None] * jnp.pad(rest, ((0, 0), (1, 0)))
-    return ki, c0[:, :-1], rest
-
-
 def integrator_ss(num: Array, den: Array, gain: Array, pole: float) -> tuple:
     """(A, b, c, d) of ``C0(x) + gain / (x - pole)`` (C0 = ``num / den`` [P, m + 1],
     proper; x is s with pole 0, z with pole 1) with the integrator as its last state:
