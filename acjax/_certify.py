@@ -1,5 +1,6 @@
-"""Stabilisability certificates: before a controller family is searched, whether any of its
-gains can make the plant's linearised loop Hurwitz at all.
+"""Certificates: before a controller family is searched, whether any of its gains can make
+the plant's linearised loop Hurwitz at all (and, for a loop family, whether any can give the
+gain margin a spec asks for).
 
 The linearisation is the simulator's own vector field through ``jax.jacfwd`` at the origin
 (as the LQR baseline's). For P, PI, PD and PID on the measured output, C(s) = N_c(s) / D_c(s)
@@ -35,8 +36,9 @@ MARGINAL_REAL = 1e-9
 
 @dataclass(frozen=True)
 class Certificate:
-    """Why no gains of a family can make the linearised loop Hurwitz (``kind``
-    ``not_stabilizable``), in one sentence."""
+    """Why no gains of a family can meet the spec, in one sentence: none makes the
+    linearised loop Hurwitz (``kind`` ``not_stabilizable``), or none gives the gain margin
+    the spec asks for (``gain_margin``, :func:`certify_gain_margin`)."""
 
     kind: str
     reason: str
@@ -181,3 +183,166 @@ def certify(plant, controller) -> Certificate | None:
     tau = float(getattr(controller, "derivative_filter_tau", 0.0))
     what = f"closed loop's characteristic polynomial under {controller.kind} on {plant.output_name}"
     return certify_polynomial(closed_loop_terms(num, den, controller.kind, tau), what)
+
+
+class PositivePolynomial:
+    """A polynomial in variables that are all positive (a loop family's parameters), as
+    ``{exponents: coefficient}``: its sign is known wherever every term has the same sign."""
+
+    __slots__ = ("terms",)
+
+    def __init__(self, terms: dict[tuple[int, ...], float]) -> None:
+        self.terms = {e: c for e, c in terms.items() if c != 0.0}
+
+    @staticmethod
+    def _lift(value) -> PositivePolynomial:
+        if isinstance(value, PositivePolynomial):
+            return value
+        return PositivePolynomial({(): float(value)})
+
+    def __add__(self, other) -> PositivePolynomial:
+        out = dict(self.terms)
+        for e, c in self._lift(other).terms.items():
+            out[e] = out.get(e, 0.0) + c
+        return PositivePolynomial(out)
+
+    __radd__ = __add__
+
+    def __mul__(self, other) -> PositivePolynomial:
+        out: dict[tuple[int, ...], float] = {}
+        for e1, c1 in self.terms.items():
+            for e2, c2 in self._lift(other).terms.items():
+                width = max(len(e1), len(e2))
+                e1, e2 = e1 + (0,) * (width - len(e1)), e2 + (0,) * (width - len(e2))
+                e = tuple(a + b for a, b in zip(e1, e2, strict=True))
+                out[e] = out.get(e, 0.0) + c1 * c2
+        return PositivePolynomial(out)
+
+    __rmul__ = __mul__
+
+    def sign(self) -> int | None:
+        """+1 or -1 where every term (beyond round-off) has that sign, 0 where none is left,
+        None where the sign depends on the variables."""
+        scale = max((abs(c) for c in self.terms.values()), default=0.0)
+        signs = {c > 0 for c in self.terms.values() if abs(c) > ZERO_TOLERANCE * scale}
+        if not signs:
+            return 0
+        return (1 if signs.pop() else -1) if len(signs) == 1 else None
+
+
+def positive_variables(count: int) -> tuple[PositivePolynomial, ...]:
+    """``count`` positive variables."""
+    return tuple(PositivePolynomial({(0,) * i + (1,): 1.0}) for i in range(count))
+
+
+def _poly_product(p: list, q: list) -> list:
+    """Product of two polynomials given highest power first (coefficients of any kind)."""
+    out: list = [0.0] * (len(p) + len(q) - 1)
+    for i, a in enumerate(p):
+        for j, b in enumerate(q):
+            out[i + j] = out[i + j] + a * b
+    return out
+
+
+def _imaginary_part(num: list, den: list) -> list:
+    """The coefficients, in x = w^2 from the constant up, of Im(N(jw) conj(D(jw))) / w: its
+    positive roots are the frequencies w > 0 where the loop N / D is real."""
+    def parts(p):  # Re and Im of p(jw), each {power of w: coefficient}
+        re, im = {}, {}
+        for k, c in enumerate(reversed(p)):
+            (re if k % 2 == 0 else im)[k] = c * (1 if k % 4 in (0, 1) else -1)
+        return re, im
+
+    (nr, ni), (dr, di) = parts(num), parts(den)
+    out: dict[int, object] = {}
+    for a, b, sign in ((ni, dr, 1.0), (nr, di, -1.0)):
+        for ka, ca in a.items():
+            for kb, cb in b.items():
+                j = (ka + kb - 1) // 2  # every power here is odd
+                out[j] = out.get(j, 0.0) + sign * ca * cb
+    return [PositivePolynomial._lift(out.get(j, 0.0)) for j in range(max(out, default=0) + 1)]
+
+
+def _most_sign_changes(signs: list[int | None]) -> int:
+    """The most sign changes a sequence of signs (None: either) can have, zeros dropped."""
+    unknown = [i for i, s in enumerate(signs) if s is None]
+    most = 0
+    for choice in range(2 ** len(unknown)):
+        filled = list(signs)
+        for bit, i in enumerate(unknown):
+            filled[i] = 1 if choice >> bit & 1 else -1
+        seq = [s for s in filled if s]
+        most = max(most, sum(a != b for a, b in zip(seq, seq[1:], strict=False)))
+    return most
+
+
+def phase_crossover_bound(plant_num, plant_den, family) -> int | None:
+    """The most frequencies w >= 0 at which a loop of ``family`` on the plant can be real,
+    over every positive value of the family's parameters (so the most phase crossovers it
+    can have); None where nothing bounds them."""
+    form = family.positive_form()
+    if form is None:
+        return None
+    num = np.trim_zeros(np.asarray(plant_num, float), "f")
+    den = np.trim_zeros(np.asarray(plant_den, float), "f")
+    c_num, c_den = form
+    q = _imaginary_part(_poly_product([float(c) for c in num], list(c_num)),
+                        _poly_product([float(c) for c in den], list(c_den)))  # fmt: skip
+    signs = [c.sign() for c in q]
+    if not any(signs):  # no coefficient is nonzero for certain: L may be real everywhere
+        return None
+    finite_at_zero = not family.integrating and den[-1] != 0.0
+    return _most_sign_changes(signs) + int(finite_at_zero)
+
+
+def certify_gain_margin(plant_num, plant_den, family, minimum: float) -> Certificate | None:
+    """A certificate that no controller of the loop family ``family`` on the plant
+    ``plant_num / plant_den`` has a gain margin (python-control's, the one nearest 1 on a log
+    scale) of at least ``minimum`` > 1, or None (inconclusive).
+
+    The argument, for an open-loop unstable, strictly proper plant: scale a stabilising C by
+    k from 1 down to 0; the closed loop's poles move continuously back to the open loop's,
+    one of them in the right half-plane, so at some k < 1 a pole lies on the imaginary axis,
+    where k L(jw) = -1: a phase crossover whose gain margin is k < 1. When the loop has at
+    most one phase crossover, that one is the only margin python-control can report. The
+    crossovers lie among the frequencies where L(jw) is real: w = 0 (where L(0) is finite)
+    and the positive roots of Im(N(jw) conj D(jw)) / w, a polynomial in w^2 whose
+    coefficients are polynomials in the family's positive parameters
+    (:meth:`~acjax.loops.LoopController.positive_form`); Descartes' rule of signs bounds its
+    positive roots by the sign changes of those coefficients, wherever their signs are
+    fixed."""
+    if not minimum > 1.0:
+        return None
+    num = np.trim_zeros(np.asarray(plant_num, float), "f")
+    den = np.trim_zeros(np.asarray(plant_den, float), "f")
+    poles = np.roots(den)
+    if len(num) >= len(den) or not np.any(poles.real > MARGINAL_REAL):
+        return None
+    crossovers = phase_crossover_bound(num, den, family)
+    if crossovers is None or crossovers > 1:
+        return None
+    unstable = poles[np.argmax(poles.real)]
+    return Certificate(
+        "gain_margin",
+        f"every {family.name} loop on this plant has at most one phase crossover (Descartes' "
+        "rule of signs on Im L(jw), over every positive value of its parameters), and the "
+        f"plant is open-loop unstable (a pole at {unstable.real:.4g}{unstable.imag:+.4g}j), "
+        "so a stabilising design's only crossover is a lower gain margin below 1: python-"
+        f"control's gain margin is below 1 < {minimum:.4g} for every design",
+    )
+
+
+def certify_loop(plant_num, plant_den, family, *, gain_margin_min: float = -math.inf
+                 ) -> Certificate | None:  # fmt: skip
+    """A certificate that no controller of the loop family ``family`` meets a spec on the
+    plant ``plant_num / plant_den`` (continuous, without delay): no gains make the loop
+    Hurwitz (a family affine in its gains), or no design has a gain margin of
+    ``gain_margin_min`` (:func:`certify_gain_margin`); None where neither is proven."""
+    if family.affine_kind is not None:
+        what = f"closed loop's characteristic polynomial under {family.name}"
+        terms = closed_loop_terms(np.asarray(plant_num, float), np.asarray(plant_den, float),
+                                  family.affine_kind)  # fmt: skip
+        certificate = certify_polynomial(terms, what)
+        if certificate is not None:
+            return certificate
+    return certify_gain_margin(plant_num, plant_den, family, gain_margin_min)

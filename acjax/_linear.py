@@ -435,6 +435,19 @@ def worst_case(per_plant: list[dict[str, float]], labels: list[str],
     return metrics, where
 
 
+def certify_family(task: LoopTask, family, spec: Spec):
+    """A :class:`~acjax.limits.Certificate` that no controller of ``family`` meets ``spec``
+    on ``task``'s nominal plant (so on none of its plant set, which holds it), or None where
+    nothing is proven. Only a continuous loop without delay is certified; the gain margin's
+    certificate answers a lower bound on ``gain_margin``'s value, not a chance bound."""
+    from acjax._certify import certify_loop
+
+    if task.tau > 0 or task.controller_dt is not None:
+        return None
+    return certify_loop(task.num, task.den, family,
+                        gain_margin_min=spec.lower("gain_margin"))  # fmt: skip
+
+
 def judge(task: LoopTask, ctrl_num, ctrl_den, *, strict: bool = False) -> Judgement:
     """Judge the controller ``ctrl_num / ctrl_den`` on ``task`` with python-control, by
     ControlEval's rule with its defects fixed: stability is checked on the loop with the

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from acjax._certify import PositivePolynomial, positive_variables
 from acjax._errors import ConfigError
 from acjax._loops import FILTER_RATIO, pid_tf, polymul, polyval
 
@@ -27,6 +28,9 @@ class LoopController(abc.ABC):
     #: C(s) has a pole at the origin (its denominator's last coefficient zero), the
     #: integrator an anti-windup law acts on
     integrating: ClassVar[bool] = False
+    #: the kind (P, PI) whose closed loop is affine in the gains, so that the
+    #: stabilisability certificate applies (None: it does not)
+    affine_kind: ClassVar[str | None] = None
 
     @abc.abstractmethod
     def tf(self, values: Array, plant_num: Array, plant_den: Array) -> tuple[Array, Array]:
@@ -36,6 +40,13 @@ class LoopController(abc.ABC):
     def ranges(self, crossover: float, gain: float) -> dict[str, tuple[float, float]]:
         """Default search ranges for a loop meant to cross over near ``crossover`` rad/s on a
         plant of gain ``gain`` = |G(j crossover)| there."""
+
+    def positive_form(self) -> tuple[list[PositivePolynomial], list[PositivePolynomial]] | None:
+        """C(s)'s numerator and denominator (highest power first) as polynomials in positive
+        variables, covering every member of the family (a family whose parameters are tied,
+        as Tf to Kd / Kp, is covered by a larger one with them free), for the gain-margin
+        certificate; None where the family has none."""
+        return None
 
     def transfer_function(self, params: dict[str, float], plant_num, plant_den):
         """(num, den) of one controller as lists of floats (for reports)."""
@@ -51,8 +62,13 @@ class PI(LoopController):
 
     name = "PI"
     integrating = True
+    affine_kind = "PI"
     params = ("Kp", "Ki")
     description = "C(s) = Kp + Ki/s"
+
+    def positive_form(self):
+        kp, ki = positive_variables(2)
+        return [kp, ki], [1.0, 0.0]
 
     def tf(self, values, plant_num, plant_den):
         kp, ki = values[:, 0], values[:, 1]
@@ -73,6 +89,10 @@ class PID(LoopController):
     integrating = True
     params = ("Kp", "Ki", "Kd")
     description = f"C(s) = Kp + Ki/s + Kd*s/(Tf*s + 1), Tf = {FILTER_RATIO:g}*Kd/Kp"
+
+    def positive_form(self):
+        kp, ki, kd, tf = positive_variables(4)
+        return [kp * tf + kd, kp + ki * tf, ki], [tf, 1.0, 0.0]
 
     def tf(self, values, plant_num, plant_den):
         kp, ki, kd = values[:, 0], values[:, 1], values[:, 2]
@@ -103,6 +123,10 @@ class LeadLag(LoopController):
         "(s + beta_l*omega_L), K = 1/|G(j*omega_L)|: the loop gain crosses 1 at omega_L"
     )
 
+    def positive_form(self):
+        k, bb, bl, w = positive_variables(4)  # K free: every gain, not only 1/|G(j w_L)|
+        return [k * bb * bl, k * (bb + bl) * w, k * w * w], [1.0, bl * w, 0.0]
+
     def tf(self, values, plant_num, plant_den):
         w, bb, bl = values[:, 0], values[:, 1], values[:, 2]
         g = polyval(plant_num, 1j * w[:, None])[:, 0] / polyval(plant_den, 1j * w[:, None])[:, 0]
@@ -126,8 +150,13 @@ class P(LoopController):
     """``Kp``."""
 
     name = "P"
+    affine_kind = "P"
     params = ("Kp",)
     description = "C(s) = Kp"
+
+    def positive_form(self):
+        (kp,) = positive_variables(1)
+        return [kp], [1.0]
 
     def tf(self, values, plant_num, plant_den):
         kp = values[:, :1]
@@ -145,6 +174,10 @@ class PD(LoopController):
     name = "PD"
     params = ("Kp", "Kd")
     description = f"C(s) = Kp + Kd*s/(Tf*s + 1), Tf = {FILTER_RATIO:g}*Kd/Kp"
+
+    def positive_form(self):
+        kp, kd, tf = positive_variables(3)
+        return [kp * tf + kd, kp], [tf, 1.0]
 
     def tf(self, values, plant_num, plant_den):
         kp, kd = values[:, 0], values[:, 1]

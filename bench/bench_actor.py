@@ -33,8 +33,8 @@ PROBLEMS = (
     ("double_pendulum", "FSF", "II"),
     ("dc_motor", "PD", "I"),
     ("dc_motor", "PID", "II"),
-    ("dc_motor", "P", "I"),  # unreachable: the closest design counts
-    ("inverted_pendulum", "FSF", "I"),  # unreachable likewise
+    ("dc_motor", "P", "I"),  # not met: the closest design counts
+    ("inverted_pendulum", "FSF", "I"),  # not met likewise
     ("inverted_pendulum", "PID", "II"),
 )
 SCREEN_POPULATION = 24  #: the random screen's candidates per iteration

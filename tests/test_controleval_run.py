@@ -1,6 +1,6 @@
 """``acjax controleval`` end to end: loop controllers against python-control, the builtin
 agents designing tasks of every plant kind (each final design re-judged here), resume, an
-unreachable task, an LLM through a scripted OpenAI-compatible server, a multi-model report."""
+task not met, an LLM through a scripted OpenAI-compatible server, a multi-model report."""
 
 from __future__ import annotations
 
@@ -140,9 +140,11 @@ def test_builtin_agents_solve_every_kind_judged_by_python_control(tmp_path):
         messages, complete = read_log(o.mcap)
         topics = {m.topic for m in messages}
         assert complete and {"/run/config", "/agent/call", "/eval/proposal"} <= topics
-    # a PI cannot stabilise s^2 - 0.47 s - 23.4 with margin: its search stalls, LEADLAG meets it
+    # no PI stabilises s^2 - 0.47 s - 23.4 (its -0.47 s^2 stays in the closed loop's
+    # characteristic polynomial): certified, not searched; LEADLAG meets it
     unstable = outcomes["second_order_unstable"]
-    assert unstable.controller.kind != "PI" and unstable.families.get("PI") == "stalled"
+    assert unstable.controller.kind != "PI" and unstable.families.get("PI") == "infeasible"
+    assert "never Hurwitz" in unstable.certificates["PI"]
     data = json_result(result)
     assert set(data) >= {"tasks", "categories", "overall"}
     assert data["overall"]["asr"] == data["overall"]["agsr"] == 1.0
@@ -165,7 +167,7 @@ def test_builtin_agents_solve_every_kind_judged_by_python_control(tmp_path):
     assert len(redone) == len(TASKS) - 2
 
 
-def test_an_impossible_task_is_shown_unreachable(tmp_path):
+def test_an_impossible_task_is_shown_not_met(tmp_path):
     # a 2 s input delay cannot settle within 1 s
     impossible = TASKS["first_order_w_delay"][0] | {
         "tau": 2.0, "settling_time_min": 0.1, "settling_time_max": 1.0
@@ -174,10 +176,10 @@ def test_an_impossible_task_is_shown_unreachable(tmp_path):
     out = tmp_path / "run"
     result = _run(ControlEvalConfig(paths=[str(folder)], out=str(out), controllers=["PI"]))
     (o,) = task_outcomes(result)
-    assert not o.success and o.verdict == "unreachable" and o.families == {"PI": "stalled"}
+    assert not o.success and o.verdict == "not met" and o.families == {"PI": "stalled"}
     assert "settling_time" in [m["metric"] for m in o.misses]
     assert (
-        "| first_order_w_delay#10 | 0 | unreachable | settling_time"
+        "| first_order_w_delay#10 | 0 | not met | settling_time"
         in (out / "summary.md").read_text()
     )
 

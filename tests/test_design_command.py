@@ -51,7 +51,7 @@ def test_a_transfer_function_meets_its_spec_and_the_judge_agrees(tmp_path, capsy
     assert {p.name for p in (tmp_path / "plots").iterdir()} == {"step.png", "bode.png"}
 
 
-def test_a_spec_no_loop_can_meet_ends_unreachable_with_its_misses(tmp_path, capsys):
+def test_a_spec_no_loop_can_meet_ends_not_met_with_its_misses(tmp_path, capsys):
     # a 2 % settling time shorter than the plant's input delay: no controller can have it
     spec = "phase_margin>=45, settling_time<=0.2"
     argv = ["tf:[1.287]/[1,1.657]@0.251", "--spec", spec, "--controllers", "PI",
@@ -61,11 +61,11 @@ def test_a_spec_no_loop_can_meet_ends_unreachable_with_its_misses(tmp_path, caps
     text = captured.out
     assert "| Type:PI | Kp = " in captured.err  # each attempt shown as it is judged
     outcome = json.loads((tmp_path / "design.json").read_text())
-    assert outcome["verdict"] == "unreachable" and not outcome["success"]
+    assert outcome["verdict"] == "not met" and not outcome["success"]
     assert "settling_time" in {m["metric"] for m in outcome["misses"]}
     for miss in outcome["misses"]:
         assert f"missed: {miss['metric']} " in text
-    assert " by " in text and "phase margin" in text and "unreachable with PI" in text
+    assert " by " in text and "phase margin" in text and "not met with PI" in text
     assert "C(s) = " in text and "Tustin, dt = 0.01 s" in text
     assert f"written: {tmp_path / 'design.mcap'}" in text
 

@@ -1,5 +1,5 @@
 """The offline designer: noise-robust zero crossings (hysteresis), the CMA-ES Actor finds a
-known optimum, an unreachable spec ends in an `unreachable` verdict with evidence, and an
+known optimum, an unreachable spec ends in a `not met` verdict with evidence, and an
 agent's claim of success is recorded as a claim."""
 
 from __future__ import annotations
@@ -139,8 +139,8 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
     )  # fmt: skip
     summary = asyncio.run(run_ladder(config))
     (s,) = summary.scenarios
-    assert s.verdict == "unreachable" and not s.success and not summary.success
-    assert summary.verdicts == {"P": {"I": "unreachable"}}
+    assert s.verdict == "not met" and not s.success and not summary.success
+    assert summary.verdicts == {"P": {"I": "not met"}}
     assert s.misses and {m["metric"] for m in s.misses} <= {
         "mse",
         "settling_time",

@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 from acjax.cli import main
 from orchestrator import read_log
 from orchestrator.llm.scripted import ScriptedEndpoint, _ranges, models_file
+from orchestrator.log.schema import VERDICTS as verdict_words
 from orchestrator.log.schema import RunSummary
 
 #: ACJAX_FUZZ_EXAMPLES=N: N drawn examples a case besides the two explicit ones (CI: none)
@@ -44,7 +45,7 @@ CASES = [
     ("tf:[1]/[1,-1]@0.2", ["--spec", "settling_time<=2, overshoot<=20"]),
     ("plants.examples.hanging:HANGING", ["--spec", "settling_time<=2, overshoot<=10, mse<=0.2"]),
 ]
-VERDICTS = {"met", "unreachable", "not converged", "rejected"}
+VERDICTS = set(verdict_words)
 #: Metrics that may be +inf, flagged so (null in JSON): a time that never comes (never
 #: settled, never rose), a margin of a loop that never crosses over, a bandwidth that never
 #: drops

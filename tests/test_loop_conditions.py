@@ -273,7 +273,7 @@ def test_the_design_names_the_saturation(tmp_path, capsys):
             "--out", str(tmp_path)]  # fmt: skip
     assert main(argv) == 0
     text = capsys.readouterr().out
-    assert "unreachable with P" in text
+    assert "not met with P" in text
     assert "the command saturates" in text
     assert "the actuator limit is a cause" in text
     assert "judged with the command clipped to +-1.05" in text

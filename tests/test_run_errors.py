@@ -242,8 +242,8 @@ def test_a_limit_not_computed_says_why_and_the_verdict_stands():
     misses = Spec.parse("mse <= 0.1").misses({"mse": 0.5})
     summary = ScenarioSummary(id="I", controller="P", verdict="unreachable", limit=limit,
                               misses=[m.model_dump() for m in misses])  # fmt: skip
-    line = verdict_line(summary, 24.0)
-    assert line.startswith("scenario I [P]: unreachable: mse <= 0.1 missed: best 0.5 (P)")
+    line = verdict_line(summary, 24.0)  # an older log's word, read as today's
+    assert line.startswith("scenario I [P]: not met: mse <= 0.1 missed: best 0.5 (P)")
     assert "best input not computed (internal error TypeError: boom)" in line
     user = not_computed(ConfigError("the actuator is unbounded"))
     assert user["not_computed"] == "the actuator is unbounded"
@@ -265,3 +265,27 @@ def test_every_range_stays_within_the_gains_the_simulator_takes():
         search_ranges(wide, "P")
     with pytest.raises(ValueError, match="must lie within"):
         JurorAnswer(decision="RECONSIDER_RANGE", new_range={"Kp": (0.0, 1e7)}, reasoning="")
+
+
+def test_an_older_logs_unreachable_reads_in_todays_words():
+    from orchestrator.linear.outcome import TaskOutcome
+    from orchestrator.log.schema import VERDICTS, RunSummary, ScenarioSummary, WorkflowEvent
+
+    proof = {"kind": "not_stabilizable", "reason": "no gains make it Hurwitz"}
+    certified = ScenarioSummary(id="I", controller="P", verdict="unreachable", certificate=proof)
+    searched = ScenarioSummary(id="I", controller="PI", verdict="unreachable")
+    bounded = ScenarioSummary(id="II", controller="PI", verdict="unreachable",
+                              limit={"proof": "certified lower bound 0.95 ..."})  # fmt: skip
+    assert (certified.verdict, searched.verdict, bounded.verdict) == (
+        "infeasible", "not met", "infeasible")  # fmt: skip
+    summary = RunSummary(plant="dc_motor", model="builtin", success=False,
+                         designs=[certified, searched],
+                         verdicts={"P": {"I": "unreachable"}, "PI": {"I": "unreachable"}})
+    assert summary.verdicts == {"P": {"I": "infeasible"}, "PI": {"I": "not met"}}
+    event = WorkflowEvent(event="scenario_verdict", verdict="unreachable", certificate=proof)
+    assert event.verdict == "infeasible"
+    assert WorkflowEvent(event="scenario_verdict", verdict="unreachable").verdict == "not met"
+    task = TaskOutcome(model="builtin", file="f", id=0, trial=0, category="c", controller=None,
+                       success=False, verdict="unreachable", metrics={}, iterations=3)
+    assert task.verdict == "not met"
+    assert {"met", "infeasible", "not met", "not converged", "rejected"} == set(VERDICTS)

@@ -16,7 +16,7 @@ from orchestrator.llm.scripted import ScriptedEndpoint
 SECRET = "sk-test-SECRET-456"
 
 
-def test_builtin_dc_motor_p_finds_the_target_unreachable(tmp_path):
+def test_builtin_dc_motor_p_does_not_meet_the_target(tmp_path):
     """No P gain meets MSE <= 0.9 with Ts <= 3 s (the paper's best, Kp = 12.75, misses both):
     the run says so, with the closest design and what it misses."""
     out = tmp_path / "dc.mcap"
@@ -25,7 +25,7 @@ def test_builtin_dc_motor_p_finds_the_target_unreachable(tmp_path):
     )
     summary = asyncio.run(run_ladder(config))
     best = summary.scenarios[0]
-    assert best.verdict == "unreachable" and not summary.success
+    assert best.verdict == "not met" and not summary.success
     assert "mse" in {m["metric"] for m in best.misses}
     assert 0.90 < best.best_metrics["mse"] < 0.94
     assert summary.model.startswith("builtin") and summary.llm_calls == 0
@@ -323,4 +323,4 @@ def test_a_terminator_claiming_success_is_recorded_as_a_claim(tmp_path, monkeypa
         summary = asyncio.run(run_ladder(config))
     (s,) = summary.scenarios
     assert s.declared_success and not s.success and not summary.success
-    assert s.verdict in ("unreachable", "not converged") and s.misses
+    assert s.verdict in ("not met", "not converged") and s.misses

@@ -132,6 +132,7 @@ def _stats(rows: list[TaskOutcome]) -> dict:
     tasks = sorted({(o.file, o.id) for o in rows})
     per_trial = [np.mean([o.success for o in rows if o.trial == t]) for t in trials]
     solved = {(o.file, o.id) for o in rows if o.success}
+    infeasible = {(o.file, o.id) for o in rows if o.verdict == "infeasible"}
     verdicts: dict[str, int] = defaultdict(int)
     for o in rows:
         verdicts[o.verdict] += 1
@@ -140,6 +141,8 @@ def _stats(rows: list[TaskOutcome]) -> dict:
         "trials": len(trials),
         "asr": round(float(np.mean(per_trial)), 4),
         "agsr": round(len(solved) / len(tasks), 4),
+        #: tasks a certificate proves no design of the families can meet (apart from misses)
+        "infeasible": len(infeasible),
         "iterations": round(float(np.mean([o.iterations for o in rows])), 3),
         "llm_calls": round(float(np.mean([o.llm_calls for o in rows])), 3),
         "tokens": round(float(np.mean([o.tokens for o in rows])), 1),
@@ -156,15 +159,15 @@ def summary_table(summary: dict[str, dict]) -> str:
         lines += [
             f"### {model}",
             "",
-            "| category | tasks | trials | ASR | AgSR | iterations | LLM calls | tokens | "
-            "cost $ | wall s/task |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            "| category | tasks | trials | ASR | AgSR | infeasible | iterations | LLM calls | "
+            "tokens | cost $ | wall s/task |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
         for name, c in [*s["categories"].items(), ("**overall**", s["overall"])]:
             lines.append(
                 f"| {name} | {c['tasks']} | {c['trials']} | {c['asr']:.1%} | {c['agsr']:.1%} | "
-                f"{c['iterations']:.2f} | {c['llm_calls']:.1f} | {c['tokens']:.0f} | "
-                f"{c['cost_usd']:.4f} | {c['wall_s']:.2f} |"
+                f"{c.get('infeasible', 0)} | {c['iterations']:.2f} | {c['llm_calls']:.1f} | "
+                f"{c['tokens']:.0f} | {c['cost_usd']:.4f} | {c['wall_s']:.2f} |"
             )
         lines.append("")
     return "\n".join(lines)
@@ -192,12 +195,14 @@ def write_outputs(out: str | Path, outcomes: list[TaskOutcome], summary: dict, w
                 "; ".join(Miss.model_validate(m).requirement for m in o.misses),
                 *[o.metrics.get(k) for k in metric_names], o.mcap,
             ])  # fmt: skip
-    failed = [o for o in outcomes if not o.success]
+    failed = [o for o in outcomes if not o.success and o.verdict != "infeasible"]
+    proven = [o for o in outcomes if o.verdict == "infeasible"]
     text = [
         "# ControlEval",
         "",
         f"{len(outcomes)} task runs, {wall_s:.1f} s of wall time for this invocation. "
-        "Success is the python-control judge's verdict on each final design.",
+        "Success is the python-control judge's verdict on each final design; an infeasible "
+        "task is one a certificate proves no design of the families can meet.",
         "",
         summary_table(summary),
     ]
@@ -208,6 +213,12 @@ def write_outputs(out: str | Path, outcomes: list[TaskOutcome], summary: dict, w
             missed = "; ".join(str(Miss.model_validate(m)) for m in o.misses)
             text.append(f"| {o.model} | {o.category}#{o.id} | {o.trial} | {o.verdict} | "
                         f"{missed} |")  # fmt: skip
+    if proven:
+        text += ["", "## Infeasible (proven)", "", "| model | task | trial | certificates |",
+                 "|---|---|---:|---|"]  # fmt: skip
+        for o in sorted(proven, key=lambda o: o.key):
+            why = "; ".join(f"{k}: {v}" for k, v in o.certificates.items())
+            text.append(f"| {o.model} | {o.category}#{o.id} | {o.trial} | {why} |")
     if failures:
         text += ["", "## Failed", "", "| run | reason |", "|---|---|"]
         text += [f"| {f['key']} | {f['error']} |" for f in failures]
@@ -268,6 +279,7 @@ def json_result(result: StudyResult) -> dict:
                 "controller",
                 "success",
                 "verdict",
+                "certificates",
                 "metrics",
                 "misses",
                 "iterations",

@@ -117,6 +117,8 @@ def outcome_lines(outcome: TaskOutcome, task: SpecTask) -> list[str]:
             for name in OUTCOME_METRICS
         ),
     ]  # fmt: skip
+    if outcome.controller is None:
+        lines.pop()  # no design, no metrics
     if outcome.conditions:
         lines.insert(2, "  judged with " + "; ".join(outcome.conditions))
     for metric, where in outcome.worst_at.items():
@@ -135,6 +137,8 @@ def outcome_lines(outcome: TaskOutcome, task: SpecTask) -> list[str]:
         lines.append(f"  missed: {miss} by {fmt(miss.by, 4, style='g')}{cause}")
     if outcome.families:
         lines.append("  families: " + ", ".join(f"{k} {v}" for k, v in outcome.families.items()))
+    for family, reason in outcome.certificates.items():
+        lines.append(f"  {family} is infeasible: {reason}")
     if outcome.claimed_success and not outcome.success:
         lines.append("  the Terminator declared success; the judge does not find the spec met")
     return lines

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from orchestrator.log.schema import Usage
+from orchestrator.log.schema import Usage, read_verdict
 
 
 class ControllerReport(BaseModel):
@@ -28,9 +28,10 @@ class TaskOutcome(Usage):
     category: str
     controller: ControllerReport | None
     success: bool
-    #: met (the judge agrees), unreachable (every family's search stalled short of the
-    #: spec), not converged (an iteration limit ended a search), or rejected (the loop metrics
-    #: met the spec, the judge did not)
+    #: met (the judge agrees), infeasible (a certificate rules out every family: see
+    #: ``certificates``), not met (every family's search stalled short of the spec or was
+    #: certified), not converged (an iteration limit ended a search), or rejected (the loop
+    #: metrics met the spec, the judge did not)
     verdict: str
     metrics: dict[str, float | None]
     misses: list[dict[str, Any]] = Field(default_factory=list)
@@ -43,12 +44,19 @@ class TaskOutcome(Usage):
     conditions: list[str] = Field(default_factory=list)
     iterations: int
     families: dict[str, str] = Field(default_factory=dict)  #: family -> how its search ended
+    #: family -> why no design of it can meet the spec (its search did not run)
+    certificates: dict[str, str] = Field(default_factory=dict)
     claimed_success: bool = False  #: a Terminator declared success the code did not find
     #: times the judge rejected a design and the search went on with the missed bounds tighter
     tightenings: int = 0
     evaluations: int = 0
     wall_s: float = 0.0
     mcap: str = ""
+
+    @model_validator(mode="after")
+    def _today(self) -> TaskOutcome:
+        self.verdict = read_verdict(self.verdict) or self.verdict
+        return self
 
     @property
     def key(self) -> tuple[str, str, int, int]:

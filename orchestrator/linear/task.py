@@ -9,7 +9,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,7 @@ import numpy as np
 from acjax import Spec
 from acjax.errors import ConfigError
 from acjax.internal import loop_controller_named
-from acjax.linear import LoopEvaluator, LoopTask, judge
+from acjax.linear import LoopEvaluator, LoopTask, certify_family, judge
 from acjax.loops import LOOP_CONTROLLERS, LoopController
 from orchestrator.agents.analysis import Attempt, best_k, loop_scores
 from orchestrator.agents.loop import SearchProblem, StopPolicy, search
@@ -164,13 +164,17 @@ async def design_family(
 
 def task_verdict(success: bool, best_met: bool, families: dict[str, str]) -> str:
     """met (the judge agrees), rejected (the loop metrics met the spec, the judge did not),
-    unreachable (every family's search stalled short of the spec) or not converged."""
+    infeasible (a certificate proves, for every family, that none of its designs can meet
+    the spec), not met (every family's search stalled short of the spec, or was certified)
+    or not converged."""
     if success:
         return "met"
     if best_met:
         return "rejected"
-    if all(v == "stalled" for v in families.values()):
-        return "unreachable"
+    if all(v == "infeasible" for v in families.values()):
+        return "infeasible"
+    if all(v in ("stalled", "infeasible") for v in families.values()):
+        return "not met"
     return "not converged"
 
 
@@ -185,6 +189,8 @@ class TaskSearch:
     evaluations: int = 0
     claimed: bool = False
     tightenings: int = 0
+    #: family -> why none of its designs can meet the spec (no search ran)
+    certificates: dict[str, str] = field(default_factory=dict)
     #: where each attempt's line goes as it is judged (None: nowhere)
     progress: Callable[[str], None] | None = None
 
@@ -197,6 +203,16 @@ async def search_families(
     best: FamilyResult | None = None
     for name in names:
         stage["controller"] = name
+        certificate = await simulate_off_loop(certify_family, task, LOOP_CONTROLLERS[name], spec)
+        if certificate is not None:
+            state.families[name], state.certificates[name] = "infeasible", certificate.reason
+            state.earlier.append(f"{name}: no design can meet the spec ({certificate.reason})")
+            log.write(WorkflowEvent(
+                event="scenario_verdict", scenario=task_label(task), controller=name,
+                iteration=0, verdict="infeasible", certificate=certificate.to_json(),
+                reason=certificate.reason,
+            ))  # fmt: skip
+            continue
         family = await design_family(task, LOOP_CONTROLLERS[name], spec, options, runner, log,
                                      seed=seed, earlier=state.earlier,
                                      progress=state.progress)  # fmt: skip
@@ -217,16 +233,17 @@ async def judged_design(
     task: LoopTask, options: TaskOptions, runner: AgentRunner, log: RunLog, stage: dict,
     state: TaskSearch, *, seed: int,
 ):  # fmt: skip
-    """The best design and the judge's verdict on it. A design that meets the loop metrics'
-    spec and that the judge rejects is searched for again, from its family on, with each
-    bound the judge found missed tightened (:meth:`acjax.Spec.tightened`), until the judge
-    accepts or every family stalls."""
+    """The best design and the judge's verdict on it (None where a certificate rules out
+    every family). A design that meets the loop metrics' spec and that the judge rejects is
+    searched for again, from its family on, with each bound the judge found missed tightened
+    (:meth:`acjax.Spec.tightened`), until the judge accepts or every family stalls."""
     spec = task.spec(strict=options.strict)
     names = list(options.controllers)
     while True:
         state.best = await search_families(task, names, spec, options, runner, log, stage,
                                            state, seed=seed)  # fmt: skip
-        assert state.best is not None
+        if state.best is None:  # every family certified: nothing to judge
+            return None
         attempt, evaluator = state.best.best, state.best.evaluator
         num, den = await simulate_off_loop(evaluator.transfer_function, attempt.params)
         judgement = await simulate_off_loop(judge, task, num, den, strict=options.strict)
@@ -277,9 +294,10 @@ async def run_loop_task(
                                                else task.anti_windup),
                                   spec=[b.model_dump() for b in task.spec(
                                       strict=options.strict).bounds]))  # fmt: skip
-        attempt, evaluator, num, den, judgement, spec = await judged_design(
-            task, options, runner, log, stage, state, seed=trial
-        )
+        judged = await judged_design(task, options, runner, log, stage, state, seed=trial)
+        if judged is None:
+            return _infeasible(task, trial, model, runner, state, log, path, started)
+        attempt, evaluator, num, den, judgement, spec = judged
         families = state.families
         verdict = task_verdict(judgement.success, spec.met(attempt.metrics), families)
         outcome = TaskOutcome(
@@ -290,7 +308,8 @@ async def run_loop_task(
             misses=[m.model_dump() for m in judgement.misses], worst_at=judgement.worst_at,
             spread=_finite_spread(judgement.spread),
             conditions=task.conditions(), iterations=state.iterations,
-            families=families, claimed_success=state.claimed, tightenings=state.tightenings,
+            families=families, certificates=state.certificates, claimed_success=state.claimed,
+            tightenings=state.tightenings,
             **runner.usage().model_dump(), evaluations=state.evaluations,
             wall_s=round(time.monotonic() - started, 3), mcap=str(path),
         )  # fmt: skip
@@ -301,3 +320,20 @@ async def run_loop_task(
         return outcome
     finally:
         log.close()
+
+
+def _infeasible(task: LoopTask, trial: int, model: str, runner: AgentRunner, state: TaskSearch,
+                log: RunLog, path: Path, started: float) -> TaskOutcome:  # fmt: skip
+    """The outcome of a task whose every family a certificate rules out: no design, the
+    verdict ``infeasible`` and each family's certificate."""
+    outcome = TaskOutcome(
+        model=model, file=task.file, id=task.id, trial=trial, category=task.category,
+        controller=None, success=False, verdict="infeasible", metrics={},
+        conditions=task.conditions(), iterations=0, families=state.families,
+        certificates=state.certificates, **runner.usage().model_dump(), evaluations=0,
+        wall_s=round(time.monotonic() - started, 3), mcap=str(path),
+    )  # fmt: skip
+    log.write(WorkflowEvent(event="termination", scenario=task_label(task), verdict="infeasible",
+                            reason="; ".join(f"{k}: {v}" for k, v in state.certificates.items()),
+                            declared_success=False))  # fmt: skip
+    return outcome

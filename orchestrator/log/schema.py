@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from acjax import DEFAULT_SAMPLES
 from orchestrator.llm.usage import Usage
@@ -15,6 +15,26 @@ from orchestrator.options import DEFAULT_MAX_RECONSIDERATIONS
 
 #: a metric value; null where it never happens (a settling time of +inf) or is not finite
 MetricValue = float | None
+
+#: Every verdict, each a claim the code proves
+VERDICTS = {
+    "met": "the best design meets the spec, checked by code",
+    "infeasible": "no design can meet the spec, proven: a certificate, or a certified lower "
+                  "bound beyond the target (the proof is named)",
+    "not met": "the search converged or spent its budget and its best design misses; the "
+               "best known limit beside it is a best input found, not a bound, unless "
+               "certified",
+    "not converged": "an iteration limit ended a search that was still improving",
+    "rejected": "the loop metrics met the spec and the independent judge did not",
+}
+
+
+def read_verdict(verdict: str | None, *, proven: bool = False) -> str | None:
+    """A verdict in today's words: older logs' ``unreachable`` is ``infeasible`` where a
+    proof stands beside it (``proven``), else ``not met``."""
+    if verdict == "unreachable":
+        return "infeasible" if proven else "not met"
+    return verdict
 
 
 class Record(BaseModel):
@@ -173,13 +193,19 @@ class WorkflowEvent(Record):
     new_range: dict[str, list[float]] | None = None
     reconsiderations: int | None = None
     next: str | None = None
-    verdict: str | None = None  #: met, unreachable or not converged
+    verdict: str | None = None  #: one of :data:`VERDICTS`
     declared_success: bool | None = None
     misses: list[dict[str, Any]] | None = None
     reference: dict[str, Any] | None = None
     limit: dict[str, Any] | None = None  #: the best input within the actuator limit
-    certificate: dict[str, Any] | None = None  #: not stabilizable: why (no search ran)
+    #: why no design of the family can meet the spec (no search ran)
+    certificate: dict[str, Any] | None = None
     iterations: int | None = None
+
+    @model_validator(mode="after")
+    def _today(self) -> WorkflowEvent:
+        self.verdict = read_verdict(self.verdict, proven=self.certificate is not None)
+        return self
 
 
 class ScenarioSummary(BaseModel):
@@ -193,7 +219,7 @@ class ScenarioSummary(BaseModel):
     stable_fraction: float | None = None
     iterations: int = 0
     success: bool = False
-    #: met, unreachable (the missed bounds in ``misses``) or not converged, judged by code
+    #: one of :data:`VERDICTS`, judged by code (the missed bounds in ``misses``)
     verdict: str | None = None
     declared_success: bool = False  #: what the Terminator claimed
     misses: list[dict[str, Any]] = Field(default_factory=list)
@@ -209,6 +235,12 @@ class ScenarioSummary(BaseModel):
     #: uncertainty set (nominal, the box's vertices, every sample's parameters):
     #: ``{metric: {nominal, worst, p5, at}}``, p5 the value 95 % of the samples do better than
     loop_metrics: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _today(self) -> ScenarioSummary:
+        proven = self.certificate is not None or bool((self.limit or {}).get("proof"))
+        self.verdict = read_verdict(self.verdict, proven=proven)
+        return self
 
 
 class RunSummary(Record, Usage):
@@ -228,6 +260,14 @@ class RunSummary(Record, Usage):
     wall_s: float = 0.0
     mcap: str = ""
     replayed_answers: int | None = None
+
+    @model_validator(mode="after")
+    def _today(self) -> RunSummary:
+        proven = {(d.controller, d.id): d.verdict for d in self.designs}
+        self.verdicts = {c: {i: read_verdict(v, proven=proven.get((c, i)) == "infeasible")
+                             for i, v in rows.items()}
+                         for c, rows in self.verdicts.items()}  # fmt: skip
+        return self
 
 
 RECORD_TYPES: tuple[type[Record], ...] = (

@@ -19,7 +19,7 @@ import numpy as np
 
 from acjax import AcjaxError, MonteCarloOptions, Scenario, Spec, evaluate
 from acjax.internal import STEPS, monte_carlo_fingerprint
-from acjax.limits import InputLimit, best_input
+from acjax.limits import InputLimit, MSEBound, best_input, is_affine, mse_lower_bound
 from acjax.metrics import METRIC_NAMES
 from acjax.problem import MARGIN_METRICS, MAX_ABS_GAIN, uncertainty_loops
 from orchestrator.agents.offload import simulate_off_loop
@@ -103,6 +103,16 @@ def _load_limit(path: Path) -> InputLimit:
         return InputLimit({n: data[n] for n in METRIC_NAMES}, data["inputs"])
 
 
+def _save_bound(path: Path, bound: MSEBound) -> None:
+    with open(path, "wb") as f:
+        np.savez(f, bound=bound.bound, primal=bound.primal, inputs=bound.inputs)
+
+
+def _load_bound(path: Path) -> MSEBound:
+    with np.load(path) as data:
+        return MSEBound(bound=data["bound"], primal=data["primal"], inputs=data["inputs"])
+
+
 def _save_json(path: Path, value: dict | None) -> None:
     path.write_text(json.dumps(value))
 
@@ -120,6 +130,16 @@ class SharedReferences:
         self.folder = Path(folder) if folder else None
         self._done: dict[str, Any] = {}
         self._pending: dict[str, asyncio.Future] = {}
+
+    async def bound(self, setup: MonteCarloSetup) -> MSEBound:
+        """The certified MSE lower bound of ``setup`` (a plant affine in its state and
+        input, with an actuator limit)."""
+        key = await simulate_off_loop(setup.key, "bound")
+        return await self._get(
+            key, ".bound.npz",
+            lambda: mse_lower_bound(setup.plant, setup.scenario, setup.options),
+            _save_bound, _load_bound,
+        )  # fmt: skip
 
     async def reference(self, setup: MonteCarloSetup) -> dict | None:
         key = await simulate_off_loop(setup.key, "lqr")
@@ -217,6 +237,16 @@ class ScenarioReferences:
         """LQR's loop over the scenario's uncertainty set, judged as the designs' are (a
         bound on a loop metric by its worst case)."""
         return uncertainty_loops(self.plant, scenario, self.options).spread("FSF", gains, spec)
+
+    async def bound(self, scenario: Scenario) -> MSEBound | None:
+        """The certified lower bound on the scenario's mean MSE over every input within the
+        actuator limit, or None where none applies (a step not affine in state and input,
+        or no actuator limit)."""
+        solver = self.options.solver_for(scenario)
+        if not np.isfinite(self.plant.u_max) or not await simulate_off_loop(
+                is_affine, self.plant, solver):  # fmt: skip
+            return None
+        return await self.shared.bound(self.setup(scenario))
 
     async def limit(self, scenario: Scenario, design) -> tuple[str, InputLimit]:
         """The key of the scenario's Monte Carlo and its limit after ``design`` (its

@@ -1,9 +1,11 @@
 """A design run's verdicts: how each scenario ended for each controller, judged by code,
-with what it is compared with (LQR, the best input within the actuator limit, or the
-certificate that no gains of the family stabilise), and each verdict in one line."""
+with what it is compared with (LQR, the best input found within the actuator limit, the
+certified MSE bound, or the certificate that no gains of the family stabilise), and each
+verdict in one line."""
 
 from __future__ import annotations
 
+import math
 import traceback
 from dataclasses import dataclass, field
 
@@ -19,8 +21,10 @@ from orchestrator.paper.references import ScenarioReferences
 @dataclass(kw_only=True)
 class ScenarioResult:
     """How one scenario ended for one controller, judged by code (never by an agent's
-    claim): ``verdict`` is ``met``, ``unreachable`` (the search converged, or every useful
-    range was tried, and the best design misses ``misses``) or ``not converged``."""
+    claim): ``verdict`` is ``met``, ``infeasible`` (proven: the ``certificate``, or the
+    certified MSE bound in ``limit["bound"]`` above the target, ``limit["proof"]``), ``not
+    met`` (the search converged, or every useful range was tried, and the best design misses
+    ``misses``) or ``not converged``."""
 
     id: str
     controller: str
@@ -31,7 +35,9 @@ class ScenarioResult:
     declared_success: bool = False  #: the Terminator declared success
     misses: list[Miss] = field(default_factory=list)
     reference: dict | None = None  #: LQR's design under the same Monte Carlo, for comparison
-    #: the best input within the actuator limit under the same Monte Carlo (acjax.limits)
+    #: the best input found within the actuator limit under the same Monte Carlo
+    #: (acjax.limits; not a bound), with the certified MSE lower bound (``bound``) where the
+    #: plant is affine, and ``proof`` where that bound rules the target out
     limit: dict | None = None
     #: why no gains of the family make the linearised loop Hurwitz (then no search ran)
     certificate: dict | None = None
@@ -83,6 +89,10 @@ class RunResults:
             key, limit = await self.limit(scenario, controller, best)
             input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
             limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
+            if math.isfinite(spec.upper("mse")):
+                limit.update(await self.bound(scenario, spec))
+                if limit.get("proof"):
+                    verdict = "infeasible"
         design = None
         if best is not None:
             plant = self.evaluator.plant  # the law as the Monte Carlo ran it, at its step
@@ -122,6 +132,31 @@ class RunResults:
             return "", not_computed(exc)
         return key, found.to_json()
 
+    async def bound(self, scenario: Scenario, spec: Spec) -> dict:
+        """``{"bound": the certified MSE lower bound, "proof": why the target is out of
+        reach}`` (the proof only where the bound is above the mean-MSE target and the spec
+        rules out a failed sample, on which the bound says nothing: it asks every sample to
+        be stable, or bounds the mean settling time, which a failed sample makes infinite);
+        nothing where no bound applies, and ``bound`` as not computed where it failed."""
+        try:
+            found = await self.references.bound(scenario)
+        except Exception as exc:
+            return {"bound": not_computed(exc)}
+        if found is None:
+            return {}
+        out: dict = {"bound": found.to_json()}
+        target = spec.upper("mse")
+        every_sample = spec.lower("stable") >= 1.0 or math.isfinite(spec.upper("settling_time"))
+        if found.mean > target and every_sample:
+            out["proof"] = (
+                f"certified lower bound {fmt(found.mean, 4, style='g')} on the mean MSE "
+                f"(duality gap {fmt(found.gap, 2, style='g')}) over every input within the "
+                f"actuator limit, above the target {fmt(target, 4, style='g')}: no controller "
+                "under which every sample survives beats it, and one under which a sample "
+                "fails misses the spec"
+            )
+        return out
+
     def verdicts(self) -> dict[str, dict[str, str]]:
         """controller -> scenario id -> verdict, for every controller tried."""
         return {
@@ -142,12 +177,14 @@ def not_computed(exc: Exception) -> dict:
 
 def verdict_line(result: ScenarioSummary, u_max: float) -> str:
     """A scenario's verdict in one line, one clause per missed bound: ``scenario I [FSF]:
-    unreachable: mse <= 0.25 missed: best 0.2567 (FSF); LQR 0.2567; best input within
-    |u| <= 1: 0.2567``."""
+    not met: mse <= 0.25 missed: best 0.2567 (FSF); LQR 0.2567; best input found within
+    |u| <= 1: 0.2567 (not a bound)``."""
     line = f"scenario {result.id} [{result.controller}]: {result.verdict}"
     certificate, reference, limit = result.certificate, result.reference, result.limit
     if certificate:
         line += f" (not stabilizable: {certificate['reason']})"
+    if limit and limit.get("proof"):
+        line += f" ({limit['proof']})"
     clauses = []
     for miss in map(Miss.model_validate, result.misses):
         value = fmt(miss.value, 4, style="g")
@@ -161,9 +198,13 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
             clause += f"; best input not computed ({limit['not_computed']})"
         elif limit:
             value = fmt(limit["metrics"].get(miss.metric), 4, style="g")
-            clause += f"; best input within |u| <= {u_max:g}: {value}"
+            clause += f"; best input found within |u| <= {u_max:g}: {value} (not a bound)"
             if miss.metric not in {m["metric"] for m in limit.get("misses", [])}:
                 clause += " (the actuator allows it: another structure may reach it)"
+            bound = limit.get("bound") or {}
+            if miss.metric == "mse" and "mse_lower_bound" in bound and not limit.get("proof"):
+                clause += (f"; certified lower bound {fmt(bound['mse_lower_bound'], 4, style='g')}"
+                           ", within the target: infeasibility not proven")  # fmt: skip
         clauses.append(clause)
     if clauses:
         return line + ": " + "; ".join(clauses)

@@ -236,19 +236,19 @@ class LadderRun:
         return all(v == "met" for v in verdicts)
 
     async def certified(self, controller: str, certificate: Certificate) -> None:
-        """Every rung ``unreachable`` for ``controller`` at once, with the certificate that no
+        """Every rung ``infeasible`` for ``controller`` at once, with the certificate that no
         gains of it make the linearised loop Hurwitz: nothing is searched."""
         self.report.show(f"{controller}: not stabilizable: {certificate.reason}")
         for level, rung in enumerate(self.ladder):
             self.report.stage = (rung.id, controller)
             _, _, spec = self.setup.limits(rung)
             result = await self.results.record(
-                rung, controller, None, 0, "unreachable", False, spec,
+                rung, controller, None, 0, "infeasible", False, spec,
                 certificate=certificate.to_json(),
             )  # fmt: skip
             self.report.event(
                 "scenario_verdict", scenario=rung.id, controller=controller, level=level + 1,
-                verdict="unreachable", iterations=0, certificate=result.certificate,
+                verdict="infeasible", iterations=0, certificate=result.certificate,
             )  # fmt: skip
             self.report.verdict(result, self.plant.u_max)
 
@@ -324,13 +324,13 @@ class LadderRun:
         """What follows a round, judged by code: ``met``; ``juror`` (a range move may help:
         the best design sits on a boundary that can move and the last move helped, or
         ``on_unreachable`` is stop); ``again`` (the search was still moving); else the verdict
-        ``unreachable`` (converged) or ``not converged``."""
+        ``not met`` (converged) or ``not converged``."""
         ctx = s.ctx
         if best is not None and ctx.spec.met(best.metrics):
             return "met"
         rounds_left = ctx.reconsiderations < self.config.max_reconsiderations
         if best is None or not rounds_left:
-            return "unreachable" if search_converged(s.tried) else "not converged"
+            return "not met" if search_converged(s.tried) else "not converged"
         # a range move that brought no better design is not made again
         if self.config.on_unreachable == "stop" or (
             juror_can_help(ctx) and best.score < s.best_before_round
@@ -338,7 +338,7 @@ class LadderRun:
             return "juror"
         if not search_converged(s.tried):
             return "again"
-        return "unreachable"
+        return "not met"
 
     async def conclude(self, s: ScenarioSearch, verdict: str, best: Attempt | None) -> None:
         """Record the scenario's verdict: the summary's result, the best design's trajectory,
@@ -353,7 +353,7 @@ class LadderRun:
             "scenario_verdict",
             scenario=s.scenario.id,
             controller=controller,
-            verdict=verdict,
+            verdict=result.verdict,  # a bound's proof makes a miss infeasible
             declared_success=s.declared,
             params=best.params if best else None,
             misses=[m.model_dump() for m in result.misses],

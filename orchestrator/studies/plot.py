@@ -154,9 +154,12 @@ def task_design(messages, config: RunConfigRecord) -> tuple[Any, dict, str, list
     from plants import parse_transfer_function_text
 
     num, den, tau = parse_transfer_function_text(config.plant)
-    final = [e for e in records(messages, WorkflowEvent) if e.event == "termination"
-             and e.verdict is not None and e.params]  # fmt: skip
+    ends = [e for e in records(messages, WorkflowEvent)
+            if e.event == "termination" and e.verdict is not None]  # fmt: skip
+    final = [e for e in ends if e.params]
     if not final:
+        if ends and ends[-1].verdict == "infeasible":
+            raise ConfigError(f"the task has no design: it is infeasible ({ends[-1].reason})")
         raise ConfigError("the task's log has no final design (the run did not finish)")
     kind, params = final[-1].controller, final[-1].params
     c_num, c_den = LOOP_CONTROLLERS[kind].transfer_function(params, num, den)

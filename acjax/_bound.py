@@ -1,0 +1,246 @@
+"""Certified lower bounds on a Monte Carlo's mean MSE, for a plant whose simulated step is
+affine in its state and input: on each sample, with its initial state, parameters and noise
+known in advance, the best input within +-u_max is a convex quadratic program, solved by
+Clarabel; weak duality turns the solver's answer into a bound that no causal controller
+beats on that sample, whatever the solver's accuracy.
+
+The program is the one the limit search (:mod:`acjax.limits`) attacks by gradients: the
+input applied to the plant (after the actuator's disturbance and saturation) is any
+sequence within +-u_max, held over each step, and the error is the simulator's own,
+``target - (y + noise)``, over every step of the horizon. A controller under which every
+sample survives has exactly that error on each sample, so its mean MSE is at least the mean
+of the samples' bounds. A controller under which a sample fails has an infinite settling
+time there, so a spec that bounds the mean settling time rules it out."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from acjax._errors import ConfigError
+from acjax._limit import OpenLoopInput, without_disturbance
+from acjax._montecarlo import MonteCarloOptions
+from acjax._scenario import Scenario
+from acjax._simulate import ScenarioArrays, batch_simulator
+from acjax._solvers import make_step
+
+#: The bound given up for round-off: this fraction of the size of the terms it sums
+ROUND_OFF = 1e-9
+#: The solver's own stopping tolerances (the bound does not rely on them)
+SOLVER_TOLERANCE = 1e-10
+#: What a verdict says of the bound
+NOTE = "certified lower bound (weak duality of the clairvoyant input's quadratic program)"
+
+
+@dataclass(frozen=True)
+class MSEBound:
+    """Per sample: ``bound`` (certified: at most the MSE of any input within the limit),
+    ``primal`` (the MSE of the solver's input ``inputs``, [N, T], an input some controller
+    could apply) and their difference, the duality ``gap``."""
+
+    bound: np.ndarray
+    primal: np.ndarray
+    inputs: np.ndarray | None = None
+
+    @property
+    def mean(self) -> float:
+        """The certified lower bound on the mean MSE over the samples."""
+        return float(np.mean(self.bound))
+
+    @property
+    def gap(self) -> float:
+        """The mean primal value minus :attr:`mean`: how far the bound may be below the true
+        optimum."""
+        return float(np.mean(self.primal) - self.mean)
+
+    def to_json(self) -> dict:
+        return {"mse_lower_bound": self.mean, "primal": float(np.mean(self.primal)),
+                "gap": self.gap, "samples": int(self.bound.size), "note": NOTE}  # fmt: skip
+
+
+#: Primitives linear in every operand (structure: slices, stacks, sums)
+_LINEAR = frozenset({
+    "add", "sub", "neg", "slice", "squeeze", "stack", "unstack", "reshape", "broadcast_in_dim",
+    "concatenate", "convert_element_type", "copy", "copy_p", "reduce_sum", "transpose",
+    "expand_dims", "pad", "add_any", "real", "imag",
+})  # fmt: skip
+#: Primitives linear in each operand when only one of them varies
+_BILINEAR = frozenset({"mul", "dot_general"})
+
+
+def _affine_outputs(jaxpr, varying: list[bool]) -> list[bool] | None:
+    """Which outputs of ``jaxpr`` vary with its inputs marked ``varying``, or None where an
+    operation on a varying value is not linear in it (an unknown one counts as not)."""
+    from jax.extend.core import Literal
+
+    live = {v for v, on in zip(jaxpr.invars, varying, strict=True) if on}
+    for eqn in jaxpr.eqns:
+        moving = [not isinstance(v, Literal) and v in live for v in eqn.invars]
+        if not any(moving):
+            continue
+        name = eqn.primitive.name
+        inner = eqn.params.get("jaxpr") or eqn.params.get("call_jaxpr")
+        if inner is not None:
+            outs = _affine_outputs(getattr(inner, "jaxpr", inner), moving)
+            if outs is None:
+                return None
+            live |= {v for v, on in zip(eqn.outvars, outs, strict=True) if on}
+            continue
+        if name == "select_n":  # linear in the cases, not in the predicate
+            linear = not moving[0]
+        elif name == "dynamic_slice":  # linear in the operand, not in the indices
+            linear = not any(moving[1:])
+        else:
+            linear = (name in _LINEAR or (name in _BILINEAR and sum(moving) == 1)
+                      or (name == "div" and moving == [True, False]))  # fmt: skip
+        if not linear:
+            return None
+        live |= set(eqn.outvars)
+    return [not isinstance(v, Literal) and v in live for v in jaxpr.outvars]
+
+
+def is_affine(plant, solver) -> bool:
+    """Whether one simulated step of ``plant`` under ``solver`` is affine in its state and
+    input, checked exactly on the traced program: every operation that touches (x, u) is
+    linear in it (sums, slices, products and quotients by values free of x and u, ...)."""
+    step = make_step(plant, solver)
+    n = plant.n_states
+    params = plant.params_array()
+
+    def next_state(x, u):
+        return jnp.stack(step(0.0, tuple(x[i] for i in range(n)), u, params, 0.01)[0])
+
+    closed = jax.make_jaxpr(next_state)(jnp.zeros(n, jnp.float64), jnp.zeros((), jnp.float64))
+    return _affine_outputs(closed.jaxpr, [True, True]) is not None
+
+
+@functools.lru_cache(maxsize=16)
+def _programs(plant, solver, n_steps: int):
+    """Compiled, for one plant, solver and horizon: each step's affine map (A_k, B_k, w_k)
+    on a sample's parameters, and the errors e(u) with their adjoint."""
+    step = make_step(plant, solver)
+    n, out = plant.n_states, plant.output_index
+
+    def next_state(t, x, u, p, dt):
+        return jnp.stack(step(t, tuple(x[i] for i in range(n)), u, p, dt)[0])
+
+    @jax.jit
+    def maps(p, dt):
+        t = jnp.arange(n_steps, dtype=jnp.float64) * dt
+        zero_x, zero_u = jnp.zeros(n, jnp.float64), jnp.zeros((), jnp.float64)
+
+        def at(tk):
+            a = jax.jacfwd(next_state, argnums=1)(tk, zero_x, zero_u, p, dt)
+            b = jax.jacfwd(next_state, argnums=2)(tk, zero_x, zero_u, p, dt)
+            return a, b, next_state(tk, zero_x, zero_u, p, dt)
+
+        return jax.vmap(at)(t)
+
+    def errors(u, x0, p, noise, sigma, dt, target):
+        def body(x, inputs):
+            k, u_k, n_k = inputs
+            e = target - (x[out] + sigma * n_k)
+            return next_state(k * dt, x, u_k, p, dt), e
+
+        ks = jnp.arange(n_steps, dtype=jnp.float64)
+        return jax.lax.scan(body, x0, (ks, u, noise))[1]
+
+    @jax.jit
+    def certify(u, x0, p, noise, sigma, dt, target, u_max):
+        """The MSE of ``u`` and the dual bound at v = 2 e(u) / T."""
+        e_u = errors(u, x0, p, noise, sigma, dt, target)
+        c, adjoint = jax.vjp(lambda a: errors(a, x0, p, noise, sigma, dt, target),
+                             jnp.zeros_like(u))  # fmt: skip
+        v = 2.0 * e_u / n_steps
+        (mv,) = adjoint(v)  # M^T v: the errors are affine in u
+        terms = (jnp.dot(v, c), n_steps / 4.0 * jnp.dot(v, v), u_max * jnp.sum(jnp.abs(mv)))
+        dual = terms[0] - terms[1] - terms[2]
+        size = jnp.abs(terms[0]) + terms[1] + terms[2]
+        return jnp.mean(e_u * e_u), dual - ROUND_OFF * size
+
+    return maps, certify
+
+
+def _solve(a, b, w, x0, noise, sigma, target, u_max, out: int) -> np.ndarray:
+    """Clarabel's input for one sample: min (1/T) sum_k (x_k[out] + sigma n_k - target)^2
+    over u_0..u_{T-1} within +-u_max and x_1..x_{T-1}, with x_{k+1} = A_k x_k + B_k u_k + w_k."""
+    import clarabel
+    from scipy import sparse
+
+    t_steps, n = a.shape[0], a.shape[1]
+    n_x = (t_steps - 1) * n  # x_1 .. x_{T-1}
+    n_z = t_steps + n_x
+    d = sigma * noise - target  # the error's offset: e_k = -(x_k[out] + d_k)
+    out_cols = t_steps + np.arange(t_steps - 1) * n + out
+    p_mat = sparse.csc_matrix((np.full(t_steps - 1, 2.0 / t_steps), (out_cols, out_cols)),
+                              shape=(n_z, n_z))  # fmt: skip
+    q = np.zeros(n_z)
+    q[out_cols] = 2.0 * d[1:] / t_steps
+    rows, cols, vals, rhs = [], [], [], np.zeros(n_x)
+    for k in range(t_steps - 1):  # x_{k+1} - A_k x_k - B_k u_k = w_k
+        r = np.arange(n) + k * n
+        rows += [*r]
+        cols += [*(t_steps + k * n + np.arange(n))]
+        vals += [1.0] * n
+        rows += [*r]
+        cols += [k] * n
+        vals += [*(-b[k])]
+        if k == 0:
+            rhs[r] = w[0] + a[0] @ x0
+        else:
+            rr, cc = np.meshgrid(r, t_steps + (k - 1) * n + np.arange(n), indexing="ij")
+            rows += [*rr.ravel()]
+            cols += [*cc.ravel()]
+            vals += [*(-a[k]).ravel()]
+            rhs[r] = w[k]
+    dynamics = sparse.csc_matrix((vals, (rows, cols)), shape=(n_x, n_z))
+    box = sparse.hstack([sparse.identity(t_steps), sparse.csc_matrix((t_steps, n_x))])
+    constraints = sparse.vstack([dynamics, box, -box]).tocsc()
+    limits = np.concatenate([rhs, np.full(2 * t_steps, u_max)])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = SOLVER_TOLERANCE
+    cones = [clarabel.ZeroConeT(n_x), clarabel.NonnegativeConeT(2 * t_steps)]
+    solution = clarabel.DefaultSolver(sparse.triu(p_mat).tocsc(), q, constraints, limits,
+                                      cones, settings).solve()  # fmt: skip
+    return np.clip(np.asarray(solution.x[:t_steps], float), -u_max, u_max)
+
+
+def mse_lower_bound(plant, scenario: Scenario, options: MonteCarloOptions) -> MSEBound:
+    """The certified lower bound, per sample of the Monte Carlo ``options`` of ``scenario``,
+    on the MSE of every input within +-u_max; a ConfigError where the plant's step is not
+    affine (:func:`is_affine`) or it has no finite actuator limit."""
+    solver = options.solver_for(scenario)
+    if not np.isfinite(plant.u_max):
+        raise ConfigError(f"{plant.name} has no actuator limit: no input bound applies")
+    if not is_affine(plant, solver):
+        raise ConfigError(f"{plant.name}'s simulated step is not affine in its state and input: "
+                          "no certified MSE bound (its best input found is no bound)")  # fmt: skip
+    dt = scenario.dt or plant.dt
+    n_steps = int(round((scenario.horizon or plant.horizon) / dt))
+    quiet = without_disturbance(scenario)
+    sim = batch_simulator(plant, OpenLoopInput(n_steps), solver=solver, profile=options.profile,
+                          n_steps=n_steps, n_samples=options.samples)  # fmt: skip
+    x0s, params, noise, _ = sim.draws(ScenarioArrays.from_scenario(quiet), options.seed,
+                                      np.float64)  # fmt: skip
+    x0s, params = np.asarray(x0s, float).T, np.asarray(params, float).T
+    noise_out = np.asarray(noise, float)[:, plant.output_index, :].T
+    sigma, target, u_max = float(quiet.randomness_level), float(quiet.reference), plant.u_max
+    maps, certify = _programs(plant, solver, n_steps)
+    bound, primal = np.empty(len(x0s)), np.empty(len(x0s))
+    inputs = np.empty((len(x0s), n_steps))
+    solved: dict[bytes, tuple[float, float, np.ndarray]] = {}  # samples of the same draws
+    for j, (x0, p, nz) in enumerate(zip(x0s, params, noise_out, strict=True)):
+        key = np.concatenate([x0, p, nz]).tobytes()
+        if key not in solved:
+            a, b, w = (np.asarray(m, float) for m in maps(jnp.asarray(p), dt))
+            u = _solve(a, b, w, x0, nz, sigma, target, u_max, plant.output_index)
+            f, d = certify(jnp.asarray(u), jnp.asarray(x0), jnp.asarray(p), jnp.asarray(nz),
+                           sigma, dt, target, u_max)  # fmt: skip
+            solved[key] = (float(f), min(float(d), float(f)), u)
+        primal[j], bound[j], inputs[j] = solved[key]
+    return MSEBound(bound=bound, primal=primal, inputs=inputs)
