@@ -65,9 +65,13 @@ class MSEBound:
 #: Primitives linear in every operand (structure: slices, stacks, sums)
 _LINEAR = frozenset({
     "add", "sub", "neg", "slice", "squeeze", "stack", "unstack", "reshape", "broadcast_in_dim",
-    "concatenate", "convert_element_type", "copy", "copy_p", "reduce_sum", "transpose",
-    "expand_dims", "pad", "add_any", "real", "imag",
+    "concatenate", "copy", "copy_p", "reduce_sum", "transpose", "expand_dims", "pad", "add_any",
+    "real", "imag",
 })  # fmt: skip
+#: Primitives whose sub-program runs once, so that it is read like the caller's own (a loop,
+#: a cond or a while is none of them: it is refused)
+_CALLS = frozenset({"jit", "pjit", "closed_call", "core_call", "custom_jvp_call",
+                    "custom_vjp_call", "custom_vjp_call_jaxpr", "remat", "checkpoint"})
 #: Primitives linear in each operand when only one of them varies
 _BILINEAR = frozenset({"mul", "dot_general"})
 
@@ -83,8 +87,10 @@ def _affine_outputs(jaxpr, varying: list[bool]) -> list[bool] | None:
         if not any(moving):
             continue
         name = eqn.primitive.name
-        inner = eqn.params.get("jaxpr") or eqn.params.get("call_jaxpr")
-        if inner is not None:
+        if name in _CALLS:
+            inner = eqn.params.get("jaxpr") or eqn.params.get("call_jaxpr")
+            if inner is None:
+                return None
             outs = _affine_outputs(getattr(inner, "jaxpr", inner), moving)
             if outs is None:
                 return None
@@ -94,6 +100,8 @@ def _affine_outputs(jaxpr, varying: list[bool]) -> list[bool] | None:
             linear = not moving[0]
         elif name == "dynamic_slice":  # linear in the operand, not in the indices
             linear = not any(moving[1:])
+        elif name == "convert_element_type":  # to a float, not to an integer or a boolean
+            linear = jnp.issubdtype(eqn.params["new_dtype"], jnp.inexact)
         else:
             linear = (name in _LINEAR or (name in _BILINEAR and sum(moving) == 1)
                       or (name == "div" and moving == [True, False]))  # fmt: skip
@@ -207,7 +215,9 @@ def _solve(a, b, w, x0, noise, sigma, target, u_max, out: int) -> np.ndarray:
     cones = [clarabel.ZeroConeT(n_x), clarabel.NonnegativeConeT(2 * t_steps)]
     solution = clarabel.DefaultSolver(sparse.triu(p_mat).tocsc(), q, constraints, limits,
                                       cones, settings).solve()  # fmt: skip
-    return np.clip(np.asarray(solution.x[:t_steps], float), -u_max, u_max)
+    # any input within the box gives a valid dual point: a failed solve costs tightness only
+    u = np.nan_to_num(np.asarray(solution.x[:t_steps], float), nan=0.0)
+    return np.clip(u, -u_max, u_max)
 
 
 def mse_lower_bound(plant, scenario: Scenario, options: MonteCarloOptions) -> MSEBound:
@@ -215,6 +225,9 @@ def mse_lower_bound(plant, scenario: Scenario, options: MonteCarloOptions) -> MS
     on the MSE of every input within +-u_max; a ConfigError where the plant's step is not
     affine (:func:`is_affine`) or it has no finite actuator limit."""
     solver = options.solver_for(scenario)
+    if options.dtype != "float64":
+        raise ConfigError("the certified MSE bound is computed in float64, on the draws of a "
+                          f"float64 Monte Carlo: options.dtype is {options.dtype}")  # fmt: skip
     if not np.isfinite(plant.u_max):
         raise ConfigError(f"{plant.name} has no actuator limit: no input bound applies")
     if not is_affine(plant, solver):

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -71,9 +72,12 @@ def _padd(*polys: np.ndarray) -> np.ndarray:
     return sum(np.pad(p, (width - len(p), 0)) for p in polys)
 
 
-def closed_loop_terms(num, den, kind: str, tau: float = 0.0) -> dict[str, np.ndarray]:
+def closed_loop_terms(num, den, kind: str, tau: float = 0.0, *,
+                      exact: bool = False) -> dict[str, np.ndarray]:  # fmt: skip
     """The coefficients of p(s) = D_c den + N_c num split by gain: ``{"": the part free of
-    gains, "Kp": its coefficient polynomial, ...}`` (all of one length, highest power first)."""
+    gains, "Kp": its coefficient polynomial, ...}`` (all of one length, highest power first).
+    Round-off of a linearisation is zeroed (:data:`ZERO_TOLERANCE`) unless ``exact``: a
+    plant given by its coefficients keeps every one as given."""
     s, one = np.array([1.0, 0.0]), np.array([1.0])
     filt = np.array([tau, 1.0]) if tau > 0 else one  # tau s + 1
     has_i, has_d = kind in ("PI", "PID"), kind in ("PD", "PID")
@@ -86,7 +90,8 @@ def closed_loop_terms(num, den, kind: str, tau: float = 0.0) -> dict[str, np.nda
     if has_d:
         terms["Kd"] = np.polymul(np.polymul(s if has_i else one, s), num)
     width = max(len(p) for p in terms.values())
-    return {k: _clean(np.pad(p, (width - len(p), 0))) for k, p in terms.items()}
+    clean = (lambda p: p) if exact else _clean
+    return {k: clean(np.pad(p, (width - len(p), 0))) for k, p in terms.items()}
 
 
 def _power(n: int) -> str:
@@ -187,44 +192,52 @@ def certify(plant, controller) -> Certificate | None:
 
 class PositivePolynomial:
     """A polynomial in variables that are all positive (a loop family's parameters), as
-    ``{exponents: coefficient}``: its sign is known wherever every term has the same sign."""
+    ``{exponents: coefficient}`` in exact rational arithmetic (a float is an exact rational,
+    so a plant's coefficients enter as given and nothing is rounded): its sign is known
+    wherever every term has the same sign."""
 
     __slots__ = ("terms",)
 
-    def __init__(self, terms: dict[tuple[int, ...], float]) -> None:
-        self.terms = {e: c for e, c in terms.items() if c != 0.0}
+    def __init__(self, terms: dict[tuple[int, ...], Fraction]) -> None:
+        out: dict[tuple[int, ...], Fraction] = {}
+        for e, c in terms.items():
+            e = tuple(e)
+            while e and e[-1] == 0:  # one key per monomial: x^1 is (1,), not (1, 0)
+                e = e[:-1]
+            out[e] = out.get(e, Fraction(0)) + Fraction(c)
+        self.terms = {e: c for e, c in out.items() if c != 0}
 
     @staticmethod
     def _lift(value) -> PositivePolynomial:
         if isinstance(value, PositivePolynomial):
             return value
-        return PositivePolynomial({(): float(value)})
+        return PositivePolynomial({(): Fraction(value)})
 
     def __add__(self, other) -> PositivePolynomial:
         out = dict(self.terms)
         for e, c in self._lift(other).terms.items():
-            out[e] = out.get(e, 0.0) + c
+            out[e] = out.get(e, Fraction(0)) + c
         return PositivePolynomial(out)
 
     __radd__ = __add__
 
     def __mul__(self, other) -> PositivePolynomial:
-        out: dict[tuple[int, ...], float] = {}
-        for e1, c1 in self.terms.items():
-            for e2, c2 in self._lift(other).terms.items():
-                width = max(len(e1), len(e2))
-                e1, e2 = e1 + (0,) * (width - len(e1)), e2 + (0,) * (width - len(e2))
-                e = tuple(a + b for a, b in zip(e1, e2, strict=True))
-                out[e] = out.get(e, 0.0) + c1 * c2
+        out: dict[tuple[int, ...], Fraction] = {}
+        for left, c1 in self.terms.items():
+            for right, c2 in self._lift(other).terms.items():
+                width = max(len(left), len(right))
+                e = tuple(a + b for a, b in zip(left + (0,) * (width - len(left)),
+                                                right + (0,) * (width - len(right)),
+                                                strict=True))  # fmt: skip
+                out[e] = out.get(e, Fraction(0)) + c1 * c2
         return PositivePolynomial(out)
 
     __rmul__ = __mul__
 
     def sign(self) -> int | None:
-        """+1 or -1 where every term (beyond round-off) has that sign, 0 where none is left,
-        None where the sign depends on the variables."""
-        scale = max((abs(c) for c in self.terms.values()), default=0.0)
-        signs = {c > 0 for c in self.terms.values() if abs(c) > ZERO_TOLERANCE * scale}
+        """+1 or -1 where every term has that sign (exactly), 0 where none is left, None
+        where the sign depends on the variables."""
+        signs = {c > 0 for c in self.terms.values()}
         if not signs:
             return 0
         return (1 if signs.pop() else -1) if len(signs) == 1 else None
@@ -232,12 +245,13 @@ class PositivePolynomial:
 
 def positive_variables(count: int) -> tuple[PositivePolynomial, ...]:
     """``count`` positive variables."""
-    return tuple(PositivePolynomial({(0,) * i + (1,): 1.0}) for i in range(count))
+    return tuple(PositivePolynomial({(0,) * i + (1,): Fraction(1)}) for i in range(count))
 
 
 def _poly_product(p: list, q: list) -> list:
-    """Product of two polynomials given highest power first (coefficients of any kind)."""
-    out: list = [0.0] * (len(p) + len(q) - 1)
+    """Product of two polynomials given highest power first (exact: Fractions or
+    :class:`PositivePolynomial` coefficients)."""
+    out: list = [Fraction(0)] * (len(p) + len(q) - 1)
     for i, a in enumerate(p):
         for j, b in enumerate(q):
             out[i + j] = out[i + j] + a * b
@@ -255,12 +269,13 @@ def _imaginary_part(num: list, den: list) -> list:
 
     (nr, ni), (dr, di) = parts(num), parts(den)
     out: dict[int, object] = {}
-    for a, b, sign in ((ni, dr, 1.0), (nr, di, -1.0)):
+    for a, b, sign in ((ni, dr, 1), (nr, di, -1)):
         for ka, ca in a.items():
             for kb, cb in b.items():
                 j = (ka + kb - 1) // 2  # every power here is odd
-                out[j] = out.get(j, 0.0) + sign * ca * cb
-    return [PositivePolynomial._lift(out.get(j, 0.0)) for j in range(max(out, default=0) + 1)]
+                out[j] = out.get(j, Fraction(0)) + sign * ca * cb
+    return [PositivePolynomial._lift(out.get(j, Fraction(0)))
+            for j in range(max(out, default=0) + 1)]  # fmt: skip
 
 
 def _most_sign_changes(signs: list[int | None]) -> int:
@@ -285,9 +300,12 @@ def phase_crossover_bound(plant_num, plant_den, family) -> int | None:
         return None
     num = np.trim_zeros(np.asarray(plant_num, float), "f")
     den = np.trim_zeros(np.asarray(plant_den, float), "f")
+    def exact(p):
+        return [c if isinstance(c, PositivePolynomial) else Fraction(float(c)) for c in p]
+
     c_num, c_den = form
-    q = _imaginary_part(_poly_product([float(c) for c in num], list(c_num)),
-                        _poly_product([float(c) for c in den], list(c_den)))  # fmt: skip
+    q = _imaginary_part(_poly_product(exact(num), exact(c_num)),
+                        _poly_product(exact(den), exact(c_den)))  # fmt: skip
     signs = [c.sign() for c in q]
     if not any(signs):  # no coefficient is nonzero for certain: L may be real everywhere
         return None
@@ -341,7 +359,7 @@ def certify_loop(plant_num, plant_den, family, *, gain_margin_min: float = -math
     if family.affine_kind is not None:
         what = f"closed loop's characteristic polynomial under {family.name}"
         terms = closed_loop_terms(np.asarray(plant_num, float), np.asarray(plant_den, float),
-                                  family.affine_kind)  # fmt: skip
+                                  family.affine_kind, exact=True)  # fmt: skip
         certificate = certify_polynomial(terms, what)
         if certificate is not None:
             return certificate

@@ -125,3 +125,13 @@ def test_a_task_every_family_of_which_is_certified_ends_infeasible_without_a_sea
     config = ControlEvalConfig(paths=[str(folder)], out=str(tmp_path / "plain"))
     (o,) = task_outcomes(asyncio.run(run_controleval(config, show_progress=False)))
     assert o.success and o.verdict == "met" and not o.certificates
+
+
+def test_exact_coefficients_are_kept_and_signs_are_exact():
+    # a tiny damping term is the plant's own, not round-off: P makes this loop Hurwitz
+    assert certify_loop([1.0], [1.0, 0.03, 1e8], LOOP_CONTROLLERS["P"]) is None
+    assert certify_loop([1.0], [1.0, 0.03, 1e8], LOOP_CONTROLLERS["PI"]) is None
+    # a coefficient whose terms differ by ten decades still has a sign that depends on the
+    # parameters: Descartes allows two crossovers, and nothing is certified
+    den = np.polymul([1.0, 1.03e-5], [1.0, -1.30e-5])
+    assert certify_gain_margin([0.665], den, LOOP_CONTROLLERS["PID"], 2.0) is None

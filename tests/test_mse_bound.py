@@ -98,6 +98,27 @@ def test_the_bound_is_within_its_gap_of_an_independent_solve_and_below_every_inp
         assert np.all(design.per_sample["mse"][0] >= bound.bound)
 
 
+def test_the_affinity_check_refuses_what_it_cannot_read_as_linear():
+    import jax
+    import jax.numpy as jnp
+
+    from acjax._bound import _affine_outputs
+
+    def affine(f):
+        x, u = jnp.zeros(2), jnp.zeros(())
+        return _affine_outputs(jax.make_jaxpr(f)(x, u).jaxpr, [True, True]) is not None
+
+    assert affine(lambda x, u: jnp.stack([2.0 * x[0] - x[1] / 3.0, x[0] + u]))
+    assert affine(lambda x, u: jax.jit(lambda a: a * 4.0)(x) + u)
+    assert not affine(lambda x, u: x * x + u)
+    assert not affine(lambda x, u: jnp.sin(x) + u)
+    assert not affine(lambda x, u: (3.7 * x).astype(jnp.int32).astype(x.dtype) + u)
+    assert not affine(lambda x, u: jnp.where(x > 0, x, 0.0) + u)
+    # a loop whose carry becomes x only later: refused, not read once
+    assert not affine(lambda x, u: jax.lax.fori_loop(
+        0, 2, lambda i, c: (c[0] * c[0] + c[1], c[1]), (jnp.zeros(2), x + u))[0])
+
+
 def test_a_nonlinear_plant_gets_no_bound():
     with pytest.raises(acjax.ConfigError, match="not affine"):
         mse_lower_bound(plants.get_plant("inverted_pendulum"), SCENARIO, OPTIONS)

@@ -199,20 +199,13 @@ async def search_families(
     task: LoopTask, names: list[str], spec: Spec, options: TaskOptions, runner: AgentRunner,
     log: RunLog, stage: dict, state: TaskSearch, *, seed: int,
 ) -> FamilyResult | None:  # fmt: skip
-    """Families ``names`` in order until one meets ``spec``; the best design of them."""
+    """Families ``names`` in order until one meets ``spec``, skipping the certified ones;
+    the best design of them."""
     best: FamilyResult | None = None
     for name in names:
-        stage["controller"] = name
-        certificate = await simulate_off_loop(certify_family, task, LOOP_CONTROLLERS[name], spec)
-        if certificate is not None:
-            state.families[name], state.certificates[name] = "infeasible", certificate.reason
-            state.earlier.append(f"{name}: no design can meet the spec ({certificate.reason})")
-            log.write(WorkflowEvent(
-                event="scenario_verdict", scenario=task_label(task), controller=name,
-                iteration=0, verdict="infeasible", certificate=certificate.to_json(),
-                reason=certificate.reason,
-            ))  # fmt: skip
+        if name in state.certificates:
             continue
+        stage["controller"] = name
         family = await design_family(task, LOOP_CONTROLLERS[name], spec, options, runner, log,
                                      seed=seed, earlier=state.earlier,
                                      progress=state.progress)  # fmt: skip
@@ -229,6 +222,24 @@ async def search_families(
     return best
 
 
+async def certify_families(task: LoopTask, names: list[str], spec: Spec, log: RunLog,
+                           state: TaskSearch) -> None:  # fmt: skip
+    """Each family a certificate proves unable to meet the task's own ``spec`` (never a
+    tightened one: a bound the judge moved inward is not the task's) is recorded as
+    ``infeasible``, with its certificate, and is not searched."""
+    for name in names:
+        certificate = await simulate_off_loop(certify_family, task, LOOP_CONTROLLERS[name], spec)
+        if certificate is None:
+            continue
+        state.families[name], state.certificates[name] = "infeasible", certificate.reason
+        state.earlier.append(f"{name}: no design can meet the spec ({certificate.reason})")
+        log.write(WorkflowEvent(
+            event="scenario_verdict", scenario=task_label(task), controller=name,
+            iteration=0, verdict="infeasible", certificate=certificate.to_json(),
+            reason=certificate.reason,
+        ))  # fmt: skip
+
+
 async def judged_design(
     task: LoopTask, options: TaskOptions, runner: AgentRunner, log: RunLog, stage: dict,
     state: TaskSearch, *, seed: int,
@@ -239,6 +250,7 @@ async def judged_design(
     (:meth:`acjax.Spec.tightened`), until the judge accepts or every family stalls."""
     spec = task.spec(strict=options.strict)
     names = list(options.controllers)
+    await certify_families(task, names, spec, log, state)
     while True:
         state.best = await search_families(task, names, spec, options, runner, log, stage,
                                            state, seed=seed)  # fmt: skip
@@ -329,9 +341,11 @@ def _infeasible(task: LoopTask, trial: int, model: str, runner: AgentRunner, sta
     outcome = TaskOutcome(
         model=model, file=task.file, id=task.id, trial=trial, category=task.category,
         controller=None, success=False, verdict="infeasible", metrics={},
-        conditions=task.conditions(), iterations=0, families=state.families,
-        certificates=state.certificates, **runner.usage().model_dump(), evaluations=0,
-        wall_s=round(time.monotonic() - started, 3), mcap=str(path),
+        conditions=task.conditions(), iterations=state.iterations, families=state.families,
+        certificates=state.certificates, claimed_success=state.claimed,
+        tightenings=state.tightenings, **runner.usage().model_dump(),
+        evaluations=state.evaluations, wall_s=round(time.monotonic() - started, 3),
+        mcap=str(path),
     )  # fmt: skip
     log.write(WorkflowEvent(event="termination", scenario=task_label(task), verdict="infeasible",
                             reason="; ".join(f"{k}: {v}" for k, v in state.certificates.items()),

@@ -19,8 +19,10 @@ MetricValue = float | None
 #: Every verdict, each a claim the code proves
 VERDICTS = {
     "met": "the best design meets the spec, checked by code",
-    "infeasible": "no design can meet the spec, proven: a certificate, or a certified lower "
-                  "bound beyond the target (the proof is named)",
+    "infeasible": "no design can meet the spec, proven and the proof named: a certificate "
+                  "(no gains make the linearised loop Hurwitz, a proof for the "
+                  "linearisation; or a loop's gain margin cannot reach the bound), or a "
+                  "certified lower bound beyond the target",
     "not met": "the search converged or spent its budget and its best design misses; the "
                "best known limit beside it is a best input found, not a bound, unless "
                "certified",

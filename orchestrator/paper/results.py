@@ -72,8 +72,10 @@ class RunResults:
     with_limit: bool  #: compute the best input within the actuator limit when not met
     results: list[ScenarioResult] = field(default_factory=list)
     designs: list[ScenarioResult] = field(default_factory=list)
-    #: the results that carry each Monte Carlo's limit (the same for every family)
-    _limited: dict[str, list[ScenarioResult]] = field(default_factory=dict)
+    #: the results that carry each Monte Carlo's limit (the same for every family), each
+    #: with the scenario and spec its limit's misses and proof are judged against
+    _limited: dict[str, list[tuple[ScenarioResult, Scenario, Spec]]] = field(
+        default_factory=dict)
 
     async def record(
         self, scenario: Scenario, controller: str, best: Attempt | None, iterations: int,
@@ -86,13 +88,10 @@ class RunResults:
         reference = None if certificate else await self.references.reference(scenario, spec)
         limit, key = None, ""
         if not met and certificate is None and self.with_limit:
-            key, limit = await self.limit(scenario, controller, best)
-            input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
-            limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
-            if math.isfinite(spec.upper("mse")):
-                limit.update(await self.bound(scenario, spec))
-                if limit.get("proof"):
-                    verdict = "infeasible"
+            key, shared = await self.limit(scenario, controller, best)
+            limit = await self.judged_limit(shared, scenario, spec)
+            if limit.get("proof"):
+                verdict = "infeasible"
         design = None
         if best is not None:
             plant = self.evaluator.plant  # the law as the Monte Carlo ran it, at its step
@@ -108,9 +107,11 @@ class RunResults:
         )  # fmt: skip
         if key:  # none where the limit was not computed: nothing to share
             same = self._limited.setdefault(key, [])
-            same.append(result)
-            for earlier in same:  # the limit of a Monte Carlo is the same for every family
-                earlier.limit = limit
+            # the limit of a Monte Carlo is the same for every family; its misses and proof
+            # are each result's own spec's (the bound, of the same Monte Carlo, is shared)
+            for earlier, earlier_scenario, earlier_spec in same:
+                earlier.limit = await self.judged_limit(shared, earlier_scenario, earlier_spec)
+            same.append((result, scenario, spec))
         self.results = [r for r in self.results if r.id != scenario.id]
         self.results.append(result)
         self.designs.append(result)
@@ -132,6 +133,17 @@ class RunResults:
             return "", not_computed(exc)
         return key, found.to_json()
 
+    async def judged_limit(self, shared: dict, scenario: Scenario, spec: Spec) -> dict:
+        """The shared limit with what ``spec`` makes of it: the bounds the input misses, and
+        where ``spec`` bounds the mean MSE, the certified bound and its proof
+        (:meth:`bound`)."""
+        limit = dict(shared)
+        input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
+        limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
+        if math.isfinite(spec.upper("mse")):
+            limit.update(await self.bound(scenario, spec))
+        return limit
+
     async def bound(self, scenario: Scenario, spec: Spec) -> dict:
         """``{"bound": the certified MSE lower bound, "proof": why the target is out of
         reach}`` (the proof only where the bound is above the mean-MSE target and the spec
@@ -141,7 +153,8 @@ class RunResults:
         try:
             found = await self.references.bound(scenario)
         except Exception as exc:
-            return {"bound": not_computed(exc)}
+            failed = not_computed(exc)
+            return {"bound": {k: failed[k] for k in ("not_computed", "traceback")}}
         if found is None:
             return {}
         out: dict = {"bound": found.to_json()}
@@ -205,6 +218,8 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
             if miss.metric == "mse" and "mse_lower_bound" in bound and not limit.get("proof"):
                 clause += (f"; certified lower bound {fmt(bound['mse_lower_bound'], 4, style='g')}"
                            ", within the target: infeasibility not proven")  # fmt: skip
+            elif miss.metric == "mse" and "not_computed" in bound:
+                clause += f"; certified lower bound not computed ({bound['not_computed']})"
         clauses.append(clause)
     if clauses:
         return line + ": " + "; ".join(clauses)
