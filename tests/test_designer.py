@@ -114,7 +114,8 @@ def test_cma_actor_finds_a_known_optimum():
 
 
 def test_cma_actor_finds_the_simulators_optimum():
-    """The MSE-optimal P gain of the DC motor (scenario I), against a dense grid scan."""
+    """The MSE-optimal P gain of the DC motor (scenario I), against a dense grid scan, in the
+    few iterations the design loop gives it (each one from the best so far, exploiting)."""
     scenario = acjax.load_ladder("dc_motor")[0]
     spec = Spec.from_targets(Targets(mse=10.0, settling_time=100.0, overshoot=100.0))
     grid = np.linspace(10.0, 60.0, 201)
@@ -128,8 +129,15 @@ def test_cma_actor_finds_the_simulators_optimum():
             for i in range(result.population)
         ]
 
-    answer = Actor(evaluator).policy(_ctx({"Kp": (10.0, 60.0)}, spec))
-    assert answer["Kp"] == pytest.approx(grid_best, abs=0.25)
+    history: list[Attempt] = []
+    for iteration in range(1, 5):
+        strategy = "EXPLOIT" if history else "EXPLORE"
+        ctx = _ctx({"Kp": (10.0, 60.0)}, spec, history, strategy, iteration)
+        answer = Actor(evaluator).policy(ctx)
+        (attempt,) = evaluator([{"Kp": answer["Kp"]}])
+        history.append(Attempt(iteration, attempt.params, attempt.metrics, 1.0, attempt.score))
+    best = min(history, key=lambda a: a.score)
+    assert best.params["Kp"] == pytest.approx(grid_best, abs=0.25)
 
 
 def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):

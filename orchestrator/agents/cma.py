@@ -9,8 +9,16 @@ from collections.abc import Callable, Mapping, Sequence
 import cma
 import numpy as np
 
-#: Candidates per generation, each generation one batched evaluation
+#: Candidates per generation of a loop task's search (ControlEval, acjax design), each
+#: generation one batched evaluation (a ladder's Monte Carlo search sizes it to its
+#: dimension: :func:`population_for`)
 POPULATION = 16
+
+
+def population_for(dimension: int) -> int:
+    """CMA-ES's default population for a search of ``dimension`` parameters, ``cma``'s
+    ``popsize`` default 4 + floor(3 ln n): 4 for one, 6 for two, 7 for three, 8 for four."""
+    return 4 + int(3 * math.log(max(dimension, 1)))
 #: Generations per iteration (so POPULATION * GENERATIONS evaluations an iteration)
 GENERATIONS = 6
 #: The initial step of an EXPLORE iteration, in unit-cube coordinates ...
@@ -42,11 +50,13 @@ def cma_refine(
     scores_of: Callable[[np.ndarray], Sequence[float]],
     *,
     seed: Sequence[int],
+    population: int = POPULATION,
 ) -> tuple[np.ndarray | None, float, int]:
     """:func:`cma_search` from ``centre`` (whose score is ``centre_score``; inf when it was
     not judged): the best candidate found if it beats the centre (None: the centre stays),
     the better score, and the number of candidates scored."""
-    found, found_score, evaluations = cma_search(centre, sigma, scores_of, seed=seed)
+    found, found_score, evaluations = cma_search(centre, sigma, scores_of, seed=seed,
+                                                 population=population)  # fmt: skip
     if found is not None and found_score < centre_score:
         return found, found_score, evaluations
     return None, centre_score, evaluations

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import orchestrator.timing as timing
 from acjax import AcjaxError, ConfigError
 from orchestrator.agents.agent import Agent, Answer, Context, SearchContext
 from orchestrator.agents.schemas import AnswerError, extract_json
@@ -141,9 +142,10 @@ class AgentRunner:
         for _ in range(MAX_REASKS + 1):
             usage.agent_calls += 1
             try:
-                result = await self.backend.complete(
-                    AgentRequest(agent, messages, request.schema, ctx, self.seed)
-                )
+                with timing.phase("llm" if self.backend.is_llm else "agents"):
+                    result = await self.backend.complete(
+                        AgentRequest(agent, messages, request.schema, ctx, self.seed)
+                    )
             except FATAL_ERRORS:
                 usage.errors += 1
                 raise

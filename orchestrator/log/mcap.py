@@ -19,6 +19,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+import orchestrator.timing as timing
 from acjax.errors import AcjaxError
 from orchestrator.log.schema import BY_TOPIC, RECORD_TYPES, Record
 
@@ -76,6 +77,10 @@ class RunLog:
 
     def write(self, record: Record) -> None:
         """Append ``record`` to its topic (non-finite numbers are written as null)."""
+        with timing.phase("log_io"):
+            self._write(record)
+
+    def _write(self, record: Record) -> None:
         data = record.model_dump_json()
         check_no_secrets(data, self._secrets)
         with self._lock:

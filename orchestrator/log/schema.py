@@ -262,6 +262,9 @@ class RunSummary(Record, Usage):
     wall_s: float = 0.0
     mcap: str = ""
     replayed_answers: int | None = None
+    #: seconds of each phase of the run (orchestrator.timing.PHASES) and ``wall``, their sum;
+    #: None where runs shared the process (a sweep's concurrent runs)
+    time_profile: dict[str, float] | None = None
 
     @model_validator(mode="after")
     def _today(self) -> RunSummary:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+import orchestrator.timing as timing
 from acjax import (
     Controller,
     MonteCarloOptions,
@@ -76,8 +77,9 @@ class RunEvaluator:
     def monte_carlo(self, controller: str, params, scenario: Scenario, *,
                     record: bool) -> MonteCarloResult:  # fmt: skip
         """The run's Monte Carlo of ``params`` (blocking)."""
-        return evaluate(self.plant, self.law(controller, scenario), params, scenario,
-                        self.options, record=record, internal=True)  # fmt: skip
+        with timing.phase("monte_carlo"):
+            return evaluate(self.plant, self.law(controller, scenario), params, scenario,
+                            self.options, record=record, internal=True)  # fmt: skip
 
     def attempts(self, controller: str, params: list[dict], scenario: Scenario, spec: Spec,
                  *, record: bool = False) -> list[Attempt]:  # fmt: skip

@@ -9,6 +9,7 @@ import math
 import traceback
 from dataclasses import dataclass, field
 
+import orchestrator.timing as timing
 from acjax import CHANCE_CONFIDENCE, AcjaxError, Miss, Scenario, Spec
 from acjax.export import controller_design
 from acjax.internal import fmt
@@ -85,11 +86,15 @@ class RunResults:
         the stronger statement, stands) and, when not met, the best input found."""
         misses = spec.misses(best.metrics) if best is not None else []
         met = best is not None and not misses
-        reference = None if certificate else await self.references.reference(scenario, spec)
+        reference = None
+        if certificate is None:
+            with timing.phase("references"):
+                reference = await self.references.reference(scenario, spec)
         limit, key = None, ""
         if not met and certificate is None and self.with_limit:
-            key, shared = await self.limit(scenario, controller, best)
-            limit = await self.judged_limit(shared, scenario, spec)
+            with timing.phase("limit"):
+                key, shared = await self.limit(scenario, controller, best)
+                limit = await self.judged_limit(shared, scenario, spec)
             if limit.get("proof"):
                 verdict = "infeasible"
         design = None
@@ -140,7 +145,10 @@ class RunResults:
         limit = dict(shared)
         input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
         limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
-        if math.isfinite(spec.upper("mse")):
+        # bound <= optimum <= the best input found, sample for sample: where that input meets
+        # the MSE target, no bound can prove it out of reach, and none is computed
+        target, found = spec.upper("mse"), limit["metrics"].get("mse", math.inf)
+        if math.isfinite(target) and not found <= target:
             limit.update(await self.bound(scenario, spec))
         return limit
 
@@ -229,6 +237,20 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
             f", misses {', '.join(missed)}" if missed else ", meets the spec"
         )
     return line
+
+
+def time_profile_lines(profile: dict[str, float] | None) -> list[str]:
+    """The run's time profile as a table: each phase's seconds and share of the wall time."""
+    from orchestrator.timing import PHASES
+
+    if not profile:
+        return ["time profile: not measured (runs shared the process)"]
+    wall = profile["wall"] or 1.0
+    lines = [f"time profile ({profile['wall']:.1f} s of wall time):"]
+    for name, what in PHASES.items():
+        seconds = profile.get(name, 0.0)
+        lines.append(f"  {name:<13}{seconds:8.2f} s {100 * seconds / wall:5.1f} %  {what}")
+    return lines
 
 
 def chance_text(metrics: dict, key: str) -> str:

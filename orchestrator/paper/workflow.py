@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import orchestrator.timing as timing
 from acjax import Scenario, Spec
 from acjax.internal import fmt
 from acjax.limits import Certificate, certify
@@ -182,15 +183,20 @@ class LadderRun:
     async def run(self) -> RunSummary:
         """Controllers in the Selector's order until one meets every scenario."""
         started = time.monotonic()
-        for note in self.setup.notes:
-            self.report.event("rung_left_out", reason=note)
-            self.report.show(note)
-        remaining = list(self.controllers)
-        success = False
-        while remaining and not success:
-            controller = await self.next_controller(remaining)
-            success = await self.walk_ladder(controller, remaining)
+        profile = timing.start()
+        try:
+            for note in self.setup.notes:
+                self.report.event("rung_left_out", reason=note)
+                self.report.show(note)
+            remaining = list(self.controllers)
+            success = False
+            while remaining and not success:
+                controller = await self.next_controller(remaining)
+                success = await self.walk_ladder(controller, remaining)
+        finally:
+            report = timing.stop(profile)
         summary = self.summary(success, time.monotonic() - started)
+        summary.time_profile = report
         self.report.summary(summary)
         return summary
 
@@ -213,7 +219,8 @@ class LadderRun:
         start: dict[str, float] | None = None  # where the next scenario's search starts
         start_ranges: dict[str, tuple[float, float]] | None = None  # and within which ranges
         verdicts: list[str] = []
-        certificate = await simulate_off_loop(certify, self.plant, controller)
+        with timing.phase("certificates"):
+            certificate = await simulate_off_loop(certify, self.plant, controller)
         if certificate is not None:
             await self.certified(controller, certificate)
             return False

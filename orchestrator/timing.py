@@ -1,0 +1,123 @@
+"""Where a run's wall time goes: one timeline split into named phases (the Monte Carlo calls,
+JAX's compilation, the agents' own CPU, waiting on the LLM, ...), each instant counted once,
+in the phase entered last of those still open, on whichever thread."""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Iterator
+
+#: Every phase, in the order reported, each with what it holds
+PHASES = {
+    "compilation": "JAX tracing, lowering and compiling (or reading the compilation cache)",
+    "monte_carlo": "the Monte Carlo calls that judge proposals and designs, compilation apart",
+    "agents": "the agents' own CPU: the builtin policies (CMA-ES), prompts and parsing",
+    "llm": "waiting on the LLM endpoint",
+    "certificates": "the certificates checked before a family is searched",
+    "limit": "the best input found within the actuator limit, and the certified MSE bound",
+    "references": "the LQR reference of each scenario",
+    "log_io": "writing the MCAP log",
+    "workflow": "everything else: the workflow's own bookkeeping between the phases above",
+}
+#: JAX's monitoring events that are compilation time
+COMPILE_EVENTS = frozenset({
+    "/jax/core/compile/jaxpr_trace_duration",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration",
+    "/jax/core/compile/backend_compile_duration",
+    "/jax/compilation_cache/cache_retrieval_time_sec",
+})  # fmt: skip
+
+
+class TimeProfile:
+    """The seconds of each of :data:`PHASES` since this profile started."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._open: list[list] = []  # [phase, token] of each phase entered and not left
+        self._seconds = dict.fromkeys(PHASES, 0.0)
+        self._start = self._mark = time.perf_counter()
+        self.shared = False  #: another run was in progress at the same time
+
+    def _advance(self) -> None:
+        now = time.perf_counter()
+        current = self._open[-1][0] if self._open else "workflow"
+        self._seconds[current] += now - self._mark
+        self._mark = now
+
+    @contextlib.contextmanager
+    def phase(self, name: str) -> Iterator[None]:
+        """Time spent inside the block counts as ``name`` (unless a phase entered inside it,
+        on any thread, is open)."""
+        frame = [name, object()]
+        with self._lock:
+            self._advance()
+            self._open.append(frame)
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._advance()
+                self._open.remove(frame)
+
+    def compiled(self, seconds: float) -> None:
+        """``seconds`` of compilation, inside whatever phase is open: moved to compilation."""
+        with self._lock:
+            self._advance()
+            current = self._open[-1][0] if self._open else "workflow"
+            moved = min(seconds, self._seconds[current])
+            self._seconds[current] -= moved
+            self._seconds["compilation"] += moved
+
+    def report(self) -> dict[str, float]:
+        """Each phase's seconds and ``wall``, their sum, so far."""
+        with self._lock:
+            self._advance()
+            out = {name: round(s, 3) for name, s in self._seconds.items()}
+            out["wall"] = round(time.perf_counter() - self._start, 3)
+        return out
+
+
+_active: list[TimeProfile] = []  # the profiles of the runs in progress
+_listening = False
+
+
+def _on_event(event: str, seconds: float, **_) -> None:
+    if event in COMPILE_EVENTS and len(_active) == 1:
+        _active[0].compiled(seconds)
+
+
+def start() -> TimeProfile:
+    """A profile for a run starting now; JAX's compilation events reach it while it is the
+    only run in progress (concurrent runs share the process's time: none of them is
+    profiled, :func:`profiled` says so)."""
+    global _listening
+    if not _listening:
+        import jax
+
+        jax.monitoring.register_event_duration_secs_listener(_on_event)
+        _listening = True
+    profile = TimeProfile()
+    _active.append(profile)
+    if len(_active) > 1:
+        for each in _active:
+            each.shared = True
+    return profile
+
+
+def stop(profile: TimeProfile) -> dict[str, float] | None:
+    """The profile's report, or None where another run shared the process with it."""
+    alone = _active == [profile] and not profile.shared
+    _active.remove(profile)
+    return profile.report() if alone else None
+
+
+def phase(name: str):
+    """The block's time as ``name`` in the profile of the one run in progress (nothing when
+    none is, or several are: their phases would interleave on one timeline)."""
+    if len(_active) != 1:
+        for profile in _active:
+            profile.shared = True
+        return contextlib.nullcontext()
+    return _active[0].phase(name)
