@@ -188,23 +188,16 @@ def _solve(a, b, w, x0, noise, sigma, target, u_max, out: int) -> np.ndarray:
                               shape=(n_z, n_z))  # fmt: skip
     q = np.zeros(n_z)
     q[out_cols] = 2.0 * d[1:] / t_steps
-    rows, cols, vals, rhs = [], [], [], np.zeros(n_x)
-    for k in range(t_steps - 1):  # x_{k+1} - A_k x_k - B_k u_k = w_k
-        r = np.arange(n) + k * n
-        rows += [*r]
-        cols += [*(t_steps + k * n + np.arange(n))]
-        vals += [1.0] * n
-        rows += [*r]
-        cols += [k] * n
-        vals += [*(-b[k])]
-        if k == 0:
-            rhs[r] = w[0] + a[0] @ x0
-        else:
-            rr, cc = np.meshgrid(r, t_steps + (k - 1) * n + np.arange(n), indexing="ij")
-            rows += [*rr.ravel()]
-            cols += [*cc.ravel()]
-            vals += [*(-a[k]).ravel()]
-            rhs[r] = w[k]
+    # x_{k+1} - A_k x_k - B_k u_k = w_k, k = 0 .. T-2, row k n + i (x_0 given: on the right)
+    k, i, j = np.meshgrid(np.arange(t_steps - 1), np.arange(n), np.arange(n), indexing="ij")
+    x_col = t_steps + np.arange(n_x).reshape(t_steps - 1, n)  # the column of x_{k+1}
+    rows = np.concatenate([x_col.ravel() - t_steps, (k[:, :, 0] * n + i[:, :, 0]).ravel(),
+                           (k[1:] * n + i[1:]).ravel()])  # fmt: skip
+    cols = np.concatenate([x_col.ravel(), k[:, :, 0].ravel(),
+                           (t_steps + (k[1:] - 1) * n + j[1:]).ravel()])  # fmt: skip
+    vals = np.concatenate([np.ones(n_x), -b[:-1].ravel(), -a[1:-1].ravel()])
+    rhs = w[:-1].reshape(-1).copy()
+    rhs[:n] += a[0] @ x0
     dynamics = sparse.csc_matrix((vals, (rows, cols)), shape=(n_x, n_z))
     box = sparse.hstack([sparse.identity(t_steps), sparse.csc_matrix((t_steps, n_x))])
     constraints = sparse.vstack([dynamics, box, -box]).tocsc()

@@ -4,7 +4,7 @@ each sample's bound lies within the duality gap below an independent bounded-lea
 solve (scipy's BVLS on the dense problem, from an Euler rollout written here); the Monte
 Carlo itself reproduces the solver input's MSE; the bound is below every input tried and
 below every design; and a ``tf:`` run ends ``infeasible`` with the bound as its proof where
-the target is below it, ``not met`` with the bound beside it where it is not."""
+the target is below it, and without a proof where it is not."""
 
 from __future__ import annotations
 
@@ -145,4 +145,8 @@ def test_a_target_below_the_bound_is_infeasible_and_one_above_it_is_not_proven(t
     (rung,) = high["scenarios"]
     assert rung["verdict"] in ("met", "not met", "not converged")
     if rung["verdict"] != "met":
-        assert "proof" not in rung["limit"] and "mse_lower_bound" in rung["limit"]["bound"]
+        limit = rung["limit"]
+        assert "proof" not in limit
+        # the bound is computed only where the best input found misses the target too
+        found = limit["metrics"]["mse"]
+        assert ("bound" in limit) == (found > bound * 1.001), (found, limit.get("bound"))
