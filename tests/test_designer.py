@@ -157,6 +157,15 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
     ref = s.reference
     assert ref["design"] == "LQR" and set(ref["params"]) == {"K1", "K2", "K3"}
     assert s.iterations < 60  # not 10 reconsiderations of the same ranges
+    # the run's time profile: every phase, summing to its wall time, the Monte Carlo and the
+    # limit search among them, no LLM
+    from orchestrator.timing import PHASES
+
+    profile = summary.time_profile
+    assert set(profile) == {*PHASES, "wall"} and profile["llm"] == 0.0
+    assert sum(profile[name] for name in PHASES) == pytest.approx(profile["wall"], abs=0.02)
+    assert profile["monte_carlo"] > 0 and profile["limit"] > 0 and profile["agents"] > 0
+    assert profile["wall"] <= summary.wall_s + 0.05
 
 
 def test_the_offline_designer_meets_the_ball_and_beam_ladder(tmp_path):

@@ -163,3 +163,38 @@ def test_solvers_and_profiles_are_objects_and_names_are_the_edge():
     with pytest.raises(acjax.ConfigError, match="valid: paper, standard"):
         acjax.evaluate("dc_motor", "P", {"Kp": 12.0}, scenario, samples=2, profile="x")
     assert np.isfinite(by_name.means()["mse"])
+
+
+def test_the_time_profile_counts_each_instant_once_in_the_phase_entered_last(monkeypatch):
+    import threading
+
+    import orchestrator.timing as timing
+
+    clock = [0.0]
+    monkeypatch.setattr(timing.time, "perf_counter", lambda: clock[0])
+    profile = timing.TimeProfile()
+    clock[0] = 1.0  # workflow: 1
+    with profile.phase("agents"):
+        clock[0] = 3.0  # agents: 2
+        entered, leave = threading.Event(), threading.Event()
+
+        def worker():  # a simulation thread's Monte Carlo inside the agent's policy
+            with profile.phase("monte_carlo"):
+                entered.set()
+                leave.wait()
+
+        thread = threading.Thread(target=worker)
+        thread.start()
+        entered.wait()
+        clock[0] = 7.0  # monte_carlo: 4, of which 1.5 compiling
+        profile.compiled(1.5)
+        clock[0] = 8.0  # monte_carlo: 1 more
+        leave.set()
+        thread.join()
+        clock[0] = 8.5  # agents: 0.5 more
+    clock[0] = 9.0  # workflow: 0.5 more
+    report = profile.report()
+    assert report == {"compilation": 1.5, "monte_carlo": 3.5, "agents": 2.5, "llm": 0.0,
+                      "certificates": 0.0, "limit": 0.0, "references": 0.0, "log_io": 0.0,
+                      "workflow": 1.5, "wall": 9.0}  # fmt: skip
+    assert sum(v for k, v in report.items() if k != "wall") == report["wall"]
