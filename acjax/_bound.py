@@ -197,7 +197,8 @@ def _solve(a, b, w, x0, noise, sigma, target, u_max, out: int) -> np.ndarray:
                            (t_steps + (k[1:] - 1) * n + j[1:]).ravel()])  # fmt: skip
     vals = np.concatenate([np.ones(n_x), -b[:-1].ravel(), -a[1:-1].ravel()])
     rhs = w[:-1].reshape(-1).copy()
-    rhs[:n] += a[0] @ x0
+    if t_steps > 1:  # one step: no state variable, nothing to constrain
+        rhs[:n] += a[0] @ x0
     dynamics = sparse.csc_matrix((vals, (rows, cols)), shape=(n_x, n_z))
     box = sparse.hstack([sparse.identity(t_steps), sparse.csc_matrix((t_steps, n_x))])
     constraints = sparse.vstack([dynamics, box, -box]).tocsc()

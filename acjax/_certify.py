@@ -300,6 +300,7 @@ def phase_crossover_bound(plant_num, plant_den, family) -> int | None:
         return None
     num = np.trim_zeros(np.asarray(plant_num, float), "f")
     den = np.trim_zeros(np.asarray(plant_den, float), "f")
+
     def exact(p):
         return [c if isinstance(c, PositivePolynomial) else Fraction(float(c)) for c in p]
 

@@ -14,19 +14,19 @@ PHASES = {
     "compilation": "JAX tracing, lowering and compiling (or reading the compilation cache)",
     "monte_carlo": "the Monte Carlo calls that judge proposals and designs, compilation apart",
     "agents": "the agents' own CPU: the builtin policies (CMA-ES), prompts and parsing",
-    "llm": "waiting on the LLM endpoint",
+    "llm": "waiting on the LLM endpoint (on a replay, reading its recording)",
     "certificates": "the certificates checked before a family is searched",
     "limit": "the best input found within the actuator limit, and the certified MSE bound",
     "references": "the LQR reference of each scenario",
     "log_io": "writing the MCAP log",
     "workflow": "everything else: the workflow's own bookkeeping between the phases above",
 }
-#: JAX's monitoring events that are compilation time
+#: JAX's monitoring events that are compilation time (a read from the compilation cache is
+#: inside the backend compile's own duration)
 COMPILE_EVENTS = frozenset({
     "/jax/core/compile/jaxpr_trace_duration",
     "/jax/core/compile/jaxpr_to_mlir_module_duration",
     "/jax/core/compile/backend_compile_duration",
-    "/jax/compilation_cache/cache_retrieval_time_sec",
 })  # fmt: skip
 
 
@@ -39,6 +39,7 @@ class TimeProfile:
         self._seconds = dict.fromkeys(PHASES, 0.0)
         self._start = self._mark = time.perf_counter()
         self.shared = False  #: another run was in progress at the same time
+        self.final: dict[str, float] | None = None  #: the report, once stopped
 
     def _advance(self) -> None:
         now = time.perf_counter()
@@ -62,7 +63,9 @@ class TimeProfile:
                 self._open.remove(frame)
 
     def compiled(self, seconds: float) -> None:
-        """``seconds`` of compilation, inside whatever phase is open: moved to compilation."""
+        """``seconds`` of compilation, moved to compilation from the phase entered last (the
+        compiling thread's own, except where another thread entered one since: an
+        approximation that only a run overlapping its own work makes)."""
         with self._lock:
             self._advance()
             current = self._open[-1][0] if self._open else "workflow"
@@ -80,12 +83,20 @@ class TimeProfile:
 
 
 _active: list[TimeProfile] = []  # the profiles of the runs in progress
+_active_lock = threading.Lock()
 _listening = False
 
 
+def _only() -> TimeProfile | None:
+    """The profile of the one run in progress (None: none, or several)."""
+    active = tuple(_active)  # one read: another thread may start or stop a run meanwhile
+    return active[0] if len(active) == 1 else None
+
+
 def _on_event(event: str, seconds: float, **_) -> None:
-    if event in COMPILE_EVENTS and len(_active) == 1:
-        _active[0].compiled(seconds)
+    profile = _only() if event in COMPILE_EVENTS else None
+    if profile is not None:
+        profile.compiled(seconds)
 
 
 def start() -> TimeProfile:
@@ -93,31 +104,32 @@ def start() -> TimeProfile:
     only run in progress (concurrent runs share the process's time: none of them is
     profiled, :func:`profiled` says so)."""
     global _listening
-    if not _listening:
-        import jax
-
-        jax.monitoring.register_event_duration_secs_listener(_on_event)
-        _listening = True
     profile = TimeProfile()
-    _active.append(profile)
-    if len(_active) > 1:
-        for each in _active:
-            each.shared = True
+    with _active_lock:
+        if not _listening:  # once a process; the listener never raises
+            import jax
+
+            jax.monitoring.register_event_duration_secs_listener(_on_event)
+            _listening = True
+        _active.append(profile)
+        if len(_active) > 1:
+            for each in _active:
+                each.shared = True
     return profile
 
 
 def stop(profile: TimeProfile) -> dict[str, float] | None:
-    """The profile's report, or None where another run shared the process with it."""
-    alone = _active == [profile] and not profile.shared
-    _active.remove(profile)
-    return profile.report() if alone else None
+    """The profile's report, or None where another run shared the process with it; a
+    profile stopped already gives its report again."""
+    with _active_lock:
+        if profile in _active:
+            _active.remove(profile)
+            profile.final = None if profile.shared else profile.report()
+    return profile.final
 
 
 def phase(name: str):
     """The block's time as ``name`` in the profile of the one run in progress (nothing when
     none is, or several are: their phases would interleave on one timeline)."""
-    if len(_active) != 1:
-        for profile in _active:
-            profile.shared = True
-        return contextlib.nullcontext()
-    return _active[0].phase(name)
+    profile = _only()
+    return contextlib.nullcontext() if profile is None else profile.phase(name)

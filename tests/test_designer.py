@@ -165,7 +165,7 @@ def test_an_unreachable_spec_ends_with_a_verdict_and_evidence(tmp_path):
     assert set(profile) == {*PHASES, "wall"} and profile["llm"] == 0.0
     assert sum(profile[name] for name in PHASES) == pytest.approx(profile["wall"], abs=0.02)
     assert profile["monte_carlo"] > 0 and profile["limit"] > 0 and profile["agents"] > 0
-    assert profile["wall"] <= summary.wall_s + 0.05
+    assert profile["wall"] >= summary.wall_s - 0.05  # the run's setup included
 
 
 def test_the_offline_designer_meets_the_ball_and_beam_ladder(tmp_path):

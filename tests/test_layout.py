@@ -110,10 +110,11 @@ def test_the_core_imports_nothing_from_the_orchestrator():
 
 
 #: The project's areas, lowest first: each imports only areas before it (the plant models
-#: stand alone; the core builds on them; the LLM client and the run options sit below the
-#: log, the agents' machinery below the studies and the designers that use it)
+#: stand alone; the core builds on them; the LLM client, the run options and the run's time
+#: profile sit below the log, the agents' machinery below the studies and the designers that
+#: use it)
 LAYERS = ("plants", "scenarios", "acjax", "orchestrator.llm", "orchestrator.options",
-          "orchestrator.log", "orchestrator.agents", "orchestrator.studies",
+          "orchestrator.timing", "orchestrator.log", "orchestrator.agents", "orchestrator.studies",
           "orchestrator.linear", "orchestrator.paper", "orchestrator.controleval",
           "orchestrator.cli", "orchestrator")  # fmt: skip
 

@@ -119,7 +119,7 @@ def test_an_internal_error_shows_its_traceback_and_exits_1(tmp_path):
         import orchestrator.paper.workflow as workflow
         from acjax.cli import main
 
-        async def broken(self):
+        async def broken(self, *args):
             raise TypeError()  # a bug, with no message
 
         workflow.LadderRun.run = broken

@@ -13,18 +13,18 @@ import numpy as np
 #: generation one batched evaluation (a ladder's Monte Carlo search sizes it to its
 #: dimension: :func:`population_for`)
 POPULATION = 16
+#: Generations per iteration (so population * GENERATIONS evaluations an iteration)
+GENERATIONS = 6
+#: The initial step of an EXPLORE iteration, in unit-cube coordinates ...
+EXPLORE_SIGMA = 0.3
+#: ... and the smallest step an EXPLOIT iteration shrinks to
+EXPLOIT_SIGMA_MIN = 0.02
 
 
 def population_for(dimension: int) -> int:
     """CMA-ES's default population for a search of ``dimension`` parameters, ``cma``'s
     ``popsize`` default 4 + floor(3 ln n): 4 for one, 6 for two, 7 for three, 8 for four."""
     return 4 + int(3 * math.log(max(dimension, 1)))
-#: Generations per iteration (so POPULATION * GENERATIONS evaluations an iteration)
-GENERATIONS = 6
-#: The initial step of an EXPLORE iteration, in unit-cube coordinates ...
-EXPLORE_SIGMA = 0.3
-#: ... and the smallest step an EXPLOIT iteration shrinks to
-EXPLOIT_SIGMA_MIN = 0.02
 
 
 def exploit_sigma(start: float, iteration: int, max_iterations: int) -> float:

@@ -131,6 +131,11 @@ class AgentRunner:
         )  # fmt: skip
 
     async def ask(self, agent: Agent[Context, Answer], ctx: Context) -> tuple[Answer, AgentCall]:
+        with timing.phase("agents"):  # prompts, parsing, validation (the LLM's wait apart)
+            return await self._ask(agent, ctx)
+
+    async def _ask(self, agent: Agent[Context, Answer],
+                   ctx: Context) -> tuple[Answer, AgentCall]:  # fmt: skip
         request = AgentRequest(agent, agent.messages(ctx), agent.schema(ctx), ctx, self.seed)
         record = AgentCall(
             role=agent.role, iteration=ctx.iteration, messages=list(request.messages)

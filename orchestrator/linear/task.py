@@ -189,8 +189,13 @@ class TaskSearch:
     evaluations: int = 0
     claimed: bool = False
     tightenings: int = 0
+    #: the task's own spec, which certificates answer (never a tightened one: a bound the
+    #: judge moved inward is not the task's)
+    spec: Spec | None = None
     #: family -> why none of its designs can meet the spec (no search ran)
     certificates: dict[str, str] = field(default_factory=dict)
+    #: the families checked and not certified
+    uncertified: set[str] = field(default_factory=set)
     #: where each attempt's line goes as it is judged (None: nowhere)
     progress: Callable[[str], None] | None = None
 
@@ -199,13 +204,14 @@ async def search_families(
     task: LoopTask, names: list[str], spec: Spec, options: TaskOptions, runner: AgentRunner,
     log: RunLog, stage: dict, state: TaskSearch, *, seed: int,
 ) -> FamilyResult | None:  # fmt: skip
-    """Families ``names`` in order until one meets ``spec``, skipping the certified ones;
-    the best design of them."""
+    """Families ``names`` in order until one meets ``spec``, skipping each one a certificate
+    proves unable to meet the task's own spec (recorded ``infeasible`` with it when first
+    reached); the best design of them."""
     best: FamilyResult | None = None
     for name in names:
-        if name in state.certificates:
-            continue
         stage["controller"] = name
+        if await certified(task, name, log, state):
+            continue
         family = await design_family(task, LOOP_CONTROLLERS[name], spec, options, runner, log,
                                      seed=seed, earlier=state.earlier,
                                      progress=state.progress)  # fmt: skip
@@ -222,22 +228,27 @@ async def search_families(
     return best
 
 
-async def certify_families(task: LoopTask, names: list[str], spec: Spec, log: RunLog,
-                           state: TaskSearch) -> None:  # fmt: skip
-    """Each family a certificate proves unable to meet the task's own ``spec`` (never a
-    tightened one: a bound the judge moved inward is not the task's) is recorded as
-    ``infeasible``, with its certificate, and is not searched."""
-    for name in names:
-        certificate = await simulate_off_loop(certify_family, task, LOOP_CONTROLLERS[name], spec)
-        if certificate is None:
-            continue
-        state.families[name], state.certificates[name] = "infeasible", certificate.reason
-        state.earlier.append(f"{name}: no design can meet the spec ({certificate.reason})")
-        log.write(WorkflowEvent(
-            event="scenario_verdict", scenario=task_label(task), controller=name,
-            iteration=0, verdict="infeasible", certificate=certificate.to_json(),
-            reason=certificate.reason,
-        ))  # fmt: skip
+async def certified(task: LoopTask, name: str, log: RunLog, state: TaskSearch) -> bool:
+    """Whether a certificate proves that no design of the family ``name`` meets the task's
+    own spec; the first time, such a family is recorded ``infeasible`` with it (its verdict
+    event, and a line for the next families' prompts)."""
+    if name in state.certificates:
+        return True
+    if name in state.uncertified:
+        return False
+    certificate = await simulate_off_loop(certify_family, task, LOOP_CONTROLLERS[name],
+                                          state.spec)  # fmt: skip
+    if certificate is None:
+        state.uncertified.add(name)
+        return False
+    state.families[name], state.certificates[name] = "infeasible", certificate.reason
+    state.earlier.append(f"{name}: no design can meet the spec ({certificate.reason})")
+    log.write(WorkflowEvent(
+        event="scenario_verdict", scenario=task_label(task), controller=name,
+        iteration=0, verdict="infeasible", certificate=certificate.to_json(),
+        reason=certificate.reason,
+    ))  # fmt: skip
+    return True
 
 
 async def judged_design(
@@ -250,7 +261,7 @@ async def judged_design(
     (:meth:`acjax.Spec.tightened`), until the judge accepts or every family stalls."""
     spec = task.spec(strict=options.strict)
     names = list(options.controllers)
-    await certify_families(task, names, spec, log, state)
+    state.spec = spec
     while True:
         state.best = await search_families(task, names, spec, options, runner, log, stage,
                                            state, seed=seed)  # fmt: skip

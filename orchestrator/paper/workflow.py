@@ -180,10 +180,11 @@ class LadderRun:
         self.report.trajectory(scenario.id, controller, best.params, trajectory)
 
     # ---- the state machine, one step a method -------------------------------------------
-    async def run(self) -> RunSummary:
-        """Controllers in the Selector's order until one meets every scenario."""
+    async def run(self, profile: timing.TimeProfile | None = None) -> RunSummary:
+        """Controllers in the Selector's order until one meets every scenario; ``profile``:
+        the run's time profile (:mod:`orchestrator.timing`), started with the run itself."""
         started = time.monotonic()
-        profile = timing.start()
+        profile = profile or timing.start()
         try:
             for note in self.setup.notes:
                 self.report.event("rung_left_out", reason=note)
@@ -420,6 +421,17 @@ async def run_ladder(
     ``resume``: if ``config.out`` holds an unfinished run, replay its recorded answers and
     continue live from where it stopped.
     """
+    profile = timing.start()  # the run's setup included
+    try:
+        return await _run_ladder(config, backend=backend, secrets=secrets, transport=transport,
+                                 progress=progress, replay=replay, resume=resume,
+                                 profile=profile)  # fmt: skip
+    finally:
+        timing.stop(profile)  # where the run failed before its summary (else: already)
+
+
+async def _run_ladder(config: RunConfig, *, backend, secrets, transport, progress, replay,
+                      resume, profile: timing.TimeProfile) -> RunSummary:  # fmt: skip
     owned = backend is None
     secrets = list(secrets or [])
     is_llm = config.model != "builtin"
@@ -456,7 +468,7 @@ async def run_ladder(
             public["endpoint"] = live.client.spec.public()
         public["ladder"] = [s.model_dump(mode="json") for s in run.ladder]
         log.write(RunConfigRecord.model_validate(public))
-        summary = await run.run()
+        summary = await run.run(profile)
         if isinstance(backend, ReplayBackend):
             summary.replayed_answers = backend.replayed
         return summary
