@@ -180,11 +180,11 @@ class LadderRun:
         self.report.trajectory(scenario.id, controller, best.params, trajectory)
 
     # ---- the state machine, one step a method -------------------------------------------
-    async def run(self, profile: timing.TimeProfile | None = None) -> RunSummary:
+    async def run(self, profile: timing.TimeProfile) -> RunSummary:
         """Controllers in the Selector's order until one meets every scenario; ``profile``:
-        the run's time profile (:mod:`orchestrator.timing`), started with the run itself."""
+        the run's time profile (:mod:`orchestrator.timing`), started with its setup and
+        stopped here, before the summary that carries it."""
         started = time.monotonic()
-        profile = profile or timing.start()
         try:
             for note in self.setup.notes:
                 self.report.event("rung_left_out", reason=note)
@@ -427,7 +427,7 @@ async def run_ladder(
                                  progress=progress, replay=replay, resume=resume,
                                  profile=profile)  # fmt: skip
     finally:
-        timing.stop(profile)  # where the run failed before its summary (else: already)
+        timing.stop(profile)  # a no-op where run() stopped it; else the run failed before
 
 
 async def _run_ladder(config: RunConfig, *, backend, secrets, transport, progress, replay,
