@@ -9,13 +9,11 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 
 from orchestrator import RunConfig, read_log, run_ladder
 from orchestrator.llm.scripted import ScriptedEndpoint
-from orchestrator.log.mcap import LogError
 from orchestrator.paper.sweep import SweepConfig, run_sweep
 
 
@@ -214,74 +212,75 @@ def test_replay_of_a_request_not_recorded_is_an_error(tmp_path):
         raise AssertionError("expected a ReplayError")
 
 
-#: Iterations of each run (no early stop): enough that the sweep is still running when the
-#: kill lands. With 6 (about 0.1 s of work after the compile), a loaded machine's poll of
-#: the log came too late and both runs had finished; the kill lands at the second.
-KILL_TEST_ITERATIONS = 30
+#: Iterations of each run (no early stop); the scripted model holds every Critic request
+#: from iteration :data:`HELD_FROM` on until the test lets it go, so the kill lands mid-run
+#: on any machine (a poll of the log raced a fast machine's runs to their end).
+KILL_TEST_ITERATIONS = 5
+HELD_FROM = 3
 
 
 def test_sweep_resumes_after_kill_9(tmp_path):
+    import threading
+
+    from orchestrator.llm.scripted import _iteration
+    from orchestrator.studies.driver import read_entries
+
+    held, release = threading.Event(), threading.Event()
+
+    def hold(role: str, body: dict, answer: dict) -> dict:
+        if role == "critic" and _iteration(body["messages"][1]["content"]) >= HELD_FROM:
+            held.set()
+            release.wait(timeout=300)
+        return answer
+
     out = tmp_path / "resume"
-    cmd = [
-        sys.executable,
-        "-m",
-        "acjax.cli",
-        "sweep",
-        "--plant",
-        "dc_motor",
-        "--controllers",
-        "P",
-        "--scenarios",
-        "I",
-        "--models",
-        "builtin",
-        "--seeds",
-        "2",
-        "--min-iterations",
-        str(KILL_TEST_ITERATIONS),
-        "--max-iterations",
-        str(KILL_TEST_ITERATIONS),
-        "--max-reconsiderations",
-        "0",
-        "--samples",
-        "6",
-        "--no-limit",  # what is resumed is the search, not the limit
-        "--out",
-        str(out),
-        "--quiet",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    target = out / "builtin" / "seed0.mcap"
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        try:  # the file may be missing, or just created and still empty
-            logged = sum(m.topic == "/eval/proposal" for m in read_log(target)[0])
-        except LogError:
-            logged = 0
-        if logged >= 2:
-            break
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    before = sum(m.topic == "/eval/proposal" for m in read_log(target)[0])
-    assert before >= 2
-    manifest = json.loads((out / "manifest.json").read_text())
-    assert any(r["status"] == "running" for r in manifest["runs"].values())
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    manifest = json.loads((out / "manifest.json").read_text())
-    assert all(r["status"] == "done" for r in manifest["runs"].values())
-    resumed = manifest["runs"]["builtin/seed0"]["result"]
-    assert resumed["replayed_answers"] > 0
-    messages, complete = read_log(target)
-    proposals = sum(m.topic == "/eval/proposal" for m in messages)
-    assert complete and proposals == KILL_TEST_ITERATIONS
-    # an uninterrupted run of the same seed gives the same result
-    fresh = tmp_path / "fresh"
-    alone = [*cmd[:-3], "--out", str(fresh), "--quiet"]
-    alone[alone.index("--seeds") + 1] = "1"  # seed 0 alone draws what it drew beside seed 1
-    subprocess.run(alone, check=True, timeout=300, capture_output=True)
-    other = json.loads((fresh / "manifest.json").read_text())["runs"]["builtin/seed0"]["result"]
+    with ScriptedEndpoint(respond=hold) as server:
+        models = tmp_path / "models.yaml"
+        models.write_text(
+            textwrap.dedent(f"""\
+            models:
+              scripted:
+                base_url: {server.base_url}
+                model: scripted
+                response_format: json_schema
+                timeout_s: 300
+                max_retries: 0
+            """)
+        )
+        cmd = [
+            sys.executable, "-m", "acjax.cli", "sweep",
+            "--plant", "dc_motor", "--controllers", "P", "--scenarios", "I",
+            "--models", "scripted", "--models-file", str(models), "--seeds", "2",
+            "--min-iterations", str(KILL_TEST_ITERATIONS),
+            "--max-iterations", str(KILL_TEST_ITERATIONS),
+            "--max-reconsiderations", "0", "--samples", "6",
+            "--no-limit",  # what is resumed is the search, not the limit
+            "--out", str(out), "--quiet",
+        ]  # fmt: skip
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        assert held.wait(timeout=180), "the sweep never reached the held request"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        release.set()  # from here on every request is answered at once
+        target = out / "scripted" / "seed0.mcap"
+        # the manifest is rewritten every few seconds; tasks.jsonl has every change at once
+        entries = read_entries(out)
+        assert any(r["status"] == "running" for r in entries.values()), entries
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        manifest = json.loads((out / "manifest.json").read_text())
+        assert all(r["status"] == "done" for r in manifest["runs"].values())
+        resumed = manifest["runs"]["scripted/seed0"]["result"]
+        assert resumed["replayed_answers"] > 0
+        messages, complete = read_log(target)
+        proposals = sum(m.topic == "/eval/proposal" for m in messages)
+        assert complete and proposals == KILL_TEST_ITERATIONS
+        # an uninterrupted run of the same seed gives the same result
+        fresh = tmp_path / "fresh"
+        alone = [*cmd[:-3], "--out", str(fresh), "--quiet"]
+        alone[alone.index("--seeds") + 1] = "1"  # seed 0 alone draws what it drew beside seed 1
+        subprocess.run(alone, check=True, timeout=300, capture_output=True)
+    other = json.loads((fresh / "manifest.json").read_text())["runs"]["scripted/seed0"]["result"]
     assert other["scenarios"] == resumed["scenarios"]
 
 

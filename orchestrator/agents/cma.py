@@ -97,10 +97,13 @@ def cma_search(
     es = cma.CMAEvolutionStrategy(np.clip(centre, 0.0, 1.0).tolist(), sigma, options)
     best, best_score, evaluations = None, math.inf, 0
     for _ in range(generations):
-        units = np.clip(np.asarray(es.ask()), 0.0, 1.0)
+        asked = es.ask()
+        units = np.clip(np.asarray(asked), 0.0, 1.0)
         scores = [float(v) for v in scores_of(units)]
         evaluations += len(units)
-        es.tell(units.tolist(), scores)
+        # told as asked: cma recognises its own (mirrored) samples by their arrays, and one
+        # rebuilt from a list in one dimension is not found ("orphaned injected solution")
+        es.tell(asked, scores)
         i = int(np.argmin(scores))
         if scores[i] < best_score:
             best, best_score = units[i], scores[i]

@@ -18,6 +18,7 @@ import json
 import re
 import socket
 import ssl
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -85,6 +86,11 @@ class _Server(ThreadingHTTPServer):
     # socketserver's default listen backlog is 5: a burst of new connections (a sweep's
     # runs starting together) overflows it and the dropped SYNs are retried after 1 s
     request_queue_size = 256
+
+    def handle_error(self, request, client_address) -> None:
+        # a client that went away (killed, timed out) is a scenario the tests stage
+        if not isinstance(sys.exc_info()[1], ConnectionError):
+            super().handle_error(request, client_address)
 
 
 class _Handler(BaseHTTPRequestHandler):
