@@ -1,8 +1,9 @@
 """Certified lower bounds on a Monte Carlo's mean MSE, for a plant whose simulated step is
 affine in its state and input: on each sample, with its initial state, parameters and noise
-known in advance, the best input within +-u_max is a convex quadratic program, solved by
-Clarabel; weak duality turns the solver's answer into a bound that no causal controller
-beats on that sample, whatever the solver's accuracy.
+known in advance, the best input within +-u_max is a convex quadratic program, solved for
+every sample at once by a barrier method with exact (Riccati) Newton steps, and by Clarabel
+where that leaves a gap; weak duality turns the solver's answer into a bound that no causal
+controller beats on that sample, whatever the solver's accuracy.
 
 The program is the one the limit search (:mod:`acjax.limits`) attacks by gradients: the
 input applied to the plant (after the actuator's disturbance and saturation) is any
@@ -30,8 +31,17 @@ from acjax._solvers import make_step
 
 #: The bound given up for round-off: this fraction of the size of the terms it sums
 ROUND_OFF = 1e-9
-#: The solver's own stopping tolerances (the bound does not rely on them)
+#: Clarabel's stopping tolerances (the bound does not rely on them)
 SOLVER_TOLERANCE = 1e-10
+#: The batched barrier method's Newton steps, and its barrier weight's first and last value
+#: (the last leaves the input within 2 T mu of the optimum's MSE)
+BARRIER_STEPS = 60
+BARRIER_MU = (1e-2, 1e-13)
+#: Step lengths tried along each Newton direction (of the longest that stays inside)
+LINE_SEARCH = (1.0, 0.5, 0.25, 0.1, 0.03, 0.0)
+#: A sample whose duality gap after the barrier method exceeds this fraction of its MSE (or
+#: of 1e-3) is solved again by Clarabel
+BARRIER_GAP = 1e-7
 #: What a verdict says of the bound
 NOTE = "certified lower bound (weak duality of the clairvoyant input's quadratic program)"
 
@@ -214,6 +224,79 @@ def _solve(a, b, w, x0, noise, sigma, target, u_max, out: int) -> np.ndarray:
     return np.clip(u, -u_max, u_max)
 
 
+@functools.lru_cache(maxsize=16)
+def _barrier(out: int):
+    """Compiled: the inputs [N, T] of every sample at once, by a barrier method whose Newton
+    steps are exact (a Riccati recursion: the program is a linear-quadratic one)."""
+
+    def rollout(v, a, bu, w, x0):
+        def body(x, inputs):
+            a_k, b_k, w_k, v_k = inputs
+            return a_k @ x + b_k * v_k + w_k, x
+        return jax.lax.scan(body, x0, (a, bu, w, v))[1]  # x_0 .. x_{T-1}
+
+    def newton(v, mu, a, bu, w, x0, d):
+        t_steps, n = a.shape[0], a.shape[1]
+        x = rollout(v, a, bu, w, x0)
+        e = x[:, out] + d
+        # the cost (1/T) sum_k e_k^2 on the state (P_0, p_0 are never used: x_0 is fixed)
+        pick = jnp.zeros(n).at[out].set(1.0)
+        qxx = (2.0 / t_steps) * jnp.outer(pick, pick)
+        qx = (2.0 / t_steps) * e[:, None] * pick[None, :]
+        g = mu * 2.0 * v / (1.0 - v * v)
+        h = mu * 2.0 * (1.0 + v * v) / (1.0 - v * v) ** 2
+
+        def back(carry, inputs):
+            p_mat, p_vec = carry
+            a_k, b_k, qx_k, g_k, h_k = inputs
+            quu = h_k + b_k @ p_mat @ b_k
+            qux = b_k @ p_mat @ a_k
+            qu = g_k + b_k @ p_vec
+            gain, feed = -qux / quu, -qu / quu
+            p_new = qxx + a_k.T @ p_mat @ a_k - jnp.outer(qux, qux) / quu
+            p_vec_new = qx_k + a_k.T @ p_vec - qux * qu / quu
+            return (0.5 * (p_new + p_new.T), p_vec_new), (gain, feed)
+
+        _, (gains, feeds) = jax.lax.scan(back, (jnp.zeros((n, n)), jnp.zeros(n)),
+                                         (a, bu, qx, g, h), reverse=True)  # fmt: skip
+
+        def forward(dx, inputs):
+            a_k, b_k, gain_k, feed_k = inputs
+            dv = feed_k + gain_k @ dx
+            return a_k @ dx + b_k * dv, (dv, dx[out])
+
+        dv, de = jax.lax.scan(forward, jnp.zeros(n), (a, bu, gains, feeds))[1]
+        # the longest step that keeps every |v| < 1, shortened to stay off the boundary
+        room = jnp.where(dv > 0, (1.0 - v) / jnp.where(dv > 0, dv, 1.0),
+                         jnp.where(dv < 0, (-1.0 - v) / jnp.where(dv < 0, dv, -1.0), jnp.inf))
+        longest = jnp.minimum(1.0, 0.99 * jnp.min(room))
+        steps = longest * jnp.asarray(LINE_SEARCH)
+
+        # the errors are affine in v: along the step they are e + s de (the k = 0 one is x_0's)
+        def merit(s):
+            moved = e[1:] + s * de[1:]
+            return jnp.sum(moved * moved) / t_steps - mu * jnp.sum(jnp.log1p(-(v + s * dv) ** 2))
+
+        values = jax.vmap(merit)(steps)
+        values = jnp.where(jnp.isfinite(values), values, jnp.inf)
+        return v + steps[jnp.argmin(values)] * dv
+
+    @jax.jit
+    def solve(a, bu, w, x0, d):
+        final = BARRIER_STEPS // 6  # Newton steps at the last weight, to converge on it
+        mus = jnp.geomspace(*BARRIER_MU, BARRIER_STEPS - final)
+        mus = jnp.concatenate([mus, jnp.full(final, BARRIER_MU[1])])
+
+        def one(a_j, bu_j, w_j, x0_j, d_j):
+            def body(v, mu):
+                return newton(v, mu, a_j, bu_j, w_j, x0_j, d_j), None
+            return jax.lax.scan(body, jnp.zeros(a_j.shape[0]), mus)[0]
+
+        return jax.vmap(one)(a, bu, w, x0, d)
+
+    return solve
+
+
 def mse_lower_bound(plant, scenario: Scenario, options: MonteCarloOptions) -> MSEBound:
     """The certified lower bound, per sample of the Monte Carlo ``options`` of ``scenario``,
     on the MSE of every input within +-u_max; a ConfigError where the plant's step is not
@@ -238,16 +321,28 @@ def mse_lower_bound(plant, scenario: Scenario, options: MonteCarloOptions) -> MS
     noise_out = np.asarray(noise, float)[:, plant.output_index, :].T
     sigma, target, u_max = float(quiet.randomness_level), float(quiet.reference), plant.u_max
     maps, certify = _programs(plant, solver, n_steps)
+    # samples of the same draws are one program
+    keys = [np.concatenate([x0, p, nz]).tobytes()
+            for x0, p, nz in zip(x0s, params, noise_out, strict=True)]  # fmt: skip
+    first = list({key: j for j, key in reversed(list(enumerate(keys)))}.values())
+    programs = [tuple(np.asarray(m, float) for m in maps(jnp.asarray(params[j]), dt))
+                for j in first]  # fmt: skip
+    a, b, w = (np.stack(m) for m in zip(*programs, strict=True))
+    out = plant.output_index
+    v = _barrier(out)(jnp.asarray(a), jnp.asarray(b * u_max), jnp.asarray(w),
+                      jnp.asarray(x0s[first]), jnp.asarray(sigma * noise_out[first] - target))
+    solved: dict[bytes, tuple[float, float, np.ndarray]] = {}
+    for i, j in enumerate(first):
+        args = (jnp.asarray(x0s[j]), jnp.asarray(params[j]), jnp.asarray(noise_out[j]), sigma,
+                dt, target, u_max)  # fmt: skip
+        u = np.clip(np.nan_to_num(np.asarray(v[i], float) * u_max, nan=0.0), -u_max, u_max)
+        f, d = (float(z) for z in certify(jnp.asarray(u), *args))
+        if not f - d <= BARRIER_GAP * max(f, 1e-3):  # not converged: the general solver
+            u = _solve(a[i], b[i], w[i], x0s[j], noise_out[j], sigma, target, u_max, out)
+            f, d = (float(z) for z in certify(jnp.asarray(u), *args))
+        solved[keys[j]] = (f, min(d, f), u)
     bound, primal = np.empty(len(x0s)), np.empty(len(x0s))
     inputs = np.empty((len(x0s), n_steps))
-    solved: dict[bytes, tuple[float, float, np.ndarray]] = {}  # samples of the same draws
-    for j, (x0, p, nz) in enumerate(zip(x0s, params, noise_out, strict=True)):
-        key = np.concatenate([x0, p, nz]).tobytes()
-        if key not in solved:
-            a, b, w = (np.asarray(m, float) for m in maps(jnp.asarray(p), dt))
-            u = _solve(a, b, w, x0, nz, sigma, target, u_max, plant.output_index)
-            f, d = certify(jnp.asarray(u), jnp.asarray(x0), jnp.asarray(p), jnp.asarray(nz),
-                           sigma, dt, target, u_max)  # fmt: skip
-            solved[key] = (float(f), min(float(d), float(f)), u)
+    for j, key in enumerate(keys):
         primal[j], bound[j], inputs[j] = solved[key]
     return MSEBound(bound=bound, primal=primal, inputs=inputs)

@@ -39,14 +39,21 @@ from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
 from acjax._solvers import make_step
 
-#: Adam's steps and rate (a fraction of u_max a step), each step projected onto +-u_max
+#: Adam's steps at most and rate (a fraction of u_max a step), each step projected onto
+#: +-u_max ...
 STEPS = 300
 LEARNING_RATE = 0.02
+#: ... stopped once CHECK_STEPS steps improve the samples' best MSE by less than this
+#: fraction: far below the Monte Carlo's own standard error of a mean
+STALLED = 1e-5
+CHECK_STEPS = 25
 #: Starts besides the inputs controllers applied (and their bang-bang versions): no input,
 #: and full input either way
 CONSTANT_STARTS = (0.0, 1.0, -1.0)
-#: What a limit's verdict says of it: the best input found, not a proved optimum
+#: What a limit's verdict says of it: the best input found, not a proved optimum ...
 NOTE = "best found by local optimisation"
+#: ... or, for a plant affine in its state and input, the convex program's solution
+OPTIMUM_NOTE = "the clairvoyant optimum (a convex quadratic program, within its duality gap)"
 
 
 @final
@@ -81,17 +88,23 @@ def without_disturbance(scenario: Scenario) -> Scenario:
 @dataclass(frozen=True)
 class InputLimit:
     """The best input found for each sample of one Monte Carlo: its metrics per sample
-    (``per_sample[name]``: [N]) and the input applied (``inputs``: [N, T])."""
+    (``per_sample[name]``: [N]) and the input applied (``inputs``: [N, T]); ``optimal``:
+    the inputs solve the clairvoyant problem (a convex program, :mod:`acjax.limits`), not a
+    local search."""
 
     per_sample: dict[str, np.ndarray]
     inputs: np.ndarray
+    optimal: bool = False
 
     def means(self) -> dict[str, float]:
         return {name: float(np.mean(self.per_sample[name])) for name in METRIC_NAMES}
 
     def to_json(self) -> dict:
-        """``{"design": "optimal input", "metrics": the means over samples, "note": ...}``"""
-        return {"design": "optimal input", "metrics": self.means(), "note": NOTE}
+        """``{"design": "optimal input", "metrics": the means over samples, "note": ...,
+        "optimal": whether it is the clairvoyant optimum or the best found}``"""
+        note = OPTIMUM_NOTE if self.optimal else NOTE
+        return {"design": "optimal input", "metrics": self.means(), "note": note,
+                "optimal": self.optimal}  # fmt: skip
 
     def beaten_by(self, design: MonteCarloResult) -> np.ndarray:
         """The samples on which ``design`` (one candidate, recorded) has the lower MSE."""
@@ -109,7 +122,7 @@ class InputLimit:
         per_sample = {name: np.where(better, design.per_sample[name][0], self.per_sample[name])
                       for name in METRIC_NAMES}  # fmt: skip
         inputs = np.where(better[:, None], applied, self.inputs)
-        return InputLimit(per_sample, inputs)
+        return InputLimit(per_sample, inputs, self.optimal)
 
 
 def finite_rows(inputs: np.ndarray) -> np.ndarray:
@@ -183,8 +196,22 @@ def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
             a = jnp.clip(optax.apply_updates(a, updates), -u_max, u_max)  # the projection
             return (a, state, best_a, best), None
 
+        def chunk(carry):
+            inner, done, _ = carry
+            return jax.lax.scan(body, inner, None, length=CHECK_STEPS)[0], done + CHECK_STEPS, \
+                inner[3]
+
+        def going(carry):
+            (_, _, _, best), done, before = carry
+            # every start's best improved by less than STALLED in the last CHECK_STEPS (one
+            # that never had a finite loss has stalled too)
+            gain = jnp.where(jnp.isinf(best) & jnp.isinf(before), 0.0, before - best)
+            stalled = jnp.all(gain <= STALLED * jnp.abs(best))
+            return (done < steps) & ~(stalled & (done > 0))
+
         inf = jnp.full(a.shape[0], jnp.inf, a.dtype)
-        (a, _, best_a, best), _ = jax.lax.scan(body, (a, state, a, inf), None, length=steps)
+        (a, _, best_a, best), _, _ = jax.lax.while_loop(
+            going, chunk, ((a, state, a, inf), 0, inf))
         losses = batched(a, x_ref, k, *args)
         losses = jnp.where(jnp.isfinite(losses), losses, jnp.inf)
         best_a = jnp.where((losses < best)[:, None], a, best_a)
@@ -232,13 +259,15 @@ def best_input(
     feedback: np.ndarray | None = None,
     steps: int = STEPS,
     learning_rate: float = LEARNING_RATE,
+    constant_starts: bool = True,
 ) -> InputLimit:
     """The best input found within +-u_max for each sample of the Monte Carlo ``options`` of
     ``scenario`` (in float64, for the gradients), judged by that Monte Carlo's own metrics.
     ``starts``: inputs that controllers applied in it, one [samples, n_steps] array each
     (``MonteCarloResult.u``), each a start whose own MSE the result never exceeds on any
     sample; ``feedback``: the gain K (u = -K x) that stabilises the search (none: a pure
-    open-loop search)."""
+    open-loop search); ``constant_starts``: start from no input and full input either way
+    too (a search again from an earlier limit has tried them)."""
     if not plant.u_max <= MAX_ABS_GAIN:
         raise ConfigError(f"{plant.name}'s actuator limit |u| <= {plant.u_max:g} is beyond the "
                           f"largest input the simulator takes ({MAX_ABS_GAIN:g}): no best "
@@ -255,7 +284,8 @@ def best_input(
     noise_out = np.asarray(noise)[:, plant.output_index, :].T.astype(np.float64)  # [N, T]
     u_max = plant.u_max
     applied = [finite_rows(np.clip(np.asarray(u, float), -u_max, u_max)) for u in starts]
-    initial = [np.full((samples, n_steps), c * u_max) for c in CONSTANT_STARTS]
+    constants = CONSTANT_STARTS if constant_starts else ()
+    initial = [np.full((samples, n_steps), c * u_max) for c in constants]
     initial += [u for a in applied for u in (u_max * np.sign(a), a)]
     rep = len(initial)
     k = np.zeros(plant.n_states) if feedback is None else np.asarray(feedback, float)
@@ -268,9 +298,21 @@ def best_input(
     losses = np.asarray(losses).reshape(rep, samples)
     found = np.asarray(found).reshape(rep, samples, n_steps)
     best = finite_rows(found[np.argmin(losses, axis=0), np.arange(samples)])  # [N, T]
-    candidates = np.concatenate([best, *applied])  # judged by the simulator itself
-    result = evaluate(plant, OpenLoopInput(n_steps), candidates, quiet,
-                      options.replace(solver=solver, dtype="float64"), internal=True)
+    return judge_inputs(plant, scenario, options, [best, *applied])
+
+
+def judge_inputs(plant, scenario: Scenario, options: MonteCarloOptions,
+                 candidates: list[np.ndarray], *, optimal: bool = False) -> InputLimit:  # fmt: skip
+    """Each sample's best of ``candidates`` (inputs applied within +-u_max, [samples,
+    n_steps] each), judged by the Monte Carlo ``options`` of ``scenario`` itself (in
+    float64); ``optimal``: the first candidate solves the clairvoyant problem."""
+    samples, solver = options.samples, options.solver_for(scenario)
+    u_max = plant.u_max
+    rows_in = [finite_rows(np.clip(np.asarray(u, float), -u_max, u_max)) for u in candidates]
+    n_steps = rows_in[0].shape[-1]
+    result = evaluate(plant, OpenLoopInput(n_steps), np.concatenate(rows_in),
+                      without_disturbance(scenario),
+                      options.replace(solver=solver, dtype="float64"), internal=True)  # fmt: skip
     # each sample's metrics under its own input (candidate c * N + j on sample j), the
     # candidate of the lowest MSE
     idx = np.arange(samples)
@@ -278,5 +320,5 @@ def best_input(
             for name in METRIC_NAMES}  # fmt: skip
     pick = np.argmin(rows["mse"], axis=0)
     per_sample = {name: rows[name][pick, idx] for name in METRIC_NAMES}
-    inputs = candidates.reshape(-1, samples, n_steps)[pick, idx]
-    return InputLimit(per_sample, inputs)
+    inputs = np.stack(rows_in)[pick, idx]
+    return InputLimit(per_sample, inputs, optimal)

@@ -1,7 +1,8 @@
 """What a verdict of `infeasible` or `not met` rests on: certificates that no gains of a
 family make the linearised loop Hurwitz or give a loop the gain margin its spec asks for, the
-certified lower bound on the MSE of a plant affine in its state and input, and the best input
-found within the actuator limit under a Monte Carlo (not a bound)."""
+certified lower bound on the MSE of a plant affine in its state and input (whose program's
+solution is the best input there), and the best input found within the actuator limit under
+a Monte Carlo of any plant (not a bound)."""
 
 from acjax._bound import MSEBound, is_affine, mse_lower_bound
 from acjax._certify import Certificate, certify, certify_gain_margin, certify_loop
@@ -9,6 +10,7 @@ from acjax._limit import (
     InputLimit,
     OpenLoopInput,
     best_input,
+    judge_inputs,
 )
 
 __all__ = [
@@ -21,5 +23,6 @@ __all__ = [
     "certify_gain_margin",
     "certify_loop",
     "is_affine",
+    "judge_inputs",
     "mse_lower_bound",
 ]

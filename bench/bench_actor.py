@@ -87,7 +87,7 @@ def run(problem, policy: str, budget: int, seed: int, samples: int) -> dict:
     per_iteration = (
         SCREEN_POPULATION if policy == "random screen"
         else actor_module.population_for(len(plant.default_ranges(kind)))
-        * actor_module.GENERATIONS
+        * actor_module.LADDER_GENERATIONS
     )  # fmt: skip
     iterations = budget // per_iteration
     ctx = PromptContext(plant=plant, controller=kind, ranges=plant.default_ranges(kind),

@@ -179,10 +179,10 @@ class RunConfig(BaseModel):
                        Cli(add=_add_targets, read=_read_targets)] = option(
         None, "overrides of the paper's targets (+inf: no bound)")
     limit: Annotated[bool, Cli(flag="--no-limit", action="store_false")] = option(
-        True, "skip what a scenario not met reports beside LQR: the best input found "
-        "within the actuator limit (trajectory optimisation, about 10 s a scenario) and, "
-        "for a plant affine in its state and input, the certified MSE lower bound (a "
-        "quadratic program per sample, about 1-20 s a scenario)")
+        True, "skip what a scenario not met reports beside LQR: the best input within the "
+        "actuator limit (for a plant affine in its state and input, the optimum of a "
+        "quadratic program per sample and its certified MSE lower bound; else the best "
+        "found by trajectory optimisation)")
     on_unreachable: Annotated[Literal["continue", "stop"], Cli()] = option(
         "continue", "when the search converges and the best design still misses the spec: "
         "continue the ladder with that design, or stop: reconsider the ranges until "

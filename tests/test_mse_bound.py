@@ -98,6 +98,45 @@ def test_the_bound_is_within_its_gap_of_an_independent_solve_and_below_every_inp
         assert np.all(design.per_sample["mse"][0] >= bound.bound)
 
 
+def test_the_general_solver_takes_over_where_the_barrier_method_stops_short(monkeypatch):
+    """Every sample the batched barrier method leaves with a gap above BARRIER_GAP is solved
+    again by Clarabel: forced for all, the bound is the barrier's within both gaps."""
+    import acjax._bound as bound_module
+
+    barrier = mse_lower_bound(PLANT, SCENARIO, OPTIONS)
+    solved = []
+    clarabel = bound_module._solve
+    monkeypatch.setattr(bound_module, "_solve", lambda *a: solved.append(1) or clarabel(*a))
+    assert mse_lower_bound(PLANT, SCENARIO, OPTIONS).bound.tolist() == barrier.bound.tolist()
+    assert not solved  # converged: the barrier's inputs stand
+    monkeypatch.setattr(bound_module, "BARRIER_GAP", -1.0)
+    general = mse_lower_bound(PLANT, SCENARIO, OPTIONS)
+    assert len(solved) == OPTIONS.samples
+    assert np.all(np.abs(general.bound - barrier.bound) <= 1e-6 * np.maximum(barrier.primal, 1e-3))
+    assert np.all(barrier.primal - barrier.bound <= 1e-7 * np.maximum(barrier.primal, 1e-3))
+
+
+def test_an_affine_plants_limit_is_the_programs_solution_and_no_design_searches_again(
+        monkeypatch):  # fmt: skip
+    """For a plant affine in state and input the limit is the bound's primal (the clairvoyant
+    optimum, judged by the Monte Carlo itself), said so in its note; a design that beats it
+    on a sample by round-off is taken sample for sample, with no search."""
+    import asyncio
+
+    import orchestrator.paper.references as references
+    from orchestrator.paper.references import ScenarioReferences, SharedReferences
+
+    refs = ScenarioReferences(SharedReferences(), OPTIONS, PLANT)
+    monkeypatch.setattr(references, "best_input", lambda *a, **k: pytest.fail("searched"))
+    design = evaluate(PLANT, "PI", {"Kp": 1.0, "Ki": 0.5}, SCENARIO, OPTIONS, record=True)
+    _, limit = asyncio.run(refs.limit(SCENARIO, design))
+    bound = asyncio.run(refs.bound(SCENARIO))
+    assert limit.optimal and "clairvoyant optimum" in limit.to_json()["note"]
+    assert np.allclose(limit.per_sample["mse"], bound.primal, rtol=1e-9, atol=0)
+    assert np.all(limit.per_sample["mse"] >= bound.bound)
+    assert np.all(limit.per_sample["mse"] <= design.per_sample["mse"][0])
+
+
 def test_the_affinity_check_refuses_what_it_cannot_read_as_linear():
     import jax
     import jax.numpy as jnp

@@ -54,13 +54,13 @@ def test_builtin_actor_screens_with_its_evaluator_and_proposes_the_best():
         # a known optimum at Kp = 20: the score is the distance to it
         return [Attempt(0, c, {"mse": 1.0}, 1.0, abs(c["Kp"] - 20.0)) for c in candidates]
 
-    from orchestrator.agents.cma import GENERATIONS, population_for
+    from orchestrator.agents.cma import LADDER_GENERATIONS, population_for
 
     global_rng = np.random.get_state()[1].copy()
     answer = Actor(evaluator).policy(_ctx())
     assert (np.random.get_state()[1] == global_rng).all()  # NumPy's global RNG untouched
     # one parameter: CMA-ES's own population for one dimension, 4
-    assert len(seen) == GENERATIONS and {len(g) for g in seen} == {population_for(1)} == {4}
+    assert len(seen) == LADDER_GENERATIONS and {len(g) for g in seen} == {population_for(1)} == {4}
     best = min((c for g in seen for c in g), key=lambda c: abs(c["Kp"] - 20.0))
     assert answer["Kp"] == pytest.approx(best["Kp"], rel=1e-9)
 

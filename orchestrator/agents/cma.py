@@ -13,8 +13,11 @@ import numpy as np
 #: generation one batched evaluation (a ladder's Monte Carlo search sizes it to its
 #: dimension: :func:`population_for`)
 POPULATION = 16
-#: Generations per iteration (so population * GENERATIONS evaluations an iteration)
+#: Generations per iteration (so population * GENERATIONS evaluations an iteration) ...
 GENERATIONS = 6
+#: ... and of a ladder's Monte Carlo search, whose population is its dimension's: every
+#: paper ladder reaches the verdicts of 6 with a sixth fewer evaluations
+LADDER_GENERATIONS = 5
 #: The initial step of an EXPLORE iteration, in unit-cube coordinates ...
 EXPLORE_SIGMA = 0.3
 #: ... and the smallest step an EXPLOIT iteration shrinks to
@@ -51,12 +54,14 @@ def cma_refine(
     *,
     seed: Sequence[int],
     population: int = POPULATION,
+    generations: int = GENERATIONS,
 ) -> tuple[np.ndarray | None, float, int]:
     """:func:`cma_search` from ``centre`` (whose score is ``centre_score``; inf when it was
     not judged): the best candidate found if it beats the centre (None: the centre stays),
     the better score, and the number of candidates scored."""
     found, found_score, evaluations = cma_search(centre, sigma, scores_of, seed=seed,
-                                                 population=population)  # fmt: skip
+                                                 population=population,
+                                                 generations=generations)  # fmt: skip
     if found is not None and found_score < centre_score:
         return found, found_score, evaluations
     return None, centre_score, evaluations

@@ -12,6 +12,7 @@ from orchestrator.agents.agent import Agent, critic_strategy
 from orchestrator.agents.analysis import Attempt, best_k
 from orchestrator.agents.cma import (
     EXPLORE_SIGMA,
+    LADDER_GENERATIONS,
     cma_refine,
     population_for,
     proposal_in_ranges,
@@ -133,9 +134,10 @@ class Actor(Agent[PromptContext, Params]):
         """CMA-ES (``cma``) on the Monte Carlo score, warm-started from the best design so far
         (or ``ctx.start``, else the middle of the ranges), that follows the Critic: EXPLORE
         starts with a step of 0.3 of each range, EXPLOIT with one that shrinks with the
-        iterations. Each generation, as many candidates as CMA-ES's default for the number of
-        parameters (:func:`~orchestrator.agents.cma.population_for`), is judged in one Monte
-        Carlo call; the best candidate seen is proposed. A pure function of the run state
+        iterations. Each of its ``LADDER_GENERATIONS`` generations, as many candidates as
+        CMA-ES's default for the number of parameters
+        (:func:`~orchestrator.agents.cma.population_for`), is judged in one Monte Carlo
+        call; the best candidate seen is proposed. A pure function of the run state
         (seeded by the run's seed, the iteration and the round), so a resumed run proposes
         what an uninterrupted one would."""
         ranges = ctx.ranges
@@ -160,7 +162,7 @@ class Actor(Agent[PromptContext, Params]):
         found, chosen_score, evaluations = cma_refine(
             centre, best.score if best is not None else math.inf, sigma, scores_of,
             seed=(ctx.seed, ctx.iteration, ctx.reconsiderations, 17),
-            population=population_for(len(ranges)),
+            population=population_for(len(ranges)), generations=LADDER_GENERATIONS,
         )  # fmt: skip
         reasoning = (
             f"Builtin actor: CMA-ES ({strategy}, initial step {sigma:.3f} of each range), "

@@ -19,7 +19,14 @@ import numpy as np
 
 from acjax import AcjaxError, MonteCarloOptions, Scenario, Spec, evaluate
 from acjax.internal import STEPS, monte_carlo_fingerprint
-from acjax.limits import InputLimit, MSEBound, best_input, is_affine, mse_lower_bound
+from acjax.limits import (
+    InputLimit,
+    MSEBound,
+    best_input,
+    is_affine,
+    judge_inputs,
+    mse_lower_bound,
+)
 from acjax.metrics import METRIC_NAMES
 from acjax.problem import MARGIN_METRICS, MAX_ABS_GAIN, uncertainty_loops
 from orchestrator.agents.offload import simulate_off_loop
@@ -80,27 +87,48 @@ def stabilising_feedback(plant) -> np.ndarray | None:
     return gain[1] if np.max(np.linalg.eigvals(a).real) > UNSTABLE_REAL else None
 
 
+def has_program(setup: MonteCarloSetup) -> bool:
+    """Whether the best input under ``setup`` is a convex program (a step affine in state
+    and input, a finite actuator limit, a float64 Monte Carlo): then the limit is that
+    program's solution, and its dual the certified bound. Blocking."""
+    plant, options = setup.plant, setup.options
+    return bool(np.isfinite(plant.u_max) and options.dtype == "float64"
+                and is_affine(plant, options.solver_for(setup.scenario)))  # fmt: skip
+
+
+def _lqr_inputs(setup: MonteCarloSetup) -> list[np.ndarray]:
+    """LQR's applied input under ``setup`` ([samples, n_steps]), where LQR applies."""
+    gain = _lqr_gain(setup.plant)
+    if gain is None:
+        return []
+    lqr_run = evaluate(setup.plant, "FSF", gain[0], setup.scenario, setup.options,
+                       record=True, internal=True)  # fmt: skip
+    return [lqr_run.u[0]]
+
+
 def input_limit(setup: MonteCarloSetup) -> InputLimit:
     """The best input found under ``setup``, started from LQR's applied input where LQR
     applies, and searched with :func:`stabilising_feedback`. Blocking."""
-    gain = _lqr_gain(setup.plant)
-    starts, feedback = [], stabilising_feedback(setup.plant)
-    if gain is not None:
-        lqr_run = evaluate(setup.plant, "FSF", gain[0], setup.scenario, setup.options,
-                           record=True, internal=True)
-        starts = [lqr_run.u[0]]
-    return best_input(setup.plant, setup.scenario, setup.options, starts=starts,
-                      feedback=feedback)
+    return best_input(setup.plant, setup.scenario, setup.options, starts=_lqr_inputs(setup),
+                      feedback=stabilising_feedback(setup.plant))  # fmt: skip
+
+
+def optimal_limit(setup: MonteCarloSetup, bound: MSEBound) -> InputLimit:
+    """The limit of a setup that :func:`has_program`: the program's solution (``bound``'s
+    inputs), judged by the Monte Carlo itself beside LQR's applied input. Blocking."""
+    return judge_inputs(setup.plant, setup.scenario, setup.options,
+                        [bound.inputs, *_lqr_inputs(setup)], optimal=True)  # fmt: skip
 
 
 def _save_limit(path: Path, limit: InputLimit) -> None:
     with open(path, "wb") as f:
-        np.savez(f, inputs=limit.inputs, **limit.per_sample)
+        np.savez(f, inputs=limit.inputs, optimal=limit.optimal, **limit.per_sample)
 
 
 def _load_limit(path: Path) -> InputLimit:
     with np.load(path) as data:
-        return InputLimit({n: data[n] for n in METRIC_NAMES}, data["inputs"])
+        return InputLimit({n: data[n] for n in METRIC_NAMES}, data["inputs"],
+                          bool(data["optimal"]))  # fmt: skip
 
 
 def _save_bound(path: Path, bound: MSEBound) -> None:
@@ -146,9 +174,15 @@ class SharedReferences:
         return await self._get(key, ".json", lambda: lqr_reference(setup),
                                _save_json, _load_json)  # fmt: skip
 
-    async def limit(self, setup: MonteCarloSetup, key: str | None = None) -> InputLimit:
-        """The limit of ``setup`` (``key``: its :meth:`MonteCarloSetup.key`, when known)."""
-        key = key or await simulate_off_loop(setup.key, "limit")
+    async def limit(self, setup: MonteCarloSetup) -> InputLimit:
+        """The limit of ``setup``: the convex program's solution where it :func:`has_program`
+        (the bound's primal: computed once for both), else the best input searched."""
+        if await simulate_off_loop(has_program, setup):
+            bound = await self.bound(setup)
+            key = await simulate_off_loop(setup.key, "optimum")
+            return await self._get(key, ".npz", lambda: optimal_limit(setup, bound),
+                                   _save_limit, _load_limit)  # fmt: skip
+        key = await simulate_off_loop(setup.key, "limit")
         return await self._get(key, ".npz", lambda: input_limit(setup),
                                _save_limit, _load_limit)  # fmt: skip
 
@@ -255,11 +289,13 @@ class ScenarioReferences:
         it on some sample."""
         setup = self.setup(scenario)
         key = await simulate_off_loop(setup.key, "limit")
-        limit = self.limits.get(key) or await self.shared.limit(setup, key)
-        if design is not None and limit.beaten_by(design).any():
+        limit = self.limits.get(key) or await self.shared.limit(setup)
+        if limit.optimal and design is not None:  # a design beats an optimum by round-off
+            limit = limit.with_design(design)
+        elif design is not None and limit.beaten_by(design).any():
             refined = await simulate_off_loop(
                 best_input, self.plant, scenario, self.options, starts=[design.u[0], limit.inputs],
-                feedback=stabilising_feedback(self.plant),
+                feedback=stabilising_feedback(self.plant), constant_starts=False,
             )  # fmt: skip
             limit = _better(limit, refined).with_design(design)
         self.limits[key] = limit
@@ -272,4 +308,5 @@ def _better(a: InputLimit, b: InputLimit) -> InputLimit:
     return InputLimit(
         {n: np.where(better, b.per_sample[n], a.per_sample[n]) for n in METRIC_NAMES},
         np.where(better[:, None], b.inputs, a.inputs),
+        a.optimal or b.optimal,
     )

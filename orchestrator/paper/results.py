@@ -219,7 +219,10 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
             clause += f"; best input not computed ({limit['not_computed']})"
         elif limit:
             value = fmt(limit["metrics"].get(miss.metric), 4, style="g")
-            clause += f"; best input found within |u| <= {u_max:g}: {value} (not a bound)"
+            if limit.get("optimal"):
+                clause += f"; optimal input within |u| <= {u_max:g}: {value} (clairvoyant)"
+            else:
+                clause += f"; best input found within |u| <= {u_max:g}: {value} (not a bound)"
             if miss.metric not in {m["metric"] for m in limit.get("misses", [])}:
                 clause += " (the actuator allows it: another structure may reach it)"
             bound = limit.get("bound") or {}
