@@ -40,6 +40,7 @@ plugins:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Concepts: concepts.md
   - Guide:
       - The simulator and the Monte Carlo: simulator.md
       - Plants and the paper's conventions: plants.md
@@ -51,6 +52,7 @@ nav:
       - Studies, ControlEval and Ray: studies.md
       - Baselines: baselines.md
       - Performance: performance.md
+      - Limitations: limitations.md
   - API reference:
       - reference/index.md
       - acjax: reference/acjax.md

@@ -43,9 +43,9 @@ from acjax._solvers import make_step
 #: +-u_max ...
 STEPS = 300
 LEARNING_RATE = 0.02
-#: ... stopped once CHECK_STEPS steps improve the samples' best MSE by less than this
-#: fraction: far below the Monte Carlo's own standard error of a mean
-STALLED = 1e-5
+#: ... stopped once CHECK_STEPS steps improve the samples' mean best MSE by less than this
+#: fraction: a hundredth of the Monte Carlo's own standard error of a mean (about 1 %)
+STALLED = 1e-4
 CHECK_STEPS = 25
 #: Starts besides the inputs controllers applied (and their bang-bang versions): no input,
 #: and full input either way
@@ -138,7 +138,7 @@ MAX_SEARCHES = 64
 
 
 @functools.lru_cache(maxsize=MAX_SEARCHES)
-def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
+def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float, starts: int):
     step = make_step(plant, solver)
     out = plant.output_index
     u_max = plant.u_max
@@ -203,11 +203,14 @@ def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float):
 
         def going(carry):
             (_, _, _, best), done, before = carry
-            # every start's best improved by less than STALLED in the last CHECK_STEPS (one
-            # that never had a finite loss has stalled too)
-            gain = jnp.where(jnp.isinf(best) & jnp.isinf(before), 0.0, before - best)
-            stalled = jnp.all(gain <= STALLED * jnp.abs(best))
-            return (done < steps) & ~(stalled & (done > 0))
+            # the samples' mean best over their starts (row r * samples + j is start r of
+            # sample j) improved by less than STALLED in the last CHECK_STEPS (a sample with
+            # no finite loss yet counts as no gain)
+            best, before = (jnp.min(b.reshape(starts, -1), axis=0) for b in (best, before))
+            finite = jnp.isfinite(best) & jnp.isfinite(before)
+            gain = jnp.sum(jnp.where(finite, before - best, 0.0))
+            stalled = gain <= STALLED * jnp.sum(jnp.where(finite, jnp.abs(best), 0.0))
+            return (done < steps) & ~(stalled & (done > CHECK_STEPS))  # two chunks at least
 
         inf = jnp.full(a.shape[0], jnp.inf, a.dtype)
         (a, _, best_a, best), _, _ = jax.lax.while_loop(
@@ -289,7 +292,7 @@ def best_input(
     initial += [u for a in applied for u in (u_max * np.sign(a), a)]
     rep = len(initial)
     k = np.zeros(plant.n_states) if feedback is None else np.asarray(feedback, float)
-    run = _optimiser(plant, solver, n_steps, steps, learning_rate)
+    run = _optimiser(plant, solver, n_steps, steps, learning_rate, rep)
     found, losses = run(
         jnp.asarray(np.concatenate(initial)), jnp.asarray(k),
         jnp.asarray(np.tile(x0, (rep, 1))), jnp.asarray(np.tile(params, (rep, 1))),

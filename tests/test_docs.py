@@ -9,6 +9,8 @@ import importlib.util
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 README_MAX_CHARS = 12_000
 
@@ -73,3 +75,34 @@ def test_every_guide_page_is_in_the_nav_and_every_nav_entry_exists():
     pages = {str(p.relative_to(ROOT / "docs")) for p in (ROOT / "docs").rglob("*.md")
              if "_hooks" not in p.parts}  # fmt: skip
     assert listed == pages
+
+
+def test_each_limitation_the_page_names_still_holds():
+    """docs/limitations.md, bullet by bullet: a change that lifts one fails here until the page
+    says so."""
+    import acjax
+    import plants
+    from acjax.cli import main
+    from acjax.limits import is_affine
+    from plants._transfer_function import DEFAULT_PADE_ORDER
+
+    page = (Path(__file__).resolve().parent.parent / "docs" / "limitations.md").read_text()
+    acjax.configure()
+    shipped = ("dc_motor", "ball_beam", "inverted_pendulum", "double_pendulum")
+    # single-input plants: one input to every vector field, one measured output
+    for name in (*shipped, "tf:[1]/[1,2,1]"):
+        plant = plants.get_plant(name)
+        assert isinstance(plant.output_index, int) and plant.input_name
+    assert "**Single-input plants.**" in page
+    # the baselines take the shipped plants only
+    for argv in (["baseline", "lqr"], ["compare"]):
+        with pytest.raises(SystemExit) as refused:
+            main([*argv, "--plant", "tf:[1]/[1,1]"])
+        assert refused.value.code == 2
+    assert "for `acjax baseline` and `acjax compare`" in page
+    # delays by a Pade approximation of order 5
+    assert DEFAULT_PADE_ORDER == 5 and "approximation of order 5" in page
+    # the limit's optimum and bound: affine plants only
+    assert [is_affine(plants.get_plant(n), "euler") for n in shipped] == [True, False, False,
+                                                                         False]  # fmt: skip
+    assert "the DC motor, every `tf:` plant" in page

@@ -83,3 +83,18 @@ def test_the_example_design_run_meets_the_ladder_with_pd(folder, capsys):
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["success"] and summary["verdicts"] == {"PD": {"I": "met", "II": "met"}}
+
+
+def test_the_set_point_ladder_fits_any_plant_and_the_pages_gains_meet_it(tmp_path, capsys,
+                                                                         monkeypatch):  # fmt: skip
+    """docs/examples/step.yaml, as the page runs it on a tf: plant: the spec met, at the
+    settling time and overshoot the page quotes."""
+    shutil.copy(EXAMPLES / "step.yaml", tmp_path / "step.yaml")
+    monkeypatch.chdir(tmp_path)
+    argv = ["simulate", "--plant", "tf:[19.95]/[1,0.39]@0.1", "--controller", "PI", "--param",
+            "Kp=0.01", "--param", "Ki=0.006", "--scenario", "step.yaml", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["met"] and result["misses"] == []
+    assert round(result["metrics"]["settling_time"]["mean"], 1) == 8.9
+    assert round(result["metrics"]["overshoot"]["mean"]) == 4

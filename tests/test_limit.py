@@ -93,21 +93,22 @@ def test_the_optimiser_improves_on_its_starts():
 
 
 def test_the_search_stops_once_it_stalls_and_not_before():
-    """A search told that any gain is a stall stops after one check and ends where a search
-    of that many steps ends; one that never stalls runs its steps out and does better."""
+    """A search told that any gain is a stall stops at its second check (the first has
+    nothing to compare with) and ends where a search of that many steps ends; one that
+    never stalls runs its steps out and does better."""
     import acjax._limit as limit_module
 
     plant = plants.get_plant("dc_motor")
     scenario = load_ladder("dc_motor")[0]
     options = MonteCarloOptions(samples=3, profile=PROFILE)
     check = limit_module.CHECK_STEPS
-    short = best_input(plant, scenario, options, steps=check)
+    short = best_input(plant, scenario, options, steps=2 * check)
     try:
-        limit_module.STALLED = np.inf  # every chunk stalls: one check, then stop
+        limit_module.STALLED = np.inf  # every chunk stalls: two checks, then stop
         limit_module._optimiser.cache_clear()
         stalled = best_input(plant, scenario, options, steps=4 * check)
     finally:
-        limit_module.STALLED = 1e-5
+        limit_module.STALLED = 1e-4
         limit_module._optimiser.cache_clear()
     full = best_input(plant, scenario, options, steps=4 * check)
     assert np.allclose(stalled.per_sample["mse"], short.per_sample["mse"], rtol=1e-12)

@@ -340,8 +340,10 @@ def test_a_sweep_computes_each_distinct_limit_once_and_every_run_gets_its_own(tm
     config = SweepConfig(run=run, models=["builtin"], seeds=2, out=str(tmp_path / "s"))
     data = asyncio.run(run_sweep(config, show_progress=False))
     shared = tmp_path / "s" / "shared"
-    # scenario I draws the same numbers for every seed (one limit), II does not (two)
-    assert len(list(shared.glob("limit-*.npz"))) == 3
+    # scenario I draws the same numbers for every seed (one limit), II does not (two); the
+    # motor is affine: each limit is its program's optimum, beside its bound
+    assert len(list(shared.glob("optimum-*.npz"))) == 3
+    assert len(list(shared.glob("bound-*.bound.npz"))) == 3
     assert len(list(shared.glob("lqr-*.json"))) == 3
     for seed in (0, 1):
         alone = RunConfig(**{**run.__dict__, "seed": seed, "out": str(tmp_path / f"{seed}.mcap"),

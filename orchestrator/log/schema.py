@@ -24,8 +24,8 @@ VERDICTS = {
                   "linearisation; or a loop's gain margin cannot reach the bound), or a "
                   "certified lower bound beyond the target",
     "not met": "the search converged or spent its budget and its best design misses; the "
-               "best known limit beside it is a best input found, not a bound, unless "
-               "certified",
+               "limit beside it says what the actuator allows, and proves nothing for the "
+               "family",
     "not converged": "an iteration limit ended a search that was still improving",
     "rejected": "the loop metrics met the spec and the independent judge did not",
 }

@@ -219,8 +219,11 @@ def verdict_line(result: ScenarioSummary, u_max: float) -> str:
             clause += f"; best input not computed ({limit['not_computed']})"
         elif limit:
             value = fmt(limit["metrics"].get(miss.metric), 4, style="g")
-            if limit.get("optimal"):
-                clause += f"; optimal input within |u| <= {u_max:g}: {value} (clairvoyant)"
+            if limit.get("optimal") and miss.metric == "mse":
+                clause += (f"; optimal input within |u| <= {u_max:g}: {value} (the clairvoyant "
+                           "optimum)")  # fmt: skip
+            elif limit.get("optimal"):
+                clause += f"; MSE-optimal input within |u| <= {u_max:g}: {value} (not a bound)"
             else:
                 clause += f"; best input found within |u| <= {u_max:g}: {value} (not a bound)"
             if miss.metric not in {m["metric"] for m in limit.get("misses", [])}:
