@@ -34,14 +34,20 @@ ROUND_OFF = 1e-9
 #: Clarabel's stopping tolerances (the bound does not rely on them)
 SOLVER_TOLERANCE = 1e-10
 #: The batched barrier method's Newton steps, and its barrier weight's first and last value
-#: (the last leaves the input within 2 T mu of the optimum's MSE)
+#: (on the central path the last leaves the input within 2 T mu of the optimum's MSE; one
+#: Newton step per weight stays near it, and the duality gap checks each sample)
 BARRIER_STEPS = 60
 BARRIER_MU = (1e-2, 1e-13)
 #: Step lengths tried along each Newton direction (of the longest that stays inside)
 LINE_SEARCH = (1.0, 0.5, 0.25, 0.1, 0.03, 0.0)
 #: A sample whose duality gap after the barrier method exceeds this fraction of its MSE (or
-#: of 1e-3) is solved again by Clarabel
+#: of 1e-3) is solved again by Clarabel ...
 BARRIER_GAP = 1e-7
+#: ... and one whose gap after Clarabel still exceeds this fraction is not solved: its input
+#: is no optimum (the bound still holds)
+OPTIMUM_GAP = 1e-5
+#: MSEs below this are judged against it (a gap relative to zero means nothing)
+GAP_FLOOR = 1e-3
 #: What a verdict says of the bound
 NOTE = "certified lower bound (weak duality of the clairvoyant input's quadratic program)"
 
@@ -60,6 +66,12 @@ class MSEBound:
     def mean(self) -> float:
         """The certified lower bound on the mean MSE over the samples."""
         return float(np.mean(self.bound))
+
+    @property
+    def solved(self) -> bool:
+        """Whether every sample's input is the optimum within ``OPTIMUM_GAP`` of its MSE."""
+        gaps = self.primal - self.bound
+        return bool(np.all(gaps <= OPTIMUM_GAP * np.maximum(self.primal, GAP_FLOOR)))
 
     @property
     def gap(self) -> float:
@@ -243,8 +255,9 @@ def _barrier(out: int):
         pick = jnp.zeros(n).at[out].set(1.0)
         qxx = (2.0 / t_steps) * jnp.outer(pick, pick)
         qx = (2.0 / t_steps) * e[:, None] * pick[None, :]
-        g = mu * 2.0 * v / (1.0 - v * v)
-        h = mu * 2.0 * (1.0 + v * v) / (1.0 - v * v) ** 2
+        inside = (1.0 - v) * (1.0 + v)  # 1 - v^2 without the cancellation near |v| = 1
+        g = mu * 2.0 * v / inside
+        h = mu * 2.0 * (1.0 + v * v) / inside**2
 
         def back(carry, inputs):
             p_mat, p_vec = carry
@@ -275,7 +288,8 @@ def _barrier(out: int):
         # the errors are affine in v: along the step they are e + s de (the k = 0 one is x_0's)
         def merit(s):
             moved = e[1:] + s * de[1:]
-            return jnp.sum(moved * moved) / t_steps - mu * jnp.sum(jnp.log1p(-(v + s * dv) ** 2))
+            z = v + s * dv
+            return jnp.sum(moved * moved) / t_steps - mu * jnp.sum(jnp.log1p(-z) + jnp.log1p(z))
 
         values = jax.vmap(merit)(steps)
         values = jnp.where(jnp.isfinite(values), values, jnp.inf)
@@ -324,7 +338,10 @@ def mse_lower_bound(plant, scenario: Scenario, options: MonteCarloOptions) -> MS
     # samples of the same draws are one program
     keys = [np.concatenate([x0, p, nz]).tobytes()
             for x0, p, nz in zip(x0s, params, noise_out, strict=True)]  # fmt: skip
-    first = list({key: j for j, key in reversed(list(enumerate(keys)))}.values())
+    representative: dict[bytes, int] = {}
+    for j, key in enumerate(keys):
+        representative.setdefault(key, j)
+    first = list(representative.values())
     programs = [tuple(np.asarray(m, float) for m in maps(jnp.asarray(params[j]), dt))
                 for j in first]  # fmt: skip
     a, b, w = (np.stack(m) for m in zip(*programs, strict=True))
@@ -337,7 +354,7 @@ def mse_lower_bound(plant, scenario: Scenario, options: MonteCarloOptions) -> MS
                 dt, target, u_max)  # fmt: skip
         u = np.clip(np.nan_to_num(np.asarray(v[i], float) * u_max, nan=0.0), -u_max, u_max)
         f, d = (float(z) for z in certify(jnp.asarray(u), *args))
-        if not f - d <= BARRIER_GAP * max(f, 1e-3):  # not converged: the general solver
+        if not f - d <= BARRIER_GAP * max(f, GAP_FLOOR):  # not converged: the general solver
             u = _solve(a[i], b[i], w[i], x0s[j], noise_out[j], sigma, target, u_max, out)
             f, d = (float(z) for z in certify(jnp.asarray(u), *args))
         solved[keys[j]] = (f, min(d, f), u)

@@ -198,17 +198,18 @@ def _optimiser(plant, solver, n_steps: int, steps: int, learning_rate: float, st
 
         def chunk(carry):
             inner, done, _ = carry
-            return jax.lax.scan(body, inner, None, length=CHECK_STEPS)[0], done + CHECK_STEPS, \
-                inner[3]
+            after = jax.lax.scan(body, inner, None, length=CHECK_STEPS)[0]
+            return after, done + CHECK_STEPS, inner[3]
 
         def going(carry):
             (_, _, _, best), done, before = carry
             # the samples' mean best over their starts (row r * samples + j is start r of
-            # sample j) improved by less than STALLED in the last CHECK_STEPS (a sample with
-            # no finite loss yet counts as no gain)
+            # sample j) improved by less than STALLED in the last CHECK_STEPS (a sample's
+            # first finite loss is an infinite gain; one with none yet, no gain)
             best, before = (jnp.min(b.reshape(starts, -1), axis=0) for b in (best, before))
             finite = jnp.isfinite(best) & jnp.isfinite(before)
-            gain = jnp.sum(jnp.where(finite, before - best, 0.0))
+            gain = jnp.where(finite, before - best, jnp.where(jnp.isfinite(best), jnp.inf, 0.0))
+            gain = jnp.sum(gain)
             stalled = gain <= STALLED * jnp.sum(jnp.where(finite, jnp.abs(best), 0.0))
             return (done < steps) & ~(stalled & (done > CHECK_STEPS))  # two chunks at least
 
@@ -269,8 +270,10 @@ def best_input(
     ``starts``: inputs that controllers applied in it, one [samples, n_steps] array each
     (``MonteCarloResult.u``), each a start whose own MSE the result never exceeds on any
     sample; ``feedback``: the gain K (u = -K x) that stabilises the search (none: a pure
-    open-loop search); ``constant_starts``: start from no input and full input either way
-    too (a search again from an earlier limit has tried them)."""
+    open-loop search); ``steps``: Adam's steps at most, in whole checks of ``CHECK_STEPS``
+    (rounded up), fewer once a check gains less than ``STALLED``; ``constant_starts``: start
+    from no input and full input either way too (a search again from an earlier limit has
+    tried them)."""
     if not plant.u_max <= MAX_ABS_GAIN:
         raise ConfigError(f"{plant.name}'s actuator limit |u| <= {plant.u_max:g} is beyond the "
                           f"largest input the simulator takes ({MAX_ABS_GAIN:g}): no best "

@@ -23,6 +23,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "NOTE": "acjax._limit",
         "PROFILE_NAMES": "acjax._names",
         "SOLVER_NAMES": "acjax._names",
+        "STALLED": "acjax._limit",
         "STEPS": "acjax._limit",
         "U_MAX_HELP": "acjax._args",
         "add_anti_windup": "acjax._args",

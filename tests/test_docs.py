@@ -9,8 +9,6 @@ import importlib.util
 import re
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 README_MAX_CHARS = 12_000
 
@@ -77,9 +75,11 @@ def test_every_guide_page_is_in_the_nav_and_every_nav_entry_exists():
     assert listed == pages
 
 
-def test_each_limitation_the_page_names_still_holds():
+def test_each_limitation_the_page_names_still_holds(capsys):
     """docs/limitations.md, bullet by bullet: a change that lifts one fails here until the page
     says so."""
+    import numpy as np
+
     import acjax
     import plants
     from acjax.cli import main
@@ -89,16 +89,21 @@ def test_each_limitation_the_page_names_still_holds():
     page = (Path(__file__).resolve().parent.parent / "docs" / "limitations.md").read_text()
     acjax.configure()
     shipped = ("dc_motor", "ball_beam", "inverted_pendulum", "double_pendulum")
-    # single-input plants: one input to every vector field, one measured output
+    # single-input plants: the plant API names one input and one measured output
     for name in (*shipped, "tf:[1]/[1,2,1]"):
         plant = plants.get_plant(name)
-        assert isinstance(plant.output_index, int) and plant.input_name
+        assert isinstance(plant.input_name, str) and isinstance(plant.output_index, int)
+        assert np.ndim(plant.u_max) == 0
     assert "**Single-input plants.**" in page
     # the baselines take the shipped plants only
     for argv in (["baseline", "lqr"], ["compare"]):
-        with pytest.raises(SystemExit) as refused:
-            main([*argv, "--plant", "tf:[1]/[1,1]"])
-        assert refused.value.code == 2
+        try:
+            code = main([*argv, "--plant", "tf:[1]/[1,1]"])
+        except SystemExit as exc:  # argparse's exit, where the command does not catch it
+            code = exc.code
+        assert code == 2
+        refusal = f"unknown plant 'tf:[1]/[1,1]'; valid: {', '.join(shipped)}"
+        assert refusal in capsys.readouterr().err
     assert "for `acjax baseline` and `acjax compare`" in page
     # delays by a Pade approximation of order 5
     assert DEFAULT_PADE_ORDER == 5 and "approximation of order 5" in page

@@ -92,7 +92,7 @@ def test_the_optimiser_improves_on_its_starts():
     assert limit.means()["mse"] < 0.5 * idle.means()["mse"]
 
 
-def test_the_search_stops_once_it_stalls_and_not_before():
+def test_the_search_stops_once_it_stalls_and_not_before(monkeypatch):
     """A search told that any gain is a stall stops at its second check (the first has
     nothing to compare with) and ends where a search of that many steps ends; one that
     never stalls runs its steps out and does better."""
@@ -103,13 +103,12 @@ def test_the_search_stops_once_it_stalls_and_not_before():
     options = MonteCarloOptions(samples=3, profile=PROFILE)
     check = limit_module.CHECK_STEPS
     short = best_input(plant, scenario, options, steps=2 * check)
+    full = best_input(plant, scenario, options, steps=4 * check)
+    monkeypatch.setattr(limit_module, "STALLED", np.inf)  # every check stalls: stop at two
+    limit_module._optimiser.cache_clear()
     try:
-        limit_module.STALLED = np.inf  # every chunk stalls: two checks, then stop
-        limit_module._optimiser.cache_clear()
         stalled = best_input(plant, scenario, options, steps=4 * check)
     finally:
-        limit_module.STALLED = 1e-4
-        limit_module._optimiser.cache_clear()
-    full = best_input(plant, scenario, options, steps=4 * check)
+        limit_module._optimiser.cache_clear()  # nothing compiled under the patch is kept
     assert np.allclose(stalled.per_sample["mse"], short.per_sample["mse"], rtol=1e-12)
     assert np.all(full.per_sample["mse"] < short.per_sample["mse"])

@@ -21,6 +21,7 @@ from acjax._limit import without_disturbance
 from acjax._simulate import ScenarioArrays, batch_simulator
 from acjax.cli import main
 from acjax.limits import OpenLoopInput, is_affine, mse_lower_bound
+from acjax.metrics import METRIC_NAMES
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -135,6 +136,28 @@ def test_an_affine_plants_limit_is_the_programs_solution_and_no_design_searches_
     assert np.allclose(limit.per_sample["mse"], bound.primal, rtol=1e-9, atol=0)
     assert np.all(limit.per_sample["mse"] >= bound.bound)
     assert np.all(limit.per_sample["mse"] <= design.per_sample["mse"][0])
+
+
+def test_samples_of_the_same_draws_are_one_program_and_share_its_bound(monkeypatch):
+    import acjax._bound as bound_module
+
+    same = Scenario(id="I", initial_condition_range=(0.7, 0.7), horizon=3.0, dt=0.05,
+                    solver="euler")  # fmt: skip
+    solved = []
+    barrier = bound_module._barrier
+    monkeypatch.setattr(bound_module, "_barrier",
+                        lambda out: lambda *a: solved.append(len(a[0])) or barrier(out)(*a))
+    bound = mse_lower_bound(PLANT, same, OPTIONS)
+    assert solved == [1]  # six samples, one program
+    assert len(set(bound.bound.tolist())) == 1 and bound.solved
+
+
+def test_a_limit_saved_before_optimal_was_recorded_loads_as_a_search(tmp_path):
+    from orchestrator.paper.references import _load_limit
+
+    per_sample = {name: np.ones(3) for name in METRIC_NAMES}
+    np.savez(tmp_path / "old.npz", inputs=np.zeros((3, 4)), **per_sample)
+    assert _load_limit(tmp_path / "old.npz").optimal is False
 
 
 def test_the_affinity_check_refuses_what_it_cannot_read_as_linear():

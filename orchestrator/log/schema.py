@@ -16,7 +16,8 @@ from orchestrator.options import DEFAULT_MAX_RECONSIDERATIONS
 #: a metric value; null where it never happens (a settling time of +inf) or is not finite
 MetricValue = float | None
 
-#: Every verdict, each a claim the code proves
+#: Every verdict and what it claims, checked by code (only ``met`` and ``infeasible`` prove
+#: something of the family)
 VERDICTS = {
     "met": "the best design meets the spec, checked by code",
     "infeasible": "no design can meet the spec, proven and the proof named: a certificate "

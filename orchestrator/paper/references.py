@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from acjax import AcjaxError, MonteCarloOptions, Scenario, Spec, evaluate
-from acjax.internal import STEPS, monte_carlo_fingerprint
+from acjax.internal import STALLED, STEPS, monte_carlo_fingerprint
 from acjax.limits import (
     InputLimit,
     MSEBound,
@@ -49,7 +49,7 @@ class MonteCarloSetup:
         """``kind`` of reference and the Monte Carlo's fingerprint (its draws themselves, not
         the seed that drew them). Blocking (it may draw them)."""
         fingerprint = monte_carlo_fingerprint(self.plant, self.scenario, self.options)
-        return f"{kind}-{STEPS}-{fingerprint}"
+        return f"{kind}-{STEPS}-{STALLED:g}-{fingerprint}"
 
 
 def _lqr_gain(plant) -> tuple[dict[str, float], np.ndarray] | None:
@@ -115,7 +115,11 @@ def input_limit(setup: MonteCarloSetup) -> InputLimit:
 
 def optimal_limit(setup: MonteCarloSetup, bound: MSEBound) -> InputLimit:
     """The limit of a setup that :func:`has_program`: the program's solution (``bound``'s
-    inputs), judged by the Monte Carlo itself beside LQR's applied input. Blocking."""
+    inputs), judged by the Monte Carlo itself beside LQR's applied input; the best input
+    searched instead where the solver left a sample short of the optimum
+    (:meth:`~acjax.limits.MSEBound.solved`). Blocking."""
+    if not bound.solved:
+        return input_limit(setup)
     return judge_inputs(setup.plant, setup.scenario, setup.options,
                         [bound.inputs, *_lqr_inputs(setup)], optimal=True)  # fmt: skip
 
@@ -127,8 +131,8 @@ def _save_limit(path: Path, limit: InputLimit) -> None:
 
 def _load_limit(path: Path) -> InputLimit:
     with np.load(path) as data:
-        return InputLimit({n: data[n] for n in METRIC_NAMES}, data["inputs"],
-                          bool(data["optimal"]))  # fmt: skip
+        optimal = bool(data["optimal"]) if "optimal" in data.files else False
+        return InputLimit({n: data[n] for n in METRIC_NAMES}, data["inputs"], optimal)
 
 
 def _save_bound(path: Path, bound: MSEBound) -> None:
@@ -176,9 +180,15 @@ class SharedReferences:
 
     async def limit(self, setup: MonteCarloSetup) -> InputLimit:
         """The limit of ``setup``: the convex program's solution where it :func:`has_program`
-        (the bound's primal: computed once for both), else the best input searched."""
+        (the bound's primal: computed once for both), else (or where the bound failed: it
+        is reported apart) the best input searched."""
+        bound = None
         if await simulate_off_loop(has_program, setup):
-            bound = await self.bound(setup)
+            try:
+                bound = await self.bound(setup)
+            except Exception:  # noqa: BLE001  (the bound's own report says why)
+                bound = None
+        if bound is not None:
             key = await simulate_off_loop(setup.key, "optimum")
             return await self._get(key, ".npz", lambda: optimal_limit(setup, bound),
                                    _save_limit, _load_limit)  # fmt: skip
@@ -308,5 +318,4 @@ def _better(a: InputLimit, b: InputLimit) -> InputLimit:
     return InputLimit(
         {n: np.where(better, b.per_sample[n], a.per_sample[n]) for n in METRIC_NAMES},
         np.where(better[:, None], b.inputs, a.inputs),
-        a.optimal or b.optimal,
     )

@@ -146,7 +146,7 @@ class RunResults:
         input_spec = spec.only(limit["metrics"])  # an input sequence has no margins
         limit["misses"] = [m.model_dump() for m in input_spec.misses(limit["metrics"])]
         # bound <= optimum <= the best input found, sample for sample: where that input meets
-        # the MSE target, no bound can prove it out of reach, and none is computed
+        # the MSE target, no bound can prove it out of reach, and none is reported
         target, found = spec.upper("mse"), limit["metrics"].get("mse", math.inf)
         if math.isfinite(target) and not found <= target:
             limit.update(await self.bound(scenario, spec))
