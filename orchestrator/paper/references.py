@@ -8,6 +8,7 @@ own designs'."""
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 import os
 from collections.abc import Callable
@@ -45,11 +46,15 @@ class MonteCarloSetup:
     scenario: Scenario
     options: MonteCarloOptions
 
+    @functools.cached_property
+    def fingerprint(self) -> str:
+        """The Monte Carlo's fingerprint (its draws themselves, not the seed that drew them),
+        drawn once per setup. Blocking."""
+        return monte_carlo_fingerprint(self.plant, self.scenario, self.options)
+
     def key(self, kind: str) -> str:
-        """``kind`` of reference and the Monte Carlo's fingerprint (its draws themselves, not
-        the seed that drew them). Blocking (it may draw them)."""
-        fingerprint = monte_carlo_fingerprint(self.plant, self.scenario, self.options)
-        return f"{kind}-{STEPS}-{STALLED:g}-{fingerprint}"
+        """``kind`` of reference and :attr:`fingerprint`. Blocking (it may draw them)."""
+        return f"{kind}-{STEPS}-{STALLED:g}-{self.fingerprint}"
 
 
 def _lqr_gain(plant) -> tuple[dict[str, float], np.ndarray] | None:
