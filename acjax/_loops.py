@@ -518,10 +518,10 @@ def frequency_metrics(c_num: Array, c_den: Array, g_num: Array, g_den: Array, w:
         "disk_margin": 1.0 / peak(lambda p: jnp.abs(responses(p)[0] - 0.5)),
         "noise_gain": peak(lambda p: jnp.abs(responses(p)[2])),
     }
-    if dt is None:  # C S at infinite frequency: the ratio of the leading coefficients
-        c_inf = c_num[:, 0] / c_den[:, 0]
-        l_inf = c_inf * g_num[:, 0] / g_den[:, 0]
-        out["noise_gain"] = jnp.maximum(out["noise_gain"], jnp.abs(c_inf / (1.0 + l_inf)))
+    if dt is None:  # C S = C / (1 + C G) at infinite frequency
+        cs_num, cs_den = polymul(c_num, g_den), polymul(c_den, g_den)
+        cs_den = polyadd(cs_den, polymul(c_num, g_num))
+        out["noise_gain"] = jnp.maximum(out["noise_gain"], jnp.abs(at_infinity(cs_num, cs_den)))
     # |T(0)| from the coefficients (T(0) = 1 where the loop has an integrator)
     loop_num, loop_den = polymul(c_num, g_num), polymul(c_den, g_den)
     if dt is None:
@@ -589,6 +589,25 @@ def pid_tf(kp: Array, ki: Array, kd: Array, tf: Array) -> tuple[Array, Array]:
     num = jnp.stack([kp * tf + kd, kp + ki * tf, ki], axis=-1)
     den = jnp.stack([tf, jnp.ones_like(tf), jnp.zeros_like(tf)], axis=-1)
     return num, den
+
+
+def at_infinity(num: Array, den: Array) -> Array:
+    """``num(s) / den(s)`` [P] as s goes to infinity (either zero-padded in front): the ratio
+    of the coefficients of den's highest power, 0 where num's degree is lower, inf where it
+    is higher."""
+    width = max(num.shape[-1], den.shape[-1])
+    num, den = (jnp.pad(x, ((0, 0), (width - x.shape[-1], 0))) for x in (num, den))
+    lead = jnp.argmax(den != 0, axis=1)[:, None]
+    higher = jnp.any((num != 0) & (jnp.arange(width)[None, :] < lead), axis=1)
+    at = functools.partial(jnp.take_along_axis, indices=lead, axis=1)
+    return jnp.where(higher, jnp.inf, at(num)[:, 0] / at(den)[:, 0])
+
+
+def polyadd(p: Array, q: Array) -> Array:
+    """Sums of polynomials [P, k] + [P, m] -> [P, max(k, m)] (highest power first)."""
+    width = max(p.shape[-1], q.shape[-1])
+    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[-1], 0)))  # noqa: E731
+    return pad(p) + pad(q)
 
 
 def polymul(p: Array, q: Array) -> Array:

@@ -25,6 +25,9 @@ SMALLEST_IS_WORST = frozenset({"phase_margin", "gain_margin", "delay_margin", "d
 #: that this percentage of the samples does worse than (the 5th percentile of a margin, the
 #: 95th of a peak)
 TAIL_PERCENT = 5.0
+#: The smallest batch of loops a call judges: batches are padded to a power of two at least
+#: this, so that a run compiles the loop metrics a few times, not once per batch size
+MIN_LOOP_BATCH = 16
 
 
 def tail(name: str, values, axis: int = 0):
@@ -193,10 +196,20 @@ class RobustLoops:
         from acjax._loops import CROSSOVER_TIMES_SETTLING, frequency_grid, frequency_metrics
 
         num, den = self.loops(family, gains)
+        rows = num.shape[0]
+        # one compiled program per size bucket, whatever the family and the batch: every
+        # loop padded to the widest family's width (leading zeros) and to a power-of-two
+        # batch (copies of the first loop, dropped below)
+        bucket = max(MIN_LOOP_BATCH, 1 << (rows - 1).bit_length())
+        # the widest family's loop: PID's C(s) = (a s^2 + b s + c) / (Tf s^2 + s) on G
+        width = max(self.g_num.shape[1] + 2, num.shape[1])
+        num, den = (np.pad(np.concatenate([x, np.repeat(x[:1], bucket - rows, 0)]),
+                           ((0, 0), (width - x.shape[1], 0))) for x in (num, den))  # fmt: skip
         out = dict(_margins_fn()(num, den))
-        one = np.ones((num.shape[0], 1))
+        one = np.ones((bucket, 1))
         out |= frequency_metrics(one, one, num, den,
                                  frequency_grid(CROSSOVER_TIMES_SETTLING / self.plant.horizon))
+        out = {name: np.asarray(value)[:rows] for name, value in out.items()}
         n = len(np.atleast_2d(gains))
         spreads = {}
         for name in metrics:
@@ -257,4 +270,4 @@ def _margins_fn():
 
     from acjax._loops import margins
 
-    return jax.jit(margins)  # one compile per batch shape
+    return jax.jit(margins)  # one compile per batch shape (RobustLoops.spread's buckets)

@@ -1,6 +1,7 @@
 """The plant and ladder the docs teach with (docs/examples: spring.py, spring.yaml), run as
 the page tells a user to, from a folder of their own: the plant's defaults, a simulation
-checked against scipy's solve_ivp, a ladder's rung chosen by id, and the design run."""
+checked against scipy's solve_ivp and a ladder's rung chosen by id (the design run is the
+page's own block, run by test_docs_commands.py)."""
 
 from __future__ import annotations
 
@@ -75,14 +76,6 @@ def test_a_rung_of_the_example_ladder_by_id_and_a_ladder_of_another_plant(folder
     other.write_text(Path("spring.yaml").read_text().replace("spring_cart", "other_cart"))
     assert main([*base, "--scenario", "other.yaml"]) == 2
     assert "written for plant 'other_cart'" in capsys.readouterr().err
-
-
-def test_the_example_design_run_meets_the_ladder_with_pd(folder, capsys):
-    argv = ["run", "--plant", "spring:SPRING", "--ladder", "spring.yaml", "--controllers",
-            "PD,PID", "--samples", "20", "--out", "spring.mcap", "--json"]  # fmt: skip
-    assert main(argv) == 0
-    summary = json.loads(capsys.readouterr().out)
-    assert summary["success"] and summary["verdicts"] == {"PD": {"I": "met", "II": "met"}}
 
 
 def test_the_set_point_ladder_fits_any_plant_and_the_pages_gains_meet_it(tmp_path, capsys,

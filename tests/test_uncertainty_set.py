@@ -75,6 +75,44 @@ def test_each_metric_is_nominal_worst_and_tail_of_python_controls(motor_rung, fa
                                rtol=1e-6)  # fmt: skip
 
 
+def test_every_family_and_batch_shares_one_program_and_padding_changes_nothing(motor_rung):
+    """The loop metrics of any family and any batch up to the smallest bucket run one
+    compiled program (the loops padded in width and batch, the copies dropped); the margins
+    are python-control's of the loops unpadded, over the nominal plant and over a set."""
+    from acjax._loops import at_infinity
+    from acjax._robust import MIN_LOOP_BATCH, _margins_fn
+
+    def margins_agree(loops, family, gains, spread):
+        num, den = loops.loops(family, gains)
+        want = np.array([control.margin(control.tf(n, d))[:2]
+                         for n, d in zip(num, den, strict=True)])  # fmt: skip
+        for k, name in enumerate(("gain_margin", "phase_margin")):
+            values = want[:, k].reshape(len(gains), loops.size)
+            np.testing.assert_allclose(spread[name].nominal, values[:, 0], rtol=1e-6)
+            np.testing.assert_allclose(spread[name].worst, values.min(axis=1), rtol=1e-6)
+
+    model, rung = motor_rung
+    nominal = uncertainty_loops(model)
+    calls = [("P", [[3.0]]), ("PI", [[3.0, 1.0], [5.0, 2.0]]),
+             ("PID", [[20.0, 1.0, 2.0], [5.0, 1.0, 0.5], [9.0, 3.0, 1.0]]),
+             ("FSF", [[2.0] * model.n_states])]  # fmt: skip
+    assert nominal.size * 3 <= MIN_LOOP_BATCH  # every call falls in the smallest bucket
+    nominal.spread("P", np.array([[1.0]]))
+    before = _margins_fn()._cache_size()
+    for family, gains in calls:
+        gains = np.array(gains)
+        margins_agree(nominal, family, gains, nominal.spread(family, gains))
+    assert _margins_fn()._cache_size() == before
+    box = uncertainty_loops(model, rung, MonteCarloOptions(samples=1, seed=3))
+    gains = np.array([[20.0, 1.0, 2.0], [9.0, 3.0, 1.0]])
+    assert 2 * box.size > MIN_LOOP_BATCH  # a larger bucket, its copies dropped
+    margins_agree(box, "PID", gains, box.spread("PID", gains))
+    # a loop's value at infinite frequency, whatever the padding in front
+    num, den = np.array([[0, 2.0, 1], [0, 0, 1], [1, 0, 0]]), np.array([[0, 1.0, 3], [1, 1, 1],
+                                                                         [0, 1, 1]])  # fmt: skip
+    np.testing.assert_array_equal(at_infinity(num, den), [2.0, 0.0, np.inf])
+
+
 def test_a_runs_bound_on_a_loop_metric_holds_for_its_worst(motor_rung):
     """``acjax run``'s attempts under a phase-margin bound: the metric is the worst over the
     set, and the prompt says where it lies."""

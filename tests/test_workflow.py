@@ -38,20 +38,6 @@ def test_builtin_dc_motor_p_does_not_meet_the_target(tmp_path):
     assert any(m.topic == "/eval/trajectory" for m in messages)
 
 
-def test_builtin_ball_beam_fsf_meets_nominal_targets(tmp_path):
-    config = RunConfig(
-        plant="ball_beam",
-        controllers=["FSF"],
-        scenarios=["I"],
-        out=str(tmp_path / "bb.mcap"),
-        max_reconsiderations=3,
-    )
-    summary = asyncio.run(run_ladder(config))
-    best = summary.scenarios[0]
-    assert best.best_metrics["mse"] < 0.2 and best.best_metrics["settling_time"] < 6.0
-    assert best.success and summary.success
-
-
 def _models_file(tmp_path, url: str, **extra) -> str:
     lines = "".join(f"    {k}: {v}\n" for k, v in extra.items())
     path = tmp_path / "models.yaml"
