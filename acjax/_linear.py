@@ -35,6 +35,7 @@ from acjax._loops import (
     output_ss,
     polymul,
     response_metrics,
+    same_width,
     tustin_tf,
 )
 from acjax._names import ANTI_WINDUP, LOOP_METRICS
@@ -984,14 +985,14 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
     (:data:`ANTI_WINDUP_LAWS`); C(s) is set from the nominal plant ``plant_num /
     plant_den``. ``per_plant``: every metric on every plant, [V, P] each."""
     ctrl_num, ctrl_den = controller.tf(values, plant_num, plant_den)
-    ctrl_num, ctrl_den = _same_width(ctrl_num, ctrl_den)
+    ctrl_num, ctrl_den = same_width(ctrl_num, ctrl_den)
     n_plants, n = plant_nums.shape[0], values.shape[0]
     ctrl_num, ctrl_den = jnp.tile(ctrl_num, (n_plants, 1)), jnp.tile(ctrl_den, (n_plants, 1))
     g_num, g_den = jnp.repeat(plant_nums, n, axis=0), jnp.repeat(plant_dens, n, axis=0)
     realisation = _controller_ss(ctrl_num, ctrl_den, anti_windup, dt, mode == "discrete")
     if mode == "discrete":
         ctrl_num, ctrl_den = tustin_tf(ctrl_num, ctrl_den, dt)
-    num, den = _same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
+    num, den = same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
     sampled = mode == "discrete"
     bounded = set(LOOP_METRICS) if per_plant else {name for name, _ in bound_signs}
     robust = (frequency_metrics(ctrl_num, ctrl_den, g_num, g_den, w, dt if sampled else None)
@@ -1035,13 +1036,6 @@ def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit,
     return {k: _worst(k, v.reshape(n_plants, n), bounds.get(k, ())) for k, v in out.items()}
 
 
-def _same_width(num, den):
-    """``num`` and ``den`` [P, *] padded in front to one width."""
-    width = max(num.shape[-1], den.shape[-1])
-    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[-1], 0)))  # noqa: E731
-    return pad(num), pad(den)
-
-
 def _controller_ss(c_num, c_den, anti_windup: str, dt, sampled: bool):
     """The clipped step's realisation of the controllers C(s) = ``c_num / c_den`` (one
     width; C(z), their Tustin form, where ``sampled``) and its integrator's tracking:
@@ -1066,7 +1060,7 @@ def _controller_ss(c_num, c_den, anti_windup: str, dt, sampled: bool):
 def _clipped(g_num, g_den, controller: tuple, u_limit, n_steps: int, dt, anti_windup: str):
     """The clipped unit step of the realisation ``controller`` (:func:`_controller_ss`) on G
     (both held over ``dt`` where it is given, else already in powers of z)."""
-    plant = observable_ss(*_same_width(g_num, g_den))
+    plant = observable_ss(*same_width(g_num, g_den))
     realisation, tracking = controller
     if dt is None:
         return clipped_loop_response(plant, realisation, u_limit, n_steps,

@@ -77,10 +77,8 @@ def margins(num: Array, den: Array, dt: Array | None = None) -> dict[str, Array]
     2)`` maps it to the imaginary axis with the same gains and phases, at ``w = j (2 / dt)
     tan(omega dt / 2)`` (the frequencies reported as omega, rad/s), and z = -1, where L is
     real, is a phase crossover too (the w-plane's infinity)."""
-    num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
-    width = max(num.shape[1], den.shape[1])
-    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[1], 0)))  # noqa: E731
-    num, den = pad(num), pad(den)
+    num, den = same_width(jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64))
+    width = num.shape[1]
     if dt is not None:
         z_num, z_den = num, den
         m = _substitution_matrix(width, (dt / 2.0, 1.0), (-dt / 2.0, 1.0))
@@ -552,9 +550,7 @@ def step_response(num: Array, den: Array, dt: Array, n_steps: int,
     """The unit-step response y [P, n_steps] of ``num / den`` ([P, *], proper) at ``t_k = k
     dt``: exact for a transfer function in s (the step held by a zero-order hold), or the
     sampled system's own for one in z (``sampled``)."""
-    num, den = jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64)
-    width = max(num.shape[1], den.shape[1])
-    num, den = (jnp.pad(x, ((0, 0), (width - x.shape[1], 0))) for x in (num, den))
+    num, den = same_width(jnp.asarray(num, jnp.float64), jnp.asarray(den, jnp.float64))
     a, b, d = observable_ss(num, den)
     if not sampled:
         a, b = zero_order_hold(a, b, dt)
@@ -573,9 +569,7 @@ def load_iae(c_num: Array, c_den: Array, g_num: Array, g_den: Array, dt: Array, 
     num = polymul(g_num, c_den)
     den = polymul(g_den, c_den)
     loop = polymul(g_num, c_num)
-    width = max(den.shape[1], loop.shape[1])
-    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[1], 0)))  # noqa: E731
-    y = jnp.abs(step_response(num, pad(den) + pad(loop), dt, n_steps, sampled))
+    y = jnp.abs(step_response(num, polyadd(den, loop), dt, n_steps, sampled))
     return dt * (jnp.sum(y, axis=1) - 0.5 * (y[:, 0] + y[:, -1]))
 
 
@@ -595,19 +589,23 @@ def at_infinity(num: Array, den: Array) -> Array:
     """``num(s) / den(s)`` [P] as s goes to infinity (either zero-padded in front): the ratio
     of the coefficients of den's highest power, 0 where num's degree is lower, inf where it
     is higher."""
-    width = max(num.shape[-1], den.shape[-1])
-    num, den = (jnp.pad(x, ((0, 0), (width - x.shape[-1], 0))) for x in (num, den))
+    num, den = same_width(num, den)
     lead = jnp.argmax(den != 0, axis=1)[:, None]
-    higher = jnp.any((num != 0) & (jnp.arange(width)[None, :] < lead), axis=1)
+    higher = jnp.any((num != 0) & (jnp.arange(num.shape[-1])[None, :] < lead), axis=1)
     at = functools.partial(jnp.take_along_axis, indices=lead, axis=1)
     return jnp.where(higher, jnp.inf, at(num)[:, 0] / at(den)[:, 0])
 
 
+def same_width(*polys: Array) -> tuple[Array, ...]:
+    """Polynomials [P, *] (highest power first) padded in front with zeros to one width."""
+    width = max(p.shape[-1] for p in polys)
+    return tuple(jnp.pad(p, ((0, 0), (width - p.shape[-1], 0))) for p in polys)
+
+
 def polyadd(p: Array, q: Array) -> Array:
     """Sums of polynomials [P, k] + [P, m] -> [P, max(k, m)] (highest power first)."""
-    width = max(p.shape[-1], q.shape[-1])
-    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[-1], 0)))  # noqa: E731
-    return pad(p) + pad(q)
+    p, q = same_width(p, q)
+    return p + q
 
 
 def polymul(p: Array, q: Array) -> Array:
@@ -628,7 +626,4 @@ def loop_tf(plant_num, plant_den, ctrl_num: Array, ctrl_den: Array) -> tuple[Arr
     g_den = jnp.broadcast_to(
         jnp.asarray(plant_den, jnp.float64), (ctrl_den.shape[0], len(plant_den))
     )
-    num, den = polymul(ctrl_num, g_num), polymul(ctrl_den, g_den)
-    width = max(num.shape[-1], den.shape[-1])
-    pad = lambda x: jnp.pad(x, ((0, 0), (width - x.shape[-1], 0)))  # noqa: E731
-    return pad(num), pad(den)
+    return same_width(polymul(ctrl_num, g_num), polymul(ctrl_den, g_den))
