@@ -5,7 +5,6 @@ worst case (where it lies) and its 5th percentile over the samples, in one batch
 
 from __future__ import annotations
 
-import functools
 import itertools
 from dataclasses import dataclass
 
@@ -193,19 +192,23 @@ class RobustLoops:
                metrics=MARGIN_METRICS) -> dict[str, LoopSpread]:  # fmt: skip
         """Each of ``metrics`` of the designs ``gains`` over the set: nominal, worst (as the
         spec's bounds on it pick it, :func:`worst_index`) and the samples' tail."""
-        from acjax._loops import CROSSOVER_TIMES_SETTLING, frequency_grid, frequency_metrics
+        from acjax._loops import (
+            CROSSOVER_TIMES_SETTLING,
+            frequency_grid,
+            frequency_metrics,
+            margins,
+        )
 
         num, den = self.loops(family, gains)
         rows = num.shape[0]
         # one compiled program per size bucket, whatever the family and the batch: every
-        # loop padded to the widest family's width (leading zeros) and to a power-of-two
-        # batch (copies of the first loop, dropped below)
+        # loop padded in front to the widest family's width (PID's C(s) = (a s^2 + b s + c) /
+        # (Tf s^2 + s) on G) and to a power-of-two batch (copies of the first loop, dropped)
         bucket = max(MIN_LOOP_BATCH, 1 << (rows - 1).bit_length())
-        # the widest family's loop: PID's C(s) = (a s^2 + b s + c) / (Tf s^2 + s) on G
         width = max(self.g_num.shape[1] + 2, num.shape[1])
         num, den = (np.pad(np.concatenate([x, np.repeat(x[:1], bucket - rows, 0)]),
                            ((0, 0), (width - x.shape[1], 0))) for x in (num, den))  # fmt: skip
-        out = dict(_margins_fn()(num, den))
+        out = dict(margins(num, den))
         one = np.ones((bucket, 1))
         out |= frequency_metrics(one, one, num, den,
                                  frequency_grid(CROSSOVER_TIMES_SETTLING / self.plant.horizon))
@@ -262,12 +265,3 @@ def _batched_polymul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     for i in range(p.shape[1]):
         out[:, i : i + q.shape[1]] += p[:, i : i + 1] * q
     return out
-
-
-@functools.cache
-def _margins_fn():
-    import jax
-
-    from acjax._loops import margins
-
-    return jax.jit(margins)  # one compile per batch shape (RobustLoops.spread's buckets)

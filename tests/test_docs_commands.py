@@ -190,8 +190,7 @@ def test_the_blocks_not_run_are_the_listed_ones_and_their_commands_parse():
                 pytest.fail(f"{block.where()}: acjax rejects {shlex.join(words)} ({exc})")
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if any(not b.reason for b in blocks(p)
-                                                             if b.lang in RUNNABLE)])  # fmt: skip
+@pytest.mark.parametrize("page", sorted({b.page for b in all_blocks() if not b.reason}))
 def test_each_pages_blocks_run_as_written(page, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sys, "path", list(sys.path))  # main() adds the folder to it

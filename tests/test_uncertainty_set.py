@@ -79,8 +79,8 @@ def test_every_family_and_batch_shares_one_program_and_padding_changes_nothing(m
     """The loop metrics of any family and any batch up to the smallest bucket run one
     compiled program (the loops padded in width and batch, the copies dropped); the margins
     are python-control's of the loops unpadded, over the nominal plant and over a set."""
-    from acjax._loops import at_infinity
-    from acjax._robust import MIN_LOOP_BATCH, _margins_fn
+    from acjax._loops import at_infinity, margins
+    from acjax._robust import MIN_LOOP_BATCH
 
     def margins_agree(loops, family, gains, spread):
         num, den = loops.loops(family, gains)
@@ -98,11 +98,11 @@ def test_every_family_and_batch_shares_one_program_and_padding_changes_nothing(m
              ("FSF", [[2.0] * model.n_states])]  # fmt: skip
     assert nominal.size * 3 <= MIN_LOOP_BATCH  # every call falls in the smallest bucket
     nominal.spread("P", np.array([[1.0]]))
-    before = _margins_fn()._cache_size()
+    before = margins._cache_size()
     for family, gains in calls:
         gains = np.array(gains)
         margins_agree(nominal, family, gains, nominal.spread(family, gains))
-    assert _margins_fn()._cache_size() == before
+    assert margins._cache_size() == before
     box = uncertainty_loops(model, rung, MonteCarloOptions(samples=1, seed=3))
     gains = np.array([[20.0, 1.0, 2.0], [9.0, 3.0, 1.0]])
     assert 2 * box.size > MIN_LOOP_BATCH  # a larger bucket, its copies dropped
