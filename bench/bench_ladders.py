@@ -1,7 +1,9 @@
 """Where each paper ladder's time goes: ``acjax run --plant P --json`` for every shipped plant
 (builtin agents, defaults, seed 0), each in a fresh process, its verdicts, evaluations and
 time profile, and the ratio of its wall time to its own Monte Carlo calls' (the target: at
-most 2x).
+most 2x). It then checks the README's verdict table against the verdicts the runs printed
+(each row's verdict cell must say :func:`verdict_phrases` of its run) and exits 1 where the
+table is wrong.
 
 Usage: python bench/bench_ladders.py [--plants dc_motor,inverted_pendulum] [--out DIR]
 """
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 import subprocess
 import tempfile
@@ -28,6 +31,49 @@ LADDERS = {
     "inverted_pendulum": [],
     "double_pendulum": ["--controllers", "FSF"],
 }
+
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+#: A row of the README's verdict table: `| \`acjax run --plant P ...\` | verdicts | time |`
+README_ROW = re.compile(
+    r"^\| `acjax run --plant (?P<plant>\w+)(?P<extra>[^`]*)` \| (?P<cell>[^|]+) \|")
+RUNGS = ("I", "II", "III")
+
+
+def and_list(items: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
+    return items[0] if len(items) == 1 else f"{', '.join(items[:-1])} and {items[-1]}"
+
+
+def verdict_phrases(verdicts: dict[str, dict[str, str]]) -> list[str]:
+    """What a verdict cell must say for a run's verdicts (controller -> rung -> verdict): for
+    each controller ending every rung alike, grouped with the others that end so, ``PD meets
+    I, II and III`` or ``P and PI not met``; otherwise ``FSF: I met, II not met``."""
+    uniform: dict[str, list[str]] = {}
+    phrases = []
+    for controller, rows in verdicts.items():
+        ends = set(rows.values())
+        if len(ends) == 1:
+            uniform.setdefault(ends.pop(), []).append(controller)
+        else:
+            phrases.append(f"{controller}: " + ", ".join(f"{r} {v}" for r, v in rows.items()))
+    for verdict, controllers in uniform.items():
+        if verdict == "met":
+            rungs = [r for r in RUNGS if r in verdicts[controllers[0]]]
+            phrases.append(f"{and_list(controllers)} meets {and_list(rungs)}")
+        else:
+            phrases.append(f"{and_list(controllers)} {verdict}")
+    return phrases
+
+
+def readme_rows(text: str) -> dict[tuple[str, str], str]:
+    """The README verdict table: (plant, extra arguments) -> its verdict cell."""
+    rows = {}
+    for line in text.splitlines():
+        match = README_ROW.match(line)
+        if match:
+            rows[match["plant"], match["extra"].strip()] = match["cell"].strip()
+    return rows
 
 
 def run(plant: str, extra: list[str], out: Path) -> tuple[dict, float]:
@@ -55,8 +101,16 @@ def main() -> None:
               "run / monte_carlo"]  # fmt: skip
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
+    table = readme_rows(README.read_text())
+    wrong = []
     for plant in args.plants.split(","):
-        summary, wall = run(plant, LADDERS.get(plant, []), out)
+        extra = LADDERS.get(plant, [])
+        summary, wall = run(plant, extra, out)
+        cell = table.get((plant, " ".join(extra)))
+        missing = [p for p in verdict_phrases(summary["verdicts"]) if cell is None or p not in cell]
+        if missing:
+            row = "is missing" if cell is None else "does not say"
+            wrong.append(f"{plant}: the README's row {row} {'; '.join(missing)!r}")
         profile = summary.get("time_profile") or {}
         verdicts = "; ".join(f"{c}: {', '.join(f'{r} {v}' for r, v in rows.items())}"
                              for c, rows in summary["verdicts"].items())  # fmt: skip
@@ -66,6 +120,9 @@ def main() -> None:
                  f"{profile.get('wall', 0.0):.1f}",
                  *(f"{profile.get(name, 0.0):.2f}" for name in RUN_PHASES), ratio]  # fmt: skip
         print("| " + " | ".join(cells) + " |", flush=True)
+    if wrong:
+        raise SystemExit("README verdict table disagrees with the runs:\n" + "\n".join(wrong))
+    print("README verdict table: every row says what its run printed")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from acjax._controleval import load_tasks
 from acjax._linear import LoopEvaluator, _evaluate, judge
 from acjax._loopcontrollers import LOOP_CONTROLLERS
 from acjax.cli import main
-from orchestrator.agents.analysis import loop_scores
+from orchestrator.agents.analysis import loop_scores, settling_for_search
 from orchestrator.controleval.study import (
     ControlEvalConfig,
     json_result,
@@ -105,6 +105,23 @@ def test_slacks_agree_with_misses_and_scores_rank_met_designs_first():
     scores = loop_scores(metrics, spec)
     assert met.any() and (~met).any()
     assert scores[met].max() <= 0 < scores[~met].min()
+
+
+def test_an_unsettled_stable_step_scores_by_its_slowest_pole_and_stays_inf_when_reported():
+    spec = Spec.of(Bound.at_most("settling_time", 6.0), Bound.at_most("sensitivity_peak", 1.4))
+    # unsettled (inf) with poles at -0.02, -0.2 and -2, an unstable one, and a settled one
+    metrics = {"settling_time": np.array([np.inf, np.inf, np.inf, np.inf, 9.0]),
+               "max_pole_real": np.array([-0.02, -0.2, -2.0, 0.1, -0.5]),
+               "sensitivity_peak": np.array([1.0, 1.2, 1.3, 1.0, 1.3])}  # fmt: skip
+    estimate = settling_for_search(metrics, spec)
+    assert estimate[0] == pytest.approx(math.log(50) / 0.02)
+    assert estimate[1] == pytest.approx(math.log(50) / 0.2)
+    assert estimate[2] == 12.0  # never below the step window, twice the allowed 6 s
+    assert np.isinf(estimate[3]) and estimate[4] == 9.0
+    scores = loop_scores(metrics, spec)
+    assert scores[2] < scores[1] < scores[0]  # faster poles score better
+    assert scores[4] < scores[2]  # a settled step beats every unsettled one
+    assert np.isinf(metrics["settling_time"][:4]).all()  # the reported metrics are untouched
 
 
 def test_one_compilation_per_plant_order(tmp_path):

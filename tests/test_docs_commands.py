@@ -226,3 +226,28 @@ def test_each_pages_blocks_run_as_written(page, tmp_path, monkeypatch, capsys):
             if getattr(sys.modules[name], "__file__", "") and \
                     str(tmp_path) in (sys.modules[name].__file__ or ""):  # fmt: skip
                 del sys.modules[name]
+
+
+def _bench_ladders():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_ladders", ROOT / "bench/bench_ladders.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_readme_verdict_rows_the_suite_does_not_run_are_the_ladder_benchs_checks():
+    """README's verdict table quotes four ladders; the quickstart runs ball_beam's, and
+    ``bench/bench_ladders.py`` runs each row's command and fails where its verdict cell does
+    not say what the run printed (minutes on 2 cores, so not here)."""
+    bench = _bench_ladders()
+    rows = bench.readme_rows((ROOT / "README.md").read_text())
+    assert set(rows) == {(plant, " ".join(extra)) for plant, extra in bench.LADDERS.items()}
+    three = {"I": "met", "II": "met", "III": "met"}
+    verdicts = {"P": dict.fromkeys(three, "not met"), "PI": dict.fromkeys(three, "not met"),
+                "PD": three, "FSF": {"I": "met", "II": "not converged", "III": "met"}}
+    phrases = bench.verdict_phrases(verdicts)
+    assert phrases == ["FSF: I met, II not converged, III met", "P and PI not met",
+                       "PD meets I, II and III"]  # fmt: skip
+    assert all(p in rows["dc_motor", ""] for p in phrases[1:])
