@@ -2,8 +2,9 @@
 (builtin agents, defaults, seed 0), each in a fresh process, its verdicts, evaluations and
 time profile, and the ratio of its wall time to its own Monte Carlo calls' (the target: at
 most 2x). It then checks the README's verdict table against the verdicts the runs printed
-(each row's verdict cell must say :func:`verdict_phrases` of its run) and exits 1 where the
-table is wrong.
+(each row's verdict cell must say :func:`verdict_phrases` of its run, and every number it
+quotes must be one of the run's summary at the precision quoted) and exits 1 where the table
+is wrong.
 
 Usage: python bench/bench_ladders.py [--plants dc_motor,inverted_pendulum] [--out DIR]
 """
@@ -38,6 +39,8 @@ README = Path(__file__).resolve().parent.parent / "README.md"
 README_ROW = re.compile(
     r"^\| `acjax run --plant (?P<plant>\w+)(?P<extra>[^`]*)` \| (?P<cell>[^|]+) \|")
 RUNGS = ("I", "II", "III")
+#: A number a verdict cell quotes: 24, 0.8926, 4e-9 (not the digits of a word)
+QUOTED_NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e-?\d+)?(?![\w.])")
 
 
 def and_list(items: list[str]) -> str:
@@ -66,6 +69,31 @@ def verdict_phrases(verdicts: dict[str, dict[str, str]]) -> list[str]:
     return phrases
 
 
+def numbers(tree) -> list[float]:
+    """Every number of a JSON tree."""
+    if isinstance(tree, dict):
+        return [x for v in tree.values() for x in numbers(v)]
+    if isinstance(tree, list):
+        return [x for v in tree for x in numbers(v)]
+    if isinstance(tree, (int, float)) and not isinstance(tree, bool):
+        return [float(tree)]
+    return []
+
+
+def unbacked_numbers(cell: str, summary: dict) -> list[str]:
+    """The numbers ``cell`` quotes that no number of ``summary`` rounds to, at the quoted
+    precision (decimals, or one significant digit for ``4e-9``)."""
+    values = numbers(summary)
+
+    def shown(value: float, quoted: str) -> bool:
+        if "e" in quoted:
+            return float(f"{value:.0e}") == float(quoted)
+        decimals = len(quoted.split(".")[1]) if "." in quoted else 0
+        return f"{value:.{decimals}f}" == quoted
+
+    return [q for q in QUOTED_NUMBER.findall(cell) if not any(shown(v, q) for v in values)]
+
+
 def readme_rows(text: str) -> dict[tuple[str, str], str]:
     """The README verdict table: (plant, extra arguments) -> its verdict cell."""
     rows = {}
@@ -85,6 +113,7 @@ def run(plant: str, extra: list[str], out: Path) -> tuple[dict, float]:
     wall = time.perf_counter() - start
     if done.returncode not in (0, 1):
         raise SystemExit(f"{' '.join(argv)} failed:\n{done.stderr[-2000:]}")
+    (out / f"{plant}.json").write_text(done.stdout)
     return json.loads(done.stdout), wall
 
 
@@ -111,6 +140,10 @@ def main() -> None:
         if missing:
             row = "is missing" if cell is None else "does not say"
             wrong.append(f"{plant}: the README's row {row} {'; '.join(missing)!r}")
+        unbacked = unbacked_numbers(cell or "", summary)
+        if unbacked:
+            wrong.append(f"{plant}: the README's row quotes {', '.join(unbacked)}, which the run "
+                         "did not print")
         profile = summary.get("time_profile") or {}
         verdicts = "; ".join(f"{c}: {', '.join(f'{r} {v}' for r, v in rows.items())}"
                              for c, rows in summary["verdicts"].items())  # fmt: skip

@@ -251,3 +251,6 @@ def test_the_readme_verdict_rows_the_suite_does_not_run_are_the_ladder_benchs_ch
     assert phrases == ["FSF: I met, II not converged, III met", "P and PI not met",
                        "PD meets I, II and III"]  # fmt: skip
     assert all(p in rows["dc_motor", ""] for p in phrases[1:])
+    summary = {"limit": [0.89259, {"u_max": 24}], "gap": 4.2e-9, "name": "PD 7"}
+    assert bench.unbacked_numbers("0.8926 within 24 V, gap 4e-9, I and II", summary) == []
+    assert bench.unbacked_numbers("0.8927 within 12 V and PD7", summary) == ["0.8927", "12"]
