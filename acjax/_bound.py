@@ -245,12 +245,13 @@ def _barrier(out: int):
     def rollout(v, a, bu, w, x0):
         def body(x, inputs):
             a_k, b_k, w_k, v_k = inputs
-            return a_k @ x + b_k * v_k + w_k, x
+            return jnp.sum(a_k * x[None, :], axis=1) + b_k * v_k + w_k, x
         return jax.lax.scan(body, x0, (a, bu, w, v))[1]  # x_0 .. x_{T-1}
 
-    def newton(v, mu, a, bu, w, x0, d):
+    def newton(v, x, mu, a, bu, w, d):
+        """One Newton step from ``v`` with its trajectory ``x`` (:func:`rollout`): the new
+        input and its trajectory, the old one moved along the step (it is affine in v)."""
         t_steps, n = a.shape[0], a.shape[1]
-        x = rollout(v, a, bu, w, x0)
         e = x[:, out] + d
         # the cost (1/T) sum_k e_k^2 on the state (P_0, p_0 are never used: x_0 is fixed)
         pick = jnp.zeros(n).at[out].set(1.0)
@@ -263,12 +264,15 @@ def _barrier(out: int):
         def back(carry, inputs):
             p_mat, p_vec = carry
             a_k, b_k, qx_k, g_k, h_k = inputs
-            quu = h_k + b_k @ p_mat @ b_k
-            qux = b_k @ p_mat @ a_k
-            qu = g_k + b_k @ p_vec
+            pb = jnp.sum(p_mat * b_k[None, :], axis=1)  # P b
+            pa = jnp.sum(p_mat[:, :, None] * a_k[None, :, :], axis=1)  # P A
+            quu = h_k + jnp.sum(b_k * pb)
+            qux = jnp.sum(b_k[:, None] * pa, axis=0)  # b' P A
+            qu = g_k + jnp.sum(b_k * p_vec)
             gain, feed = -qux / quu, -qu / quu
-            p_new = qxx + a_k.T @ p_mat @ a_k - jnp.outer(qux, qux) / quu
-            p_vec_new = qx_k + a_k.T @ p_vec - qux * qu / quu
+            apa = jnp.sum(a_k[:, :, None] * pa[:, None, :], axis=0)  # A' P A
+            p_new = qxx + apa - qux[:, None] * qux[None, :] / quu
+            p_vec_new = qx_k + jnp.sum(a_k * p_vec[:, None], axis=0) - qux * qu / quu
             return (0.5 * (p_new + p_new.T), p_vec_new), (gain, feed)
 
         _, (gains, feeds) = jax.lax.scan(back, (jnp.zeros((n, n)), jnp.zeros(n)),
@@ -276,10 +280,11 @@ def _barrier(out: int):
 
         def forward(dx, inputs):
             a_k, b_k, gain_k, feed_k = inputs
-            dv = feed_k + gain_k @ dx
-            return a_k @ dx + b_k * dv, (dv, dx[out])
+            dv = feed_k + jnp.sum(gain_k * dx)
+            return jnp.sum(a_k * dx[None, :], axis=1) + b_k * dv, (dv, dx)
 
-        dv, de = jax.lax.scan(forward, jnp.zeros(n), (a, bu, gains, feeds))[1]
+        dv, dx = jax.lax.scan(forward, jnp.zeros(n), (a, bu, gains, feeds))[1]
+        de = dx[:, out]
         # the longest step that keeps every |v| < 1, shortened to stay off the boundary
         room = jnp.where(dv > 0, (1.0 - v) / jnp.where(dv > 0, dv, 1.0),
                          jnp.where(dv < 0, (-1.0 - v) / jnp.where(dv < 0, dv, -1.0), jnp.inf))
@@ -294,7 +299,8 @@ def _barrier(out: int):
 
         values = jax.vmap(merit)(steps)
         values = jnp.where(jnp.isfinite(values), values, jnp.inf)
-        return v + steps[jnp.argmin(values)] * dv
+        step = steps[jnp.argmin(values)]
+        return v + step * dv, x + step * dx
 
     @jax.jit
     def solve(a, bu, w, x0, d):
@@ -303,9 +309,10 @@ def _barrier(out: int):
         mus = jnp.concatenate([mus, jnp.full(final, BARRIER_MU[1])])
 
         def one(a_j, bu_j, w_j, x0_j, d_j):
-            def body(v, mu):
-                return newton(v, mu, a_j, bu_j, w_j, x0_j, d_j), None
-            return jax.lax.scan(body, jnp.zeros(a_j.shape[0]), mus)[0]
+            def body(carry, mu):
+                return newton(*carry, mu, a_j, bu_j, w_j, d_j), None
+            v = jnp.zeros(a_j.shape[0])
+            return jax.lax.scan(body, (v, rollout(v, a_j, bu_j, w_j, x0_j)), mus)[0][0]
 
         return jax.vmap(one)(a, bu, w, x0, d)
 

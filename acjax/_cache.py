@@ -7,7 +7,8 @@ with ``acjax`` below it. ``ACJAX_CACHE_DIR=off`` (or ``--no-cache``) turns it of
 bounded by ``$ACJAX_CACHE_MAX_MB`` (default 1024): JAX evicts the least recently used
 entries beyond it, under a file lock, so concurrent processes share one cache safely. A
 program that compiles faster than ``$ACJAX_CACHE_MIN_COMPILE_S`` seconds (default 0.05) is
-not written to it."""
+not written to it. Below it, ``acjax-programs`` holds acjax's compiled simulators, which a
+later process loads without tracing them again (:mod:`acjax._programs`)."""
 
 from __future__ import annotations
 
@@ -25,8 +26,11 @@ OFF = ("off", "none", "0", "false", "no")
 #: Programs that compile faster than this are not worth a file (JAX's default is 1 s, which
 #: would leave out most of a short command's programs)
 MIN_COMPILE_TIME_S = 0.05
-#: The files JAX's cache writes: entries, their access times, the eviction lock
-_CACHE_FILES = ("*-cache", "*-atime", ".lockfile")
+#: The folder below the cache where acjax keeps compiled simulators (:mod:`acjax._programs`)
+PROGRAMS_FOLDER = "acjax-programs"
+#: The files the cache holds: JAX's entries, their access times, its eviction lock, and
+#: acjax's compiled simulators
+_CACHE_FILES = ("*-cache", "*-atime", ".lockfile", f"{PROGRAMS_FOLDER}/*.bin")
 
 
 def user_cache_root() -> Path:
@@ -96,6 +100,7 @@ def info() -> dict:
         "enabled": path is not None,
         "path": str(path) if path is not None else None,
         "entries": sum(p.name.endswith("-cache") for p in files),
+        "programs": sum(p.suffix == ".bin" for p in files),
         "bytes": sum(p.stat().st_size for p in files),
         "max_bytes": max_bytes(),
     }

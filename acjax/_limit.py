@@ -33,8 +33,9 @@ import optax
 from acjax._controllers import Controller
 from acjax._errors import ConfigError
 from acjax._metrics import METRIC_NAMES
-from acjax._montecarlo import MonteCarloOptions, MonteCarloResult, evaluate
+from acjax._montecarlo import MonteCarloOptions, MonteCarloResult, _simulate
 from acjax._names import MAX_ABS_GAIN
+from acjax._plants import resolve_plant
 from acjax._scenario import Scenario
 from acjax._simulate import ScenarioArrays, batch_simulator
 from acjax._solvers import make_step
@@ -316,14 +317,13 @@ def judge_inputs(plant, scenario: Scenario, options: MonteCarloOptions,
     u_max = plant.u_max
     rows_in = [finite_rows(np.clip(np.asarray(u, float), -u_max, u_max)) for u in candidates]
     n_steps = rows_in[0].shape[-1]
-    result = evaluate(plant, OpenLoopInput(n_steps), np.concatenate(rows_in),
-                      without_disturbance(scenario),
-                      options.replace(solver=solver, dtype="float64"), internal=True)  # fmt: skip
-    # each sample's metrics under its own input (candidate c * N + j on sample j), the
-    # candidate of the lowest MSE
+    # each sample under its own input only (paired: N trajectories a candidate, not N^2)
+    result = _simulate(resolve_plant(plant), OpenLoopInput(n_steps), np.stack(rows_in),
+                       without_disturbance(scenario),
+                       options.replace(solver=solver, dtype="float64"), record=False,
+                       paired=True)  # fmt: skip
     idx = np.arange(samples)
-    rows = {name: result.per_sample[name].reshape(-1, samples, samples)[:, idx, idx]
-            for name in METRIC_NAMES}  # fmt: skip
+    rows = {name: result.per_sample[name] for name in METRIC_NAMES}  # [candidates, N]
     pick = np.argmin(rows["mse"], axis=0)
     per_sample = {name: rows[name][pick, idx] for name in METRIC_NAMES}
     inputs = np.stack(rows_in)[pick, idx]

@@ -294,8 +294,9 @@ def sampled_parameters(plant, scenario: Scenario, options: MonteCarloOptions) ->
 
 
 def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *,
-              record) -> MonteCarloResult:  # fmt: skip
-    """The Monte Carlo of checked arguments (see :func:`evaluate`)."""
+              record, paired: bool = False) -> MonteCarloResult:  # fmt: skip
+    """The Monte Carlo of checked arguments (see :func:`evaluate`); ``paired``: gains
+    [P, N, G], each sample simulated with its own row (acjax's own inputs only)."""
     samples, seed, profile, dtype = options.samples, options.seed, options.profile, options.dtype
     solver = options.solver_for(scenario)
     require_x64(dtype)
@@ -312,6 +313,7 @@ def _simulate(plant, controller, gains, scenario, options: MonteCarloOptions, *,
         n_steps=n_steps,
         n_samples=samples,
         record=record,
+        paired=paired,
     )
     out = fn(  # host inputs; the seed stands for jax.random.key(seed), made on the host
         np.asarray(gains, jdtype),

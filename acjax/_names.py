@@ -51,3 +51,7 @@ LOOP_METRICS = (
     "overshoot", "control_peak", "sensitivity_peak", "complementary_peak", "delay_margin",
     "disk_margin", "bandwidth", "noise_gain", "load_iae",
 )  # fmt: skip
+
+#: The monitoring event a compiled simulator read from disk reports (its duration), so that
+#: a time profile counts it as compilation (see :mod:`acjax._programs`)
+PROGRAM_LOAD_EVENT = "/acjax/program_load_duration"

@@ -29,6 +29,7 @@ from acjax._metrics import (
     profile_named,
     select,
 )
+from acjax._programs import StoredProgram, config_key
 from acjax._rng import fused_threefry_key, standard_normal, threefry_seed_data
 from acjax._scenario import Scenario
 from acjax._solvers import Solver, State, StepFn, make_step, solver_named
@@ -202,9 +203,11 @@ def simulate_batch(
     dt: Array,
     target: Array,
     metric_chunk: int = METRIC_CHUNK,
+    paired: bool = False,
 ):
-    """Simulate P candidates x N samples (draws as :func:`draw_samples`, gains [P, G]);
-    returns (metrics [P, N] each, solver_ok [P, N], recorded (y, u) [P, N, n_steps] or None).
+    """Simulate P candidates x N samples (draws as :func:`draw_samples`, gains [P, G], or
+    ``paired`` [P, N, G]: each sample its own gains); returns (metrics [P, N] each,
+    solver_ok [P, N], recorded (y, u) [P, N, n_steps] or None).
 
     Per step: measure (state + noise), control law, add the disturbance, saturate,
     integrate one step. A sample that leaves the plant's failure bounds (or stops being
@@ -246,18 +249,20 @@ def simulate_batch(
 
     carry_axes = (1, 1, 0)  # stacks [rows, P, N], solver_ok [P, N]
     over_samples = jax.vmap(
-        trajectory_step, (None, carry_axes, 1, 1, 0, None, None), (carry_axes, 1)
-    )
+        trajectory_step, (0 if paired else None, carry_axes, 1, 1, 0, None, None),
+        (carry_axes, 1),
+    )  # fmt: skip
     batched_step = jax.vmap(
         over_samples, (0, carry_axes, None, None, None, None, None), (carry_axes, 1)
     )
-    h_e, h_u = noise_bands(controller, profile, gains, scen, dt, dtype)
+    h_e, h_u = noise_bands(controller, profile, gains, scen, dt, dtype, paired)
 
     def fold(acc, k, e, u, valid, h_e, h_u):
         return accumulate(acc, k, e, u, valid, profile, h_e, h_u)
 
     fold_all = jax.vmap(
-        jax.vmap(fold, in_axes=(0, None, 1, 1, 1, None, None)), in_axes=(0, None, 1, 1, 1, None, 0)
+        jax.vmap(fold, in_axes=(0, None, 1, 1, 1, None, 0 if paired else None)),
+        in_axes=(0, None, 1, 1, 1, None, 0),
     )
 
     def step_body(carry, inputs):
@@ -289,16 +294,20 @@ def simulate_batch(
 
 
 def noise_bands(controller: Controller, profile: MetricProfile, gains: Array,
-                scen: ScenarioArrays, dt: Array, dtype) -> tuple[Array, Array]:  # fmt: skip
-    """The noise bands of the error (one for all) and of each candidate's command [P], as the
-    profile's ``noise_sigmas`` asks (zero bands without)."""
+                scen: ScenarioArrays, dt: Array, dtype,
+                paired: bool = False) -> tuple[Array, Array]:  # fmt: skip
+    """The noise bands of the error (one for all) and of each candidate's command [P] (of
+    each candidate's sample [P, N], ``paired``), as the profile's ``noise_sigmas`` asks
+    (zero bands without)."""
     k_noise = profile.noise_sigmas
     h_e = k_noise * scen.randomness_level
     if k_noise > 0:
         disturbance = scen.disturbance_level * (scen.sine_weight + k_noise * scen.gaussian_weight)
-        noise_gains = jax.vmap(controller.noise_gain, in_axes=(0, None))(gains, dt)
-        return h_e, h_e * noise_gains + disturbance
-    return h_e, jnp.zeros((gains.shape[0],), dtype)
+        noise_gain = jax.vmap(controller.noise_gain, in_axes=(0, None))
+        if paired:
+            noise_gain = jax.vmap(noise_gain, in_axes=(0, None))
+        return h_e, h_e * noise_gain(gains, dt) + disturbance
+    return h_e, jnp.zeros(gains.shape[:-1], dtype)
 
 
 def chunked_inputs(noise: Array, dist: Array, scen: ScenarioArrays, dt: Array,
@@ -636,26 +645,30 @@ def batch_simulator(
     n_samples: int,
     record: bool = False,
     metric_chunk: int = METRIC_CHUNK,
+    paired: bool = False,
 ) -> BatchSimulator:
     """The compiled Monte Carlo ``(gains[P, G], scen, key, dt, target) -> results`` for a
     static configuration (``key`` a jax key, or an int seed for ``jax.random.key(seed)``;
-    host inputs are fastest). Results: ``metrics`` [len(METRIC_NAMES), P, N] (in that order),
-    ``solver_ok`` [P, N] and, when ``record``, ``y`` and ``u`` [P, N, n_steps]. One compile
-    per configuration and P (plus one of the draws per plant, N, horizon and dtype)."""
+    host inputs are fastest; ``paired``: gains [P, N, G], each sample simulated with its own
+    row, N trajectories a candidate instead of a row's N). Results: ``metrics``
+    [len(METRIC_NAMES), P, N] (in that order), ``solver_ok`` [P, N] and, when ``record``,
+    ``y`` and ``u`` [P, N, n_steps]. One compile per configuration and P (plus one of the
+    draws per plant, N, horizon and dtype)."""
     solver, profile = solver_named(solver), profile_named(profile)
     if metric_chunk < 1:
         raise ValueError("metric_chunk must be >= 1")
-    key = (plant, controller, solver, profile, n_steps, n_samples, record, metric_chunk)
+    key = (plant, controller, solver, profile, n_steps, n_samples, record, metric_chunk,
+           paired)  # fmt: skip
     fn = CACHE.compiled.get(key)
     if fn is not None:
         return fn
     return CACHE.compiled.setdefault(key, lambda: _make_simulator(
-        plant, controller, solver, profile, n_steps, n_samples, record, metric_chunk))
+        plant, controller, solver, profile, n_steps, n_samples, record, metric_chunk, paired))
 
 
 def _make_simulator(plant: Plant, controller: Controller, solver: Solver,
                     profile: MetricProfile, n_steps: int, n_samples: int, record: bool,
-                    metric_chunk: int) -> BatchSimulator:  # fmt: skip
+                    metric_chunk: int, paired: bool) -> BatchSimulator:  # fmt: skip
     """A new :class:`BatchSimulator` (jitted, compiled on its first call)."""
     step = make_step(plant, solver)
 
@@ -667,7 +680,7 @@ def _make_simulator(plant: Plant, controller: Controller, solver: Solver,
         x0, params, noise, dist = shard_samples(draws, n_samples, gains.shape[0])
         metrics, solver_ok, recorded = simulate_batch(
             plant, controller, step, profile, record, gains, x0, params, noise, dist,
-            scen, dt, target, metric_chunk,
+            scen, dt, target, metric_chunk, paired,
         )  # fmt: skip
 
         # one stacked array: a single device-to-host transfer instead of one per metric
@@ -677,6 +690,7 @@ def _make_simulator(plant: Plant, controller: Controller, solver: Solver,
             out["y"], out["u"] = recorded
         return out
 
-    return BatchSimulator(
-        plant, n_samples, n_steps, jax.jit(run, compiler_options=compiler_options())
-    )
+    options = compiler_options()
+    key = config_key("batch simulator", plant, controller, solver, profile, n_steps, n_samples,
+                     record, metric_chunk, paired, repr(options))  # fmt: skip
+    return BatchSimulator(plant, n_samples, n_steps, StoredProgram(run, options, key))

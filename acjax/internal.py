@@ -22,6 +22,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "MODEL_HELP": "acjax._args",
         "NOTE": "acjax._limit",
         "PROFILE_NAMES": "acjax._names",
+        "PROGRAM_LOAD_EVENT": "acjax._names",
         "SOLVER_NAMES": "acjax._names",
         "STALLED": "acjax._limit",
         "STEPS": "acjax._limit",

@@ -9,6 +9,8 @@ import threading
 import time
 from collections.abc import Iterator
 
+from acjax.internal import PROGRAM_LOAD_EVENT
+
 #: Every phase, in the order reported, each with what it holds
 PHASES = {
     "startup": "the command's start before its work: Python, the imports, the command line",
@@ -30,6 +32,7 @@ COMPILE_EVENTS = frozenset({
     "/jax/core/compile/jaxpr_trace_duration",
     "/jax/core/compile/jaxpr_to_mlir_module_duration",
     "/jax/core/compile/backend_compile_duration",
+    PROGRAM_LOAD_EVENT,  # a compiled simulator read from disk instead
 })  # fmt: skip
 
 

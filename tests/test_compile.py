@@ -110,12 +110,15 @@ def test_cached_draws_give_the_same_numbers_as_new_ones():
         draws.max_bytes = _simulate.DRAW_CACHE_BYTES
 
 
-def test_the_simulator_cache_is_bounded_resets_and_counts_every_trace():
+def test_the_simulator_cache_is_bounded_resets_and_counts_every_trace(monkeypatch):
     """Compiled simulators beyond the bound are forgotten, least recently used first (one
     asked for again is traced again); reset forgets everything; traces counted from many
     threads at once are all counted."""
     import threading
 
+    from acjax import _programs
+
+    monkeypatch.setattr(_programs, "folder", lambda: None)  # no simulator read from disk
     cache = _simulate.CACHE
     compiled = cache.compiled
     scenario = acjax.load_ladder("dc_motor")[0]

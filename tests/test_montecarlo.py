@@ -104,3 +104,26 @@ def test_a_runs_options_give_its_monte_carlo():
     options = RunConfig(plant="dc_motor", samples=12, seed=5, profile="standard").monte_carlo()
     assert (options.samples, options.seed) == (12, 5)
     assert options.profile == acjax.StandardProfile().noise_robust()
+
+
+@pytest.mark.parametrize("profile", ["paper", "standard"])
+def test_paired_gains_simulate_each_sample_as_the_full_batch_does(profile):
+    """``paired``: sample j of candidate p runs with its own gains[p, j], the diagonal of the
+    full P*N x N batch (noise bands per sample included, under the noise-robust profile)."""
+    from acjax._metrics import profile_named
+    from acjax._montecarlo import MonteCarloOptions, _simulate
+    from acjax.metrics import METRIC_NAMES
+
+    plant = acjax.resolve_plant("dc_motor")
+    scenario = acjax.load_ladder("dc_motor")[2]  # noise, disturbance and uncertainty
+    n = 8
+    options = MonteCarloOptions(samples=n, seed=5, profile=profile_named(profile).noise_robust())
+    gains = np.random.default_rng(1).uniform([20.0, 2.0], [60.0, 15.0], (2, n, 2))
+    controller = acjax.make_controller("PD", plant)
+    paired = _simulate(plant, controller, gains, scenario, options, record=False, paired=True)
+    full = _simulate(plant, controller, gains.reshape(-1, 2), scenario, options, record=False)
+    diagonal = np.arange(n)
+    for name in METRIC_NAMES:
+        want = full.per_sample[name].reshape(2, n, n)[:, diagonal, diagonal]
+        np.testing.assert_allclose(paired.per_sample[name], want, rtol=1e-12, atol=1e-12)
+    assert np.unique(paired.per_sample["mse"]).size == 2 * n

@@ -75,8 +75,9 @@ def lqr_reference(setup: MonteCarloSetup) -> dict | None:
     gain = _lqr_gain(setup.plant)
     if gain is None or "FSF" not in setup.plant.controllers():
         return None
+    # recorded, as :func:`_lqr_inputs` runs it: one compiled program for both
     means = evaluate(setup.plant, "FSF", gain[0], setup.scenario, setup.options,
-                     internal=True).means()
+                     record=True, internal=True).means()  # fmt: skip
     return {"design": "LQR", "params": gain[0], "metrics": means}
 
 
