@@ -28,9 +28,12 @@ OFF = ("off", "none", "0", "false", "no")
 MIN_COMPILE_TIME_S = 0.05
 #: The folder below the cache where acjax keeps compiled simulators (:mod:`acjax._programs`)
 PROGRAMS_FOLDER = "acjax-programs"
+#: ... at most this many of them, the most recently used (300-400 kB each)
+MAX_PROGRAMS = 512
 #: The files the cache holds: JAX's entries, their access times, its eviction lock, and
 #: acjax's compiled simulators
-_CACHE_FILES = ("*-cache", "*-atime", ".lockfile", f"{PROGRAMS_FOLDER}/*.bin")
+_CACHE_FILES = ("*-cache", "*-atime", ".lockfile", f"{PROGRAMS_FOLDER}/*.bin",
+                f"{PROGRAMS_FOLDER}/*.unstorable", f"{PROGRAMS_FOLDER}/*.tmp")
 
 
 def user_cache_root() -> Path:
@@ -100,8 +103,9 @@ def info() -> dict:
         "enabled": path is not None,
         "path": str(path) if path is not None else None,
         "entries": sum(p.name.endswith("-cache") for p in files),
+        "bytes": sum(p.stat().st_size for p in files if p.parent == path),
         "programs": sum(p.suffix == ".bin" for p in files),
-        "bytes": sum(p.stat().st_size for p in files),
+        "program_bytes": sum(p.stat().st_size for p in files if p.parent != path),
         "max_bytes": max_bytes(),
     }
 

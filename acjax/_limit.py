@@ -313,12 +313,13 @@ def judge_inputs(plant, scenario: Scenario, options: MonteCarloOptions,
     """Each sample's best of ``candidates`` (inputs applied within +-u_max, [samples,
     n_steps] each), judged by the Monte Carlo ``options`` of ``scenario`` itself (in
     float64); ``optimal``: the first candidate solves the clairvoyant problem."""
+    plant = resolve_plant(plant)
     samples, solver = options.samples, options.solver_for(scenario)
     u_max = plant.u_max
     rows_in = [finite_rows(np.clip(np.asarray(u, float), -u_max, u_max)) for u in candidates]
     n_steps = rows_in[0].shape[-1]
     # each sample under its own input only (paired: N trajectories a candidate, not N^2)
-    result = _simulate(resolve_plant(plant), OpenLoopInput(n_steps), np.stack(rows_in),
+    result = _simulate(plant, OpenLoopInput(n_steps), np.stack(rows_in),
                        without_disturbance(scenario),
                        options.replace(solver=solver, dtype="float64"), record=False,
                        paired=True)  # fmt: skip

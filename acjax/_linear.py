@@ -176,8 +176,14 @@ class LoopTask(BaseModel, abc.ABC):
     @abc.abstractmethod
     def horizon(self) -> float:
         """The longest settling time the loop may have, in seconds: its step response is
-        measured over twice this, and the default search ranges aim at a crossover of
-        ``CROSSOVER_TIMES_SETTLING / horizon``."""
+        measured over twice this (:attr:`step_window`), and the default search ranges aim
+        at a crossover of ``CROSSOVER_TIMES_SETTLING / horizon``."""
+
+    @property
+    def step_window(self) -> float:
+        """The seconds over which the loop metrics measure the step response (a response
+        that has not settled by then has an infinite settling time): twice the horizon."""
+        return 2.0 * self.horizon
 
 
 @final
@@ -576,7 +582,7 @@ def _judge_plant(task: LoopTask, controller, plant: LoopPlant,
     }
     if max_real >= 0:
         return metrics
-    window = _time_grid(task, 2.0 * task.horizon)  # the JAX metrics' step window
+    window = _time_grid(task, task.step_window)
     load = np.abs(step_outputs(control.feedback(g, controller), window))
     metrics["load_iae"] = float(np.trapezoid(load, window))
     info = _step_info(closed)
@@ -910,11 +916,11 @@ class LoopEvaluator:
         spec = task.spec()
         if task.controller_dt is not None:
             self.mode, self.dt = "discrete", float(task.controller_dt)
-            self.n_steps = int(math.ceil(2.0 * task.horizon / self.dt))
+            self.n_steps = int(math.ceil(task.step_window / self.dt))
         else:
             clipped = task.u_max is not None or "control_peak" in spec.metrics()
             self.mode = "clipped" if clipped else "linear"
-            self.dt, self.n_steps = 2.0 * task.horizon / STEP_POINTS, STEP_POINTS
+            self.dt, self.n_steps = task.step_window / STEP_POINTS, STEP_POINTS
         self.frequencies = frequency_grid(CROSSOVER_TIMES_SETTLING / task.horizon,
                                           task.controller_dt)  # fmt: skip
         bounds = [(m, limits(spec, m)) for m in spec.metrics()]

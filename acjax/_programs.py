@@ -4,11 +4,13 @@ tracing and lowering that a compilation-cache hit still pays (about 0.4 s a prog
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import importlib.metadata
 import os
 import pickle
+import re
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -16,12 +18,13 @@ from pathlib import Path
 
 import jax
 
-from acjax._cache import PROGRAMS_FOLDER
+from acjax._cache import MAX_PROGRAMS, PROGRAMS_FOLDER
 from acjax._names import PROGRAM_LOAD_EVENT
 
-#: The programs kept in :data:`PROGRAMS_FOLDER` at most (the oldest go first): 300-400 kB
-#: each
-MAX_PROGRAMS = 512
+#: A marker beside a program's file name: that program is not storable here
+UNSTORABLE = ".unstorable"
+#: A partial write older than this is a crashed writer's
+STALE_TMP_S = 3600.0
 #: Bumped when a stored file's layout changes
 FORMAT = 1
 #: The distributions whose code is in a compiled simulator
@@ -53,6 +56,8 @@ def _source_digest() -> str:
 
 
 def _cpu_flags() -> str:
+    """What the CPU can run (its feature flags): an executable compiled for one CPU may not
+    run on another."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("flags"):
@@ -64,11 +69,25 @@ def _cpu_flags() -> str:
     return platform.processor() + platform.machine()
 
 
-@functools.cache
 def environment() -> str:
     """Everything besides a program's own configuration that its executable depends on:
-    the libraries' versions, acjax's source, the devices, the CPU, JAX's float width and
-    XLA's flags."""
+    the libraries' versions, acjax's source, the devices and the CPU (:func:`_installed`),
+    and the settings that may change between calls: JAX's float width and tracing
+    settings, and XLA's flags."""
+    try:  # every JAX setting that changes a traced program (not public API: guarded)
+        from jax._src.config import trace_context
+
+        settings = re.sub(r" at 0x[0-9a-f]+", "", repr(trace_context()))  # no addresses
+    except Exception:  # noqa: BLE001
+        settings = repr((jax.config.jax_default_matmul_precision,
+                         jax.config.jax_numpy_rank_promotion))  # fmt: skip
+    return repr((_installed(), jax.config.jax_enable_x64, settings,
+                 os.environ.get("XLA_FLAGS", "")))  # fmt: skip
+
+
+@functools.cache
+def _installed() -> str:
+    """The libraries' versions, acjax's source, the devices and the CPU."""
     versions = []
     for name in _DISTRIBUTIONS:
         try:
@@ -77,8 +96,7 @@ def environment() -> str:
             versions.append(f"{name}=none")
     devices = [(d.platform, d.device_kind, d.id) for d in jax.devices()]
     platform_version = jax.devices()[0].client.platform_version
-    return repr((FORMAT, versions, _source_digest(), devices, platform_version, _cpu_flags(),
-                 jax.config.jax_enable_x64, os.environ.get("XLA_FLAGS", "")))
+    return repr((FORMAT, versions, _source_digest(), devices, platform_version, _cpu_flags()))
 
 
 def config_key(*parts: object) -> str | None:
@@ -113,15 +131,16 @@ class StoredProgram:
 
     def __call__(self, *args):
         leaves, tree = jax.tree_util.tree_flatten(args)
-        signature = (tree, tuple((x.shape, x.dtype) for x in leaves))
+        signature = (tree, tuple((x.shape, x.dtype, getattr(x, "weak_type", False),
+                                  getattr(x, "sharding", None)) for x in leaves))  # fmt: skip
         run = self._executables.get(signature)
         if run is None:
             run = self._executable(args, signature)
-            if run is not self._jitted:  # its first call tells whether the file was good
+            if run is not self._jitted:  # its first call tells whether the executable works
                 try:
                     out = jax.block_until_ready(run(*args))
-                except jax.errors.JaxRuntimeError:
-                    self._discard(signature)
+                except Exception:  # noqa: BLE001  (JAX's own path runs the call instead)
+                    self._give_up(signature)
                     run = self._jitted
                 else:
                     self._executables[signature] = run
@@ -151,25 +170,35 @@ class StoredProgram:
         program.__name__ = program.__qualname__ = name
         return jax.jit(program, compiler_options=self._options)
 
-    def _discard(self, signature: tuple) -> None:
+    def _give_up(self, signature: tuple) -> None:
+        """Mark the signature's program as not storable here, so that later processes take
+        JAX's own path at once (and do not compile it twice again each)."""
         path = self._path(signature)
-        if path is not None:
-            path.unlink(missing_ok=True)
+        if path is None:
+            return
+        path.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            path.with_suffix(UNSTORABLE).touch()
 
     def _executable(self, args: Sequence, signature: tuple) -> Callable:
         path = self._path(signature)
-        if path is None:
+        if path is None or path.with_suffix(UNSTORABLE).exists():
             return self._jitted
         loaded = _load(path, args)
         if loaded is not None:
             return loaded
+        if path.exists():  # there, but it does not load here
+            self._give_up(signature)
+            return self._jitted
         # named after the file; where JAX's cache still holds that name's program (the file
         # was lost), under a name never used before
         for name in (path.stem[:16], f"{path.stem[:16]}_{os.urandom(8).hex()}"):
+            lowered = self._storable(f"acjax_stored_{name}").lower(*args)
             hits = _cache_hits()
-            compiled = self._storable(f"acjax_stored_{name}").lower(*args).compile()
+            compiled = lowered.compile()
             if _cache_hits() == hits:  # compiled here, not read from JAX's cache
-                _store(path, compiled)
+                if not _store(path, compiled):
+                    self._give_up(signature)
                 break
         return compiled
 
@@ -209,14 +238,16 @@ def _load(path: Path, args: Sequence) -> Callable | None:
             jax.tree_util.tree_structure(stored["outputs"]),
             execution_devices=[by_id[i] for i in stored["devices"]],
         )  # fmt: skip
-    except Exception:  # noqa: BLE001  (an older or broken file: compile anew)
-        path.unlink(missing_ok=True)
+    except Exception:  # noqa: BLE001  (a broken file, or one this process cannot load)
         return None
+    with contextlib.suppress(OSError):
+        os.utime(path)  # eviction keeps the most recently used
     jax.monitoring.record_event_duration_secs(PROGRAM_LOAD_EVENT, time.perf_counter() - start)
     return loaded
 
 
-def _store(path: Path, compiled) -> None:
+def _store(path: Path, compiled: jax.stages.Compiled) -> bool:
+    """Write ``compiled`` to ``path``; whether it could be."""
     from jax.experimental.serialize_executable import serialize
 
     try:
@@ -229,8 +260,19 @@ def _store(path: Path, compiled) -> None:
         with open(tmp, "wb") as f:
             pickle.dump({"executable": executable, "outputs": outputs, "devices": devices}, f)
         os.replace(tmp, path)  # readers see a whole file or none
-        files = sorted(path.parent.glob("*.bin"), key=lambda p: p.stat().st_mtime)
-        for old in files[:-MAX_PROGRAMS]:
-            old.unlink(missing_ok=True)
-    except Exception:  # noqa: BLE001  (not storable here: a later process compiles it again)
-        return
+    except Exception:  # noqa: BLE001  (not storable here)
+        return False
+    with contextlib.suppress(OSError):
+        _evict(path.parent)
+    return True
+
+
+def _evict(where: Path) -> None:
+    """Keep the :data:`MAX_PROGRAMS` most recently used programs, and drop a crashed
+    writer's leftovers."""
+    files = sorted(where.glob("*.bin"), key=lambda p: p.stat().st_mtime)
+    for old in files[:-MAX_PROGRAMS]:
+        old.unlink(missing_ok=True)
+    for tmp in where.glob("*.tmp"):
+        if time.time() - tmp.stat().st_mtime > STALE_TMP_S:
+            tmp.unlink(missing_ok=True)

@@ -248,10 +248,9 @@ def simulate_batch(
         return (jnp.stack(x_new), s_aux, solver_ok), s_aux
 
     carry_axes = (1, 1, 0)  # stacks [rows, P, N], solver_ok [P, N]
-    over_samples = jax.vmap(
-        trajectory_step, (0 if paired else None, carry_axes, 1, 1, 0, None, None),
-        (carry_axes, 1),
-    )  # fmt: skip
+    per_sample = 0 if paired else None  # the gains' axis over samples, if any
+    over_samples = jax.vmap(trajectory_step, (per_sample, carry_axes, 1, 1, 0, None, None),
+                            (carry_axes, 1))  # fmt: skip
     batched_step = jax.vmap(
         over_samples, (0, carry_axes, None, None, None, None, None), (carry_axes, 1)
     )
@@ -260,10 +259,8 @@ def simulate_batch(
     def fold(acc, k, e, u, valid, h_e, h_u):
         return accumulate(acc, k, e, u, valid, profile, h_e, h_u)
 
-    fold_all = jax.vmap(
-        jax.vmap(fold, in_axes=(0, None, 1, 1, 1, None, 0 if paired else None)),
-        in_axes=(0, None, 1, 1, 1, None, 0),
-    )
+    fold_all = jax.vmap(jax.vmap(fold, in_axes=(0, None, 1, 1, 1, None, per_sample)),
+                        in_axes=(0, None, 1, 1, 1, None, 0))  # fmt: skip
 
     def step_body(carry, inputs):
         k, sine_k, noise_k, dist_k = inputs

@@ -51,17 +51,60 @@ def test_results_are_identical_cold_warm_and_without_the_cache(tmp_path):
     assert (again["entries"], again["programs"]) == (info["entries"], info["programs"])
 
 
-def test_a_broken_stored_simulator_is_compiled_again_with_the_same_results(tmp_path):
+def test_a_stored_simulator_that_does_not_load_is_given_up_with_the_same_results(tmp_path):
     cache = tmp_path / "cache"
     first = _evaluate(str(cache))
     (stored,) = (cache / "acjax-programs").glob("*.bin")
     stored.write_bytes(b"not a program")
     again = _evaluate(str(cache))
-    # traced and compiled again (under a second name where JAX's cache still has the first
-    # one's program, read from it and not storable): the same numbers, and stored anew
-    assert again["means"] == first["means"] and again["traces"] >= first["traces"]
-    assert stored.stat().st_size > 1000
-    assert _evaluate(str(cache))["traces"] == 1
+    assert again == first  # traced and compiled again: the same numbers
+    # marked as not storable here: later processes take JAX's own path at once
+    assert not stored.exists() and stored.with_suffix(".unstorable").exists()
+    assert _evaluate(str(cache)) == first
+    info = json.loads(_cache("info", "--json", cache=str(cache)).stdout)
+    assert info["programs"] == 0
+    _cache("clear", cache=str(cache))
+    assert not any((cache / "acjax-programs").iterdir())
+
+
+def test_a_stored_simulators_key_holds_all_it_is_built_from():
+    """Another plant parameter, profile, controller, horizon, pairing or float width gives
+    another file; a plant or controller of the user's own module is never stored."""
+    import dataclasses
+
+    import equinox as eqx
+    import jax
+
+    import acjax
+    from acjax import _programs
+    from acjax._metrics import profile_named
+
+    acjax.configure(x64=True)
+    plant = acjax.resolve_plant("dc_motor")
+    pd = acjax.make_controller("PD", plant)
+    paper = profile_named("paper")
+
+    def path(*parts):
+        program = _programs.StoredProgram(lambda x: x, None, _programs.config_key(*parts))
+        return program._path(((), ()))
+
+    base = path(plant, pd, paper, 1000, False)
+    assert base is not None and base == path(plant, pd, paper, 1000, False)
+    heavier = dataclasses.replace(plant, nominal_params=(0.02, *plant.nominal_params[1:]))
+    others = [path(heavier, pd, paper, 1000, False), path(plant, pd, paper.noise_robust(),
+              1000, False), path(plant, acjax.make_controller("PI", plant), paper, 1000, False),
+              path(plant, pd, paper, 999, False), path(plant, pd, paper, 1000, True)]  # fmt: skip
+    assert len({base, *others}) == 6
+    jax.config.update("jax_enable_x64", False)
+    try:
+        assert path(plant, pd, paper, 1000, False) != base
+    finally:
+        jax.config.update("jax_enable_x64", True)
+
+    class Elsewhere(eqx.Module):  # a module of the user's own: its source is in no key
+        gain: float = eqx.field(static=True, default=1.0)
+
+    assert _programs.config_key(plant, Elsewhere()) is None
 
 
 def test_cache_info_and_clear(tmp_path):

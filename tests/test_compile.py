@@ -27,9 +27,12 @@ def test_no_recompile_for_new_gains_levels_and_seeds():
     assert _simulate.trace_count() == before
 
 
-def test_one_compile_per_population_size_and_sample_count():
+def test_one_compile_per_population_size_and_sample_count(monkeypatch):
     # sample counts no other test uses: their simulations and draws are not traced yet in
-    # this process, whatever ran before
+    # this process, whatever ran before (nor read from disk instead: acjax._programs)
+    from acjax import _programs
+
+    monkeypatch.setattr(_programs, "folder", lambda: None)
     scenario = acjax.load_ladder("dc_motor")[0]
     acjax.evaluate("dc_motor", "P", {"Kp": 20.0}, scenario, samples=37)
     before = _simulate.trace_count()

@@ -102,7 +102,7 @@ def test_slacks_agree_with_misses_and_scores_rank_met_designs_first():
     met = np.all(slacks >= 0, axis=0)
     for i in range(400):
         assert met[i] == spec.met({k: v[i] for k, v in metrics.items()}), i
-    scores = loop_scores(metrics, spec)
+    scores = loop_scores(metrics, spec, window=10.0)
     assert met.any() and (~met).any()
     assert scores[met].max() <= 0 < scores[~met].min()
 
@@ -113,12 +113,12 @@ def test_an_unsettled_stable_step_scores_by_its_slowest_pole_and_stays_inf_when_
     metrics = {"settling_time": np.array([np.inf, np.inf, np.inf, np.inf, 9.0]),
                "max_pole_real": np.array([-0.02, -0.2, -2.0, 0.1, -0.5]),
                "sensitivity_peak": np.array([1.0, 1.2, 1.3, 1.0, 1.3])}  # fmt: skip
-    estimate = settling_for_search(metrics, spec)
+    estimate = settling_for_search(metrics, 12.0)  # measured over twice the allowed 6 s
     assert estimate[0] == pytest.approx(math.log(50) / 0.02)
     assert estimate[1] == pytest.approx(math.log(50) / 0.2)
-    assert estimate[2] == 12.0  # never below the step window, twice the allowed 6 s
+    assert estimate[2] == 12.0  # never below the window it did not settle in
     assert np.isinf(estimate[3]) and estimate[4] == 9.0
-    scores = loop_scores(metrics, spec)
+    scores = loop_scores(metrics, spec, window=12.0)
     assert scores[2] < scores[1] < scores[0]  # faster poles score better
     assert scores[4] < scores[2]  # a settled step beats every unsettled one
     assert np.isinf(metrics["settling_time"][:4]).all()  # the reported metrics are untouched

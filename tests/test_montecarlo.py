@@ -106,10 +106,12 @@ def test_a_runs_options_give_its_monte_carlo():
     assert options.profile == acjax.StandardProfile().noise_robust()
 
 
-@pytest.mark.parametrize("profile", ["paper", "standard"])
-def test_paired_gains_simulate_each_sample_as_the_full_batch_does(profile):
+@pytest.mark.parametrize(("profile", "robust"), [("paper", False), ("paper", True),
+                                               ("standard", True)])  # fmt: skip
+def test_paired_gains_simulate_each_sample_as_the_full_batch_does(profile, robust):
     """``paired``: sample j of candidate p runs with its own gains[p, j], the diagonal of the
-    full P*N x N batch (noise bands per sample included, under the noise-robust profile)."""
+    full P*N x N batch (with noise bands per sample under a noise-robust profile, and with
+    none)."""
     from acjax._metrics import profile_named
     from acjax._montecarlo import MonteCarloOptions, _simulate
     from acjax.metrics import METRIC_NAMES
@@ -117,7 +119,9 @@ def test_paired_gains_simulate_each_sample_as_the_full_batch_does(profile):
     plant = acjax.resolve_plant("dc_motor")
     scenario = acjax.load_ladder("dc_motor")[2]  # noise, disturbance and uncertainty
     n = 8
-    options = MonteCarloOptions(samples=n, seed=5, profile=profile_named(profile).noise_robust())
+    chosen = profile_named(profile)
+    options = MonteCarloOptions(samples=n, seed=5,
+                                profile=chosen.noise_robust() if robust else chosen)
     gains = np.random.default_rng(1).uniform([20.0, 2.0], [60.0, 15.0], (2, n, 2))
     controller = acjax.make_controller("PD", plant)
     paired = _simulate(plant, controller, gains, scenario, options, record=False, paired=True)

@@ -165,39 +165,33 @@ def exploration_statistics(history: list[Attempt], ranges: dict[str, tuple[float
 MAX_SLACK = 1.0
 
 
-#: A loop's step that has not settled was measured over at least this many times the longest
-#: settling time the spec allows (the loop metrics' step window is twice the task's horizon,
-#: the spec's longest settling time)
-UNSETTLED_WINDOW_FACTOR = 2.0
 #: ln(1 / 0.02): a mode exp(sigma t) decays into the 2 % band after this many time constants
 SETTLING_TIME_CONSTANTS = math.log(50.0)
 
 
-def settling_for_search(metrics: dict[str, np.ndarray], spec: Spec) -> np.ndarray:
+def settling_for_search(metrics: dict[str, np.ndarray], window: float) -> np.ndarray:
     """The settling times a loop search scores: the measured ones, and for a stable step that
-    has not settled (inf) a finite estimate, the slowest closed-loop pole's 2 % decay time
-    ``ln 50 / -max_pole_real`` and at least the step window
-    (``UNSETTLED_WINDOW_FACTOR`` times the longest allowed settling time). Without it every
-    unsettled candidate scores alike and a search slides to whatever else it can improve
-    (tiny gains with a flat sensitivity peak); with it, faster poles score better. Only the
-    score: every reported and judged metric stays inf."""
+    has not settled within the ``window`` seconds it was measured over (inf) a finite
+    estimate, the slowest closed-loop pole's 2 % decay time ``ln 50 / -max_pole_real``, at
+    least ``window``. Without it every unsettled candidate scores alike and a search slides
+    to whatever else it can improve (tiny gains with a flat sensitivity peak); with it,
+    faster poles score better. Only the score: every reported and judged metric stays inf."""
     measured = np.asarray(metrics["settling_time"], float)
     pole = np.asarray(metrics.get("max_pole_real", np.full_like(measured, np.nan)), float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        decay = SETTLING_TIME_CONSTANTS / -pole
-    estimate = np.maximum(decay, UNSETTLED_WINDOW_FACTOR * spec.upper("settling_time"))
+        estimate = np.maximum(SETTLING_TIME_CONSTANTS / -pole, window)
     usable = np.isinf(measured) & (pole < 0) & np.isfinite(estimate)
     return np.where(usable, estimate, measured)
 
 
-def loop_scores(metrics: dict[str, np.ndarray], spec: Spec) -> np.ndarray:
+def loop_scores(metrics: dict[str, np.ndarray], spec: Spec, *, window: float) -> np.ndarray:
     """Scores of a batch of loop designs (lower is better), the rule of :func:`score`
     without an MSE: ``-min(smallest relative slack, MAX_SLACK)`` (in [-1, 0]) for a design
     that meets ``spec``, else ``INFEASIBLE_PENALTY`` plus each missed bound's relative
-    distance (capped at ``MAX_RELATIVE_MISS``, as :func:`relative_miss`), an unsettled
-    stable step's by :func:`settling_for_search`."""
-    if "settling_time" in spec.metrics() and math.isfinite(spec.upper("settling_time")):
-        metrics = {**metrics, "settling_time": settling_for_search(metrics, spec)}
+    distance (capped at ``MAX_RELATIVE_MISS``, as :func:`relative_miss`), a step unsettled
+    within its ``window`` seconds by :func:`settling_for_search`."""
+    if "settling_time" in spec.metrics():
+        metrics = {**metrics, "settling_time": settling_for_search(metrics, window)}
     slacks = spec.slacks(metrics)
     if slacks.shape[0] == 0:
         return np.zeros(np.shape(next(iter(metrics.values()))))

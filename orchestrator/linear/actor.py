@@ -10,7 +10,6 @@ from typing import Any, ClassVar, final
 
 import numpy as np
 
-from acjax import Spec
 from orchestrator import timing
 from orchestrator.agents.agent import Agent, critic_strategy
 from orchestrator.agents.analysis import Attempt, best_k, loop_scores
@@ -115,10 +114,12 @@ class LoopActor(Agent[LoopContext, Params]):
     async def builtin_answer(self, ctx: LoopContext) -> dict:
         return await simulate_off_loop(self.policy, ctx)
 
-    def scores(self, units: np.ndarray, ranges: Ranges, spec: Spec) -> np.ndarray:
+    def scores(self, units: np.ndarray, ctx: LoopContext) -> np.ndarray:
+        """:func:`loop_scores` of the unit-cube points ``units`` in ``ctx``'s ranges, against
+        its spec."""
         with timing.phase("loop_metrics"):
-            metrics = self.evaluator(from_unit(units, ranges))
-        return loop_scores(metrics, spec)
+            metrics = self.evaluator(from_unit(units, ctx.ranges))
+        return loop_scores(metrics, ctx.spec, window=ctx.task.step_window)
 
     def policy(self, ctx: LoopContext) -> dict:
         """With no history: a log-spaced grid over the whole ranges in one batched call,
@@ -126,14 +127,14 @@ class LoopActor(Agent[LoopContext, Params]):
         around the best design so far, wide on EXPLORE, shrinking on EXPLOIT. Every batch is
         one call of the JAX loop metrics, scored by :func:`loop_scores` (a met design
         farthest inside its bounds wins). Seeded by the run's seed and the iteration."""
-        ranges, spec = ctx.ranges, ctx.spec
+        ranges = ctx.ranges
         strategy = critic_strategy(ctx)
         inside = [a for a in ctx.history if in_ranges(a.params, ranges)]
         best: Attempt | None = best_k(inside, 1)[0] if inside else None
         evaluations = 0
         if best is None:
             grid = screen(len(ranges))
-            grid_scores = self.scores(grid, ranges, spec)
+            grid_scores = self.scores(grid, ctx)
             evaluations += len(grid)
             i = int(np.argmin(grid_scores))
             centre, centre_score, sigma = grid[i], float(grid_scores[i]), REFINE_SIGMA
@@ -142,7 +143,7 @@ class LoopActor(Agent[LoopContext, Params]):
             sigma = strategy_sigma(strategy, EXPLOIT_SIGMA_START, ctx.iteration,
                                    ctx.max_iterations)  # fmt: skip
         found, chosen_score, n = cma_refine(
-            centre, centre_score, sigma, lambda units: self.scores(units, ranges, spec),
+            centre, centre_score, sigma, lambda units: self.scores(units, ctx),
             seed=(ctx.seed, ctx.iteration, 29),
         )  # fmt: skip
         evaluations += n

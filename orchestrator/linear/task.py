@@ -112,7 +112,7 @@ async def _evaluate(evaluator: LoopEvaluator, spec: Spec, params: dict[str, floa
     return Attempt(
         iteration=0, params=dict(params), metrics=metrics,
         stable_fraction=1.0 if metrics["max_pole_real"] < 0 else 0.0,
-        score=float(loop_scores(row, spec)[0]),
+        score=float(loop_scores(row, spec, window=evaluator.task.step_window)[0]),
     )  # fmt: skip
 
 
