@@ -128,6 +128,7 @@ class StoredProgram:
         self._jitted = jax.jit(fn, compiler_options=options)
         self._key = key
         self._executables: dict[tuple, Callable] = {}
+        self._making = threading.Lock()  # one thread makes a signature's executable
 
     def __call__(self, *args):
         leaves, tree = jax.tree_util.tree_flatten(args)
@@ -135,18 +136,26 @@ class StoredProgram:
                                   getattr(x, "sharding", None)) for x in leaves))  # fmt: skip
         run = self._executables.get(signature)
         if run is None:
-            run = self._executable(args, signature)
-            if run is not self._jitted:  # its first call tells whether the executable works
-                try:
-                    out = jax.block_until_ready(run(*args))
-                except Exception:  # noqa: BLE001  (JAX's own path runs the call instead)
-                    self._give_up(signature)
-                    run = self._jitted
-                else:
+            with self._making:  # the others wait for it, rather than compile it again
+                run = self._executables.get(signature)
+                if run is None:
+                    run, out = self._first_call(args, signature)
                     self._executables[signature] = run
-                    return out
-            self._executables[signature] = run
+                    if out is not None:
+                        return out
         return run(*args)
+
+    def _first_call(self, args: Sequence, signature: tuple) -> tuple[Callable, object]:
+        """The signature's executable, and its first call's result where that call has run
+        (a loaded or compiled executable's first call tells whether it works)."""
+        run = self._executable(args, signature)
+        if run is self._jitted:
+            return run, None
+        try:
+            return run, jax.block_until_ready(run(*args))
+        except Exception:  # noqa: BLE001  (JAX's own path runs the call instead)
+            self._give_up(signature)
+            return self._jitted, None
 
     def lower(self, *args):
         """JAX's own lowering of the program for ``args`` (to read its HLO)."""
