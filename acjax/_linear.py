@@ -264,10 +264,10 @@ def spec_task(
                         samples=list(samples), anti_windup=anti_windup)  # fmt: skip
     except ValidationError as exc:
         raise ConfigError(f"{name}: {validation_message(exc)}") from None
-    if controller_dt is not None and 2.0 * task.horizon / controller_dt > MAX_DISCRETE_STEPS:
+    if controller_dt is not None and task.step_window / controller_dt > MAX_DISCRETE_STEPS:
         raise ConfigError(f"{name}: a controller sample time of {controller_dt:g} s is "
-                          f"{2.0 * task.horizon / controller_dt:.0f} samples over the "
-                          f"response's {2.0 * task.horizon:g} s (at most "
+                          f"{task.step_window / controller_dt:.0f} samples over the "
+                          f"response's {task.step_window:g} s (at most "
                           f"{MAX_DISCRETE_STEPS}): give a longer one")  # fmt: skip
     return task
 
@@ -1109,7 +1109,7 @@ def evaluate_designs(task: LoopTask, ctrl_num, ctrl_den) -> dict[str, np.ndarray
         plant_num, plant_den,
         np.atleast_2d(np.asarray(ctrl_num, float)), np.atleast_2d(np.asarray(ctrl_den, float)),
     )  # fmt: skip
-    dt = 2.0 * task.horizon / STEP_POINTS
+    dt = task.step_window / STEP_POINTS
     with _EXECUTION_LOCK:
         metrics = loop_metrics(num, den, dt, n_steps=STEP_POINTS)
         return {k: np.asarray(v) for k, v in metrics.items()}

@@ -154,7 +154,7 @@ class StoredProgram:
         try:
             return run, jax.block_until_ready(run(*args))
         except Exception:  # noqa: BLE001  (JAX's own path runs the call instead)
-            self._give_up(signature)
+            _give_up(self._path(signature))
             return self._jitted, None
 
     def lower(self, *args):
@@ -179,16 +179,6 @@ class StoredProgram:
         program.__name__ = program.__qualname__ = name
         return jax.jit(program, compiler_options=self._options)
 
-    def _give_up(self, signature: tuple) -> None:
-        """Mark the signature's program as not storable here, so that later processes take
-        JAX's own path at once (and do not compile it twice again each)."""
-        path = self._path(signature)
-        if path is None:
-            return
-        path.unlink(missing_ok=True)
-        with contextlib.suppress(OSError):
-            path.with_suffix(UNSTORABLE).touch()
-
     def _executable(self, args: Sequence, signature: tuple) -> Callable:
         path = self._path(signature)
         if path is None or path.with_suffix(UNSTORABLE).exists():
@@ -197,7 +187,7 @@ class StoredProgram:
         if loaded is not None:
             return loaded
         if path.exists():  # there, but it does not load here
-            self._give_up(signature)
+            _give_up(path)
             return self._jitted
         # named after the file; where JAX's cache still holds that name's program (the file
         # was lost), under a name never used before
@@ -207,9 +197,17 @@ class StoredProgram:
             compiled = lowered.compile()
             if _cache_hits() == hits:  # compiled here, not read from JAX's cache
                 if not _store(path, compiled):
-                    self._give_up(signature)
+                    _give_up(path)
                 break
         return compiled
+
+
+def _give_up(path: Path) -> None:
+    """Mark the program of ``path`` as not storable here, so that later processes take JAX's
+    own path at once (and do not compile it twice again each)."""
+    path.unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        path.with_suffix(UNSTORABLE).touch()
 
 
 _HITS = threading.local()
