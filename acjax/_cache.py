@@ -7,8 +7,8 @@ with ``acjax`` below it. ``ACJAX_CACHE_DIR=off`` (or ``--no-cache``) turns it of
 bounded by ``$ACJAX_CACHE_MAX_MB`` (default 1024): JAX evicts the least recently used
 entries beyond it, under a file lock, so concurrent processes share one cache safely. A
 program that compiles faster than ``$ACJAX_CACHE_MIN_COMPILE_S`` seconds (default 0.05) is
-not written to it. Below it, ``acjax-programs`` holds acjax's compiled simulators, which a
-later process loads without tracing them again (:mod:`acjax._programs`)."""
+not written to it. Below it, ``acjax-programs`` holds acjax's compiled simulators and loop-metric
+programs, which a later process loads without tracing them again (:mod:`acjax._programs`)."""
 
 from __future__ import annotations
 
@@ -26,12 +26,12 @@ OFF = ("off", "none", "0", "false", "no")
 #: Programs that compile faster than this are not worth a file (JAX's default is 1 s, which
 #: would leave out most of a short command's programs)
 MIN_COMPILE_TIME_S = 0.05
-#: The folder below the cache where acjax keeps compiled simulators (:mod:`acjax._programs`)
+#: The folder below the cache where acjax keeps compiled programs (:mod:`acjax._programs`)
 PROGRAMS_FOLDER = "acjax-programs"
 #: ... at most this many of them, the most recently used (300-400 kB each)
 MAX_PROGRAMS = 512
 #: The files the cache holds: JAX's entries, their access times, its eviction lock, and
-#: acjax's compiled simulators
+#: acjax's compiled programs
 _CACHE_FILES = ("*-cache", "*-atime", ".lockfile", f"{PROGRAMS_FOLDER}/*.bin",
                 f"{PROGRAMS_FOLDER}/*.unstorable", f"{PROGRAMS_FOLDER}/*.tmp")
 

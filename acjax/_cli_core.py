@@ -144,7 +144,8 @@ def cmd_cache(args: argparse.Namespace) -> int:
     print(f"compilation cache: {state['path']}")
     print(f"  {state['entries']} programs, {state['bytes'] / 2**20:.1f} MB of at most "
           f"{state['max_bytes'] / 2**20:.0f} MB (${_cache.CACHE_MAX_MB_ENV})")  # fmt: skip
-    print(f"  {state['programs']} compiled simulators, {state['program_bytes'] / 2**20:.1f} MB "
+    print(f"  {state['programs']} stored programs (simulators, loop metrics), "
+          f"{state['program_bytes'] / 2**20:.1f} MB "
           f"(the {_cache.MAX_PROGRAMS} most recently used at most)")  # fmt: skip
     return 0
 

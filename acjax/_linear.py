@@ -5,13 +5,11 @@ python-control judge of a final design (ControlEval's rule, its defects fixed)."
 from __future__ import annotations
 
 import abc
-import functools
 import math
 import threading
 from collections.abc import Sequence
 from typing import Annotated, Literal, NamedTuple, final
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -39,6 +37,7 @@ from acjax._loops import (
     tustin_tf,
 )
 from acjax._names import ANTI_WINDUP, LOOP_METRICS
+from acjax._programs import StoredProgram, config_key
 from acjax._robust import box_samples, box_vertices, limits, tail, worst_index
 from acjax._spec import Bound, Miss, Spec
 
@@ -799,12 +798,14 @@ def _clipped_step(controller, plant, u_limit: float, t: np.ndarray,
 def step_outputs(system, t: np.ndarray) -> np.ndarray:
     """The unit-step response of the SISO ``system`` at the equispaced times ``t`` (from 0):
     ``control.step_response(system, T=t).outputs`` for a continuous system, without its Python
-    step per sample. On python-control's state-space realisation, the state at the start of
-    each block of ``m ~ sqrt(len(t))`` samples is exact, x(t) = int_0^t e^(A s) B ds from
-    one matrix exponential, and within the block x_(k+i) = Ad^i x_k + x_i, with Ad = e^(A dt)
-    and its first powers built a step at a time: no round-off carried from block to block
-    (a test holds it to python-control and, as accurate, to an ODE solver). A sampled system
-    (a few samples: the controller's period) is python-control's own."""
+    step per sample. On python-control's state-space realisation, in blocks of ``m ~
+    sqrt(len(t))`` samples: the blocks' starts x_(jm) a block's exact transition apart (one
+    matrix exponential of the block's length, x_((j+1)m) = e^(A m dt) x_(jm) + int_0^(m dt)
+    e^(A s) B ds), and within a block x_(jm+i) = Ad^i x_(jm) + x_i, with Ad = e^(A dt) and
+    its first powers built a step at a time: round-off carried over about 2 sqrt(len(t))
+    steps, where python-control's carries it over len(t) (a test holds it to python-control
+    and, as accurate, to an ODE solver). A sampled system (a few samples: the controller's
+    period) is python-control's own."""
     import control
     from scipy.linalg import expm
 
@@ -822,14 +823,18 @@ def step_outputs(system, t: np.ndarray) -> np.ndarray:
         m[:n, :n], m[:n, n] = a * seconds, b * seconds
         return expm(m)
 
-    step = from_rest((t[-1] - t[0]) / (count - 1))
-    ad, bd = step[:n, :n], step[:n, n]
+    dt = (t[-1] - t[0]) / (count - 1)
     block = math.isqrt(count)
+    step, stride = from_rest(dt), from_rest(block * dt)
+    ad, bd = step[:n, :n], step[:n, n]
     powers, offsets = [np.eye(n)], [np.zeros(n)]  # Ad^i and x_i, i < block
     for _ in range(block - 1):
         powers.append(ad @ powers[-1])
         offsets.append(ad @ offsets[-1] + bd)
-    starts = np.stack([from_rest(t[k] - t[0])[:n, n] for k in range(0, count, block)])
+    starts = [np.zeros(n)]
+    for _ in range(-(-count // block) - 1):
+        starts.append(stride[:n, :n] @ starts[-1] + stride[:n, n])
+    starts = np.stack(starts)
     x = np.einsum("ikl,jl->jik", np.stack(powers), starts) + np.stack(offsets)[None]
     return x.reshape(-1, n)[:count] @ c + d
 
@@ -850,8 +855,8 @@ def _step_info(response, **kwargs) -> dict | None:
 STEP_POINTS = 4000
 #: Candidates are judged this many at a time (a batch padded to a multiple of it): one
 #: compiled program per loop order whatever the batch, a screen of hundreds or a CMA-ES
-#: generation (each program is traced and lowered again in every process, even when the
-#: compilation cache holds it: fewer programs start faster, cold or warm)
+#: generation (a larger batch for screens, 64, judged the 100 ControlEval tasks no faster
+#: and doubled the programs to compile)
 BATCH_MULTIPLE = 16
 
 
@@ -941,13 +946,14 @@ class LoopEvaluator:
         size = -(-n // BATCH_MULTIPLE) * BATCH_MULTIPLE
         padded = np.concatenate([values, np.repeat(values[:1], size - n, axis=0)])
         parts = []
+        program = loop_program(self.controller, self.n_steps, self.mode, self.bound_signs,
+                               self.anti_windup, per_plant)  # fmt: skip
+        dt, u_limit = np.asarray(self.dt, float), np.asarray(self.task.u_limit, float)
         with _EXECUTION_LOCK:
             for start in range(0, size, BATCH_MULTIPLE):  # one compiled size for every batch
-                part = _evaluate(padded[start:start + BATCH_MULTIPLE], self.plant_num,
-                                 self.plant_den, self.plant_nums, self.plant_dens, self.dt,
-                                 self.task.u_limit, self.frequencies, self.bound_values,
-                                 self.controller, self.n_steps, self.mode, self.bound_signs,
-                                 self.anti_windup, per_plant)  # fmt: skip
+                part = program(padded[start:start + BATCH_MULTIPLE], self.plant_num,
+                               self.plant_den, self.plant_nums, self.plant_dens, dt, u_limit,
+                               self.frequencies, self.bound_values)  # fmt: skip
                 parts.append({k: np.asarray(v) for k, v in part.items()})
         out = {k: np.concatenate([p[k] for p in parts], axis=-1)[..., :n] for k in parts[0]}
         if "control_peak" in out:
@@ -977,7 +983,49 @@ class LoopEvaluator:
 _EXECUTION_LOCK = threading.Lock()
 
 
-@functools.partial(jax.jit, static_argnums=(9, 10, 11, 12, 13, 14))
+def loop_program(controller: LoopController, n_steps: int, mode: str, bound_signs: tuple,
+                 anti_windup: str, per_plant: bool) -> StoredProgram:  # fmt: skip
+    """:func:`_evaluate` of one static configuration, made once for the process and kept on
+    disk (:class:`acjax._programs.StoredProgram`). Called as ``program(values, plant_num,
+    plant_den, plant_nums, plant_dens, dt, u_limit, w, bound_values)``, every one an array."""
+    config = (controller, n_steps, mode, bound_signs, anti_windup, per_plant)
+    with _LOOP_PROGRAMS_LOCK:
+        program = _LOOP_PROGRAMS.get(config)
+        if program is None:
+            program = _LOOP_PROGRAMS[config] = _new_loop_program(*config)
+        return program
+
+
+def _new_loop_program(controller: LoopController, n_steps: int, mode: str,
+                      bound_signs: tuple, anti_windup: str,
+                      per_plant: bool) -> StoredProgram:  # fmt: skip
+    # a shipped controller family holds no state of its own: its class names it whole (any
+    # other is never stored)
+    cls = type(controller)
+    shipped = cls.__module__.split(".")[0] == "acjax" and not vars(controller)
+    key = (config_key("loop metrics", f"{cls.__module__}.{cls.__qualname__}", n_steps, mode,
+                      repr(bound_signs), anti_windup, per_plant)
+           if shipped else None)  # fmt: skip
+
+    def run(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w, bound_values):
+        return _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,
+                         bound_values, controller, n_steps, mode, bound_signs, anti_windup,
+                         per_plant)  # fmt: skip
+
+    return StoredProgram(run, None, key)
+
+
+def compiled_loop_programs() -> int:
+    """How many loop-metric executables this process holds, one per configuration and
+    argument shape (what a study of tasks that differ only in their numbers must not grow)."""
+    with _LOOP_PROGRAMS_LOCK:
+        return sum(program.signatures() for program in _LOOP_PROGRAMS.values())
+
+
+_LOOP_PROGRAMS: dict[tuple, StoredProgram] = {}
+_LOOP_PROGRAMS_LOCK = threading.Lock()
+
+
 def _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,
               bound_values, controller: LoopController, n_steps: int, mode: str,
               bound_signs: tuple, anti_windup: str, per_plant: bool = False):  # fmt: skip

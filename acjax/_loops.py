@@ -6,6 +6,7 @@ time, overshoot and steady-state error (python-control's ``step_info`` definitio
 from __future__ import annotations
 
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -189,13 +190,7 @@ def step_metrics(num: Array, den: Array, dt: Array, *, n_steps: int) -> dict[str
     char = den + num
     A, b, d = observable_ss(num, char)  # y = x_1 + d u: d != 0 for a biproper loop
     phi, gamma = zero_order_hold(A, b, dt)
-    m = A.shape[-1]
-
-    def step(x, _):
-        return jnp.einsum("pij,pj->pi", phi, x) + gamma, x[:, 0] + d
-
-    _, y = jax.lax.scan(step, jnp.zeros((num.shape[0], m), jnp.float64), None, length=n_steps)
-    y = y.T  # [P, n_steps]
+    y = held_step_response(phi, gamma, d, n_steps)
     final = num[:, -1] / char[:, -1]
     return {"y": y, **response_metrics(y, final, dt), "steady_state_error": jnp.abs(1.0 - final),
             "final_value": final}
@@ -215,6 +210,39 @@ def response_metrics(y: Array, final: Array, dt: Array) -> dict[str, Array]:
         "settling_time": jnp.where(settled < n_steps, settled * dt, jnp.inf),
         "overshoot": jnp.where(rise > 0, jnp.abs(100.0 * rise / final), 0.0),
     }
+
+
+def held_step_response(phi: Array, gamma: Array, d: Array, n_steps: int) -> Array:
+    """y [P, n_steps] of ``x_{k+1} = phi x_k + gamma``, ``y_k = x_1 + d``, from x_0 = 0
+    (``phi`` [P, m, m], ``gamma`` [P, m], ``d`` [P]): a unit step through a sampled system.
+
+    Computed in blocks of B = 2^i ~ sqrt(n_steps) samples, ``y_{cB + j} = e_1' phi^j x_{cB}
+    + y^0_j``: a scan of B steps makes the first rows of the powers phi^j and the response
+    from rest ``x^0_j``, i squarings phi^B, and a scan of n_steps / B steps the block starts
+    ``x_{cB} = phi^B x_{(c-1)B} + x^0_B``. The same sums as a step a sample, to rounding, in
+    about 2 sqrt(n_steps) sequential steps instead of n_steps: a step of a loop costs XLA's
+    CPU runtime about a microsecond whatever its size."""
+    squarings = max(0, round(math.log2(max(n_steps, 1)) / 2))
+    zeros = jnp.zeros(gamma.shape, jnp.float64)
+
+    def within(carry, _):  # e_1' phi^j and x^0_j
+        row, x = carry
+        return ((jnp.einsum("pj,pjk->pk", row, phi), jnp.einsum("pij,pj->pi", phi, x) + gamma),
+                (row, x[:, 0]))  # fmt: skip
+
+    first = zeros.at[:, 0].set(1.0)
+    (_, x_block), (rows, rest) = jax.lax.scan(within, (first, zeros), None,
+                                              length=1 << squarings)  # fmt: skip
+    phi_block = phi
+    for _ in range(squarings):
+        phi_block = jnp.einsum("pij,pjk->pik", phi_block, phi_block)
+
+    def across(x, _):
+        return jnp.einsum("pij,pj->pi", phi_block, x) + x_block, x
+
+    _, starts = jax.lax.scan(across, zeros, None, length=-(-n_steps >> squarings))
+    y = jnp.einsum("jpm,cpm->pcj", rows, starts) + rest.T[:, None, :] + d[:, None, None]
+    return y.reshape(y.shape[0], -1)[:, :n_steps]
 
 
 def observable_ss(num: Array, den: Array) -> tuple[Array, Array, Array]:
@@ -255,10 +283,13 @@ def expm(a: Array) -> Array:
     for k in range(EXPM_TERMS, 0, -1):  # Horner: I + x/1 (I + x/2 (I + ...))
         out = eye + x @ out / k
 
-    def square(i, e):
-        return jnp.where((i < squarings)[:, None, None], e @ e, e)
+    def square(carry):
+        i, e = carry
+        return i + 1, jnp.where((i < squarings)[:, None, None], e @ e, e)
 
-    return jax.lax.fori_loop(0, EXPM_MAX_SQUARINGS, square, out)
+    # as many squarings as the batch's largest matrix needs (each is a batched product)
+    most = jnp.max(squarings, initial=0.0)
+    return jax.lax.while_loop(lambda carry: carry[0] < most, square, (0.0, out))[1]
 
 
 def zero_order_hold(A: Array, b: Array, dt: Array) -> tuple[Array, Array]:
@@ -554,12 +585,7 @@ def step_response(num: Array, den: Array, dt: Array, n_steps: int,
     a, b, d = observable_ss(num, den)
     if not sampled:
         a, b = zero_order_hold(a, b, dt)
-
-    def step(x, _):
-        return jnp.einsum("pij,pj->pi", a, x) + b, x[:, 0] + d
-
-    _, y = jax.lax.scan(step, jnp.zeros(b.shape, jnp.float64), None, length=n_steps)
-    return y.T
+    return held_step_response(a, b, d, n_steps)
 
 
 def load_iae(c_num: Array, c_den: Array, g_num: Array, g_den: Array, dt: Array, n_steps: int,

@@ -1,6 +1,7 @@
-"""Compiled simulators kept on disk beside JAX's compilation cache: a process that runs a
-Monte Carlo configuration an earlier process compiled loads its executable, and skips the
-tracing and lowering that a compilation-cache hit still pays (about 0.4 s a program)."""
+"""Compiled programs (the batch simulators, the loop metrics) kept on disk beside JAX's
+compilation cache: a process that runs a configuration an earlier process compiled loads its
+executable, and skips the tracing and lowering that a compilation-cache hit still pays
+(about 0.4 s a program)."""
 
 from __future__ import annotations
 
@@ -27,9 +28,9 @@ UNSTORABLE = ".unstorable"
 STALE_TMP_S = 3600.0
 #: Bumped when a stored file's layout changes
 FORMAT = 1
-#: The distributions whose code is in a compiled simulator
+#: The distributions whose code is in a compiled program
 _DISTRIBUTIONS = ("jax", "jaxlib", "equinox", "diffrax", "lineax", "optax", "numpy")
-#: The packages whose source is in a compiled simulator (a plant or controller defined
+#: The packages whose source is in a compiled program (a plant or controller defined
 #: elsewhere is never stored: its source is not in the key)
 _PACKAGES = ("acjax", "plants")
 #: JAX's monitoring event of a compilation-cache hit
@@ -157,6 +158,10 @@ class StoredProgram:
             _give_up(self._path(signature))
             return self._jitted, None
 
+    def signatures(self) -> int:
+        """How many argument signatures this program has an executable for."""
+        return len(self._executables)
+
     def lower(self, *args):
         """JAX's own lowering of the program for ``args`` (to read its HLO)."""
         return self._jitted.lower(*args)
@@ -236,6 +241,7 @@ def _load(path: Path, args: Sequence) -> Callable | None:
     if not path.is_file():
         return None
     start = time.perf_counter()
+    _prepare_kernels()
     try:
         with open(path, "rb") as f:
             stored = pickle.load(f)
@@ -251,6 +257,16 @@ def _load(path: Path, args: Sequence) -> Callable | None:
         os.utime(path)  # eviction keeps the most recently used
     jax.monitoring.record_event_duration_secs(PROGRAM_LOAD_EVENT, time.perf_counter() - start)
     return loaded
+
+
+@functools.cache
+def _prepare_kernels() -> None:
+    """Set up the kernels a stored executable may call that JAX sets up only while it lowers
+    a program using them: its LAPACK kernels (eigenvalues, solves) find their LAPACK
+    routines then, and a loaded executable that calls one before would crash the process."""
+    import jax.numpy as jnp
+
+    jax.jit(jnp.linalg.eigvals).lower(jax.ShapeDtypeStruct((2, 2), jnp.float32))
 
 
 def _store(path: Path, compiled: jax.stages.Compiled) -> bool:

@@ -51,6 +51,40 @@ def test_results_are_identical_cold_warm_and_without_the_cache(tmp_path):
     assert (again["entries"], again["programs"]) == (info["entries"], info["programs"])
 
 
+LOOP_SCRIPT = """
+import json, jax, numpy as np, acjax
+from acjax._names import PROGRAM_LOAD_EVENT
+from acjax.linear import LoopEvaluator, plant_task
+from acjax.loops import LOOP_CONTROLLERS
+acjax.configure(x64=True)
+loads = []
+jax.monitoring.register_event_duration_secs_listener(
+    lambda event, _s, **_: loads.append(event) if event == PROGRAM_LOAD_EVENT else None)
+task = plant_task("tf:[1]/[1,3,2]@0.1", "phase_margin>=45, settling_time<=6")
+evaluator = LoopEvaluator(task, LOOP_CONTROLLERS["LEADLAG"])
+values = np.exp(np.random.default_rng(0).normal(size=(20, 3)))
+outs = [evaluator(values), evaluator(values[:3])]  # two batches, then one
+print(json.dumps({"metrics": [{k: repr(v.tolist()) for k, v in out.items()} for out in outs],
+                  "loads": len(loads)}))
+"""
+
+
+def test_a_loop_evaluators_programs_are_stored_and_loaded_with_the_same_results(tmp_path):
+    """Its program computes margins by LAPACK's eigenvalues, which a loaded executable can
+    call only once JAX has set up its LAPACK kernels (before, the warm process crashed)."""
+    def run(cache: str) -> dict:
+        env = {**os.environ, "ACJAX_CACHE_DIR": cache, "ACJAX_CACHE_MIN_COMPILE_S": "0"}
+        proc = subprocess.run([sys.executable, "-c", LOOP_SCRIPT], capture_output=True,
+                              text=True, env=env, timeout=300)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        return json.loads(proc.stdout)
+
+    cache = str(tmp_path / "cache")
+    cold, warm, off = run(cache), run(cache), run("off")
+    assert cold["metrics"] == warm["metrics"] == off["metrics"]  # bit for bit
+    assert (cold["loads"], warm["loads"], off["loads"]) == (0, 1, 0)
+
+
 def test_a_stored_simulator_that_does_not_load_is_given_up_with_the_same_results(tmp_path):
     cache = tmp_path / "cache"
     first = _evaluate(str(cache))

@@ -16,7 +16,7 @@ import pytest
 
 from acjax import Bound, Spec
 from acjax._controleval import load_tasks
-from acjax._linear import LoopEvaluator, _evaluate, judge
+from acjax._linear import LoopEvaluator, compiled_loop_programs, judge
 from acjax._loopcontrollers import LOOP_CONTROLLERS
 from acjax.cli import main
 from orchestrator.agents.analysis import loop_scores, settling_for_search
@@ -135,11 +135,11 @@ def test_one_compilation_per_plant_order(tmp_path):
     tasks = load_tasks([folder])
     pi = LOOP_CONTROLLERS["PI"]
     LoopEvaluator(tasks[0], pi)(np.ones((3, 2)))
-    before = _evaluate._cache_size()
+    before = compiled_loop_programs()
     for task in tasks[1:]:
         out = LoopEvaluator(task, pi)(np.full((5, 2), 2.0))
         assert out["phase_margin"].shape == (5,)
-    assert _evaluate._cache_size() == before
+    assert compiled_loop_programs() == before
 
 
 def test_builtin_agents_solve_every_kind_judged_by_python_control(tmp_path):

@@ -283,13 +283,13 @@ def test_specs_that_differ_in_their_numbers_share_one_compiled_program():
     """A study of many tasks compiles once per spec shape, not once per task: the bounds'
     limits are traced (a compile per task exhausted the memory of a 100-task ControlEval
     run under --strict)."""
-    from acjax._linear import _evaluate
+    from acjax._linear import compiled_loop_programs
 
     def run(spec):
         evaluator = LoopEvaluator(plant_task(PLANT, spec), LOOP_CONTROLLERS["PI"])
         return evaluator(np.array([[1.0, 1.0]]))
 
     run("phase_margin>=45, gain_margin>=2, settling_time<=4")
-    before = _evaluate._cache_size()
+    before = compiled_loop_programs()
     run("phase_margin>=50, gain_margin>=3, settling_time<=4.5")
-    assert _evaluate._cache_size() == before
+    assert compiled_loop_programs() == before

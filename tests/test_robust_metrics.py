@@ -214,7 +214,7 @@ def _unit_step_rate(_, x, a, b):
 
 
 def test_the_judges_step_responses_are_python_controls_and_as_accurate():
-    """The judge's load and command steps (``step_outputs``: exact block starts) against
+    """The judge's load and command steps (``step_outputs``: exact block transitions) against
     ``control.step_response`` (a Python step a sample) and against an ODE solver on the same
     realisation, for PI and filtered PID loops with and without a delay (a Pade realisation
     of condition number up to 1e16, where both are off by about 1e-6)."""
