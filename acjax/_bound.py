@@ -133,10 +133,12 @@ def _affine_outputs(jaxpr, varying: list[bool]) -> list[bool] | None:
     return [not isinstance(v, Literal) and v in live for v in jaxpr.outvars]
 
 
+@functools.lru_cache(maxsize=64)
 def is_affine(plant, solver) -> bool:
     """Whether one simulated step of ``plant`` under ``solver`` is affine in its state and
     input, checked exactly on the traced program: every operation that touches (x, u) is
-    linear in it (sums, slices, products and quotients by values free of x and u, ...)."""
+    linear in it (sums, slices, products and quotients by values free of x and u, ...).
+    Traced once per plant and solver in a process (every run of a sweep asks it)."""
     step = make_step(plant, solver)
     n = plant.n_states
     params = plant.params_array()

@@ -20,6 +20,7 @@ certificate never rules out a design the search could find."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from fractions import Fraction
@@ -175,10 +176,24 @@ def certify_state_feedback(a, b) -> Certificate | None:
 
 def certify(plant, controller) -> Certificate | None:
     """Whether no gains of ``controller`` (a Controller, or a kind name) make the linearised
-    loop of ``plant`` Hurwitz: a certificate, or None where the test is inconclusive."""
+    loop of ``plant`` Hurwitz: a certificate, or None where the test is inconclusive. Made
+    once per plant, controller and precision in a process (every run of a sweep asks it)."""
+    import jax
+
+    x64 = bool(jax.config.jax_enable_x64)
+    try:
+        hash((plant, controller))
+    except TypeError:  # a controller holding arrays: not a cache key
+        return _certify.__wrapped__(plant, controller, x64)
+    return _certify(plant, controller, x64)
+
+
+@functools.lru_cache(maxsize=256)
+def _certify(plant, controller, x64: bool) -> Certificate | None:
     from acjax._controllers import make_controller
     from acjax._lqr import linearize
 
+    del x64  # in the key only: the linearisation is in the process's precision
     if isinstance(controller, str):
         controller = make_controller(controller, plant)
     a, b = linearize(plant)

@@ -999,13 +999,10 @@ def loop_program(controller: LoopController, n_steps: int, mode: str, bound_sign
 def _new_loop_program(controller: LoopController, n_steps: int, mode: str,
                       bound_signs: tuple, anti_windup: str,
                       per_plant: bool) -> StoredProgram:  # fmt: skip
-    # a shipped controller family holds no state of its own: its class names it whole (any
-    # other is never stored)
-    cls = type(controller)
-    shipped = cls.__module__.split(".")[0] == "acjax" and not vars(controller)
-    key = (config_key("loop metrics", f"{cls.__module__}.{cls.__qualname__}", n_steps, mode,
-                      repr(bound_signs), anti_windup, per_plant)
-           if shipped else None)  # fmt: skip
+    cls, state = type(controller), controller.program_key()
+    key = (config_key("loop metrics", f"{cls.__module__}.{cls.__qualname__}", repr(state),
+                      n_steps, mode, repr(bound_signs), anti_windup, per_plant)
+           if state is not None and cls.__module__.split(".")[0] == "acjax" else None)  # fmt: skip
 
     def run(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w, bound_values):
         return _evaluate(values, plant_num, plant_den, plant_nums, plant_dens, dt, u_limit, w,

@@ -50,6 +50,12 @@ class LoopController(abc.ABC):
         certificate; None where the family has none."""
         return None
 
+    def program_key(self) -> tuple | None:
+        """What, beyond its class, a compiled program of this family is built from (``()``:
+        nothing, a family with no state of its own), so that the program can be stored
+        (:func:`acjax._linear.loop_program`); None: it is never stored."""
+        return () if type(self).__module__.split(".")[0] == "acjax" else None
+
     def transfer_function(self, params: dict[str, float], plant_num, plant_den):
         """(num, den) of one controller as lists of floats (for reports)."""
         values = np.asarray([[float(params[n]) for n in self.params]], np.float64)
@@ -223,6 +229,9 @@ class Given(LoopController):
 
     def __hash__(self) -> int:
         return hash((self.width, self.integrating))
+
+    def program_key(self) -> tuple:
+        return (self.width, self.integrating)
 
     def __eq__(self, other) -> bool:
         return isinstance(other, Given) and (self.width, self.integrating) == (

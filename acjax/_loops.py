@@ -221,8 +221,9 @@ def held_step_response(phi: Array, gamma: Array, d: Array, n_steps: int) -> Arra
     from rest ``x^0_j``, i squarings phi^B, and a scan of n_steps / B steps the block starts
     ``x_{cB} = phi^B x_{(c-1)B} + x^0_B``. The same sums as a step a sample, to rounding, in
     about 2 sqrt(n_steps) sequential steps instead of n_steps: a step of a loop costs XLA's
-    CPU runtime about a microsecond whatever its size."""
+    CPU runtime a few microseconds whatever its size."""
     squarings = max(0, round(math.log2(max(n_steps, 1)) / 2))
+    block = 1 << squarings
     zeros = jnp.zeros(gamma.shape, jnp.float64)
 
     def within(carry, _):  # e_1' phi^j and x^0_j
@@ -231,8 +232,7 @@ def held_step_response(phi: Array, gamma: Array, d: Array, n_steps: int) -> Arra
                 (row, x[:, 0]))  # fmt: skip
 
     first = zeros.at[:, 0].set(1.0)
-    (_, x_block), (rows, rest) = jax.lax.scan(within, (first, zeros), None,
-                                              length=1 << squarings)  # fmt: skip
+    (_, x_block), (rows, rest) = jax.lax.scan(within, (first, zeros), None, length=block)
     phi_block = phi
     for _ in range(squarings):
         phi_block = jnp.einsum("pij,pjk->pik", phi_block, phi_block)
@@ -240,7 +240,7 @@ def held_step_response(phi: Array, gamma: Array, d: Array, n_steps: int) -> Arra
     def across(x, _):
         return jnp.einsum("pij,pj->pi", phi_block, x) + x_block, x
 
-    _, starts = jax.lax.scan(across, zeros, None, length=-(-n_steps >> squarings))
+    _, starts = jax.lax.scan(across, zeros, None, length=-(-n_steps // block))
     y = jnp.einsum("jpm,cpm->pcj", rows, starts) + rest.T[:, None, :] + d[:, None, None]
     return y.reshape(y.shape[0], -1)[:, :n_steps]
 
@@ -283,13 +283,15 @@ def expm(a: Array) -> Array:
     for k in range(EXPM_TERMS, 0, -1):  # Horner: I + x/1 (I + x/2 (I + ...))
         out = eye + x @ out / k
 
-    def square(carry):
-        i, e = carry
-        return i + 1, jnp.where((i < squarings)[:, None, None], e @ e, e)
-
-    # as many squarings as the batch's largest matrix needs (each is a batched product)
+    # as many squarings as the batch's largest matrix needs (each is a batched product); a
+    # fixed trip count keeps the loop differentiable
     most = jnp.max(squarings, initial=0.0)
-    return jax.lax.while_loop(lambda carry: carry[0] < most, square, (0.0, out))[1]
+
+    def square(i, e):
+        return jax.lax.cond(i < most, lambda e: jnp.where((i < squarings)[:, None, None],
+                                                          e @ e, e), lambda e: e, e)  # fmt: skip
+
+    return jax.lax.fori_loop(0, EXPM_MAX_SQUARINGS, square, out)
 
 
 def zero_order_hold(A: Array, b: Array, dt: Array) -> tuple[Array, Array]:

@@ -241,8 +241,8 @@ def _load(path: Path, args: Sequence) -> Callable | None:
     if not path.is_file():
         return None
     start = time.perf_counter()
-    _prepare_kernels()
     try:
+        _prepare_kernels()
         with open(path, "rb") as f:
             stored = pickle.load(f)
         by_id = {d.id: d for d in jax.devices()}
@@ -263,7 +263,8 @@ def _load(path: Path, args: Sequence) -> Callable | None:
 def _prepare_kernels() -> None:
     """Set up the kernels a stored executable may call that JAX sets up only while it lowers
     a program using them: its LAPACK kernels (eigenvalues, solves) find their LAPACK
-    routines then, and a loaded executable that calls one before would crash the process."""
+    routines then, all at once whatever the routine and precision, and a loaded executable
+    that calls one before would crash the process."""
     import jax.numpy as jnp
 
     jax.jit(jnp.linalg.eigvals).lower(jax.ShapeDtypeStruct((2, 2), jnp.float32))
