@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import control
 import numpy as np
+import pytest
 
 from acjax._loops import closed_loop_poles, loop_tf, margins, pid_tf, step_metrics
 
@@ -174,3 +175,19 @@ def test_the_blocked_step_response_is_the_step_a_sample_recursion():
             got = np.asarray(held_step_response(phi, gamma, d, n))
             assert got.shape == (6, n)
             np.testing.assert_allclose(got, np.stack(want, axis=1), rtol=1e-10, atol=1e-12)
+
+
+def test_the_step_metrics_are_differentiable():
+    """Reverse mode through the step response (its zero-order hold's matrix exponential
+    squares in a loop of fixed length), against a central difference."""
+    import jax
+
+    num, den = np.array([[0.0, 2.0, 1.0]]), np.array([[1.0, 3.0, 0.0]])
+
+    def total(k):
+        return step_metrics(num * k, den, 0.01, n_steps=500)["y"].sum()
+
+    grad = float(jax.grad(total)(1.0))
+    step = 1e-6
+    assert grad == pytest.approx(float(total(1.0 + step) - total(1.0 - step)) / (2 * step),
+                                 rel=1e-6)  # fmt: skip
