@@ -999,6 +999,7 @@ def loop_program(controller: LoopController, n_steps: int, mode: str, bound_sign
 def _new_loop_program(controller: LoopController, n_steps: int, mode: str,
                       bound_signs: tuple, anti_windup: str,
                       per_plant: bool) -> StoredProgram:  # fmt: skip
+    # stored only where the family's source is acjax's (in the stored programs' key)
     cls, state = type(controller), controller.program_key()
     key = (config_key("loop metrics", f"{cls.__module__}.{cls.__qualname__}", repr(state),
                       n_steps, mode, repr(bound_signs), anti_windup, per_plant)

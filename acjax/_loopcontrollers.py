@@ -54,7 +54,7 @@ class LoopController(abc.ABC):
         """What, beyond its class, a compiled program of this family is built from (``()``:
         nothing, a family with no state of its own), so that the program can be stored
         (:func:`acjax._linear.loop_program`); None: it is never stored."""
-        return () if type(self).__module__.split(".")[0] == "acjax" else None
+        return ()
 
     def transfer_function(self, params: dict[str, float], plant_num, plant_den):
         """(num, den) of one controller as lists of floats (for reports)."""
