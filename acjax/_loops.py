@@ -146,8 +146,16 @@ def closed_loop_poles(num: Array, den: Array) -> Array:
     first), batched through the companion matrix. Every loop of a call has the same order:
     ``den``'s leading coefficients are nonzero."""
     char = jnp.asarray(den, jnp.float64) + jnp.asarray(num, jnp.float64)
-    if not isinstance(char, jax.core.Tracer) and bool(jnp.any(char[:, 0] == 0)):
+    if not isinstance(char, jax.core.Tracer) and bool(np.any(np.asarray(char)[:, 0] == 0)):
         raise ValueError("closed_loop_poles: every loop of a call must have the same order")
+    return _companion_roots(char)
+
+
+@jax.jit
+def _companion_roots(char: Array) -> Array:
+    """The roots of the polynomials ``char`` [P, m + 1] (leading coefficients nonzero): the
+    eigenvalues of their companion matrices, one program (called eagerly, each of its few
+    operations would compile one of its own)."""
     char = char / char[:, :1]
     m = char.shape[1] - 1
     companion = jnp.zeros((char.shape[0], m, m), jnp.float64)
@@ -279,9 +287,11 @@ def expm(a: Array) -> Array:
     squarings = jnp.where(jnp.isfinite(squarings), squarings, EXPM_MAX_SQUARINGS)
     x = a / (2.0 ** squarings)[:, None, None]
     eye = jnp.broadcast_to(jnp.eye(a.shape[-1], dtype=a.dtype), a.shape)
-    out = eye
-    for k in range(EXPM_TERMS, 0, -1):  # Horner: I + x/1 (I + x/2 (I + ...))
-        out = eye + x @ out / k
+
+    def horner(i, out):  # I + x/1 (I + x/2 (I + ...)): a loop, not unrolled, compiles faster
+        return eye + x @ out / (EXPM_TERMS - i)
+
+    out = jax.lax.fori_loop(0, EXPM_TERMS, horner, eye)
 
     # as many squarings as the batch's largest matrix needs (each is a batched product); a
     # fixed trip count keeps the loop differentiable
@@ -534,14 +544,18 @@ def frequency_metrics(c_num: Array, c_den: Array, g_num: Array, g_den: Array, w:
         best = jnp.max(values, axis=1)
         i = jnp.argmax(values, axis=1)
         lo, hi = w[jnp.maximum(i - 1, 0)], w[jnp.minimum(i + 1, last)]
-        for _ in range(REFINE_ROUNDS):
+
+        def refine(_, state):  # a loop, not unrolled: fewer operations to compile
+            best, lo, hi = state
             local = jnp.exp(jnp.linspace(jnp.log(lo), jnp.log(hi), REFINE_POINTS, axis=1))
             values = magnitude(local)
             best = jnp.maximum(best, jnp.max(values, axis=1))
             j = jnp.argmax(values, axis=1)[:, None]
             lo = jnp.take_along_axis(local, jnp.maximum(j - 1, 0), axis=1)[:, 0]
             hi = jnp.take_along_axis(local, jnp.minimum(j + 1, REFINE_POINTS - 1), axis=1)[:, 0]
-        return best
+            return best, lo, hi
+
+        return jax.lax.fori_loop(0, REFINE_ROUNDS, refine, (best, lo, hi))[0]
 
     out = {
         "sensitivity_peak": peak(lambda p: jnp.abs(responses(p)[0])),
@@ -639,10 +653,13 @@ def polyadd(p: Array, q: Array) -> Array:
 def polymul(p: Array, q: Array) -> Array:
     """Products of polynomials [P, k] x [P, m] -> [P, k + m - 1] (highest power first)."""
     k, m = p.shape[-1], q.shape[-1]
-    out = jnp.zeros(p.shape[:-1] + (k + m - 1,), jnp.result_type(p, q))
-    for i in range(k):
-        out = out.at[..., i : i + m].add(p[..., i : i + 1] * q)
-    return out
+    # row i of the outer product p_i q shifted right by i (a flat reshape with k zeros after
+    # each row), then the rows summed: as many operations whatever k, and no product with a
+    # placement zero (inf * 0 would make every coefficient NaN)
+    outer = p[..., :, None] * q[..., None, :]
+    rows = jnp.pad(outer, [(0, 0)] * (outer.ndim - 1) + [(0, k)])
+    flat = rows.reshape(rows.shape[:-2] + (k * (m + k),))[..., : k * (k + m - 1)]
+    return flat.reshape(flat.shape[:-1] + (k, k + m - 1)).sum(axis=-2)
 
 
 def loop_tf(plant_num, plant_den, ctrl_num: Array, ctrl_den: Array) -> tuple[Array, Array]:

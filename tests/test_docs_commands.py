@@ -50,8 +50,9 @@ NOT_RUN = {
                        "never logged"): "network",
     ("docs/models.md", "acjax run --plant ball_beam --controllers FSF --model my-model "
                        "--models-file my.yaml"): "network",
-    ("docs/models.md", 'CMAKE_ARGS="-DGGML_NATIVE=OFF -DGGML_AVX2=ON -DGGML_AVX512=OFF '
-                       '-DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF -DGGML_AMX_BF16=OFF" '
+    ("docs/models.md", 'CMAKE_ARGS="-DLLAVA_BUILD=OFF -DGGML_NATIVE=OFF -DGGML_AVX2=ON '
+                       '-DGGML_AVX512=OFF -DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF '
+                       '-DGGML_AMX_BF16=OFF" '
                        '\\'): "network",
     ("docs/studies.md", "acjax sweep --plant double_pendulum --controllers FSF \\"): "network",
     ("docs/studies.md", "git clone https://github.com/ControlAgent/ControlAgent"): "network",

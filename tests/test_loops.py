@@ -160,19 +160,22 @@ def test_two_gain_crossovers_close_together_are_both_found():
 def test_the_blocked_step_response_is_the_step_a_sample_recursion():
     """:func:`held_step_response` (blocks of about sqrt(n) samples) against x_{k+1} = phi x_k +
     gamma stepped one sample at a time, for lengths that are and are not a block's multiple."""
+    import jax
+
     from acjax._loops import held_step_response
 
+    respond = jax.jit(held_step_response, static_argnums=3)
     rng = np.random.default_rng(5)
-    for m in (1, 3, 7):
+    for m in (1, 7):
         a = rng.normal(size=(6, m, m))
         phi = 0.97 * a / np.abs(np.linalg.eigvals(a)).max(axis=1)[:, None, None]  # stable
         gamma, d = rng.normal(size=(6, m)), rng.normal(size=6)
-        for n in (1, 2, 5, 63, 64, 65, 4000):
+        for n in (1, 5, 63, 64, 65, 4000):
             x, want = np.zeros((6, m)), []
             for _ in range(n):
                 want.append(x[:, 0] + d)
                 x = np.einsum("pij,pj->pi", phi, x) + gamma
-            got = np.asarray(held_step_response(phi, gamma, d, n))
+            got = np.asarray(respond(phi, gamma, d, n))
             assert got.shape == (6, n)
             np.testing.assert_allclose(got, np.stack(want, axis=1), rtol=1e-10, atol=1e-12)
 

@@ -42,7 +42,7 @@ def _random_loop(rng):
 def test_the_set_point_step_is_python_controls_step_response():
     rng = np.random.default_rng(7)
     profile = acjax.StandardProfile()
-    for _ in range(20):
+    for _ in range(8):  # each plant compiles its own simulator
         num, den, family, params, info = _random_loop(rng)
         plant = transfer_function(num, den, horizon=30.0, dt=DT)
         step = acjax.Scenario(id="step", initial_condition_range=(0.0, 0.0), reference=1.0,

@@ -12,9 +12,10 @@ from acjax.errors import ConfigError
 
 DEFAULT_PORT = 8765
 INSTALL_HINT = (
-    'install the local extra: CMAKE_ARGS="-DGGML_NATIVE=OFF -DGGML_AVX2=ON -DGGML_AVX512=OFF '
-    '-DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF -DGGML_AMX_BF16=OFF" pip install -e ".[local]" '
-    "(the native build crashes on these CPUs; the build takes 5-7 minutes on 2 cores)"
+    'install the local extra: CMAKE_ARGS="-DLLAVA_BUILD=OFF -DGGML_NATIVE=OFF -DGGML_AVX2=ON '
+    '-DGGML_AVX512=OFF -DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF -DGGML_AMX_BF16=OFF" pip install '
+    '-e ".[local]" (the native build crashes on these CPUs, and a text model needs no multimodal '
+    "library; the build takes minutes on 2 cores)"
 )
 
 
