@@ -255,3 +255,19 @@ def test_the_readme_verdict_rows_the_suite_does_not_run_are_the_ladder_benchs_ch
     summary = {"limit": [0.89259, {"u_max": 24}], "gap": 4.2e-9, "name": "PD 7"}
     assert bench.unbacked_numbers("0.8926 within 24 V, gap 4e-9, I and II", summary) == []
     assert bench.unbacked_numbers("0.8927 within 12 V and PD7", summary) == ["0.8927", "12"]
+
+
+def test_the_local_extras_build_flags_are_the_same_everywhere():
+    """The llama-cpp-python build flags are written in three places a user or CI reads: the
+    models page, ``serve-local``'s install hint and ``.ci/run``; they must say the same."""
+    from orchestrator.llm.local import INSTALL_HINT
+
+    flags = re.compile(r'CMAKE_ARGS="([^"]*)"')
+    found = {
+        "docs/models.md": flags.findall((ROOT / "docs/models.md").read_text()),
+        "INSTALL_HINT": flags.findall(INSTALL_HINT),
+        ".ci/run": flags.findall((ROOT / ".ci/run").read_text()),
+    }
+    assert all(len(f) == 1 for f in found.values()), found
+    assert len({f[0] for f in found.values()}) == 1, found
+    assert "-DLLAVA_BUILD=OFF" in found["INSTALL_HINT"][0]
