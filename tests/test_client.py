@@ -17,7 +17,7 @@ from orchestrator import (
     ModelSpec,
     ServerError,
 )
-from orchestrator.llm import ScriptedEndpoint
+from orchestrator.llm import ScriptedEndpoint, load_models
 from orchestrator.llm.client import MAX_BACKOFF_S, backoff_delay, parse_retry_after, strip_think
 
 #: a self-signed certificate for localhost and 127.0.0.1 (its key beside it)
@@ -147,6 +147,17 @@ def test_response_format_translation():
     assert body["response_format"] == {"type": "json_object", "schema": {"type": "object"}}
     client = LLMClient(spec("http://127.0.0.1:9/v1", response_format="none"))
     assert "response_format" not in client.payload(ACTOR_MESSAGES, {"type": "object"}, "actor")
+
+
+def test_a_model_without_a_system_role_gets_the_system_prompt_in_its_user_message():
+    body = LLMClient(spec("http://127.0.0.1:9/v1")).payload(ACTOR_MESSAGES, None, "actor")
+    assert body["messages"] == ACTOR_MESSAGES
+    client = LLMClient(spec("http://127.0.0.1:9/v1", system_role=False))
+    (only,) = client.payload(ACTOR_MESSAGES, None, "actor")["messages"]
+    system, user = (m["content"] for m in ACTOR_MESSAGES)
+    assert only == {"role": "user", "content": f"{system}\n\n{user}"}
+    assert ACTOR_MESSAGES[0]["role"] == "system"  # the agent's own messages are unchanged
+    assert load_models()["local-gemma"].system_role is False
 
 
 def test_retry_after_parsing_and_backoff_bounds():

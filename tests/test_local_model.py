@@ -83,6 +83,7 @@ def _models_file(tmp_path, url: str):
             base_url: {url}
             model: gemma-3-270m
             response_format: json_object_schema
+            system_role: false
             max_concurrency: 1
             timeout_s: 600
             max_retries: 2

@@ -201,6 +201,19 @@ class PermitGate(EndpointGate):
         return len(self._held)
 
 
+def fold_system(messages: list[dict]) -> list[dict]:
+    """``messages`` with the system messages' text opening the first user message (a model
+    without a system role: its chat format would drop them)."""
+    system = "\n\n".join(m["content"] for m in messages if m["role"] == "system")
+    rest = [m for m in messages if m["role"] != "system"]
+    if not system:
+        return rest
+    for i, m in enumerate(rest):
+        if m["role"] == "user":
+            return [*rest[:i], {**m, "content": f"{system}\n\n{m['content']}"}, *rest[i + 1:]]
+    return [{"role": "user", "content": system}, *rest]
+
+
 def response_format_payload(spec: ModelSpec, name: str, schema: dict) -> dict | None:
     """Translate "answer with this JSON schema" into what the endpoint understands."""
     if spec.response_format == "json_schema":
@@ -285,7 +298,7 @@ class LLMClient:
         seed belongs to the request, not to the client)."""
         body: dict[str, Any] = {
             "model": self.spec.model,
-            "messages": messages,
+            "messages": messages if self.spec.system_role else fold_system(messages),
             "temperature": self.spec.temperature,
         }
         if self.spec.max_tokens:

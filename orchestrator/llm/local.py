@@ -12,10 +12,12 @@ from acjax.errors import ConfigError
 
 DEFAULT_PORT = 8765
 INSTALL_HINT = (
-    'install the local extra: CMAKE_ARGS="-DLLAVA_BUILD=OFF -DGGML_NATIVE=OFF -DGGML_AVX2=ON '
-    '-DGGML_AVX512=OFF -DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF -DGGML_AMX_BF16=OFF" pip install '
-    '-e ".[local]" (the native build crashes on these CPUs, and a text model needs no multimodal '
-    "library; the build takes minutes on 2 cores)"
+    'install the local extra from the checkout: CMAKE_ARGS="-DLLAVA_BUILD=OFF '
+    "-DCMAKE_PROJECT_llama.cpp_INCLUDE=$PWD/orchestrator/llm/llama_cpp_no_common.cmake "
+    "-DGGML_NATIVE=OFF -DGGML_AVX2=ON -DGGML_AVX512=OFF -DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF "
+    '-DGGML_AMX_BF16=OFF" pip install -e ".[local]" (the native build crashes on these CPUs, '
+    "and a text model needs neither the multimodal library nor the common one it links; the "
+    "build takes minutes on 2 cores)"
 )
 
 
@@ -54,6 +56,10 @@ def server_command(
         str(n_ctx),
         "--n_threads",
         str(threads or os.cpu_count() or 2),
+        # the server's default keeps every prompt token's logits (262k of them for Gemma
+        # 3), which only logprobs need: acjax asks for none, and prompts evaluate 2x faster
+        "--logits_all",
+        "false",
     ]
 
 

@@ -2,6 +2,7 @@
 # variable named by api_key_env; they never appear in logs or MCAP files.
 # response_format: json_schema (strict schema), json_object, json_object_schema (llama.cpp:
 # {"type": "json_object", "schema": ...}) or none (schema only in the prompt).
+# system_role: false for a model without one (Gemma): the system prompt opens the user's.
 # Prices are USD per million tokens; check your provider's current prices.
 models:
   deepseek-v3:
@@ -46,6 +47,7 @@ models:
     model: google/gemma-2-27b-it
     api_key_env: TOGETHER_API_KEY
     response_format: json_object
+    system_role: false
     max_concurrency: 8
     price_in_per_mtok: 0.80
     price_out_per_mtok: 0.80
@@ -65,6 +67,7 @@ models:
     base_url: http://127.0.0.1:8765/v1
     model: gemma-3-270m
     response_format: json_object_schema
+    system_role: false
     max_concurrency: 1
     timeout_s: 600
     max_tokens: 512
