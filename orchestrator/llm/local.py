@@ -60,6 +60,16 @@ def server_command(
         # 3), which only logprobs need: acjax asks for none, and prompts evaluate 2x faster
         "--logits_all",
         "false",
+        # the model's state after each answer is kept (up to 2 GiB of RAM), so a prompt that
+        # opens as an earlier one did (the same agent's prompt in another run of a sweep)
+        # evaluates only the rest; batches of 128 tokens keep each state a quarter as large
+        # as the default 512 would, and evaluate prompts as fast
+        "--cache",
+        "true",
+        "--n_batch",
+        "128",
+        "--n_ubatch",
+        "128",
     ]
 
 
