@@ -4,6 +4,8 @@ timeouts, dropped connections, errors that must not be retried, usage and cost."
 from __future__ import annotations
 
 import asyncio
+import copy
+import json
 from pathlib import Path
 
 import httpx
@@ -18,7 +20,13 @@ from orchestrator import (
     ServerError,
 )
 from orchestrator.llm import ScriptedEndpoint, load_models
-from orchestrator.llm.client import MAX_BACKOFF_S, backoff_delay, parse_retry_after, strip_think
+from orchestrator.llm.client import (
+    MAX_BACKOFF_S,
+    backoff_delay,
+    fold_system,
+    parse_retry_after,
+    strip_think,
+)
 
 #: a self-signed certificate for localhost and 127.0.0.1 (its key beside it)
 CERT = Path(__file__).with_name("certs") / "localhost.pem"
@@ -153,11 +161,24 @@ def test_a_model_without_a_system_role_gets_the_system_prompt_in_its_user_messag
     body = LLMClient(spec("http://127.0.0.1:9/v1")).payload(ACTOR_MESSAGES, None, "actor")
     assert body["messages"] == ACTOR_MESSAGES
     client = LLMClient(spec("http://127.0.0.1:9/v1", system_role=False))
-    (only,) = client.payload(ACTOR_MESSAGES, None, "actor")["messages"]
     system, user = (m["content"] for m in ACTOR_MESSAGES)
-    assert only == {"role": "user", "content": f"{system}\n\n{user}"}
-    assert ACTOR_MESSAGES[0]["role"] == "system"  # the agent's own messages are unchanged
+    # a re-ask: the first prompt, the answer refused, the request to answer again
+    asked = [*ACTOR_MESSAGES, {"role": "assistant", "content": "twenty"},
+             {"role": "user", "content": "Answer with JSON only."}]  # fmt: skip
+    before = copy.deepcopy(asked)
+    assert client.payload(asked, None, "actor")["messages"] == [
+        {"role": "user", "content": f"{system}\n\n{user}"}, *asked[2:]]  # fmt: skip
+    assert asked == before  # the agent's own messages (and what is logged) are unchanged
+    two = [{"role": "system", "content": "A"}, {"role": "user", "content": "B"},
+           {"role": "system", "content": "C"}]  # fmt: skip
+    assert fold_system(two) == [{"role": "user", "content": "A\n\nC\n\nB"}]
+    assert fold_system(two[:1]) == [{"role": "user", "content": "A"}]
     assert load_models()["local-gemma"].system_role is False
+    # the scripted endpoint finds the prompt in the folded message and answers the role
+    with ScriptedEndpoint() as server:
+        result = asyncio.run(chat(server, system_role=False))
+    assert [m["role"] for m in server.requests[0]["messages"]] == ["user"]
+    assert json.loads(result.text)["reasoning"] == "scripted proposal 1"  # the Actor's, iteration 1
 
 
 def test_retry_after_parsing_and_backoff_bounds():

@@ -51,7 +51,7 @@ NOT_RUN = {
     ("docs/models.md", "acjax run --plant ball_beam --controllers FSF --model my-model "
                        "--models-file my.yaml"): "network",
     ("docs/models.md", 'CMAKE_ARGS="-DLLAVA_BUILD=OFF -DCMAKE_PROJECT_llama.cpp_INCLUDE='
-                       '$PWD/orchestrator/llm/llama_cpp_no_common.cmake -DGGML_NATIVE=OFF '
+                       "'$PWD/orchestrator/llm/llama_cpp_no_common.cmake' -DGGML_NATIVE=OFF "
                        '-DGGML_AVX2=ON -DGGML_AVX512=OFF -DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF '
                        '-DGGML_AMX_BF16=OFF" \\'): "network",
     ("docs/studies.md", "acjax sweep --plant double_pendulum --controllers FSF \\"): "network",
@@ -272,5 +272,6 @@ def test_the_local_extras_build_flags_are_the_same_everywhere():
     assert len({f[0] for f in found.values()}) == 1, found
     assert "-DLLAVA_BUILD=OFF" in found["INSTALL_HINT"][0]
     # the file the flags name for llama.cpp's build, from the checkout's root
-    include = re.search(r"INCLUDE=\$PWD/(\S+)", found["INSTALL_HINT"][0]).group(1)
-    assert "LLAMA_BUILD_COMMON OFF" in (ROOT / include).read_text()
+    include = re.search(r"INCLUDE='\$PWD/([^']+)'", found["INSTALL_HINT"][0])
+    assert include, found["INSTALL_HINT"]  # quoted: a checkout's path may hold spaces
+    assert "LLAMA_BUILD_COMMON OFF" in (ROOT / include.group(1)).read_text()

@@ -202,15 +202,16 @@ class PermitGate(EndpointGate):
 
 
 def fold_system(messages: list[dict]) -> list[dict]:
-    """``messages`` with the system messages' text opening the first user message (a model
-    without a system role: its chat format would drop them)."""
+    """``messages`` (string contents) for a model without a system role: the system
+    messages' text, wherever they stand, opens the first user message (or is one, first,
+    where there is none); ``messages`` itself is left unchanged."""
     system = "\n\n".join(m["content"] for m in messages if m["role"] == "system")
     rest = [m for m in messages if m["role"] != "system"]
     if not system:
         return rest
     for i, m in enumerate(rest):
         if m["role"] == "user":
-            return [*rest[:i], {**m, "content": f"{system}\n\n{m['content']}"}, *rest[i + 1:]]
+            return [*rest[:i], {**m, "content": f"{system}\n\n{m['content']}"}, *rest[i + 1 :]]
     return [{"role": "user", "content": system}, *rest]
 
 

@@ -13,11 +13,11 @@ from acjax.errors import ConfigError
 DEFAULT_PORT = 8765
 INSTALL_HINT = (
     'install the local extra from the checkout: CMAKE_ARGS="-DLLAVA_BUILD=OFF '
-    "-DCMAKE_PROJECT_llama.cpp_INCLUDE=$PWD/orchestrator/llm/llama_cpp_no_common.cmake "
+    "-DCMAKE_PROJECT_llama.cpp_INCLUDE='$PWD/orchestrator/llm/llama_cpp_no_common.cmake' "
     "-DGGML_NATIVE=OFF -DGGML_AVX2=ON -DGGML_AVX512=OFF -DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF "
     '-DGGML_AMX_BF16=OFF" pip install -e ".[local]" (the native build crashes on these CPUs, '
-    "and a text model needs neither the multimodal library nor the common one it links; the "
-    "build takes minutes on 2 cores)"
+    "a text model needs no multimodal library, and nothing shipped links llama.cpp's common "
+    "one; the build takes minutes on 2 cores)"
 )
 
 
@@ -56,19 +56,18 @@ def server_command(
         str(n_ctx),
         "--n_threads",
         str(threads or os.cpu_count() or 2),
-        # the server's default keeps every prompt token's logits (262k of them for Gemma
-        # 3), which only logprobs need: acjax asks for none, and prompts evaluate 2x faster
+        # the server's default keeps every prompt token's logits (a row of 262k floats a
+        # token for Gemma 3), which only logprobs need: acjax asks for none, and prompts
+        # evaluate 2x faster
         "--logits_all",
         "false",
         # the model's state after each answer is kept (up to 2 GiB of RAM), so a prompt that
         # opens as an earlier one did (the same agent's prompt in another run of a sweep)
-        # evaluates only the rest; batches of 128 tokens keep each state a quarter as large
-        # as the default 512 would, and evaluate prompts as fast
+        # evaluates only the rest; batches of 128 tokens keep each state's logits a quarter
+        # as large as the default 512 would, and evaluate prompts as fast
         "--cache",
         "true",
         "--n_batch",
-        "128",
-        "--n_ubatch",
         "128",
     ]
 

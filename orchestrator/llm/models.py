@@ -36,8 +36,8 @@ class ModelSpec(BaseModel):
     price_out_per_mtok: Annotated[float, Field(ge=0)] = 0.0
     temperature: Annotated[float, Field(ge=0, le=2)] = 0.7
     max_tokens: Annotated[int, Field(ge=1)] | None = 2048
-    #: False for a model without a system role (Gemma): the system prompt is sent as the
-    #: opening of the first user message, as the model's own chat template does
+    #: False for a model without a system role (Gemma): the system prompts are sent as the
+    #: opening of the first user message, as Gemma 3's own chat template does
     system_role: bool = True
 
     def api_key(self) -> str | None:

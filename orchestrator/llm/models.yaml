@@ -2,7 +2,8 @@
 # variable named by api_key_env; they never appear in logs or MCAP files.
 # response_format: json_schema (strict schema), json_object, json_object_schema (llama.cpp:
 # {"type": "json_object", "schema": ...}) or none (schema only in the prompt).
-# system_role: false for a model without one (Gemma): the system prompt opens the user's.
+# system_role (default true): false for a model without one (Gemma): system prompts open the
+# first user message.
 # Prices are USD per million tokens; check your provider's current prices.
 models:
   deepseek-v3:

@@ -52,7 +52,9 @@ def _ranges(body: dict, text: str) -> dict[str, tuple[float, float]]:
 def default_answer(body: dict) -> dict:
     messages = body["messages"]
     role = _role(messages)
-    text = messages[1]["content"]
+    # the prompt: the first user message (after the system message, or opening with its
+    # text where the model has no system role)
+    text = next(m["content"] for m in messages if m["role"] == "user")
     it = _iteration(text)
     if role == "actor":
         ranges = _ranges(body, text)
